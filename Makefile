@@ -1,0 +1,26 @@
+# Two set-up commands on a fresh clone with only python3: `make demo` and `make test`.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test lint bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[dev,solvers,dask]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/quadplan maps check maps/*.txt maps/*.json
+
+test: $(STAMP)
+	$(VENV)/bin/ruff check quadplan tests benchmarks
+	$(PY) -m pytest -q -n 2 tests
+
+bench: $(STAMP)
+	$(PY) benchmarks/collision.py
+
+clean:
+	rm -rf $(VENV) out

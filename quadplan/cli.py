@@ -1,0 +1,165 @@
+"""The `quadplan` command. Every QuadplanError becomes one line on stderr and exit status 2."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ConfigError, QuadplanError
+
+MAPS_DIR = Path(__file__).resolve().parent.parent / "maps"
+
+
+def _vec3(text: str, what: str) -> np.ndarray:
+    parts = [p for p in text.replace(" ", ",").split(",") if p]
+    try:
+        v = np.array([float(p) for p in parts])
+    except ValueError:
+        raise ConfigError(f"{what} {text!r}: expected three numbers like 1.0,2.0,3.0") from None
+    if v.shape != (3,):
+        raise ConfigError(f"{what} {text!r}: expected three numbers like 1.0,2.0,3.0, got {len(v)}")
+    if not np.all(np.isfinite(v)):
+        raise ConfigError(f"{what} {text!r}: expected three finite numbers")
+    return v
+
+
+def robot_from_args(args):
+    """Robot from --robot SX,SY,SZ (full size, m) and --margin M (m)."""
+    from .world import Robot
+
+    size = _vec3(args.robot, "--robot") if args.robot else np.array(Robot().size)
+    if np.any(size <= 0):
+        raise ConfigError(f"--robot {args.robot!r}: sizes must be > 0 m")
+    if not np.isfinite(args.margin) or args.margin < 0:
+        raise ConfigError(f"--margin {args.margin}: must be a number >= 0 m")
+    return Robot(tuple(size / 2), args.margin)
+
+
+def query_from_args(args, world):
+    """Query from --start/--goal (override the file's), else the world's own."""
+    from .world import Query
+
+    if getattr(args, "query", None):
+        if args.start is not None or args.goal is not None:
+            raise ConfigError("give --query FILE or --start/--goal, not both")
+        from .world import load_query
+
+        return load_query(args.query)
+    if (args.start is None) != (args.goal is None):
+        raise ConfigError("give both --start and --goal, or neither (then the map's own are used)")
+    if args.start is not None:
+        return Query(_vec3(args.start, "--start"), _vec3(args.goal, "--goal"))
+    return world.query
+
+
+def add_world_options(p: argparse.ArgumentParser) -> None:
+    """Robot, margin and query options shared by every command that takes a map."""
+    p.add_argument("--robot", metavar="SX,SY,SZ", help="robot box size in m (default 0.10,0.10,0.05)")
+    p.add_argument("--margin", type=float, default=0.25, help="safety margin in m (default 0.25)")
+    p.add_argument("--start", metavar="X,Y,Z", help="start position in m (overrides the map's)")
+    p.add_argument("--goal", metavar="X,Y,Z", help="goal position in m (overrides the map's)")
+    p.add_argument("--query", metavar="FILE", help="a start/goal file ('start x y z' / 'goal x y z' lines)")
+    p.add_argument("--clip", action="store_true", help="clip boxes that stick out of the boundary")
+
+
+def _cmd_maps_list(args) -> int:
+    from .world import load_world
+
+    for path in sorted(MAPS_DIR.glob("*.txt")) + sorted(MAPS_DIR.glob("*.json")):
+        w = load_world(path)
+        print(f"{path.name:14s} {w.n_boxes:5d} boxes  bounds {_fmt(w.bounds_lo)} - {_fmt(w.bounds_hi)}"
+              f"  {'start/goal' if w.query is not None else 'no start/goal'}")
+    return 0
+
+
+def _fmt(v) -> str:
+    return "(" + ", ".join(f"{x:g}" for x in v) + ")"
+
+
+def _cmd_maps_check(args) -> int:
+    from .world import check_query, load_world
+
+    robot = robot_from_args(args)
+    reports = []
+    for f in args.files:
+        w = load_world(f, clip=args.clip)
+        rep = {"file": str(f), "boxes": w.n_boxes, "bounds": [list(w.bounds_lo), list(w.bounds_hi)],
+               "occupied_fraction": round(w.occupied_fraction(), 6), "warnings": list(w.warnings)}
+        query = query_from_args(args, w)
+        lines = [f"{f}: {w.n_boxes} boxes, bounds {_fmt(w.bounds_lo)} - {_fmt(w.bounds_hi)}, "
+                 f"occupied {100 * rep['occupied_fraction']:.2f} %"]
+        lines += [f"  warning: {m}" for m in w.warnings]
+        if query is None:
+            lines.append("  no start/goal in the file (give --start/--goal to check one)")
+        else:
+            cq = check_query(w, robot, query)
+            for e in (cq.start, cq.goal):
+                lines.append("  " + e.describe())
+                rep[e.name] = {"original": list(e.original), "position": list(e.position),
+                               "repaired": e.repaired, "moved_m": e.moved}
+        reports.append(rep)
+        if not args.json:
+            print("\n".join(lines))
+    if args.json:
+        print(json.dumps(reports, indent=2, default=float))
+    return 0
+
+
+def _cmd_maps_convert(args) -> int:
+    from .world import load_world, save_world
+
+    src, dst = Path(args.input), Path(args.output)
+    if src.resolve() == dst.resolve():
+        raise ConfigError(f"{dst}: the output would overwrite the input; choose another name")
+    w = load_world(src, clip=args.clip)
+    save_world(w, dst)
+    print(f"wrote {dst} ({w.n_boxes} boxes)")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the `quadplan` command."""
+    parser = argparse.ArgumentParser(prog="quadplan", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    maps = sub.add_parser("maps", help="list, check and convert world files")
+    msub = maps.add_subparsers(dest="maps_command", required=True)
+    p = msub.add_parser("list", help="the maps shipped in maps/")
+    p.set_defaults(func=_cmd_maps_list)
+    p = msub.add_parser("check", help="bounds, boxes, occupancy and start/goal validity of world files")
+    p.add_argument("files", nargs="+")
+    add_world_options(p)
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=_cmd_maps_check)
+    p = msub.add_parser("convert", help="convert text <-> JSON by the output's extension")
+    p.add_argument("input")
+    p.add_argument("output")
+    p.add_argument("--clip", action="store_true", help="clip boxes that stick out of the boundary")
+    p.set_defaults(func=_cmd_maps_convert)
+
+    from . import commands
+
+    commands.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the `quadplan` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except QuadplanError as e:
+        print(f"quadplan: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("quadplan: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,303 @@
+"""Exact collision tests for the axis-aligned robot box against box obstacles (numba, uniform-grid broadphase).
+
+Model: the robot is an axis-aligned box of half extents h plus a margin m. Its centre p is valid when
+ - p lies in the bounds shrunk by h + m (closed: touching the shrunk bounds is allowed), and
+ - p lies outside the *open* interior of every obstacle grown by h + m per axis (Minkowski sum of two
+   axis-aligned boxes: exact for the box robot; a Chebyshev-style margin). Touching a grown face is free,
+   the same convention as python-fcl, so a path may graze a face but never enter an obstacle.
+A straight segment is valid when its two ends are valid (the free bounds are convex) and it meets no
+grown box's interior (slab test on open intervals: a segment that grazes a face, or passes exactly
+between two boxes that share a face, is decided exactly).
+
+Everything is packed into one float64 and one int64 array so a compiled call costs ~0.3 us of dispatch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from .model import Robot, World
+
+_F_HEADER = 12  # free lo (3), free hi (3), grid origin (3), cell size (3)
+_I_HEADER = 5  # dims (3), n boxes, n cells
+
+
+@numba.njit(cache=True, inline="always")
+def _open_box_hit(x, y, z, F, k, n):
+    b = _F_HEADER + 3 * k
+    t = _F_HEADER + 3 * n + 3 * k
+    return F[b] < x < F[t] and F[b + 1] < y < F[t + 1] and F[b + 2] < z < F[t + 2]
+
+
+@numba.njit(cache=True)
+def point_free(x, y, z, F, I):
+    """True when a robot centred at (x, y, z) is valid (see module docstring)."""
+    if not (F[0] <= x <= F[3] and F[1] <= y <= F[4] and F[2] <= z <= F[5]):
+        return False
+    n = I[3]
+    ix = min(max(int((x - F[6]) / F[9]), 0), I[0] - 1)
+    iy = min(max(int((y - F[7]) / F[10]), 0), I[1] - 1)
+    iz = min(max(int((z - F[8]) / F[11]), 0), I[2] - 1)
+    c = (ix * I[1] + iy) * I[2] + iz
+    s0 = _I_HEADER + I[4] + 1
+    for j in range(I[_I_HEADER + c], I[_I_HEADER + c + 1]):
+        if _open_box_hit(x, y, z, F, I[s0 + j], n):
+            return False
+    return True
+
+
+@numba.njit(cache=True, inline="always")
+def _segment_hits_box(ax, ay, az, dx, dy, dz, F, k, n):
+    """Open-box slab test for the segment a + t d, t in [0, 1]."""
+    b = _F_HEADER + 3 * k
+    t = _F_HEADER + 3 * n + 3 * k
+    lo_t = 0.0
+    hi_t = 1.0
+    # x
+    if dx == 0.0:
+        if not (F[b] < ax < F[t]):
+            return False
+    else:
+        t1 = (F[b] - ax) / dx
+        t2 = (F[t] - ax) / dx
+        if t1 > t2:
+            t1, t2 = t2, t1
+        lo_t = max(lo_t, t1)
+        hi_t = min(hi_t, t2)
+        if lo_t >= hi_t:
+            return False
+    if dy == 0.0:
+        if not (F[b + 1] < ay < F[t + 1]):
+            return False
+    else:
+        t1 = (F[b + 1] - ay) / dy
+        t2 = (F[t + 1] - ay) / dy
+        if t1 > t2:
+            t1, t2 = t2, t1
+        lo_t = max(lo_t, t1)
+        hi_t = min(hi_t, t2)
+        if lo_t >= hi_t:
+            return False
+    if dz == 0.0:
+        if not (F[b + 2] < az < F[t + 2]):
+            return False
+    else:
+        t1 = (F[b + 2] - az) / dz
+        t2 = (F[t + 2] - az) / dz
+        if t1 > t2:
+            t1, t2 = t2, t1
+        lo_t = max(lo_t, t1)
+        hi_t = min(hi_t, t2)
+        if lo_t >= hi_t:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def segment_free(ax, ay, az, bx, by, bz, F, I):
+    """True when the robot translating straight from a to b stays valid (exact, no sampling)."""
+    if not (F[0] <= ax <= F[3] and F[1] <= ay <= F[4] and F[2] <= az <= F[5]):
+        return False
+    if not (F[0] <= bx <= F[3] and F[1] <= by <= F[4] and F[2] <= bz <= F[5]):
+        return False
+    n = I[3]
+    dx = bx - ax
+    dy = by - ay
+    dz = bz - az
+    s0 = _I_HEADER + I[4] + 1
+    nx, ny, nz = I[0], I[1], I[2]
+    # Amanatides-Woo traversal of the grid cells the segment crosses.
+    gx = (ax - F[6]) / F[9]
+    gy = (ay - F[7]) / F[10]
+    gz = (az - F[8]) / F[11]
+    ix = min(max(int(gx), 0), nx - 1)
+    iy = min(max(int(gy), 0), ny - 1)
+    iz = min(max(int(gz), 0), nz - 1)
+    ex = min(max(int((bx - F[6]) / F[9]), 0), nx - 1)
+    ey = min(max(int((by - F[7]) / F[10]), 0), ny - 1)
+    ez = min(max(int((bz - F[8]) / F[11]), 0), nz - 1)
+    inf = 1e300
+    if dx > 0:
+        sx, tdx, tmx = 1, F[9] / dx, ((ix + 1) - gx) * F[9] / dx
+    elif dx < 0:
+        sx, tdx, tmx = -1, -F[9] / dx, (gx - ix) * F[9] / -dx
+    else:
+        sx, tdx, tmx = 0, inf, inf
+    if dy > 0:
+        sy, tdy, tmy = 1, F[10] / dy, ((iy + 1) - gy) * F[10] / dy
+    elif dy < 0:
+        sy, tdy, tmy = -1, -F[10] / dy, (gy - iy) * F[10] / -dy
+    else:
+        sy, tdy, tmy = 0, inf, inf
+    if dz > 0:
+        sz, tdz, tmz = 1, F[11] / dz, ((iz + 1) - gz) * F[11] / dz
+    elif dz < 0:
+        sz, tdz, tmz = -1, -F[11] / dz, (gz - iz) * F[11] / -dz
+    else:
+        sz, tdz, tmz = 0, inf, inf
+    steps = abs(ex - ix) + abs(ey - iy) + abs(ez - iz) + 1
+    for _ in range(steps):
+        c = (ix * ny + iy) * nz + iz
+        for j in range(I[_I_HEADER + c], I[_I_HEADER + c + 1]):
+            if _segment_hits_box(ax, ay, az, dx, dy, dz, F, I[s0 + j], n):
+                return False
+        if ix == ex and iy == ey and iz == ez:
+            break
+        # step along the axis whose boundary comes first (never past the end cell on that axis)
+        if tmx <= tmy and tmx <= tmz and ix != ex:
+            ix += sx
+            tmx += tdx
+        elif tmy <= tmz and iy != ey:
+            iy += sy
+            tmy += tdy
+        elif iz != ez:
+            iz += sz
+            tmz += tdz
+        elif ix != ex:
+            ix += sx
+            tmx += tdx
+        else:
+            iy += sy
+            tmy += tdy
+    return True
+
+
+@numba.njit(cache=True)
+def points_free(P, F, I):
+    """Vectorised point_free over P (n, 3)."""
+    out = np.empty(P.shape[0], dtype=np.bool_)
+    for i in range(P.shape[0]):
+        out[i] = point_free(P[i, 0], P[i, 1], P[i, 2], F, I)
+    return out
+
+
+@numba.njit(cache=True)
+def segments_free(A, B, F, I):
+    """Vectorised segment_free over A, B (n, 3)."""
+    out = np.empty(A.shape[0], dtype=np.bool_)
+    for i in range(A.shape[0]):
+        out[i] = segment_free(A[i, 0], A[i, 1], A[i, 2], B[i, 0], B[i, 1], B[i, 2], F, I)
+    return out
+
+
+@numba.njit(cache=True)
+def segment_free_brute(ax, ay, az, bx, by, bz, F, I):
+    """The same as segment_free without the broadphase (every box tested); a benchmark baseline."""
+    if not (F[0] <= ax <= F[3] and F[1] <= ay <= F[4] and F[2] <= az <= F[5]):
+        return False
+    if not (F[0] <= bx <= F[3] and F[1] <= by <= F[4] and F[2] <= bz <= F[5]):
+        return False
+    n = I[3]
+    for k in range(n):
+        if _segment_hits_box(ax, ay, az, bx - ax, by - ay, bz - az, F, k, n):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def point_free_brute(x, y, z, F, I):
+    """The same as point_free without the broadphase; a benchmark baseline."""
+    if not (F[0] <= x <= F[3] and F[1] <= y <= F[4] and F[2] <= z <= F[5]):
+        return False
+    n = I[3]
+    for k in range(n):
+        if _open_box_hit(x, y, z, F, k, n):
+            return False
+    return True
+
+
+@dataclass(frozen=True, eq=False)
+class ExactChecker:
+    """Exact validity tests for one world and robot. F, I: packed arrays for the compiled kernels.
+
+    inflated_lo/hi (n, 3): obstacles grown by the robot's half extents plus margin (m).
+    free_lo/hi (3,): the bounds shrunk by the same amount; the robot centre must stay inside (m).
+    """
+
+    world: World
+    robot: Robot
+    inflated_lo: np.ndarray
+    inflated_hi: np.ndarray
+    free_lo: np.ndarray
+    free_hi: np.ndarray
+    F: np.ndarray
+    I: np.ndarray
+
+    def point_valid(self, p) -> bool:
+        """One position (m, 3 values)."""
+        return bool(point_free(float(p[0]), float(p[1]), float(p[2]), self.F, self.I))
+
+    def segment_valid(self, a, b) -> bool:
+        """One straight motion from a to b (m)."""
+        return bool(segment_free(float(a[0]), float(a[1]), float(a[2]), float(b[0]), float(b[1]),
+                                 float(b[2]), self.F, self.I))
+
+    def points_valid(self, P) -> np.ndarray:
+        """Positions (n, 3) m -> (n,) bool."""
+        return points_free(np.ascontiguousarray(P, dtype=float).reshape(-1, 3), self.F, self.I)
+
+    def segments_valid(self, A, B) -> np.ndarray:
+        """Segments from A (n, 3) to B (n, 3) m -> (n,) bool."""
+        A = np.ascontiguousarray(A, dtype=float).reshape(-1, 3)
+        B = np.ascontiguousarray(B, dtype=float).reshape(-1, 3)
+        return segments_free(A, B, self.F, self.I)
+
+    def path_valid(self, path) -> bool:
+        """Every segment of a polyline (n, 3) m is valid."""
+        path = np.asarray(path, dtype=float).reshape(-1, 3)
+        if len(path) == 1:
+            return self.point_valid(path[0])
+        return bool(np.all(self.segments_valid(path[:-1], path[1:])))
+
+    @property
+    def free_bounds_empty(self) -> bool:
+        """True when the robot plus margin does not fit inside the bounds at all."""
+        return bool(np.any(self.free_lo > self.free_hi))
+
+
+def make_checker(world: World, robot: Robot, *, cells_per_box: float = 4.0, max_cells: int = 1 << 18,
+                 bounds_shrink=None) -> ExactChecker:
+    """Build the exact checker: inflate the boxes, shrink the bounds, bin boxes into a uniform grid.
+
+    The grid has about cells_per_box x n cells over the bounds (at most max_cells); each grown box is
+    listed in every cell it overlaps (padded by a hair so round-off at cell faces cannot drop a box).
+    bounds_shrink (m, 3 values) overrides how far the bounds shrink (default: half extents + margin).
+    """
+    infl = robot.inflation
+    shrink = infl if bounds_shrink is None else np.broadcast_to(np.asarray(bounds_shrink, float), (3,))
+    ilo = world.lo - infl
+    ihi = world.hi + infl
+    flo = world.bounds_lo + shrink
+    fhi = world.bounds_hi - shrink
+    n = len(ilo)
+    origin = world.bounds_lo.astype(float)
+    ext = np.maximum(world.extent, 1e-9)
+    target = min(max(1.0, cells_per_box * n), max_cells)
+    cell = (float(np.prod(ext)) / target) ** (1 / 3)
+    dims = np.maximum(1, np.minimum(np.ceil(ext / cell), 1 << 12)).astype(np.int64)
+    while np.prod(dims) > max_cells:
+        dims = np.maximum(1, dims // 2)
+    size = ext / dims
+    pad = 1e-9 * float(np.max(ext))
+    per_cell: list[list[int]] = [[] for _ in range(int(np.prod(dims)))]
+    for k in range(n):
+        a = np.clip(np.floor((ilo[k] - pad - origin) / size), 0, dims - 1).astype(int)
+        b = np.clip(np.floor((ihi[k] + pad - origin) / size), 0, dims - 1).astype(int)
+        if np.any(ihi[k] < origin) or np.any(ilo[k] > origin + ext):
+            continue  # entirely outside the bounds: no valid state can touch it
+        for i in range(a[0], b[0] + 1):
+            for j in range(a[1], b[1] + 1):
+                base = (i * dims[1] + j) * dims[2]
+                for m in range(a[2], b[2] + 1):
+                    per_cell[base + m].append(k)
+    counts = np.array([len(c) for c in per_cell], dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    items = np.array([k for c in per_cell for k in c], dtype=np.int64)
+    I = np.concatenate([dims, [n, len(per_cell)], starts, items]).astype(np.int64)
+    F = np.concatenate([flo, fhi, origin, size, ilo.ravel(), ihi.ravel()]).astype(float)
+    for arr in (F, I, ilo, ihi, flo, fhi):
+        arr.setflags(write=False)
+    return ExactChecker(world, robot, ilo, ihi, flo, fhi, F, I)

@@ -1,0 +1,166 @@
+"""World, Robot and Query: the plain data every stage takes (SI units, metres, z up)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def _frozen_array(a, shape_tail: tuple[int, ...] = (3,)) -> np.ndarray:
+    arr = np.array(a, dtype=float).reshape((-1, *shape_tail)) if shape_tail else np.array(a, dtype=float)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Query:
+    """A start and a goal position (m, shape (3,)) and the goal tolerance (m)."""
+
+    start: np.ndarray
+    goal: np.ndarray
+    goal_tolerance: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "start", _frozen_array(self.start, ()).reshape(3))
+        object.__setattr__(self, "goal", _frozen_array(self.goal, ()).reshape(3))
+
+
+@dataclass(frozen=True)
+class Robot:
+    """The drone as an axis-aligned box: half extents (m, 3 values) and a safety margin (m).
+
+    The default is the founding report's 100 x 100 x 50 mm box with a 0.25 m margin.
+    """
+
+    half_extents: tuple[float, float, float] = (0.05, 0.05, 0.025)
+    margin: float = 0.25
+
+    def __post_init__(self):
+        h = tuple(float(v) for v in self.half_extents)
+        if len(h) != 3 or any(not np.isfinite(v) or v < 0 for v in h):
+            raise ValueError(f"robot half extents must be 3 finite values >= 0, got {self.half_extents}")
+        if not np.isfinite(self.margin) or self.margin < 0:
+            raise ValueError(f"margin must be a finite value >= 0 m, got {self.margin}")
+        object.__setattr__(self, "half_extents", h)
+        object.__setattr__(self, "margin", float(self.margin))
+
+    @property
+    def inflation(self) -> np.ndarray:
+        """Half extents plus margin per axis (m, shape (3,)): how far obstacles are grown."""
+        return np.asarray(self.half_extents) + self.margin
+
+    @property
+    def size(self) -> tuple[float, float, float]:
+        """Full box size (m)."""
+        return tuple(2 * v for v in self.half_extents)
+
+    def bare(self) -> Robot:
+        """The same box with no margin."""
+        return Robot(self.half_extents, 0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """Axis-aligned box obstacles inside axis-aligned bounds.
+
+    bounds_lo, bounds_hi: (3,) m. lo, hi: (n, 3) m, one row per box. colors: (n, 3) in 0..1.
+    query: the start/goal the file carries, if any. warnings: notes from reading (boxes sticking out).
+    """
+
+    bounds_lo: np.ndarray
+    bounds_hi: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    colors: np.ndarray
+    source: str = "<memory>"
+    query: Query | None = None
+    warnings: tuple[str, ...] = field(default=())
+
+    def __post_init__(self):
+        object.__setattr__(self, "bounds_lo", _frozen_array(self.bounds_lo, ()).reshape(3))
+        object.__setattr__(self, "bounds_hi", _frozen_array(self.bounds_hi, ()).reshape(3))
+        lo, hi = _frozen_array(self.lo), _frozen_array(self.hi)
+        colors = _frozen_array(self.colors) if len(lo) else _frozen_array(np.zeros((0, 3)))
+        if lo.shape != hi.shape or colors.shape != lo.shape:
+            raise ValueError("lo, hi and colors must all have shape (n, 3)")
+        object.__setattr__(self, "lo", lo)
+        object.__setattr__(self, "hi", hi)
+        object.__setattr__(self, "colors", colors)
+        object.__setattr__(self, "warnings", tuple(self.warnings))
+
+    @property
+    def n_boxes(self) -> int:
+        """Number of obstacle boxes."""
+        return len(self.lo)
+
+    @property
+    def extent(self) -> np.ndarray:
+        """Size of the bounds per axis (m)."""
+        return self.bounds_hi - self.bounds_lo
+
+    def occupied_fraction(self) -> float:
+        """Fraction of the bounds' volume covered by obstacles (overlaps counted once, boxes clipped)."""
+        return occupied_volume(self) / float(np.prod(self.extent))
+
+    def same_as(self, other: World) -> bool:
+        """True when both worlds have the same bounds, boxes, colours and query."""
+        q_same = (self.query is None and other.query is None) or (
+            self.query is not None
+            and other.query is not None
+            and np.array_equal(self.query.start, other.query.start)
+            and np.array_equal(self.query.goal, other.query.goal)
+        )
+        return (
+            q_same
+            and np.array_equal(self.bounds_lo, other.bounds_lo)
+            and np.array_equal(self.bounds_hi, other.bounds_hi)
+            and np.array_equal(self.lo, other.lo)
+            and np.array_equal(self.hi, other.hi)
+            and np.array_equal(self.colors, other.colors)
+        )
+
+    def with_query(self, query: Query | None) -> World:
+        """A copy carrying another query."""
+        return World(self.bounds_lo, self.bounds_hi, self.lo, self.hi, self.colors, self.source, query,
+                     self.warnings)
+
+    def clipped(self) -> World:
+        """A copy with every box clipped to the bounds (boxes entirely outside are dropped)."""
+        lo = np.maximum(self.lo, self.bounds_lo)
+        hi = np.minimum(self.hi, self.bounds_hi)
+        keep = np.all(hi > lo, axis=1)
+        return World(self.bounds_lo, self.bounds_hi, lo[keep], hi[keep], self.colors[keep], self.source,
+                     self.query, ())
+
+
+def occupied_volume(world: World) -> float:
+    """Exact volume (m^3) of the union of the boxes clipped to the bounds (coordinate compression)."""
+    if world.n_boxes == 0:
+        return 0.0
+    lo = np.maximum(world.lo, world.bounds_lo)
+    hi = np.minimum(world.hi, world.bounds_hi)
+    keep = np.all(hi > lo, axis=1)
+    lo, hi = lo[keep], hi[keep]
+    if len(lo) == 0:
+        return 0.0
+    xs, ys, zs = (np.unique(np.concatenate([lo[:, k], hi[:, k]])) for k in range(3))
+    if len(xs) * len(ys) * len(zs) > 2e7:
+        # Too many cells for exact compression: Monte Carlo with a fixed seed (reported as such by callers).
+        rng = np.random.default_rng(0)
+        p = rng.uniform(world.bounds_lo, world.bounds_hi, size=(200_000, 3))
+        inside = np.zeros(len(p), bool)
+        for a, b in zip(lo, hi, strict=True):
+            inside |= np.all((p > a) & (p < b), axis=1)
+        return float(inside.mean() * np.prod(world.extent))
+    cx = (xs[:-1] + xs[1:]) / 2
+    cy = (ys[:-1] + ys[1:]) / 2
+    cz = (zs[:-1] + zs[1:]) / 2
+    occ = np.zeros((len(cx), len(cy), len(cz)), bool)
+    for a, b in zip(lo, hi, strict=True):
+        ix = (cx > a[0]) & (cx < b[0])
+        iy = (cy > a[1]) & (cy < b[1])
+        iz = (cz > a[2]) & (cz < b[2])
+        occ[np.ix_(ix, iy, iz)] = True
+    vol = np.diff(xs)[:, None, None] * np.diff(ys)[None, :, None] * np.diff(zs)[None, None, :]
+    return float(vol[occ].sum())

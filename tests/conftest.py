@@ -1,0 +1,18 @@
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+MAPS = ROOT / "maps"
+SHARED = ROOT.parent / "shared"
+ASSIGNMENT = ["map1", "map2", "map3", "map4"]
+
+
+@pytest.fixture
+def maps_dir():
+    return MAPS
+
+
+def shared_worlds():
+    d = SHARED / "worlds"
+    return sorted(d.glob("*.json")) + [d / "splat.txt", d / "p2b_real.txt"] if d.exists() else []
