@@ -1,7 +1,15 @@
 """Worlds of axis-aligned boxes: data types, file formats, exact geometry, FCL scene, query checks."""
 
 from .fcl_scene import FclScene
-from .formats import load_query, load_world, parse_json_world, parse_text_world, save_world, world_to_json, world_to_text
+from .formats import (
+    load_query,
+    load_world,
+    parse_json_world,
+    parse_text_world,
+    save_world,
+    world_to_json,
+    world_to_text,
+)
 from .geometry import ExactChecker, make_checker
 from .model import Query, Robot, World, occupied_volume
 from .query import CheckedQuery, Endpoint, check_endpoint, check_query

@@ -301,3 +301,21 @@ def make_checker(world: World, robot: Robot, *, cells_per_box: float = 4.0, max_
     for arr in (F, I, ilo, ihi, flo, fhi):
         arr.setflags(write=False)
     return ExactChecker(world, robot, ilo, ihi, flo, fhi, F, I)
+
+
+@numba.njit(cache=True)
+def point_clearance(x, y, z, F, I):
+    """Euclidean distance (m) from a robot centre to the nearest grown obstacle: how far beyond the margin
+    the robot box is from any obstacle (0 when touching or inside). inf in an empty world."""
+    n = I[3]
+    best = np.inf
+    for k in range(n):
+        b = _F_HEADER + 3 * k
+        t = _F_HEADER + 3 * n + 3 * k
+        gx = max(F[b] - x, 0.0, x - F[t])
+        gy = max(F[b + 1] - y, 0.0, y - F[t + 1])
+        gz = max(F[b + 2] - z, 0.0, z - F[t + 2])
+        d = gx * gx + gy * gy + gz * gz
+        if d < best:
+            best = d
+    return np.sqrt(best)

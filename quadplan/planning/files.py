@@ -1,0 +1,56 @@
+"""Writing planning results: path.csv, raw_path.csv, plan.json, tree.csv."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .result import PlanResult
+
+
+def write_points_csv(path: Path, points: np.ndarray, header: str = "x,y,z") -> None:
+    """Points (n, k) as CSV with a header line."""
+    np.savetxt(path, np.asarray(points, float).reshape(len(points), -1), delimiter=",", header=header,
+               comments="", fmt="%.9g")
+
+
+def write_plan(result: PlanResult, out: Path, extra: dict | None = None) -> list[Path]:
+    """Write a PlanResult under `out`; returns the files written."""
+    out.mkdir(parents=True, exist_ok=True)
+    files = [out / "path.csv", out / "raw_path.csv", out / "plan.json"]
+    write_points_csv(files[0], result.path)
+    if result.orientations is not None:
+        write_points_csv(files[1], np.hstack([result.raw_path, result.orientations]), "x,y,z,qw,qx,qy,qz")
+    else:
+        write_points_csv(files[1], result.raw_path)
+    summary = {**result.summary(), **(extra or {})}
+    files[2].write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
+    if result.tree_vertices is not None:
+        v, e = result.tree_vertices, result.tree_edges
+        rows = np.hstack([v[e[:, 0]], v[e[:, 1]]]) if len(e) else np.zeros((0, 6))
+        write_points_csv(out / "tree.csv", rows, "x0,y0,z0,x1,y1,z1")
+        files.append(out / "tree.csv")
+    return files
+
+
+def read_path_csv(path: Path) -> np.ndarray:
+    """A path.csv (header x,y,z) -> (n, 3) m."""
+    from ..errors import QuadplanError
+
+    try:
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except (OSError, ValueError) as e:
+        raise QuadplanError(f"{path}: cannot read a path ({e}); expected a CSV with header x,y,z") from None
+    if data.shape[1] < 3 or len(data) < 2 or not np.all(np.isfinite(data[:, :3])):
+        raise QuadplanError(f"{path}: expected at least 2 rows of finite x,y,z values")
+    return data[:, :3]
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)

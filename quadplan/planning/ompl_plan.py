@@ -1,0 +1,291 @@
+"""OMPL glue: state spaces (r3, se3), validity and motion validators, objectives, and one solve.
+
+OMPL 2.0.1 binding facts this follows (../shared/notes/ompl-and-fcl.md): plain callables as validity
+checkers; a Python MotionValidator overriding the two-argument checkMotion (and counting its own calls);
+parameters through typed setters; cost over time recorded from a PlannerTerminationCondition; no OMPL
+object kept past the function (so no 'nanobind: leaked' noise at exit); RNG.setSeed only takes effect
+before the first sample in a process (result.seeded says whether it did).
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import time
+
+import numpy as np
+
+from ..errors import PlanningError
+from ..world.fcl_scene import FclScene
+from ..world.geometry import ExactChecker, point_clearance, point_free, segment_free
+from .registry import PlannerSpec, planner_params
+
+SPACES = ("r3", "se3")
+OBJECTIVES = ("length", "length+clearance")
+THREADED = ("PRM", "PRMstar")
+
+
+class _Counters:
+    __slots__ = ("states", "edges", "error")
+
+    def __init__(self):
+        self.states = 0
+        self.edges = 0
+        self.error: BaseException | None = None
+
+
+def _r3_state_checker(F, I, counters: _Counters):
+    def valid(s) -> bool:
+        counters.states += 1
+        try:
+            return point_free(s[0], s[1], s[2], F, I)
+        except BaseException as e:  # surfaced as a PlanningError after the solve
+            counters.error = counters.error or e
+            return False
+
+    return valid
+
+
+def _make_r3_motion_validator(ob, si, F, I, counters: _Counters):
+    class ExactMotionValidator(ob.MotionValidator):
+        """Exact straight-line check (slab test), so no thin wall is stepped over."""
+
+        def checkMotion(self, a, b):  # noqa: N802 (OMPL's name)
+            counters.edges += 1
+            try:
+                return segment_free(a[0], a[1], a[2], b[0], b[1], b[2], F, I)
+            except BaseException as e:
+                counters.error = counters.error or e
+                return False
+
+    return ExactMotionValidator(si)
+
+
+def _se3_pose(s):
+    r = s.rotation()
+    return (s.getX(), s.getY(), s.getZ()), (r.w, r.x, r.y, r.z)
+
+
+def _se3_state_checker(scene: FclScene, counters: _Counters):
+    def valid(s) -> bool:
+        counters.states += 1
+        try:
+            p, q = _se3_pose(s)
+            return scene.pose_valid(p, q)
+        except BaseException as e:
+            counters.error = counters.error or e
+            return False
+
+    return valid
+
+
+def _make_se3_motion_validator(ob, si, scene: FclScene, counters: _Counters):
+    class SweptMotionValidator(ob.MotionValidator):
+        """Conservative swept check of a translating and rotating box (FclScene.motion_valid)."""
+
+        def checkMotion(self, a, b):  # noqa: N802
+            counters.edges += 1
+            try:
+                pa, qa = _se3_pose(a)
+                pb, qb = _se3_pose(b)
+                return scene.motion_valid(pa, qa, pb, qb)
+            except BaseException as e:
+                counters.error = counters.error or e
+                return False
+
+    return SweptMotionValidator(si)
+
+
+def _make_clearance_objective(ob, si, F, I, weight: float):
+    class InverseClearance(ob.StateCostIntegralObjective):
+        """Integral of 1 / (clearance + 0.1 m) along the path: pushes paths away from obstacles."""
+
+        def __init__(self, si_):
+            super().__init__(si_, True)
+
+        def stateCost(self, s):  # noqa: N802
+            return ob.Cost(1.0 / (point_clearance(s[0], s[1], s[2], F, I) + 0.1))
+
+    multi = ob.MultiOptimizationObjective(si)
+    multi.addObjective(ob.PathLengthOptimizationObjective(si), 1.0)
+    multi.addObjective(InverseClearance(si), weight)
+    return multi
+
+
+def seed_ompl(seed: int) -> bool:
+    """Seed OMPL's process-wide RNG; True when it took effect (only before the first sample in a process)."""
+    from ompl import util as ou
+
+    if seed <= 0:
+        raise PlanningError(f"seed {seed}: OMPL ignores 0 and needs a positive seed")
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)  # a late setSeed only logs an error; the result reports it instead
+    ou.RNG.setSeed(int(seed))
+    ou.setLogLevel(level)
+    return ou.RNG.getSeed() == int(seed)
+
+
+def solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec: PlannerSpec, *,
+               time_limit: float | None, iterations: int | None, seed: int | None, space: str = "r3",
+               objective: str = "length", clearance_weight: float = 0.5, goal_tolerance: float = 0.0,
+               want_tree: bool = False, simplify: bool = True, log_level: str = "warn") -> dict:
+    """Run one OMPL planner from start to goal (m); returns plain data (paths, counts, history, tree)."""
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    ou.setLogLevel({"debug": ou.LOG_DEBUG, "info": ou.LOG_INFO, "warn": ou.LOG_WARN,
+                    "error": ou.LOG_ERROR, "none": ou.LOG_NONE}[log_level])
+    seeded = seed_ompl(seed) if seed is not None else False
+    world = checker.world
+    counters = _Counters()
+    if space == "r3":
+        sp = ob.RealVectorStateSpace(3)
+    elif space == "se3":
+        sp = ob.SE3StateSpace()
+    else:
+        raise PlanningError(f"unknown state space {space!r}; use one of {', '.join(SPACES)}")
+    b = ob.RealVectorBounds(3)
+    for k in range(3):
+        lo, hi = float(checker.free_lo[k]), float(checker.free_hi[k])
+        if space == "se3":  # a rotated box may reach further or less far: bound by the world itself
+            lo, hi = float(world.bounds_lo[k]), float(world.bounds_hi[k])
+        b.setLow(k, lo)
+        b.setHigh(k, max(hi, lo))
+    sp.setBounds(b)
+    si = ob.SpaceInformation(sp)
+    F, I = checker.F, checker.I
+    if space == "r3":
+        si.setStateValidityChecker(_r3_state_checker(F, I, counters))
+        mv = _make_r3_motion_validator(ob, si, F, I, counters)
+    else:
+        scene = FclScene(world, checker.robot)
+        si.setStateValidityChecker(_se3_state_checker(scene, counters))
+        mv = _make_se3_motion_validator(ob, si, scene, counters)
+    si.setMotionValidator(mv)
+    si.setup()
+
+    def to_state(p):
+        s = si.allocState()
+        if space == "r3":
+            s[0], s[1], s[2] = float(p[0]), float(p[1]), float(p[2])
+        else:
+            s.setXYZ(float(p[0]), float(p[1]), float(p[2]))
+            s.rotation().setIdentity()
+        return s
+
+    pdef = ob.ProblemDefinition(si)
+    pdef.setStartAndGoalStates(to_state(start), to_state(goal), max(goal_tolerance, 1e-6))
+    if objective == "length":
+        obj = ob.PathLengthOptimizationObjective(si)
+    elif objective == "length+clearance":
+        obj = _make_clearance_objective(ob, si, F, I, clearance_weight)
+    else:
+        raise PlanningError(f"unknown objective {objective!r}; use one of {', '.join(OBJECTIVES)}")
+    pdef.setOptimizationObjective(obj)
+    planner = getattr(og, spec.name)(si)
+    table = planner_params(spec.name)
+    for key, value in spec.params.items():
+        getattr(planner, table[key].setter)(value)
+    planner.setProblemDefinition(pdef)
+    planner.setup()
+    has_best = hasattr(planner, "bestCost")
+    history: list[tuple[float, float]] = []
+    state = {"it": 0, "best": math.inf}
+    t0 = time.perf_counter()
+    limit_t = math.inf if time_limit is None else float(time_limit)
+    limit_i = math.inf if iterations is None else int(iterations)
+
+    def done() -> bool:
+        state["it"] += 1
+        t = time.perf_counter() - t0
+        if has_best:
+            c = planner.bestCost().value()
+            if c < state["best"]:
+                state["best"] = c
+                history.append((t, c))
+        return state["it"] > limit_i or t > limit_t or counters.error is not None
+
+    if spec.name in THREADED:
+        # A Python termination condition deadlocks these planners (their roadmap thread evaluates it while
+        # the solving thread holds the GIL): they get OMPL's own timed condition, and no iteration bound.
+        if time_limit is None:
+            raise PlanningError(f"{spec.name} grows its roadmap in a second thread and only takes a time "
+                                "limit; give --time")
+        ptc = ob.timedPlannerTerminationCondition(float(time_limit))
+    else:
+        ptc = ob.PlannerTerminationCondition(done)
+    try:
+        status = planner.solve(ptc)
+    except Exception as e:
+        raise PlanningError(f"{spec.name} failed inside OMPL: {e}") from None
+    elapsed = time.perf_counter() - t0
+    if counters.error is not None:
+        raise PlanningError(f"the validity checker raised {type(counters.error).__name__}: {counters.error}")
+    status_text = str(status).lower()
+    exact = pdef.hasExactSolution()
+    approx = pdef.hasApproximateSolution()
+    raw = simplified = np.zeros((0, 3))
+    orient = None
+    simplify_time = 0.0
+    cost = math.inf
+    if exact or approx:
+        path = pdef.getSolutionPath()
+        raw, orient = _path_array(path, space)
+        cost = float(path.cost(obj).value())
+        if simplify:
+            ts = time.perf_counter()
+            ps = og.PathSimplifier(si)
+            ps.simplifyMax(path)
+            simplified, _ = _path_array(path, space)
+            simplify_time = time.perf_counter() - ts
+        else:
+            simplified = raw
+        if has_best and exact:
+            history.append((elapsed, float(planner.bestCost().value())))
+    if exact:
+        status_text = "exact solution"
+    elif approx:
+        status_text = "approximate solution"
+    elif "timeout" in status_text or "not found" in status_text or "unknown" in status_text:
+        status_text = "timeout"
+    tree_v = tree_e = None
+    if want_tree:
+        pd = ob.PlannerData(si)
+        planner.getPlannerData(pd)
+        nv = pd.numVertices()
+        verts = np.empty((nv, 3))
+        edges = []
+        for i in range(nv):
+            st = pd.getVertex(i).getState()
+            verts[i] = (st[0], st[1], st[2]) if space == "r3" else (st.getX(), st.getY(), st.getZ())
+            for j in pd.getEdges(i):
+                edges.append((i, int(j)))
+        tree_v, tree_e = verts, np.array(edges, dtype=np.int64).reshape(-1, 2)
+        del pd
+    out = {
+        "status": status_text, "raw": raw, "simplified": simplified, "orientations": orient,
+        "time": elapsed, "iterations": max(state["it"] - 1, 0), "cost": cost,
+        "history": np.array(history, dtype=float).reshape(-1, 2), "state_checks": counters.states,
+        "edge_checks": counters.edges, "seeded": seeded, "simplify_time": simplify_time,
+        "tree_vertices": tree_v, "tree_edges": tree_e,
+    }
+    # drop every OMPL object before returning (no cycles, nothing alive at exit)
+    planner = pdef = obj = mv = si = sp = b = ptc = None
+    gc.collect()
+    return out
+
+
+def _path_array(path, space: str):
+    n = path.getStateCount()
+    pts = np.empty((n, 3))
+    orient = np.empty((n, 4)) if space == "se3" else None
+    for i in range(n):
+        s = path.getState(i)
+        if space == "r3":
+            pts[i] = (s[0], s[1], s[2])
+        else:
+            p, q = _se3_pose(s)
+            pts[i] = p
+            orient[i] = q
+    return pts, orient

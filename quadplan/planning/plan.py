@@ -1,0 +1,87 @@
+"""plan(): one planning run from a world, robot and query to a PlanResult."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..world.geometry import make_checker
+from ..world.model import Query, Robot, World
+from ..world.query import CheckedQuery, check_query
+from .ompl_plan import OBJECTIVES, SPACES, seed_ompl, solve_ompl
+from .registry import REPORT_RRTSTAR, PlannerSpec, parse_planner, planner_params
+from .report_rrtstar import solve_report_rrtstar
+from .result import PlanResult, path_length
+from .simplify import shortcut
+
+
+def _join(*parts: np.ndarray) -> np.ndarray:
+    pts = [np.asarray(p, float).reshape(-1, 3) for p in parts if len(p)]
+    out = np.concatenate(pts) if pts else np.zeros((0, 3))
+    if len(out) > 1:  # drop repeated points where the pieces meet
+        keep = np.concatenate([[True], np.any(np.diff(out, axis=0) != 0, axis=1)])
+        out = out[keep]
+    return out
+
+
+def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | None = None,
+         planner: str | PlannerSpec = "RRTstar", *, time_limit: float | None = 1.0,
+         iterations: int | None = None, seed: int | None = None, space: str = "r3",
+         objective: str = "length", tree: bool = False, simplify: bool = True) -> PlanResult:
+    """Plan a collision-free path for the robot box (plus margin) from the query's start to its goal.
+
+    time_limit (s) and/or iterations bound the solve; seed (> 0) makes runs with an iteration bound
+    reproducible when each runs in a fresh process (OMPL seeds once per process). Returns a PlanResult
+    whose path (n, 3) m starts and ends at the original start/goal, escape segments included.
+    """
+    if seed is not None and not isinstance(planner, PlannerSpec) and not str(planner).startswith(REPORT_RRTSTAR):
+        seed_ompl(seed)  # before anything touches OMPL's RNG (building a planner to read its defaults does)
+    spec = parse_planner(planner)
+    if space not in SPACES:
+        raise ConfigError(f"unknown --space {space!r}; use one of {', '.join(SPACES)}")
+    if objective not in OBJECTIVES:
+        raise ConfigError(f"unknown objective {objective!r}; use one of {', '.join(OBJECTIVES)}")
+    if time_limit is None and iterations is None:
+        raise ConfigError("give a time limit (s) or an iteration limit, or both")
+    if time_limit is not None and not time_limit > 0:
+        raise ConfigError(f"time limit {time_limit}: must be > 0 s")
+    if iterations is not None and iterations < 1:
+        raise ConfigError(f"iterations {iterations}: must be >= 1")
+    cq = query if isinstance(query, CheckedQuery) else check_query(world, robot, query)
+    checker = make_checker(world, robot)
+    start, goal = cq.start.position, cq.goal.position
+    settings = {**{k: p.default for k, p in planner_params(spec.name).items()}, **spec.params}
+    if spec.name == REPORT_RRTSTAR:
+        if space != "r3":
+            raise ConfigError("report-rrtstar plans over r3 only")
+        out = solve_report_rrtstar(checker, start, goal, settings, time_limit=time_limit,
+                                   iterations=iterations, seed=seed, want_tree=tree)
+    else:
+        out = solve_ompl(checker, start, goal, spec, time_limit=time_limit, iterations=iterations, seed=seed,
+                         space=space, objective=objective, goal_tolerance=cq.query.goal_tolerance,
+                         want_tree=tree, simplify=simplify)
+    head, tail = cq.start.escape, cq.goal.escape[::-1]
+    notes = tuple(e.describe() for e in (cq.start, cq.goal) if e.repaired)
+    if seed is not None and not out["seeded"]:
+        notes += ("OMPL's RNG was already in use in this process, so the seed had no effect; run each "
+                  "seeded plan in its own process (the CLI and the benchmark harness do)",)
+    raw = out["raw"]
+    path = out["simplified"]
+    if out["status"] == "exact solution" and simplify and space == "r3":
+        path = shortcut(path, checker)
+    if out["status"] in ("exact solution", "approximate solution"):
+        raw, path = _join(head, raw, tail), _join(head, path, tail)
+    orient = out["orientations"]
+    if orient is not None and len(head) > 1:
+        orient = np.concatenate([np.tile(orient[:1], (len(raw) - len(orient), 1)), orient])[: len(raw)]
+    return PlanResult(
+        status=out["status"], planner=spec.name, settings=settings, space=space, path=path, raw_path=raw,
+        time=out["time"], iterations=out["iterations"],
+        cost=out["cost"] if np.isfinite(out["cost"]) else float("nan"), cost_history=out["history"],
+        state_checks=out["state_checks"], edge_checks=out["edge_checks"], seed=seed, seeded=out["seeded"],
+        simplify_time=out["simplify_time"], orientations=orient, tree_vertices=out["tree_vertices"],
+        tree_edges=out["tree_edges"], notes=notes, start_escape=head, goal_escape=tail,
+    )
+
+
+__all__ = ["plan", "path_length"]

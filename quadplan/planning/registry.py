@@ -1,0 +1,161 @@
+"""Planner registry: every planner OMPL 2.0.1 binds in ompl.geometric, plus the report's RRT*, by name.
+
+A planner is written ``NAME`` or ``NAME:key=value,key=value`` (CLI and config files alike). Keys are the
+snake_case names of the planner's typed setters (``range``, ``goal_bias``, ``rewire_factor``,
+``samples_per_batch``, ...): the 2.0.1 bindings' ``params()`` is broken, so the table is read from the
+setters, with their defaults from the matching getters.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from functools import cache
+
+from ..errors import ConfigError
+
+OMPL_PLANNERS = ("RRT", "RRTConnect", "RRTstar", "InformedRRTstar", "SORRTstar", "AORRTC", "BITstar", "FMT",
+                 "BFMT", "PRM", "PRMstar", "KPIECE1", "BKPIECE1", "LBKPIECE1")
+REPORT_RRTSTAR = "report-rrtstar"
+# setters that are not tunable parameters, or have no effect in 2.0.1 (BIT* warns that they do nothing)
+_SKIP = {"ProblemDefinition", "Name", "ProjectionEvaluator", "DefaultConnectionStrategy", "IntermediateStates",
+         "DelayRewiringUntilInitialSolution", "StrictQueueOrdering", "PlannerInputStates"}
+REPORT_DEFAULTS = {"step_size": 1.0, "goal_bias": 0.1, "radius": 2.5, "goal_radius": 1.0}
+
+
+def _snake(name: str) -> str:
+    return re.sub(r"(?<=[a-z0-9])([A-Z])", r"_\1", name).lower()
+
+
+@dataclass(frozen=True)
+class Param:
+    """One planner parameter: key (snake_case), OMPL setter name, type and default."""
+
+    key: str
+    setter: str
+    type: type
+    default: object
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    """A planner name and its parameter overrides, as given by the user."""
+
+    name: str
+    params: dict = field(default_factory=dict)
+
+    def label(self) -> str:
+        """NAME or NAME:k=v,... (stable order)."""
+        if not self.params:
+            return self.name
+        return self.name + ":" + ",".join(f"{k}={v}" for k, v in sorted(self.params.items()))
+
+
+def planner_names() -> tuple[str, ...]:
+    """Every registered planner name."""
+    return (*OMPL_PLANNERS, REPORT_RRTSTAR)
+
+
+@cache
+def planner_params(name: str) -> dict[str, Param]:
+    """The settable parameters of a planner with their defaults (read from OMPL's setters/getters)."""
+    if name == REPORT_RRTSTAR:
+        return {k: Param(k, k, float, v) for k, v in REPORT_DEFAULTS.items()}
+    if name == "AORRTC":
+        # 2.0.1: destroying an AORRTC that was never set up segfaults, so its one setter is listed by hand
+        return {"range": Param("range", "setRange", float, 0.0)}
+    from ompl import base as ob
+    from ompl import geometric as og
+
+    space = ob.RealVectorStateSpace(3)
+    b = ob.RealVectorBounds(3)
+    b.setLow(0.0)
+    b.setHigh(1.0)
+    space.setBounds(b)
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(_always_valid)
+    si.setup()
+    planner = getattr(og, name)(si)
+    out = {}
+    for attr in sorted(dir(planner)):
+        if not attr.startswith("set") or attr[3:] in _SKIP:
+            continue
+        getter = getattr(planner, "get" + attr[3:], None)
+        if getter is None:
+            continue
+        try:
+            default = getter()
+        except TypeError:
+            continue
+        if not isinstance(default, (bool, int, float)):
+            continue
+        key = _snake(attr[3:])
+        out[key] = Param(key, attr, type(default), default)
+    del planner, si, space
+    return out
+
+
+def _always_valid(_state) -> bool:
+    return True
+
+
+def _coerce(value: str | float | int | bool, p: Param, planner: str):
+    if p.type is bool:
+        if isinstance(value, bool):
+            return value
+        s = str(value).strip().lower()
+        if s in ("1", "true", "yes", "on"):
+            return True
+        if s in ("0", "false", "no", "off"):
+            return False
+        raise ConfigError(f"planner {planner}: {p.key}={value!r} is not a boolean (use true or false)")
+    try:
+        v = p.type(float(value)) if p.type is int else float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"planner {planner}: {p.key}={value!r} is not a number") from None
+    if p.type is int and float(value) != int(float(value)):
+        raise ConfigError(f"planner {planner}: {p.key}={value!r} must be a whole number")
+    if v != v or v in (float("inf"), float("-inf")) or v < 0:
+        raise ConfigError(f"planner {planner}: {p.key}={value!r} must be a finite number >= 0")
+    return v
+
+
+def resolve_planner(name: str) -> str:
+    """The registered name for a user's spelling (case-insensitive; 'geometric_' prefix allowed)."""
+    key = name.strip()
+    if key.startswith("geometric_"):
+        key = key[len("geometric_"):]
+    for n in planner_names():
+        if n.lower() == key.lower():
+            return n
+    raise ConfigError(f"unknown planner {name!r}; known planners: {', '.join(planner_names())}")
+
+
+def parse_planner(text: str | PlannerSpec, extra: dict | None = None) -> PlannerSpec:
+    """Parse 'NAME' or 'NAME:key=value,...' (and optional extra key/values) into a validated PlannerSpec."""
+    if isinstance(text, PlannerSpec):
+        name, raw = text.name, dict(text.params)
+    else:
+        name, _, rest = str(text).partition(":")
+        raw = {}
+        for item in filter(None, (s.strip() for s in rest.split(","))):
+            k, eq, v = item.partition("=")
+            if not eq or not k.strip():
+                raise ConfigError(f"planner option {item!r} in {text!r}: write key=value")
+            raw[k.strip()] = v.strip()
+    raw.update(extra or {})
+    name = resolve_planner(name)
+    table = planner_params(name)
+    params = {}
+    for k, v in raw.items():
+        key = _snake(k) if k not in table else k
+        if key not in table:
+            valid = ", ".join(sorted(table)) or "(none)"
+            raise ConfigError(f"planner {name} has no parameter {k!r}; valid keys: {valid}")
+        params[key] = _coerce(v, table[key], name)
+    return PlannerSpec(name, params)
+
+
+def describe_planners() -> list[tuple[str, list[tuple[str, str, object]]]]:
+    """(name, [(key, type name, default)]) for every planner, for `quadplan planners`."""
+    return [(n, [(p.key, p.type.__name__, p.default) for p in planner_params(n).values()]) for n in planner_names()]

@@ -1,0 +1,90 @@
+"""PlanResult: what a planner run returns (plain numpy data, no OMPL objects)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# Planner Arena's status enum (runs.status joined with enums 'status')
+STATUS_CODES = {
+    "unknown": 0, "invalid start": 1, "invalid goal": 2, "unrecognized goal type": 3, "timeout": 4,
+    "approximate solution": 5, "exact solution": 6, "crash": 7, "abort": 8, "infeasible": 9,
+}
+
+
+def path_length(path: np.ndarray) -> float:
+    """Length (m) of a polyline (n, 3)."""
+    path = np.asarray(path, float)
+    return float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))) if len(path) > 1 else 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class PlanResult:
+    """One planning run.
+
+    path: (n, 3) m, the simplified path including the start/goal escape segments; raw_path: the planner's
+    own path (with escapes). orientations: (n, 4) quaternions (w, x, y, z) of the raw path for SE3, else None.
+    cost_history: (k, 2) [time s, best cost]. tree_vertices (v, 3), tree_edges (e, 2) when asked.
+    """
+
+    status: str
+    planner: str
+    settings: dict
+    space: str
+    path: np.ndarray
+    raw_path: np.ndarray
+    time: float
+    iterations: int
+    cost: float
+    cost_history: np.ndarray
+    state_checks: int
+    edge_checks: int
+    seed: int | None
+    seeded: bool
+    simplify_time: float = 0.0
+    orientations: np.ndarray | None = None
+    tree_vertices: np.ndarray | None = None
+    tree_edges: np.ndarray | None = None
+    notes: tuple[str, ...] = field(default=())
+    start_escape: np.ndarray | None = None
+    goal_escape: np.ndarray | None = None
+
+    def margin_part(self, path: np.ndarray | None = None) -> np.ndarray:
+        """The part of a path (default: self.path) between the escape legs, which keeps the full margin."""
+        path = self.path if path is None else path
+        a = len(self.start_escape) - 1 if self.start_escape is not None else 0
+        b = len(self.goal_escape) - 1 if self.goal_escape is not None else 0
+        return path[a: len(path) - b]
+
+    @property
+    def solved(self) -> bool:
+        """True for an exact solution."""
+        return self.status == "exact solution"
+
+    @property
+    def length(self) -> float:
+        """Length of the simplified path (m)."""
+        return path_length(self.path)
+
+    @property
+    def raw_length(self) -> float:
+        """Length of the raw path (m)."""
+        return path_length(self.raw_path)
+
+    @property
+    def status_code(self) -> int:
+        """Planner Arena's status number."""
+        return STATUS_CODES.get(self.status, 0)
+
+    def summary(self) -> dict:
+        """JSON-ready metrics (what plan.json holds)."""
+        return {
+            "status": self.status, "planner": self.planner, "settings": self.settings, "space": self.space,
+            "solved": self.solved, "cost": self.cost, "length": self.length, "raw_length": self.raw_length,
+            "waypoints": int(len(self.path)), "raw_waypoints": int(len(self.raw_path)), "time": self.time,
+            "simplify_time": self.simplify_time, "iterations": self.iterations,
+            "state_checks": self.state_checks, "edge_checks": self.edge_checks, "seed": self.seed,
+            "seeded": self.seeded, "notes": list(self.notes),
+            "cost_history": [[float(t), float(c)] for t, c in self.cost_history],
+        }
