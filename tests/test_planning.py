@@ -27,8 +27,9 @@ def test_every_planner_solves_map1_collision_free(name):
     np.testing.assert_array_equal(res.path[-1], w.query.goal)
     assert res.length <= res.raw_length + 1e-9
     assert res.length >= np.linalg.norm(w.query.goal - w.query.start)
-    assert res.tree_vertices is not None
-    if name != "AORRTC":  # AORRTC's getPlannerData returns an empty graph in OMPL 2.0.1
+    if name == "BITstar":  # its planner data leaks in the 2.0.1 bindings: no tree, and a note says so
+        assert res.tree_vertices is None and any("no tree" in n for n in res.notes)
+    elif name != "AORRTC":  # AORRTC's getPlannerData returns an empty graph in OMPL 2.0.1
         assert len(res.tree_vertices) >= 2 and len(res.tree_edges) >= 1
     assert res.edge_checks > 0
 

@@ -23,6 +23,7 @@ from .registry import PlannerSpec, planner_params
 SPACES = ("r3", "se3")
 OBJECTIVES = ("length", "length+clearance")
 THREADED = ("PRM", "PRMstar")
+NO_TREE = ("BITstar",)
 
 
 class _Counters:
@@ -31,7 +32,7 @@ class _Counters:
     def __init__(self):
         self.states = 0
         self.edges = 0
-        self.error: BaseException | None = None
+        self.error: str | None = None
 
 
 def _r3_state_checker(F, I, counters: _Counters):
@@ -40,7 +41,7 @@ def _r3_state_checker(F, I, counters: _Counters):
         try:
             return point_free(s[0], s[1], s[2], F, I)
         except BaseException as e:  # surfaced as a PlanningError after the solve
-            counters.error = counters.error or e
+            counters.error = counters.error or f"{type(e).__name__}: {e}"  # no traceback: it would pin OMPL objects
             return False
 
     return valid
@@ -55,7 +56,7 @@ def _make_r3_motion_validator(ob, si, F, I, counters: _Counters):
             try:
                 return segment_free(a[0], a[1], a[2], b[0], b[1], b[2], F, I)
             except BaseException as e:
-                counters.error = counters.error or e
+                counters.error = counters.error or f"{type(e).__name__}: {e}"  # no traceback: it would pin OMPL objects
                 return False
 
     return ExactMotionValidator(si)
@@ -73,7 +74,7 @@ def _se3_state_checker(scene: FclScene, counters: _Counters):
             p, q = _se3_pose(s)
             return scene.pose_valid(p, q)
         except BaseException as e:
-            counters.error = counters.error or e
+            counters.error = counters.error or f"{type(e).__name__}: {e}"  # no traceback: it would pin OMPL objects
             return False
 
     return valid
@@ -90,7 +91,7 @@ def _make_se3_motion_validator(ob, si, scene: FclScene, counters: _Counters):
                 pb, qb = _se3_pose(b)
                 return scene.motion_valid(pa, qa, pb, qb)
             except BaseException as e:
-                counters.error = counters.error or e
+                counters.error = counters.error or f"{type(e).__name__}: {e}"  # no traceback: it would pin OMPL objects
                 return False
 
     return SweptMotionValidator(si)
@@ -125,11 +126,26 @@ def seed_ompl(seed: int) -> bool:
     return ou.RNG.getSeed() == int(seed)
 
 
-def solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec: PlannerSpec, *,
+def solve_ompl(*args, **kwargs) -> dict:
+    """Run one OMPL planner from start to goal (m); returns plain data (paths, counts, history, tree).
+
+    Arguments as _solve_ompl. A failure is re-raised only after the failed call's frame (and every OMPL object
+    in it) is gone, so a caught error leaves nothing alive for nanobind to report at exit.
+    """
+    message = None
+    try:
+        return _solve_ompl(*args, **kwargs)
+    except PlanningError as e:
+        message = str(e)
+    gc.collect()
+    raise PlanningError(message)
+
+
+def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec: PlannerSpec, *,
                time_limit: float | None, iterations: int | None, seed: int | None, space: str = "r3",
                objective: str = "length", clearance_weight: float = 0.5, goal_tolerance: float = 0.0,
                want_tree: bool = False, simplify: bool = True, log_level: str = "warn") -> dict:
-    """Run one OMPL planner from start to goal (m); returns plain data (paths, counts, history, tree)."""
+    """The OMPL run itself (see solve_ompl)."""
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
@@ -221,7 +237,7 @@ def solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec:
         raise PlanningError(f"{spec.name} failed inside OMPL: {e}") from None
     elapsed = time.perf_counter() - t0
     if counters.error is not None:
-        raise PlanningError(f"the validity checker raised {type(counters.error).__name__}: {counters.error}")
+        raise PlanningError(f"the validity checker raised {counters.error}")
     status_text = str(status).lower()
     exact = pdef.hasExactSolution()
     approx = pdef.hasApproximateSolution()
@@ -250,30 +266,38 @@ def solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec:
     elif "timeout" in status_text or "not found" in status_text or "unknown" in status_text:
         status_text = "timeout"
     tree_v = tree_e = None
-    if want_tree:
-        pd = ob.PlannerData(si)
-        planner.getPlannerData(pd)
-        nv = pd.numVertices()
-        verts = np.empty((nv, 3))
-        edges = []
-        for i in range(nv):
-            st = pd.getVertex(i).getState()
-            verts[i] = (st[0], st[1], st[2]) if space == "r3" else (st.getX(), st.getY(), st.getZ())
-            for j in pd.getEdges(i):
-                edges.append((i, int(j)))
-        tree_v, tree_e = verts, np.array(edges, dtype=np.int64).reshape(-1, 2)
-        del pd
+    notes = []
+    if want_tree and spec.name in NO_TREE:
+        notes.append(f"{spec.name}: no tree; reading its planner data pins OMPL objects until exit in the 2.0.1 "
+                     "bindings (nanobind then reports leaks)")
+    elif want_tree:
+        tree_v, tree_e = _tree(ob, si, planner, space)
     out = {
         "status": status_text, "raw": raw, "simplified": simplified, "orientations": orient,
         "time": elapsed, "iterations": max(state["it"] - 1, 0), "cost": cost,
         "history": np.array(history, dtype=float).reshape(-1, 2), "state_checks": counters.states,
         "edge_checks": counters.edges, "seeded": seeded, "simplify_time": simplify_time,
-        "tree_vertices": tree_v, "tree_edges": tree_e,
+        "tree_vertices": tree_v, "tree_edges": tree_e, "notes": notes,
     }
     # drop every OMPL object before returning (no cycles, nothing alive at exit)
-    planner = pdef = obj = mv = si = sp = b = ptc = None
+    planner = pdef = obj = ptc = mv = si = sp = b = None
     gc.collect()
     return out
+
+
+def _tree(ob, si, planner, space: str) -> tuple[np.ndarray, np.ndarray]:
+    """The planner's graph: vertices (v, 3) m and edges (e, 2) as vertex indices."""
+    pd = ob.PlannerData(si)
+    planner.getPlannerData(pd)
+    nv = pd.numVertices()
+    verts = np.empty((nv, 3))
+    edges = []
+    for i in range(nv):
+        st = pd.getVertex(i).getState()
+        verts[i] = (st[0], st[1], st[2]) if space == "r3" else (st.getX(), st.getY(), st.getZ())
+        for j in pd.getEdges(i):
+            edges.append((i, int(j)))
+    return verts, np.array(edges, dtype=np.int64).reshape(-1, 2)
 
 
 def _path_array(path, space: str):

@@ -61,7 +61,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
                          space=space, objective=objective, goal_tolerance=cq.query.goal_tolerance,
                          want_tree=tree, simplify=simplify)
     head, tail = cq.start.escape, cq.goal.escape[::-1]
-    notes = tuple(e.describe() for e in (cq.start, cq.goal) if e.repaired)
+    notes = tuple(e.describe() for e in (cq.start, cq.goal) if e.repaired) + tuple(out.get("notes", ()))
     if seed is not None and not out["seeded"]:
         notes += ("OMPL's RNG was already in use in this process, so the seed had no effect; run each "
                   "seeded plan in its own process (the CLI and the benchmark harness do)",)
