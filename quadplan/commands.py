@@ -93,3 +93,117 @@ def register(sub) -> None:
 
 
 __all__ = ["ConfigError", "add_plan_options", "load_stage_inputs", "register", "run_plan_from_args"]
+
+
+def add_traj_options(p: argparse.ArgumentParser) -> None:
+    """Options of the trajectory stage."""
+    p.add_argument("--path", type=Path, help="use this path.csv instead of planning")
+    p.add_argument("--preset", default="default", choices=["default", "report"],
+                   help="formulation preset; 'report' is the founding report's (degree 7, snap, C3, sampled bounds)")
+    p.add_argument("--order", type=int, help="polynomial degree (default 7)")
+    p.add_argument("--minimize", help="derivative to minimise: velocity, acceleration, jerk, snap (default snap)")
+    p.add_argument("--continuity", type=int, help="continuity order at interior waypoints (default 4)")
+    p.add_argument("--solver", default="clarabel", help="QP back end (see `quadplan solvers`)")
+    p.add_argument("--corridor", choices=["bernstein", "sampled", "none"], help="corridor constraint mode")
+    p.add_argument("--waypoints", choices=["fixed", "free"], help="waypoints fixed or free inside the corridor")
+    p.add_argument("--vmax", type=float, default=2.0, help="speed limit in m/s (default 2)")
+    p.add_argument("--amax", type=float, default=2.0, help="acceleration limit in m/s^2 (default 2)")
+    p.add_argument("--qp-limits", action="store_true", help="also put per-axis v/a limits into the QP")
+    p.add_argument("--refine-times", action="store_true", help="redistribute segment times to lower the cost")
+    p.add_argument("--rate", type=float, default=100.0, help="samples.csv rate in Hz (default 100)")
+
+
+def traj_settings_from_args(args):
+    """TrajectorySettings from the CLI options."""
+    from .trajectory import DERIVATIVES, TrajectorySettings, preset
+
+    over = {}
+    if args.order is not None:
+        over["degree"] = args.order
+    if args.minimize is not None:
+        if args.minimize not in DERIVATIVES:
+            raise ConfigError(f"--minimize {args.minimize!r}: use one of {', '.join(DERIVATIVES)}")
+        over["minimize"] = DERIVATIVES[args.minimize]
+    if args.continuity is not None:
+        over["continuity"] = args.continuity
+    if args.corridor is not None:
+        over["corridor"] = args.corridor
+    if args.waypoints is not None:
+        over["waypoints"] = args.waypoints
+    if args.qp_limits:
+        over["vmax"], over["amax"] = args.vmax, args.amax
+    if args.rate is not None and not args.rate > 0:
+        raise ConfigError(f"--rate {args.rate}: must be > 0 Hz")
+    qp = preset(args.preset, **over)
+    solver = "slsqp" if args.preset == "report" and args.solver == "clarabel" and False else args.solver
+    return TrajectorySettings(qp=qp, solver=solver, vmax=args.vmax, amax=args.amax, refine_times=args.refine_times)
+
+
+def write_traj(res, out: Path, rate: float) -> list[Path]:
+    """trajectory.json, samples.csv, corridor.json and traj.json under out."""
+    import json
+
+    out.mkdir(parents=True, exist_ok=True)
+    files = [out / "corridor.json", out / "traj.json"]
+    files[0].write_text(json.dumps(res.corridor.to_dict()) + "\n")
+    files[1].write_text(json.dumps(res.summary(), indent=2, default=float) + "\n")
+    if res.trajectory is not None:
+        res.trajectory.save(out / "trajectory.json")
+        res.trajectory.write_samples_csv(out / "samples.csv", rate)
+        files += [out / "trajectory.json", out / "samples.csv"]
+    return files
+
+
+def _cmd_traj(args) -> int:
+    from .planning.files import read_path_csv
+    from .trajectory import optimise
+
+    world, robot, query = load_stage_inputs(args)
+    settings = traj_settings_from_args(args)
+    head = tail = 0
+    if args.path:
+        path = read_path_csv(args.path)
+    else:
+        pr = run_plan_from_args(args, world, robot, query)
+        if not pr.solved:
+            raise ConfigError(f"planning failed ({pr.status}); give the planner more --time or another --planner")
+        path, head, tail = pr.path, len(pr.start_escape) - 1, len(pr.goal_escape) - 1
+        if args.out:
+            from .planning.files import write_plan
+
+            write_plan(pr, args.out, {"map": world.source})
+    res = optimise(path, world, robot, settings, head=head, tail=tail)
+    text = (f"{settings.solver} on {world.source}: {res.status}, {res.corridor.n_boxes} pieces, "
+            + (f"duration {res.trajectory.duration:.2f} s, cost {res.cost:.4g}, max violation "
+               f"{res.max_violation_mm:.3g} mm, max speed {res.max_speed:.3f} m/s, max acc "
+               f"{res.max_acceleration:.3f} m/s^2, solver {1e3 * res.solve_time:.1f} ms, modelling "
+               f"{1e3 * res.model_time:.1f} ms" if res.ok else "no trajectory"))
+    for a in res.attempts:
+        text += f"\n  {a}"
+    if args.out:
+        files = write_traj(res, args.out, args.rate)
+        text += f"\nwrote {', '.join(str(f) for f in files)}"
+    _print_summary(args, text, res.summary())
+    return 0 if res.ok else 1
+
+
+def _cmd_solvers(args) -> int:
+    from .trajectory import solver_names
+
+    print("\n".join(solver_names()))
+    return 0
+
+
+_register_plan = register
+
+
+def register(sub) -> None:  # noqa: F811
+    """Add the stage subcommands to the `quadplan` parser."""
+    _register_plan(sub)
+    p = sub.add_parser("solvers", help="list the trajectory QP back ends")
+    p.set_defaults(func=_cmd_solvers)
+    p = sub.add_parser("traj", help="plan, then optimise a minimum-snap (or other) trajectory")
+    p.add_argument("map", help="world file (.txt or .json)")
+    add_plan_options(p)
+    add_traj_options(p)
+    p.set_defaults(func=_cmd_traj)

@@ -17,7 +17,8 @@ import numpy as np
 
 from ..errors import PlanningError
 from ..world.fcl_scene import FclScene
-from ..world.geometry import ExactChecker, point_clearance, point_free, segment_free
+from ..world.geometry import ExactChecker, make_checker, point_clearance, point_free, segment_free
+from ..world.model import World
 from .registry import PlannerSpec, planner_params
 
 SPACES = ("r3", "se3")
@@ -144,8 +145,10 @@ def solve_ompl(*args, **kwargs) -> dict:
 def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec: PlannerSpec, *,
                time_limit: float | None, iterations: int | None, seed: int | None, space: str = "r3",
                objective: str = "length", clearance_weight: float = 0.5, goal_tolerance: float = 0.0,
-               want_tree: bool = False, simplify: bool = True, log_level: str = "warn") -> dict:
-    """The OMPL run itself (see solve_ompl)."""
+               want_tree: bool = False, simplify: bool = True, log_level: str = "warn",
+               always_valid: bool = False) -> dict:
+    """The OMPL run itself (see solve_ompl). always_valid: every state and motion is valid (a benchmark
+    baseline measuring the planner alone, with the same Python call overhead)."""
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
@@ -171,6 +174,10 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
     sp.setBounds(b)
     si = ob.SpaceInformation(sp)
     F, I = checker.F, checker.I
+    if always_valid:  # the same kernels on an empty world with unbounded free space: everything is valid
+        empty = World(world.bounds_lo, world.bounds_hi, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
+        free = make_checker(empty, checker.robot, bounds_shrink=-1e9)
+        F, I = free.F, free.I
     if space == "r3":
         si.setStateValidityChecker(_r3_state_checker(F, I, counters))
         mv = _make_r3_motion_validator(ob, si, F, I, counters)

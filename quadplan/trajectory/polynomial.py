@@ -1,0 +1,178 @@
+"""Piecewise polynomial trajectories on normalised time per segment (Bernstein or monomial basis)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from math import comb
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import QuadplanError
+from .bernstein import basis, difference_matrix
+
+BASES = ("bernstein", "monomial")
+
+
+def _monomial_derivative(a: np.ndarray, k: int) -> np.ndarray:
+    """Coefficients (..., n+1-k, 3) of the k-th s-derivative of sum a_i s^i."""
+    n = a.shape[-2] - 1
+    if k > n:
+        return np.zeros((*a.shape[:-2], 1, a.shape[-1]))
+    f = np.array([np.prod(np.arange(i - k + 1, i + 1)) for i in range(k, n + 1)], dtype=float)
+    return a[..., k:, :] * f[:, None]
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """durations (N,) s; coefficients (N, n+1, 3): Bernstein control points (m) or monomial coefficients of
+    q(s) = sum a_i s^i on s = (t - t_i) / T_i in [0, 1]. evaluate(t, k) gives the k-th time derivative."""
+
+    durations: np.ndarray
+    coefficients: np.ndarray
+    basis: str = "bernstein"
+
+    def __post_init__(self):
+        d = np.array(self.durations, dtype=float).reshape(-1)
+        c = np.array(self.coefficients, dtype=float)
+        if c.ndim != 3 or c.shape[0] != len(d) or c.shape[2] != 3:
+            raise ValueError(f"coefficients must be (N, n+1, 3) with N = {len(d)}, got {c.shape}")
+        if self.basis not in BASES:
+            raise ValueError(f"basis must be one of {BASES}")
+        if np.any(d <= 0) or not np.all(np.isfinite(d)):
+            raise ValueError("durations must be finite and > 0")
+        d.setflags(write=False)
+        c.setflags(write=False)
+        object.__setattr__(self, "durations", d)
+        object.__setattr__(self, "coefficients", c)
+
+    @property
+    def degree(self) -> int:
+        """Polynomial degree n."""
+        return self.coefficients.shape[1] - 1
+
+    @property
+    def n_segments(self) -> int:
+        """Number of pieces N."""
+        return len(self.durations)
+
+    @property
+    def duration(self) -> float:
+        """Total duration (s)."""
+        return float(np.sum(self.durations))
+
+    @property
+    def breaks(self) -> np.ndarray:
+        """Segment start times (N+1,) s, from 0 to the total duration."""
+        return np.concatenate([[0.0], np.cumsum(self.durations)])
+
+    def locate(self, t) -> tuple[np.ndarray, np.ndarray]:
+        """Segment index and normalised time s for times t (clipped to [0, duration])."""
+        t = np.clip(np.asarray(t, float).reshape(-1), 0.0, self.duration)
+        b = self.breaks
+        i = np.clip(np.searchsorted(b, t, side="right") - 1, 0, self.n_segments - 1)
+        s = np.clip((t - b[i]) / self.durations[i], 0.0, 1.0)
+        return i, s
+
+    def segment_derivative(self, k: int) -> np.ndarray:
+        """Coefficients of the k-th *s*-derivative per segment, in this trajectory's basis (N, n+1-k, 3)."""
+        if self.basis == "bernstein":
+            if k > self.degree:
+                return np.zeros((self.n_segments, 1, 3))
+            return np.einsum("ij,njd->nid", difference_matrix(self.degree, k), self.coefficients)
+        return _monomial_derivative(self.coefficients, k)
+
+    def evaluate(self, t, derivative: int = 0) -> np.ndarray:
+        """Position (derivative 0) or its derivative-th time derivative at times t: (len(t), 3), SI units."""
+        i, s = self.locate(t)
+        c = self.segment_derivative(derivative)
+        m = c.shape[1] - 1
+        if self.basis == "bernstein":
+            B = basis(m, s)
+            val = np.einsum("tj,tjd->td", B, c[i])
+        else:
+            P = s[:, None] ** np.arange(m + 1)
+            val = np.einsum("tj,tjd->td", P, c[i])
+        return val / self.durations[i, None] ** derivative
+
+    def segment_values(self, k: int, s: float) -> np.ndarray:
+        """The k-th time derivative at normalised time s of every segment: (N, 3)."""
+        i = np.arange(self.n_segments)
+        c = self.segment_derivative(k)
+        m = c.shape[1] - 1
+        B = basis(m, np.full(self.n_segments, s)) if self.basis == "bernstein" else \
+            np.full(self.n_segments, s)[:, None] ** np.arange(m + 1)
+        return np.einsum("tj,tjd->td", B, c[i]) / self.durations[:, None] ** k
+
+    def continuity_residuals(self, up_to: int, relative: bool = True) -> np.ndarray:
+        """Max jump of the 0..up_to-th time derivatives at interior waypoints: (up_to+1,). relative=True
+        divides each by max(1, the largest magnitude of that derivative at the joints)."""
+        if self.n_segments < 2:
+            return np.zeros(up_to + 1)
+        out = []
+        for k in range(up_to + 1):
+            left = self.segment_values(k, 1.0)[:-1]
+            right = self.segment_values(k, 0.0)[1:]
+            jump = float(np.max(np.abs(left - right)))
+            scale = max(1.0, float(np.max(np.abs(left))), float(np.max(np.abs(right)))) if relative else 1.0
+            out.append(jump / scale)
+        return np.array(out)
+
+    def control_points(self) -> np.ndarray:
+        """Bernstein control points (N, n+1, 3) (converted from monomial if needed)."""
+        if self.basis == "bernstein":
+            return np.array(self.coefficients)
+        n = self.degree
+        # monomial -> Bernstein: c_j = sum_{i<=j} C(j,i)/C(n,i) a_i
+        T = np.array([[comb(j, i) / comb(n, i) if i <= j else 0.0 for i in range(n + 1)] for j in range(n + 1)])
+        return np.einsum("ji,nid->njd", T, self.coefficients)
+
+    def scaled(self, factor: float) -> Trajectory:
+        """The same curve flown factor times slower (durations x factor; velocities / factor)."""
+        return Trajectory(self.durations * factor, self.coefficients, self.basis)
+
+    def to_dict(self) -> dict:
+        """JSON-ready form."""
+        return {"basis": self.basis, "order": self.degree, "durations": self.durations.tolist(),
+                "coefficients": self.coefficients.tolist()}
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "<dict>") -> Trajectory:
+        """Inverse of to_dict; bad content raises a QuadplanError naming the source."""
+        try:
+            return cls(np.array(data["durations"], float), np.array(data["coefficients"], float),
+                       data.get("basis", "bernstein"))
+        except (KeyError, TypeError, ValueError) as e:
+            raise QuadplanError(f"{source}: not a trajectory file ({e}); expected keys durations, "
+                                "coefficients, basis") from None
+
+    def save(self, path: Path) -> None:
+        """Write trajectory.json."""
+        Path(path).write_text(json.dumps(self.to_dict()) + "\n")
+
+    @classmethod
+    def load(cls, path: Path) -> Trajectory:
+        """Read trajectory.json."""
+        try:
+            data = json.loads(Path(path).read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise QuadplanError(f"{path}: cannot read a trajectory ({e})") from None
+        return cls.from_dict(data, str(path))
+
+    def sample(self, rate: float) -> tuple[np.ndarray, np.ndarray]:
+        """Times (m,) at `rate` Hz (end included) and a table (m, 15): position, velocity, acceleration,
+        jerk, snap."""
+        if not rate > 0:
+            raise QuadplanError(f"--rate {rate}: must be > 0 Hz")
+        t = np.arange(0.0, self.duration, 1.0 / rate)
+        t = np.append(t, self.duration)
+        cols = [self.evaluate(t, k) for k in range(5)]
+        return t, np.hstack(cols)
+
+    def write_samples_csv(self, path: Path, rate: float) -> None:
+        """samples.csv: t and position, velocity, acceleration, jerk, snap (m, s)."""
+        t, table = self.sample(rate)
+        names = ["t"] + [f"{q}_{a}" for q in ("x", "v", "a", "j", "s") for a in "xyz"]
+        np.savetxt(path, np.hstack([t[:, None], table]), delimiter=",", header=",".join(names), comments="",
+                   fmt="%.10g")

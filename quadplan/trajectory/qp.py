@@ -1,0 +1,290 @@
+"""The minimum-derivative QP, assembled once per structure and independent of any solver.
+
+Unknowns: the Bernstein control points of every piece, X (N (n+1), 3), one column per axis (the axes only
+share the matrices). With piece durations T_i, waypoints w, corridor boxes and limits as *parameters*:
+
+    minimise   sum_i  w_i || L c_i ||^2               w_i = T_i^(1-2r) / max_j T_j^(1-2r),  L^T L = H_r
+    subject to A_C X + diag(a) A_L X + diag(b) A_R X = B          (ends, waypoints, C^k continuity)
+               lo <= G X <= hi                                    (corridor, boundary, v/a limits)
+
+Continuity of the j-th derivative at joint i is E1_j c_i / T_i^j = E0_j c_{i+1} / T_{i+1}^j, written with
+rho = T_i / T_{i+1} as a E1_j c_i - b E0_j c_{i+1} = 0, a = 1/max(1, rho^j), b = rho^j a (rows stay O(1)).
+QPStructure holds what does not depend on the numbers (the constant sparse matrices); qp_numbers() fills
+in the parameter values for one instance. Back ends (solvers.py) take both.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import ConfigError
+from .bernstein import basis, cost_factor, derivative_at_ends, difference_matrix, falling
+
+DERIVATIVES = {"velocity": 1, "acceleration": 2, "jerk": 3, "snap": 4, "crackle": 5}
+CORRIDOR_MODES = ("bernstein", "sampled", "none")
+WAYPOINT_MODES = ("fixed", "free")
+
+
+@dataclass(frozen=True)
+class QPSettings:
+    """The formulation. degree n, minimised derivative r, continuity order k at interior waypoints, end
+    derivatives set to zero (None: velocity, acceleration, and jerk where the degree allows), waypoint mode,
+    corridor mode, samples per piece for sampled constraints, and optional per-axis limits in the QP (m/s,
+    m/s^2) on the derivative control points."""
+
+    degree: int = 7
+    minimize: int = 4
+    continuity: int | None = None
+    waypoints: str = "fixed"
+    corridor: str = "bernstein"
+    samples: int = 25
+    end_derivatives: int | None = None
+    vmax: float | None = None
+    amax: float | None = None
+    preset: str = "default"
+
+    def __post_init__(self):
+        if self.continuity is None:  # C4 for degree >= 7, fewer below (degree 5 with C4 has no freedom left)
+            object.__setattr__(self, "continuity", max(1, min(4, self.degree - 3)))
+        n, r, k = self.degree, self.minimize, self.continuity
+        if n < 1 or r < 1 or k < 0:
+            raise ConfigError(f"degree {n}, minimised derivative {r}, continuity {k}: must be >= 1, >= 1, >= 0")
+        if r > n:
+            raise ConfigError(f"cannot minimise derivative {r} of a degree-{n} polynomial (it is zero); "
+                              f"use --order >= {r}")
+        if k > n - 1:
+            raise ConfigError(f"continuity C{k} needs degree >= {k + 1}; got --order {n}")
+        if self.waypoints not in WAYPOINT_MODES:
+            raise ConfigError(f"--waypoints {self.waypoints!r}: use one of {', '.join(WAYPOINT_MODES)}")
+        if self.corridor not in CORRIDOR_MODES:
+            raise ConfigError(f"--corridor {self.corridor!r}: use one of {', '.join(CORRIDOR_MODES)}")
+        if self.samples < 2:
+            raise ConfigError(f"samples per segment {self.samples}: must be >= 2")
+        e = self.ends
+        if 2 * (e + 1) > n + 1:
+            raise ConfigError(f"degree {n} cannot take {e} zero end derivatives at both ends; lower them")
+        for name, v in (("vmax", self.vmax), ("amax", self.amax)):
+            if v is not None and not v > 0:
+                raise ConfigError(f"{name} {v}: must be > 0")
+
+    @property
+    def ends(self) -> int:
+        """Number of derivatives fixed to zero at each end (rest to rest)."""
+        if self.end_derivatives is not None:
+            return self.end_derivatives
+        return 3 if self.degree >= 7 else 2
+
+
+def preset(name: str, **overrides) -> QPSettings:
+    """Named formulations: 'default' (degree 7, snap, C4, Bernstein corridor) and 'report' (the founding
+    report: degree 7, snap, C3, fixed waypoints, zero v and a at the ends, boundary at 25 samples)."""
+    if name == "default":
+        return replace(QPSettings(), **overrides)
+    if name == "report":
+        base = QPSettings(degree=7, minimize=4, continuity=3, waypoints="fixed", corridor="none", samples=25,
+                          end_derivatives=2, preset="report")
+        return replace(base, **overrides)
+    raise ConfigError(f"unknown preset {name!r}; use 'default' or 'report'")
+
+
+@dataclass(frozen=True, eq=False)
+class QPStructure:
+    """Constant matrices for N pieces under one QPSettings. Row groups are recorded so numbers can be
+    filled in without rebuilding anything."""
+
+    settings: QPSettings
+    n_pieces: int
+    L: sp.csr_matrix  # (N (n+1-r), nx)
+    cost_rows: np.ndarray  # piece of each cost row
+    A_C: sp.csr_matrix
+    A_L: sp.csr_matrix
+    A_R: sp.csr_matrix
+    eq_kind: np.ndarray  # 0 zero rhs, 1 waypoint (eq_ref = waypoint index), 2 continuity (eq_ref = joint, eq_ord)
+    eq_ref: np.ndarray
+    eq_ord: np.ndarray
+    G: sp.csr_matrix
+    in_kind: np.ndarray  # 0 corridor box of piece in_ref, 1 free bounds, 2 velocity of piece, 3 acceleration
+    in_ref: np.ndarray
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def n_vars(self) -> int:
+        """Unknowns per axis."""
+        return self.n_pieces * (self.settings.degree + 1)
+
+
+def build_structure(settings: QPSettings, n_pieces: int, *, with_inequalities: bool = True,
+                    free_joints: tuple[bool, ...] | None = None) -> QPStructure:
+    """Assemble the constant matrices for N pieces. free_joints (N-1,): interior joints whose position is free
+    whatever the waypoint mode (points the corridor inserted, not the path's own waypoints)."""
+    s = settings
+    free_joints = tuple(free_joints) if free_joints is not None else (False,) * max(n_pieces - 1, 0)
+    n, r, k, N = s.degree, s.minimize, s.continuity, n_pieces
+    m = n + 1
+    nx = N * m
+
+    def var(i, j):
+        return i * m + j
+
+    Lp = cost_factor(n, r)
+    L = sp.block_diag([Lp] * N, format="csr")
+    cost_rows = np.repeat(np.arange(N), Lp.shape[0])
+
+    C_rows, L_rows, R_rows = [], [], []  # (row, col, val)
+    kind, ref, order = [], [], []
+    row = 0
+
+    def add(entries, target):
+        for col, val in entries:
+            target.append((row, col, val))
+
+    # start: position and zero derivatives; Bernstein: the j-th derivative at s=0 uses c_0..c_j
+    add([(var(0, 0), 1.0)], C_rows)
+    kind.append(1)
+    ref.append(0)
+    order.append(0)
+    row += 1
+    for j in range(1, s.ends + 1):
+        e0, _ = derivative_at_ends(n, j)
+        add([(var(0, q), e0[q] / falling(n, j)) for q in range(j + 1)], C_rows)
+        kind.append(0)
+        ref.append(0)
+        order.append(j)
+        row += 1
+    for i in range(N - 1):  # interior joints between piece i and i+1
+        if s.waypoints == "fixed" and not free_joints[i]:
+            for piece, q in ((i, n), (i + 1, 0)):
+                add([(var(piece, q), 1.0)], C_rows)
+                kind.append(1)
+                ref.append(i + 1)
+                order.append(0)
+                row += 1
+        else:  # free waypoint: C0 only, position free inside both boxes
+            add([(var(i, n), 1.0), (var(i + 1, 0), -1.0)], C_rows)
+            kind.append(0)
+            ref.append(i + 1)
+            order.append(0)
+            row += 1
+        for j in range(1, k + 1):
+            e0, e1 = derivative_at_ends(n, j)
+            f = falling(n, j)
+            add([(var(i, q), e1[q] / f) for q in range(n - j, m)], L_rows)
+            add([(var(i + 1, q), -e0[q] / f) for q in range(j + 1)], R_rows)
+            kind.append(2)
+            ref.append(i)
+            order.append(j)
+            row += 1
+    add([(var(N - 1, n), 1.0)], C_rows)
+    kind.append(1)
+    ref.append(N)
+    order.append(0)
+    row += 1
+    for j in range(1, s.ends + 1):
+        _, e1 = derivative_at_ends(n, j)
+        add([(var(N - 1, q), e1[q] / falling(n, j)) for q in range(n - j, m)], C_rows)
+        kind.append(0)
+        ref.append(N)
+        order.append(j)
+        row += 1
+
+    def mat(entries):
+        if not entries:
+            return sp.csr_matrix((row, nx))
+        r_, c_, v_ = zip(*entries, strict=True)
+        return sp.csr_matrix((v_, (r_, c_)), shape=(row, nx))
+
+    A_C, A_L, A_R = mat(C_rows), mat(L_rows), mat(R_rows)
+
+    blocks, in_kind, in_ref = [], [], []
+    if with_inequalities:
+        if s.corridor == "bernstein":
+            blocks.append(sp.identity(nx, format="csr"))
+            in_kind += [0] * nx
+            in_ref += list(np.repeat(np.arange(N), m))
+        else:
+            Bs = basis(n, np.linspace(0, 1, s.samples))
+            blocks.append(sp.block_diag([sp.csr_matrix(Bs)] * N, format="csr"))
+            in_kind += [0] * (N * s.samples)  # mode none: the pieces' boxes are the free bounds
+            in_ref += list(np.repeat(np.arange(N), s.samples))
+        if s.vmax is not None:
+            D1 = difference_matrix(n, 1) / n
+            blocks.append(sp.block_diag([sp.csr_matrix(D1)] * N, format="csr"))
+            in_kind += [2] * (N * D1.shape[0])
+            in_ref += list(np.repeat(np.arange(N), D1.shape[0]))
+        if s.amax is not None:
+            D2 = difference_matrix(n, 2) / (n * (n - 1))
+            blocks.append(sp.block_diag([sp.csr_matrix(D2)] * N, format="csr"))
+            in_kind += [3] * (N * D2.shape[0])
+            in_ref += list(np.repeat(np.arange(N), D2.shape[0]))
+    G = sp.vstack(blocks, format="csr") if blocks else sp.csr_matrix((0, nx))
+    return QPStructure(s, N, L, cost_rows, A_C, A_L, A_R, np.array(kind), np.array(ref), np.array(order), G,
+                       np.array(in_kind, dtype=int), np.array(in_ref, dtype=int), {"free_joints": free_joints})
+
+
+@dataclass(frozen=True, eq=False)
+class QPNumbers:
+    """Parameter values for one instance: cost row weights (sqrt), continuity scalings a, b, right-hand
+    side B (m_eq, 3), inequality bounds lo, hi (m_in, 3), and the cost scale to undo."""
+
+    sqrt_w: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    B: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    cost_scale: float
+
+
+def qp_numbers(st: QPStructure, durations: np.ndarray, waypoints: np.ndarray, box_lo: np.ndarray | None,
+               box_hi: np.ndarray | None, free_lo: np.ndarray, free_hi: np.ndarray) -> QPNumbers:
+    """Fill the parameters: durations (N,) s, waypoints (N+1, 3) m, boxes (N, 3) m, free bounds (3,) m."""
+    s = st.settings
+    T = np.asarray(durations, float)
+    r = s.minimize
+    w = T ** (1.0 - 2 * r)
+    scale = float(w.max())
+    sqrt_w = np.sqrt(w / scale)[st.cost_rows]
+    m_eq = len(st.eq_kind)
+    a = np.zeros(m_eq)
+    b = np.zeros(m_eq)
+    cont = st.eq_kind == 2
+    if np.any(cont):
+        i = st.eq_ref[cont]
+        j = st.eq_ord[cont]
+        rho = (T[i] / T[i + 1]) ** j
+        a[cont] = 1.0 / np.maximum(1.0, rho)
+        b[cont] = rho * a[cont]
+    B = np.zeros((m_eq, 3))
+    wp = st.eq_kind == 1
+    B[wp] = np.asarray(waypoints, float)[st.eq_ref[wp]]
+    m_in = len(st.in_kind)
+    lo = np.full((m_in, 3), -np.inf)
+    hi = np.full((m_in, 3), np.inf)
+    for kind in (0, 1, 2, 3):
+        sel = st.in_kind == kind
+        if not np.any(sel):
+            continue
+        piece = st.in_ref[sel]
+        if kind == 0:
+            lo[sel], hi[sel] = box_lo[piece], box_hi[piece]
+        elif kind == 1:
+            lo[sel], hi[sel] = free_lo, free_hi
+        elif kind == 2:
+            v = (s.vmax * T[piece])[:, None]
+            lo[sel], hi[sel] = -v, v
+        else:
+            v = (s.amax * T[piece] ** 2)[:, None]
+            lo[sel], hi[sel] = -v, v
+    return QPNumbers(sqrt_w, a, b, B, lo, hi, scale)
+
+
+def standard_form(st: QPStructure, num: QPNumbers):
+    """Per-axis matrices: P (nx, nx) for 1/2 x'Px, A_eq (m_eq, nx), and G (m_in, nx) with num's bounds."""
+    W = sp.diags(num.sqrt_w)
+    WL = W @ st.L
+    P = 2.0 * (WL.T @ WL)
+    A = st.A_C + sp.diags(num.a) @ st.A_L + sp.diags(num.b) @ st.A_R
+    return P.tocsc(), A.tocsr(), st.G

@@ -1,0 +1,288 @@
+"""QP back ends by name. Each takes the same QPStructure + QPNumbers and returns control points X (nx, 3).
+
+- cvxpy back ends (clarabel, osqp, scs, ecos, piqp, proxqp, daqp, highs): the problem is built once per
+  structure with cvxpy Parameters (DPP), so re-solving only loads numbers; no re-canonicalisation.
+- clarabel-direct: the same matrices straight to Clarabel's own API (one solve for the three axes).
+- kkt: the equality-only optimum in closed form (one sparse LU of the KKT matrix, three right-hand sides).
+- slsqp: SciPy SLSQP from the kkt solution, per axis (the founding report's method).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import ConfigError
+from .qp import QPNumbers, QPStructure, standard_form
+
+CVXPY_SOLVERS = {  # our name -> (cvxpy name, options)
+    "clarabel": ("CLARABEL", {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9}),
+    "osqp": ("OSQP", {"eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True, "max_iter": 400000}),
+    "scs": ("SCS", {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 200000}),
+    "ecos": ("ECOS", {"abstol": 1e-9, "reltol": 1e-9, "feastol": 1e-9}),
+    "piqp": ("PIQP", {"max_iter": 2000}),
+    "proxqp": ("PROXQP", {"eps_abs": 1e-9}),
+    "daqp": ("DAQP", {}),
+    "highs": ("HIGHS", {}),
+}
+DIRECT = ("clarabel-direct", "kkt", "slsqp")
+OTHER = ("quintic",)  # the report's per-segment quintic: not a QP back end, handled by optimise()
+
+
+def solver_names() -> tuple[str, ...]:
+    """Every back-end name (cvxpy ones only if cvxpy has them installed)."""
+    import cvxpy as cp
+
+    have = set(cp.installed_solvers())
+    return tuple(n for n, (c, _) in CVXPY_SOLVERS.items() if c in have) + DIRECT + OTHER
+
+
+def check_solver(name: str) -> str:
+    """Validate a back-end name (an unknown one lists the known ones)."""
+    names = solver_names()
+    if name not in names:
+        raise ConfigError(f"unknown solver {name!r}; known solvers: {', '.join(names)}")
+    return name
+
+
+@dataclass
+class SolveOutput:
+    """X (nx, 3) or None, status text, iterations, solver time and modelling time (s)."""
+
+    X: np.ndarray | None
+    status: str
+    iterations: int
+    solve_time: float
+    model_time: float
+
+
+class CvxpyModel:
+    """The QP posed once in cvxpy with Parameters for one structure; reused for every instance of it."""
+
+    def __init__(self, st: QPStructure):
+        import cvxpy as cp
+
+        t0 = time.perf_counter()
+        nx = st.n_vars
+        m_eq = st.A_C.shape[0]
+        m_in = st.G.shape[0]
+        self.X = cp.Variable((nx, 3))
+        self.sqrt_w = cp.Parameter((st.L.shape[0], 3), nonneg=True)
+        self.a = cp.Parameter((m_eq, 3))
+        self.b = cp.Parameter((m_eq, 3))
+        self.B = cp.Parameter((m_eq, 3))
+        # factored cost: Y = W L X, minimise ||Y||^2 (P = 2 I on Y). Handing QP solvers P = L'W^2 L instead
+        # makes OSQP, PIQP and HiGHS stall on the ill-conditioned Gram matrix.
+        self.Y = cp.Variable((st.L.shape[0], 3))
+        cost = cp.sum_squares(self.Y)
+        eq = st.A_C @ self.X + cp.multiply(self.a, st.A_L @ self.X) + cp.multiply(self.b, st.A_R @ self.X)
+        cons = [self.Y == cp.multiply(self.sqrt_w, st.L @ self.X), eq == self.B]
+        self.lo = self.hi = None
+        if m_in:
+            self.lo = cp.Parameter((m_in, 3))
+            self.hi = cp.Parameter((m_in, 3))
+            GX = st.G @ self.X
+            cons += [GX >= self.lo, GX <= self.hi]
+        self.problem = cp.Problem(cp.Minimize(cost), cons)
+        assert self.problem.is_dcp(dpp=True)
+        self.build_time = time.perf_counter() - t0
+        self.compiled: set[str] = set()
+
+    def load(self, num: QPNumbers) -> None:
+        """Set the parameter values of one instance."""
+        self.sqrt_w.value = np.repeat(num.sqrt_w[:, None], 3, axis=1)
+        self.a.value = np.repeat(num.a[:, None], 3, axis=1)
+        self.b.value = np.repeat(num.b[:, None], 3, axis=1)
+        self.B.value = num.B
+        if self.lo is not None:
+            # cvxpy parameters must be finite: unbounded sides become a huge bound
+            self.lo.value = np.where(np.isfinite(num.lo), num.lo, -1e9)
+            self.hi.value = np.where(np.isfinite(num.hi), num.hi, 1e9)
+
+    def solve(self, solver: str) -> SolveOutput:
+        """Solve with a cvxpy back end; model_time is the wall time outside the solver itself."""
+        import cvxpy as cp
+
+        cv_name, opts = CVXPY_SOLVERS[solver]
+        t0 = time.perf_counter()
+        try:
+            self.problem.solve(solver=cv_name, warm_start=False, **opts)
+            status = str(self.problem.status)
+        except cp.error.SolverError as e:
+            status = f"solver error: {str(e).splitlines()[0][:120]}"
+        wall = time.perf_counter() - t0
+        stats = self.problem.solver_stats
+        st_time = stats.solve_time if stats is not None and stats.solve_time is not None else wall
+        iters = stats.num_iters if stats is not None and stats.num_iters is not None else -1
+        X = self.X.value if status in ("optimal", "optimal_inaccurate") else None
+        if solver not in self.compiled:  # the first solve of a structure also compiles it: count it as modelling
+            self.compiled.add(solver)
+        return SolveOutput(None if X is None else np.array(X), status, int(iters), float(st_time),
+                           max(0.0, wall - float(st_time)))
+
+
+class ModelCache:
+    """Compiled models keyed by (settings, N): hold one to re-solve many instances without re-modelling."""
+
+    def __init__(self):
+        self._structures: dict = {}
+        self._cvxpy: dict = {}
+
+    def structure(self, settings, n: int, with_inequalities: bool = True, free_joints=None) -> QPStructure:
+        """The QPStructure for these settings, piece count and free joints (built on first use)."""
+        from .qp import build_structure
+
+        free_joints = tuple(bool(f) for f in free_joints) if free_joints is not None else None
+        key = (settings, n, with_inequalities, free_joints)
+        if key not in self._structures:
+            self._structures[key] = build_structure(settings, n, with_inequalities=with_inequalities,
+                                                    free_joints=free_joints)
+        return self._structures[key]
+
+    def cvxpy(self, st: QPStructure) -> CvxpyModel:
+        """The cvxpy model of a structure (built on first use)."""
+        key = (st.settings, st.n_pieces, st.G.shape[0], st.extra.get("free_joints"))
+        if key not in self._cvxpy:
+            self._cvxpy[key] = CvxpyModel(st)
+        return self._cvxpy[key]
+
+
+def solve_qp(solver: str, st: QPStructure, num: QPNumbers, cache: ModelCache) -> SolveOutput:
+    """Solve one QP instance with the named back end."""
+    if solver in CVXPY_SOLVERS:
+        t0 = time.perf_counter()
+        model = cache.cvxpy(st)
+        model.load(num)
+        load_time = time.perf_counter() - t0
+        out = model.solve(solver)
+        out.model_time += load_time
+        return out
+    if solver == "clarabel-direct":
+        return _clarabel_direct(st, num)
+    if solver == "kkt":
+        return _kkt(st, num)
+    if solver == "slsqp":
+        return _slsqp(st, num)
+    raise ConfigError(f"unknown solver {solver!r}; known solvers: {', '.join(solver_names())}")
+
+
+def _clarabel_direct(st: QPStructure, num: QPNumbers) -> SolveOutput:
+    """Clarabel's own API on the factored form: unknowns [x; y] with y = W L x and cost ||y||^2 (what cvxpy
+    also hands Clarabel for a sum of squares; far better conditioned than x' L'W^2L x)."""
+    import clarabel
+
+    t0 = time.perf_counter()
+    _, A, G = standard_form(st, num)
+    WL = (sp.diags(num.sqrt_w) @ st.L).tocsr()
+    I3 = sp.identity(3, format="csc")
+    nx, ny = st.n_vars, WL.shape[0]
+    n = 3 * (nx + ny)
+    P = sp.block_diag([sp.csc_matrix((3 * nx, 3 * nx)), 2.0 * sp.identity(3 * ny)], format="csc")
+
+    def lift(M):  # a per-axis matrix on x -> the same on [x (3 axes); y]
+        return sp.hstack([sp.kron(I3, M), sp.csc_matrix((3 * M.shape[0], 3 * ny))], format="csc")
+
+    blocks = [sp.hstack([sp.kron(I3, WL), -sp.identity(3 * ny)], format="csc"), lift(A)]
+    rhs = [np.zeros(3 * ny), num.B.T.reshape(-1)]
+    cones = [clarabel.ZeroConeT(3 * ny + 3 * A.shape[0])]
+    if G.shape[0]:
+        G3 = lift(G).tocsr()
+        hi = num.hi.T.reshape(-1)
+        lo = num.lo.T.reshape(-1)
+        up, dn = np.isfinite(hi), np.isfinite(lo)
+        blocks += [G3[up], -G3[dn]]
+        rhs += [hi[up], -lo[dn]]
+        cones.append(clarabel.NonnegativeConeT(int(up.sum() + dn.sum())))
+    Aall = sp.vstack(blocks, format="csc")
+    ball = np.concatenate(rhs)
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-9
+    model_time = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    solver = clarabel.DefaultSolver(sp.triu(P, format="csc"), np.zeros(n), Aall, ball, cones, settings)
+    sol = solver.solve()
+    solve_time = time.perf_counter() - t1
+    status = str(sol.status)
+    ok = status in ("Solved", "AlmostSolved")
+    X = np.array(sol.x)[: 3 * nx].reshape(3, -1).T if ok else None
+    return SolveOutput(X, "optimal" if status == "Solved" else status.lower(), int(sol.iterations), solve_time,
+                       model_time)
+
+
+def _kkt(st: QPStructure, num: QPNumbers) -> SolveOutput:
+    from scipy.sparse.linalg import splu
+
+    if st.settings.waypoints != "fixed":
+        raise ConfigError("the kkt back end solves the equality-only problem: it needs --waypoints fixed")
+    t0 = time.perf_counter()
+    P, A, _ = standard_form(st, num)
+    nx, m = P.shape[0], A.shape[0]
+    K = sp.bmat([[P, A.T], [A, None]], format="csc")
+    rhs = np.vstack([np.zeros((nx, 3)), num.B])
+    model_time = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    try:
+        lu = splu(K)
+        sol = lu.solve(rhs)
+        status = "optimal" if np.all(np.isfinite(sol)) else "singular"
+    except RuntimeError as e:
+        return SolveOutput(None, f"singular KKT system ({e}); the formulation leaves the optimum undefined",
+                           0, time.perf_counter() - t1, model_time)
+    solve_time = time.perf_counter() - t1
+    del m
+    return SolveOutput(sol[:nx] if status == "optimal" else None, status, 1, solve_time, model_time)
+
+
+def _slsqp(st: QPStructure, num: QPNumbers) -> SolveOutput:
+    """SciPy SLSQP from the kkt optimum, per axis, on the equality constraints' null space: x = x0 + Z z with
+    x0 the kkt solution, so z = 0 is the report's initial guess and only the inequalities remain."""
+    from scipy.linalg import null_space
+    from scipy.optimize import minimize
+
+    t0 = time.perf_counter()
+    _, A, G = standard_form(st, num)
+    WL = (sp.diags(num.sqrt_w) @ st.L).toarray()
+    Ad, Gd = A.toarray(), G.toarray()
+    if st.settings.waypoints == "fixed":
+        init = _kkt(st, num).X
+    else:
+        init = np.linalg.lstsq(Ad, num.B, rcond=None)[0]
+    Z = null_space(Ad)
+    WLZ, GZ = WL @ Z, Gd @ Z
+    model_time = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    X = np.zeros((st.n_vars, 3))
+    iters, status = 0, "optimal"
+    for ax in range(3):
+        x0 = init[:, ax]
+        r0, g0 = WL @ x0, Gd @ x0
+        lo, hi = num.lo[:, ax], num.hi[:, ax]
+        up, dn = np.isfinite(hi), np.isfinite(lo)
+        cons = []
+        if up.any() or dn.any():
+            Gi = np.vstack([-GZ[up], GZ[dn]])
+            hb = np.concatenate([hi[up] - g0[up], g0[dn] - lo[dn]])
+            cons.append({"type": "ineq", "fun": lambda z, Gi=Gi, hb=hb: hb + Gi @ z, "jac": lambda z, Gi=Gi: Gi})
+
+        def f(z, r0=r0):
+            r = r0 + WLZ @ z
+            return float(r @ r)
+
+        def grad(z, r0=r0):
+            return 2.0 * WLZ.T @ (r0 + WLZ @ z)
+
+        res = minimize(f, np.zeros(Z.shape[1]), jac=grad, constraints=cons, method="SLSQP",
+                       options={"maxiter": 1000, "ftol": 1e-12})
+        X[:, ax] = x0 + Z @ res.x
+        iters += int(res.nit)
+        if not res.success:
+            # exit 8 (positive directional derivative in the line search): stuck at round-off, keep it if feasible
+            feasible = not cons or np.all(cons[0]["fun"](res.x) >= -1e-7)
+            status = "optimal_inaccurate" if res.status == 8 and feasible and status == "optimal" else \
+                f"slsqp: {res.message}"
+    ok = status in ("optimal", "optimal_inaccurate")
+    return SolveOutput(X if ok else None, status, iters, time.perf_counter() - t1, model_time)

@@ -1,0 +1,46 @@
+"""Time allocation: trapezoidal profile per segment, optional refinement, and the final uniform scaling."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .polynomial import Trajectory
+
+
+def trapezoid_times(waypoints: np.ndarray, vmax: float, amax: float) -> np.ndarray:
+    """Duration (s) of each segment flown rest to rest with a trapezoidal speed profile (v_max m/s,
+    a_max m/s^2): L / v + v / a when the segment is long enough to cruise, else 2 sqrt(L / a)."""
+    L = np.linalg.norm(np.diff(np.asarray(waypoints, float), axis=0), axis=1)
+    cruise = L >= vmax**2 / amax
+    T = np.where(cruise, L / vmax + vmax / amax, 2.0 * np.sqrt(np.maximum(L, 1e-12) / amax))
+    return np.maximum(T, 1e-3)
+
+
+def limits_ratio(traj: Trajectory, vmax: float, amax: float, samples_per_segment: int = 200) -> tuple[float, float,
+                                                                                                       float]:
+    """(max speed / vmax, max |acceleration| / amax, uniform time factor that makes the tighter one exact)."""
+    t = dense_times(traj, samples_per_segment)
+    v = float(np.max(np.linalg.norm(traj.evaluate(t, 1), axis=1)))
+    a = float(np.max(np.linalg.norm(traj.evaluate(t, 2), axis=1)))
+    factor = max(v / vmax, np.sqrt(a / amax))
+    return v / vmax, a / amax, float(factor)
+
+
+def dense_times(traj: Trajectory, per_segment: int) -> np.ndarray:
+    """per_segment evenly spaced times in every segment, both ends included (s)."""
+    s = np.linspace(0.0, 1.0, per_segment)
+    b = traj.breaks
+    return (b[:-1, None] + s[None, :] * traj.durations[:, None]).reshape(-1)
+
+
+def scale_to_limits(traj: Trajectory, vmax: float, amax: float) -> tuple[Trajectory, float]:
+    """Uniformly rescale time so the tighter of the speed / acceleration limits is met exactly.
+
+    A uniform scaling keeps the geometric curve (and so corridor containment) and, for a minimum-derivative
+    trajectory, its optimality for the scaled durations. Returns the trajectory and the factor used.
+    """
+    _, _, f = limits_ratio(traj, vmax, amax)
+    # refine on a denser grid around the result (the maximum lies between samples)
+    out = traj.scaled(f)
+    _, _, f2 = limits_ratio(out, vmax, amax, 1000)
+    return out.scaled(f2), f * f2

@@ -1,0 +1,249 @@
+"""Trajectories against independent references: the golden degree-9 segment, numerical integration of the
+cost, kkt vs clarabel, dense containment, and every back end at the same optimum."""
+
+import json
+
+import numpy as np
+import pytest
+from conftest import ASSIGNMENT, MAPS
+from scipy.integrate import quad
+
+from quadplan.errors import ConfigError
+from quadplan.planning import plan
+from quadplan.trajectory import (
+    ModelCache,
+    QPSettings,
+    Trajectory,
+    TrajectorySettings,
+    build_structure,
+    optimise,
+    preset,
+    qp_numbers,
+    quintic_trajectory,
+    solve_qp,
+    solver_names,
+    trajectory_cost,
+)
+from quadplan.trajectory.bernstein import cost_matrix
+from quadplan.world import Robot, World, load_world
+
+
+def golden(t):
+    s = t / 5.0
+    return 5 * (126 * s**5 - 420 * s**6 + 540 * s**7 - 315 * s**8 + 70 * s**9)
+
+
+def single_segment(solver):
+    qs = QPSettings(degree=9, minimize=4, continuity=4, corridor="none", end_derivatives=4)
+    st = build_structure(qs, 1, with_inequalities=solver != "kkt")
+    wp = np.array([[0.0, 0, 0], [5.0, 0, 0]])
+    big = np.full((1, 3), 100.0)
+    num = qp_numbers(st, np.array([5.0]), wp, -big, big, np.full(3, -100.0), np.full(3, 100.0))
+    out = solve_qp(solver, st, num, ModelCache())
+    return Trajectory([5.0], out.X.reshape(1, 10, 3))
+
+
+@pytest.mark.parametrize("solver", ["kkt", "clarabel", "clarabel-direct"])
+def test_golden_single_segment(solver):
+    traj = single_segment(solver)
+    t = np.linspace(0, 5, 2001)
+    np.testing.assert_allclose(traj.evaluate(t)[:, 0], golden(t), atol=1e-7)
+    np.testing.assert_allclose(traj.evaluate(t)[:, 1:], 0, atol=1e-9)
+    # its snap integral, by numerical integration of the closed form's fourth derivative
+    c = np.polynomial.Polynomial([0, 0, 0, 0, 0, 126, -420, 540, -315, 70]) * 5
+    snap = c.deriv(4)  # in s; d/dt = (1/5) d/ds
+    ref = quad(lambda t: (snap(t / 5) / 5**4) ** 2, 0, 5, epsabs=1e-12)[0]
+    assert trajectory_cost(traj, 4) == pytest.approx(ref, rel=1e-7)
+
+
+def test_cost_matrix_against_numerical_integration():
+    rng = np.random.default_rng(0)
+    for n, r in [(5, 2), (7, 3), (7, 4), (9, 4)]:
+        T = rng.uniform(0.3, 4.0, 3)
+        traj = Trajectory(T, rng.normal(size=(3, n + 1, 3)))
+        ref = 0.0
+        for i, (a, b) in enumerate(zip(traj.breaks[:-1], traj.breaks[1:], strict=True)):
+            for ax in range(3):
+                f = lambda t, ax=ax, b=b, tr=traj, r=r: tr.evaluate([min(t, b - 1e-12)], r)[0, ax] ** 2  # noqa: E731
+                ref += quad(f, a, b, epsabs=1e-10, limit=200)[0]
+            del i
+        assert trajectory_cost(traj, r) == pytest.approx(ref, rel=1e-6)
+        # and Q is the r-th derivative's, not a lower one: a polynomial of degree r-1 costs nothing
+        assert np.allclose(cost_matrix(n, r) @ np.arange(n + 1) ** 0, 0, atol=1e-6)
+
+
+def test_monomial_and_bernstein_agree():
+    rng = np.random.default_rng(1)
+    traj = quintic_trajectory(rng.uniform(0, 5, size=(5, 3)), rng.uniform(0.5, 2, 4))
+    bern = Trajectory(traj.durations, traj.control_points(), "bernstein")
+    t = np.linspace(0, traj.duration, 777)
+    for k in range(4):
+        np.testing.assert_allclose(bern.evaluate(t, k), traj.evaluate(t, k), atol=1e-9)
+
+
+def empty_world():
+    return World([-50, -50, -50], [50, 50, 50], np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
+
+
+def test_kkt_equals_clarabel_where_corridor_inactive():
+    rng = np.random.default_rng(2)
+    path = np.cumsum(rng.normal(0, 2, size=(9, 3)), axis=0)
+    w = empty_world()
+    a = optimise(path, w, settings=TrajectorySettings(solver="kkt", scale_to_limits=False,
+                                                      qp=QPSettings(corridor="none")))
+    b = optimise(path, w, settings=TrajectorySettings(solver="clarabel", scale_to_limits=False,
+                                                      qp=QPSettings(corridor="none")))
+    t = np.linspace(0, a.trajectory.duration, 3000)
+    np.testing.assert_allclose(a.trajectory.evaluate(t), b.trajectory.evaluate(t), atol=1e-6)
+    assert a.cost == pytest.approx(b.cost, rel=1e-6)
+
+
+@pytest.fixture(scope="module")
+def planned():
+    out = {}
+    for name in ASSIGNMENT:
+        w = load_world(MAPS / f"{name}.txt")
+        p = plan(w, Robot(), time_limit=0.7, seed=3)
+        assert p.solved
+        out[name] = (w, p)
+    return out
+
+
+def run(planned, name, **kw):
+    w, p = planned[name]
+    settings = TrajectorySettings(**kw)
+    return optimise(p.path, w, Robot(), settings, head=len(p.start_escape) - 1, tail=len(p.goal_escape) - 1)
+
+
+@pytest.mark.parametrize("name", ASSIGNMENT)
+def test_default_trajectory_stays_in_corridor_and_limits(planned, name):
+    res = run(planned, name)
+    assert res.ok and res.status == "optimal"
+    traj, cor = res.trajectory, res.corridor
+    s = np.linspace(0, 1, 10_000)
+    for i in range(traj.n_segments):
+        t = traj.breaks[i] + s * traj.durations[i]
+        P = traj.evaluate(t)
+        assert np.all(P >= cor.lo[i] - 1e-9) and np.all(P <= cor.hi[i] + 1e-9), i
+    t = np.linspace(0, traj.duration, 200_000)
+    assert np.linalg.norm(traj.evaluate(t, 1), axis=1).max() <= 2.0 * (1 + 1e-4)
+    assert np.linalg.norm(traj.evaluate(t, 2), axis=1).max() <= 2.0 * (1 + 1e-4)
+    assert res.continuity.max() < 1e-8
+    np.testing.assert_allclose(traj.evaluate([0.0])[0], planned[name][0].query.start, atol=1e-9)
+    np.testing.assert_allclose(traj.evaluate([traj.duration])[0], planned[name][0].query.goal, atol=1e-9)
+    np.testing.assert_allclose(traj.evaluate([0.0, traj.duration], 1), 0, atol=1e-9)
+    assert not res.collides
+
+
+def test_sampled_mode_leak_is_measured(planned):
+    """The report's sampled constraints leak between samples: measured by dense sampling, not hidden."""
+    leaks = []
+    for name in ASSIGNMENT:
+        res = run(planned, name, qp=QPSettings(corridor="sampled", samples=4))
+        assert res.ok
+        traj, cor = res.trajectory, res.corridor
+        s = np.linspace(0, 1, 2000)
+        worst = 0.0
+        for i in range(traj.n_segments):
+            P = traj.evaluate(traj.breaks[i] + s * traj.durations[i])
+            worst = max(worst, float(np.max(np.maximum(cor.lo[i] - P, P - cor.hi[i]))))
+        assert res.max_violation_mm == pytest.approx(max(worst, 0) * 1000, abs=0.05)
+        leaks.append(res.max_violation_mm)
+    assert max(leaks) > 0.0
+
+
+@pytest.fixture(scope="module")
+def map2_instances(planned):
+    w, p = planned["map2"]
+    return w, {"corridor": run(planned, "map2", scale_to_limits=False),
+               "report": run(planned, "map2", scale_to_limits=False, qp=preset("report"))}
+
+
+BACK_ENDS = ("clarabel", "clarabel-direct", "osqp", "scs", "ecos", "piqp", "proxqp", "daqp", "highs", "slsqp")
+
+
+CASES = [(s, q) for s in BACK_ENDS for q in ("corridor", "report") if not (s == "slsqp" and q == "corridor")]
+
+
+def test_every_back_end_is_available():
+    assert set(BACK_ENDS) <= set(solver_names())
+
+
+@pytest.mark.parametrize("solver,qp", CASES)
+def test_every_back_end_reaches_the_same_optimum(map2_instances, solver, qp):
+    """The same QP instance to every back end; the cost matches clarabel's within the back end's tolerance.
+    SLSQP (the report's method) is held to the report's own QP: on hard corridor boxes it stalls (see
+    benchmarks/trajectory.py)."""
+    w, refs = map2_instances
+    ref = refs[qp]
+    cor = ref.corridor
+    st = build_structure(ref.settings.qp, cor.n_boxes, free_joints=cor.free_joints)
+    from quadplan.world import make_checker
+
+    c = make_checker(w, Robot())
+    T = ref.trajectory.durations
+    num = qp_numbers(st, T, cor.waypoints, cor.lo, cor.hi, c.free_lo, c.free_hi)
+    out = solve_qp(solver, st, num, ModelCache())
+    assert out.X is not None, out.status
+    traj = Trajectory(T, out.X.reshape(cor.n_boxes, 8, 3))
+    tol = {"scs": 1e-3, "osqp": 1e-4, "slsqp": 1e-4, "highs": 1e-5}.get(solver, 1e-6)
+    assert trajectory_cost(traj, 4) == pytest.approx(ref.cost, rel=tol)
+
+
+@pytest.mark.parametrize("name", ["map1", "map4"])
+@pytest.mark.parametrize("degree", [5, 7, 9])
+def test_degrees_run_on_map1_and_map4(planned, name, degree):
+    res = run(planned, name, qp=QPSettings(degree=degree))
+    assert res.ok and not res.collides and res.max_violation_mm < 1e-6
+
+
+def test_report_preset_reproduces_the_report():
+    qs = preset("report")
+    assert (qs.degree, qs.minimize, qs.continuity, qs.waypoints, qs.corridor, qs.samples, qs.ends) == \
+        (7, 4, 3, "fixed", "none", 25, 2)
+
+
+def test_quintic_baseline_properties(planned):
+    res = run(planned, "map1", solver="quintic", scale_to_limits=False)
+    traj = res.trajectory
+    np.testing.assert_allclose(traj.evaluate(traj.breaks), res.corridor.waypoints, atol=1e-9)
+    assert res.continuity[1] < 1e-9  # velocity continuous
+    jumps = traj.segment_values(3, 1.0)[:-1] - traj.segment_values(3, 0.0)[1:]
+    assert np.abs(jumps).max() > 1e-3  # jerk jumps at the waypoints, as the report says
+
+
+def test_json_round_trip_and_samples(tmp_path, planned):
+    res = run(planned, "map2")
+    f = tmp_path / "trajectory.json"
+    res.trajectory.save(f)
+    back = Trajectory.load(f)
+    t = np.linspace(0, back.duration, 500)
+    np.testing.assert_array_equal(back.evaluate(t), res.trajectory.evaluate(t))
+    res.trajectory.write_samples_csv(tmp_path / "s.csv", 50)
+    data = np.loadtxt(tmp_path / "s.csv", delimiter=",", skiprows=1)
+    assert data.shape[1] == 16
+    np.testing.assert_allclose(np.diff(data[:-1, 0]), 1 / 50)
+    assert json.loads(f.read_text())["order"] == 7
+
+
+def test_infeasible_is_reported_and_recovered():
+    """Degree 5 with C4 has no freedom left: the QP is infeasible with hard boxes; recovery is logged."""
+    w = load_world(MAPS / "map3.txt")
+    p = plan(w, Robot(), time_limit=0.5)
+    res = optimise(p.path, w, Robot(), TrajectorySettings(qp=QPSettings(degree=5, continuity=4)),
+                   head=len(p.start_escape) - 1, tail=len(p.goal_escape) - 1)
+    assert res.attempts and "infeasible" in res.attempts[0]
+    if res.ok:
+        assert res.max_violation_mm < 1e-6 or res.settings.qp.corridor == "sampled"
+    no = optimise(p.path, w, Robot(), TrajectorySettings(qp=QPSettings(degree=5, continuity=4), recover=False),
+                  head=len(p.start_escape) - 1, tail=len(p.goal_escape) - 1)
+    assert not no.ok and no.status.startswith("failed")
+
+
+def test_bad_settings():
+    with pytest.raises(ConfigError, match="unknown solver 'cplex'; known solvers: clarabel"):
+        optimise(np.array([[0, 0, 0], [1, 1, 1.0]]), empty_world(), settings=TrajectorySettings(solver="cplex"))
+    with pytest.raises(ConfigError, match="C6 needs degree >= 7"):
+        QPSettings(degree=5, continuity=6)
+    with pytest.raises(ConfigError, match="cannot minimise derivative 4 of a degree-3"):
+        QPSettings(degree=3, minimize=4)
