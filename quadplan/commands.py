@@ -207,3 +207,95 @@ def register(sub) -> None:  # noqa: F811
     add_plan_options(p)
     add_traj_options(p)
     p.set_defaults(func=_cmd_traj)
+
+
+def add_fly_options(p: argparse.ArgumentParser) -> None:
+    """Options of the flight stage."""
+    p.add_argument("--trajectory", type=Path, help="fly this trajectory.json instead of planning/optimising")
+    p.add_argument("--vehicle", default="tello", help="vehicle preset name or TOML file (tello, course-starter)")
+    p.add_argument("--controller", default="px4-pid", choices=["px4-pid", "se3"])
+    p.add_argument("--gains", help="gains preset name or TOML file (default: the vehicle's)")
+    p.add_argument("--dt", type=float, default=1e-3, help="simulation step in s (default 0.001)")
+
+
+def flight_settings_from_args(args):
+    """FlightSettings from the CLI options."""
+    from .flight import FlightSettings
+
+    if not args.dt > 0:
+        raise ConfigError(f"--dt {args.dt}: must be > 0 s")
+    return FlightSettings(dt=args.dt)
+
+
+def write_flight(res, out: Path) -> list[Path]:
+    """flight.csv and metrics.json under out."""
+    import json
+
+    out.mkdir(parents=True, exist_ok=True)
+    res.write_csv(out / "flight.csv")
+    meta = {**res.metrics, "vehicle": res.vehicle, "controller": res.controller, "gains": res.gains}
+    (out / "metrics.json").write_text(json.dumps(meta, indent=2, default=float) + "\n")
+    return [out / "flight.csv", out / "metrics.json"]
+
+
+def flight_summary(res) -> str:
+    """One line of flight metrics."""
+    m = res.metrics
+    return (f"{res.controller} on {res.vehicle} ({res.gains}): {res.status}, RMSE {100 * m['rmse']:.2f} cm, "
+            f"max error {100 * m['max_error']:.2f} cm, flight {m['flight_time']:.2f} s, saturated "
+            f"{m['saturation_time']:.2f} s, " + (f"collided {m['collided']}, min clearance {m['min_clearance']:.3f} m, "
+                                                 if "collided" in m else "")
+            + f"{m['sim_speed']:.0f} x real time")
+
+
+def _cmd_fly(args) -> int:
+    from .flight import fly
+    from .trajectory import Trajectory
+
+    world, robot, query = load_stage_inputs(args)
+    if args.trajectory:
+        traj = Trajectory.load(args.trajectory)
+    else:
+        from .trajectory import optimise
+
+        if args.path:
+            from .planning.files import read_path_csv
+
+            path, head, tail = read_path_csv(args.path), 0, 0
+        else:
+            pr = run_plan_from_args(args, world, robot, query)
+            if not pr.solved:
+                raise ConfigError(f"planning failed ({pr.status}); give the planner more --time")
+            path, head, tail = pr.path, len(pr.start_escape) - 1, len(pr.goal_escape) - 1
+            if args.out:
+                from .planning.files import write_plan
+
+                write_plan(pr, args.out, {"map": world.source})
+        tr = optimise(path, world, robot, traj_settings_from_args(args), head=head, tail=tail)
+        if not tr.ok:
+            raise ConfigError(f"trajectory optimisation failed ({tr.status}); see `quadplan traj`")
+        traj = tr.trajectory
+        if args.out:
+            write_traj(tr, args.out, args.rate)
+    res = fly(traj, args.vehicle, args.controller, args.gains, flight_settings_from_args(args), world=world,
+              robot=robot)
+    text = flight_summary(res)
+    if args.out:
+        files = write_flight(res, args.out)
+        text += f"\nwrote {', '.join(str(f) for f in files)}"
+    _print_summary(args, text, res.metrics)
+    return 0 if res.status == "goal reached" and not res.metrics.get("collided") else 1
+
+
+_register_traj = register
+
+
+def register(sub) -> None:  # noqa: F811
+    """Add the stage subcommands to the `quadplan` parser."""
+    _register_traj(sub)
+    p = sub.add_parser("fly", help="plan, optimise and fly a trajectory in the quadrotor simulator")
+    p.add_argument("map", help="world file (.txt or .json)")
+    add_plan_options(p)
+    add_traj_options(p)
+    add_fly_options(p)
+    p.set_defaults(func=_cmd_fly)

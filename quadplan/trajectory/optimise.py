@@ -104,7 +104,9 @@ def corridor_for_path(path: np.ndarray, world: World, robot: Robot, head: int = 
     mode 'none' (no corridor, the report's formulation): one piece per path segment, its 'box' the free
     bounds. Returns the corridor and a boolean mask (N,) of relaxed (bare) pieces.
     """
-    path = np.asarray(path, float)
+    path = np.asarray(path, float).reshape(-1, 3)
+    if len(path) < 2:
+        raise TrajectoryError(f"a trajectory needs a path of at least 2 points, got {len(path)}")
     full, bare = segment_checkers(world, robot)
     parts, mask = [], []
     n_seg = len(path) - 1

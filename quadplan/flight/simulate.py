@@ -1,0 +1,229 @@
+"""Closed-loop flight: fly(trajectory, vehicle, controller) -> FlightResult with metrics.
+
+The loop (RK4 at 1 kHz by default, controller loops at their own rates) runs compiled; the reference is
+sampled from the trajectory beforehand, then holds the last point (hover). The flight stops when the goal
+is reached (after the trajectory's end, within the tolerances), at the timeout, or on divergence (NaN,
+speed or spin over a limit). Collisions are checked afterwards at every step, exactly: the rotated robot
+box's bounding box against the world first, then python-fcl's oriented-box test where that one touches.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from ..errors import FlightError
+from ..trajectory.polynomial import Trajectory
+from ..world.model import Robot, World
+from .controllers import (
+    DEFAULT_GAINS,
+    N_STATE,
+    Gains,
+    load_gains,
+    mix,
+    px4_attitude,
+    px4_outer,
+    px4_rate,
+    se3_control,
+)
+from .dynamics import NX, hover_state, rk4_step
+from .vehicle import Vehicle, load_vehicle
+
+STATUS = {0: "goal reached", 1: "timeout", 2: "diverged"}
+
+
+@dataclass(frozen=True)
+class FlightSettings:
+    """dt (s) of the RK4 step; hover_time: how long to hover after the trajectory at most (s); goal tolerances
+    (m, m/s, rad/s); divergence limits (m/s, rad/s)."""
+
+    dt: float = 1e-3
+    hover_time: float = 5.0
+    goal_position: float = 0.05
+    goal_speed: float = 0.05
+    goal_rate: float = 0.1
+    max_speed: float = 30.0
+    max_rate: float = 60.0
+
+
+@dataclass(frozen=True, eq=False)
+class FlightResult:
+    """Time series t (n,), states (n, 17), reference (n, 9: p, v, a), rotor commands (n, 4) and metrics."""
+
+    status: str
+    t: np.ndarray
+    states: np.ndarray
+    reference: np.ndarray
+    commands: np.ndarray
+    saturated: np.ndarray
+    metrics: dict = field(default_factory=dict)
+    vehicle: str = ""
+    controller: str = ""
+    gains: str = ""
+    wall_time: float = 0.0
+
+    def write_csv(self, path) -> None:
+        """flight.csv: t, state (17), reference (9), rotor commands (4)."""
+        names = (["t", "x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz",
+                  "r1", "r2", "r3", "r4", "ref_x", "ref_y", "ref_z", "ref_vx", "ref_vy", "ref_vz", "ref_ax",
+                  "ref_ay", "ref_az", "cmd1", "cmd2", "cmd3", "cmd4"])
+        data = np.hstack([self.t[:, None], self.states, self.reference, self.commands])
+        np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.8g")
+
+
+@numba.njit(cache=True)
+def _run(x0, ref, P, G, controller, dt, div_pos, div_att, n_traj, goal, tol_p, tol_v, tol_w, vmax_div,
+         wmax_div):
+    n = ref.shape[0]
+    states = np.empty((n, NX))
+    cmds = np.empty((n, 4))
+    sat = np.zeros(n, dtype=np.bool_)
+    x = x0.copy()
+    C = np.zeros(N_STATE)
+    rcmd = np.full(4, x0[13])
+    k1 = np.empty(NX)
+    k2 = np.empty(NX)
+    k3 = np.empty(NX)
+    k4 = np.empty(NX)
+    tmp = np.empty(NX)
+    R = np.empty((3, 3))
+    qd = np.array([1.0, 0.0, 0.0, 0.0])
+    status = 1
+    last = n - 1
+    for k in range(n):
+        states[k] = x
+        if controller == 0:
+            if k % div_pos == 0:
+                px4_outer(x, ref[k], G, C, P, dt * div_pos, R, qd)
+            if k % div_att == 0:
+                px4_attitude(x, G, C, qd)
+            px4_rate(x, G, C, P, dt)
+        else:
+            if k % div_pos == 0:
+                se3_control(x, ref[k], G, C, P, R, qd)
+        sat[k] = mix(C, P, rcmd) == 1
+        cmds[k] = rcmd
+        # stop conditions
+        sp = math.sqrt(x[3] ** 2 + x[4] ** 2 + x[5] ** 2)
+        wn = math.sqrt(x[10] ** 2 + x[11] ** 2 + x[12] ** 2)
+        if not (sp == sp) or sp > vmax_div or wn > wmax_div:
+            status = 2
+            last = k
+            break
+        if k >= n_traj:
+            ep = math.sqrt((x[0] - goal[0]) ** 2 + (x[1] - goal[1]) ** 2 + (x[2] - goal[2]) ** 2)
+            if ep < tol_p and sp < tol_v and wn < tol_w:
+                status = 0
+                last = k
+                break
+        rk4_step(x, rcmd, P, dt, k1, k2, k3, k4, tmp, R)
+    return states[: last + 1], cmds[: last + 1], sat[: last + 1], status
+
+
+def reference_samples(traj: Trajectory, dt: float, hover_time: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """Times (n,) s and reference (n, 9) (position, velocity, acceleration), trajectory then hover."""
+    n_traj = int(math.floor(traj.duration / dt)) + 1
+    n = n_traj + int(math.ceil(hover_time / dt))
+    t = np.arange(n) * dt
+    ref = np.zeros((n, 9))
+    tt = np.minimum(t, traj.duration)
+    ref[:, 0:3] = traj.evaluate(tt, 0)
+    inside = t <= traj.duration
+    ref[inside, 3:6] = traj.evaluate(tt[inside], 1)
+    ref[inside, 6:9] = traj.evaluate(tt[inside], 2)
+    return t, ref, n_traj
+
+
+def fly(trajectory: Trajectory, vehicle: str | Vehicle = "tello", controller: str = "px4-pid",
+        gains: str | Gains | None = None, settings: FlightSettings = FlightSettings(), *,
+        world: World | None = None, robot: Robot = Robot(), start=None) -> FlightResult:
+    """Fly a trajectory from rest at its first point (or `start`, m): track, then hover at the end."""
+    veh = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
+    if gains is None:
+        key = (controller, veh.name)
+        if key not in DEFAULT_GAINS:
+            raise FlightError(f"no default gains for {controller} on {veh.name}; pass --gains FILE")
+        gains = DEFAULT_GAINS[key]
+    g = load_gains(gains, controller) if isinstance(gains, str) else gains
+    if not settings.dt > 0:
+        raise FlightError(f"dt {settings.dt}: must be > 0 s")
+    div_pos = max(1, round(1.0 / (g.rate_position * settings.dt)))
+    div_att = max(1, round(1.0 / (g.rate_attitude * settings.dt)))
+    t, ref, n_traj = reference_samples(trajectory, settings.dt, settings.hover_time)
+    x0 = hover_state(veh, ref[0, :3] if start is None else np.asarray(start, float))
+    P = veh.packed()
+    ctl = 0 if controller == "px4-pid" else 1
+    _run(x0, ref[:2], P, g.array, ctl, settings.dt, div_pos, div_att, 2, ref[1, :3], 0.0, 0.0, 0.0, 1e9, 1e9)  # load
+    t0 = time.perf_counter()
+    states, cmds, sat, status = _run(x0, ref, P, g.array, ctl, settings.dt,
+                                     div_pos, div_att, n_traj, ref[-1, :3], settings.goal_position,
+                                     settings.goal_speed, settings.goal_rate, settings.max_speed,
+                                     settings.max_rate)
+    wall = time.perf_counter() - t0
+    n = len(states)
+    res = FlightResult(STATUS[int(status)], t[:n], states, ref[:n], cmds, sat, {}, veh.name, controller, g.name,
+                       wall)
+    metrics = flight_metrics(res, n_traj, settings.dt, veh, world, robot)
+    return FlightResult(res.status, res.t, res.states, res.reference, res.commands, res.saturated, metrics,
+                        veh.name, controller, g.name, wall)
+
+
+def flight_metrics(res: FlightResult, n_traj: int, dt: float, veh: Vehicle, world: World | None,
+                   robot: Robot) -> dict:
+    """RMSE (m, overall and per axis, over the trajectory's duration), max and final error (m), time to goal
+    (s), minimum clearance (m) and collision (robot box vs the world at every step), time saturated (s),
+    control effort (integral of the squared collective-thrust deviation from hover, N^2 s)."""
+    p = res.states[:, :3]
+    err = p - res.reference[:, :3]
+    m = min(n_traj, len(p))
+    e = np.linalg.norm(err[:m], axis=1)
+    out = {
+        "status": res.status, "rmse": float(np.sqrt(np.mean(e**2))),
+        "rmse_xyz": [float(v) for v in np.sqrt(np.mean(err[:m] ** 2, axis=0))],
+        "max_error": float(e.max()), "final_error": float(np.linalg.norm(err[-1])),
+        "time_to_goal": float(res.t[-1]) if res.status == "goal reached" else None,
+        "flight_time": float(res.t[-1]), "saturation_time": float(res.saturated.sum() * dt),
+        "sim_speed": float(res.t[-1] / max(res.wall_time, 1e-9)),
+    }
+    from .dynamics import rotor_thrust
+
+    P = veh.packed()
+    thrust = np.array([[rotor_thrust(r, P) for r in row] for row in res.states[::10, 13:]]).sum(axis=1)
+    out["control_effort"] = float(np.sum((thrust - veh.mass * 9.81) ** 2) * dt * 10)
+    if world is not None:
+        out.update(collision_metrics(res.states, world, robot))
+    return out
+
+
+def collision_metrics(states: np.ndarray, world: World, robot: Robot, clearance_every: int = 10) -> dict:
+    """Exact collision of the bare robot box (at its attitude) at every step, and the minimum clearance."""
+    from ..world.fcl_scene import FclScene
+    from ..world.geometry import make_checker
+
+    q = states[:, 6:10]
+    w, x, y, z = q.T
+    R = np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+                  np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+                  np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)
+    h = np.asarray(robot.half_extents)
+    reach = np.abs(R) @ h  # (n, 3): half size of each step's axis-aligned bounding box
+    big = make_checker(world, Robot(tuple(reach.max(axis=0)), 0.0), bounds_shrink=0.0)
+    flagged = np.flatnonzero(~big.points_valid(states[:, :3]))
+    scene = FclScene(world, Robot(robot.half_extents, 0.0))
+    # leaving the map: the robot's centre further outside the bounds than its own half size (so the whole box
+    # is out). map2's and map3's start and goal lie on the boundary: their box sticks half out by design and
+    # tracking error there takes the centre a few cm outside, which is reported as bounds_excursion.
+    out_by = np.maximum(world.bounds_lo - states[:, :3], states[:, :3] - world.bounds_hi).max(axis=1)
+    out_axes = np.maximum(world.bounds_lo - states[:, :3], states[:, :3] - world.bounds_hi)
+    inb = ~np.any(out_axes > h[None, :], axis=1)
+    collided_steps = [int(i) for i in flagged if scene.clearance(states[i, :3], q[i]) <= 0.0]
+    idx = np.unique(np.concatenate([np.arange(0, len(states), clearance_every), flagged]).astype(int))
+    clear = min((scene.clearance(states[i, :3], q[i]) for i in idx), default=math.inf)
+    first = min(collided_steps) if collided_steps else None
+    return {"collided": bool(collided_steps or not np.all(inb)), "left_bounds": bool(not np.all(inb)),
+            "bounds_excursion": float(max(out_by.max(), 0.0)),
+            "first_collision_step": first, "min_clearance": float(clear)}

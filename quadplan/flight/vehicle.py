@@ -1,0 +1,125 @@
+"""Vehicle presets (TOML): mass, inertia, rotor geometry and thrust model, packed for the compiled simulator."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import tomllib
+
+from ..errors import FlightError
+
+PRESETS = Path(__file__).resolve().parent / "presets"
+G = 9.81
+
+# packed parameter layout (dynamics.py reads these indices)
+P_MASS, P_J, P_A, P_QUAD, P_K, P_KM, P_WMAX, P_TAU, P_JR, P_DRAG, P_G, P_FMAX = 0, 1, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13
+P_SIZE = 14
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """A quadrotor in X configuration. SI units: kg, kg m^2 (diagonal inertia), m, rad/s, s, N.
+
+    thrust_model 'quadratic': thrust = kf w^2 with rotor speed w <= rotor_speed_max and first-order lag;
+    'linear': thrust = U thrust_max_per_rotor with the command U in [0, 1] (the course simulator).
+    """
+
+    name: str
+    mass: float
+    inertia: tuple[float, float, float]
+    arm: float
+    thrust_model: str
+    kf: float
+    km_over_kf: float
+    rotor_speed_max: float
+    motor_time_constant: float
+    rotor_inertia: float = 0.0
+    linear_drag: float = 0.0
+    size: tuple[float, float, float] = (0.1, 0.1, 0.05)
+
+    @property
+    def thrust_max_per_rotor(self) -> float:
+        """Largest thrust one rotor gives (N)."""
+        return self.kf * self.rotor_speed_max**2 if self.thrust_model == "quadratic" else self.kf
+
+    @property
+    def hover_command(self) -> float:
+        """Per-rotor thrust fraction (0..1) that holds hover."""
+        return self.mass * G / (4 * self.thrust_max_per_rotor)
+
+    @property
+    def hover_rotor_state(self) -> float:
+        """Rotor state (rad/s, or U) at hover."""
+        u = self.hover_command
+        return self.rotor_speed_max * math.sqrt(u) if self.thrust_model == "quadratic" else u
+
+    def packed(self) -> np.ndarray:
+        """The parameter array the compiled dynamics read."""
+        a = self.arm / math.sqrt(2.0)
+        return np.array([self.mass, *self.inertia, a, 1.0 if self.thrust_model == "quadratic" else 0.0, self.kf,
+                         self.km_over_kf, self.rotor_speed_max, self.motor_time_constant, self.rotor_inertia,
+                         self.linear_drag, G, self.thrust_max_per_rotor, *self.size], dtype=float)
+
+
+def _read_toml(path: Path) -> dict:
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise FlightError(f"{path}: no such file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise FlightError(f"{path}: invalid TOML ({e})") from None
+
+
+def preset_path(name_or_path: str, kind: str) -> Path:
+    """A preset by name (presets/NAME.toml) or a path to a TOML file."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" and p.exists():
+        return p
+    cand = PRESETS / f"{name_or_path}.toml"
+    if cand.exists():
+        return cand
+    known = sorted(f.stem for f in PRESETS.glob("*.toml") if _read_toml(f).get("mass") is not None) if \
+        kind == "vehicle" else sorted(f.stem for f in PRESETS.glob("*gains*.toml")) + ["se3-tello"]
+    raise FlightError(f"unknown {kind} {name_or_path!r}; known: {', '.join(known)} (or a path to a .toml file)")
+
+
+_FIELDS = {"name": str, "mass": float, "inertia": list, "arm": float, "thrust_model": str, "km_over_kf": float,
+           "rotor_speed_max": float, "motor_time_constant": float, "rotor_inertia": float, "linear_drag": float,
+           "size": list}
+
+
+def load_vehicle(name_or_path: str = "tello") -> Vehicle:
+    """Read a vehicle preset; every missing or bad value is named."""
+    path = preset_path(name_or_path, "vehicle")
+    d = _read_toml(path)
+    model = d.get("thrust_model")
+    if model not in ("quadratic", "linear"):
+        raise FlightError(f"{path}: thrust_model must be 'quadratic' or 'linear', got {model!r}")
+    k_key = "kf" if model == "quadratic" else "thrust_max_per_rotor"
+    for key in ("mass", "inertia", "arm", "km_over_kf", "rotor_speed_max", "motor_time_constant", k_key):
+        if key not in d:
+            raise FlightError(f"{path}: missing key {key!r}")
+    unknown = set(d) - set(_FIELDS) - {"kf", "thrust_max_per_rotor"}
+    if unknown:
+        raise FlightError(f"{path}: unknown key(s) {sorted(unknown)}")
+    try:
+        inertia = tuple(float(v) for v in d["inertia"])
+        size = tuple(float(v) for v in d.get("size", (0.1, 0.1, 0.05)))
+        vals = {k: float(d[k]) for k in ("mass", "arm", "km_over_kf", "rotor_speed_max", "motor_time_constant")}
+        kf = float(d[k_key])
+    except (TypeError, ValueError) as e:
+        raise FlightError(f"{path}: a value is not a number ({e})") from None
+    if len(inertia) != 3 or len(size) != 3:
+        raise FlightError(f"{path}: inertia and size take 3 values each")
+    if vals["mass"] <= 0 or min(inertia) <= 0 or kf <= 0 or vals["arm"] <= 0 or vals["rotor_speed_max"] <= 0:
+        raise FlightError(f"{path}: mass, inertia, arm, thrust constant and rotor speed must be > 0")
+    v = Vehicle(str(d.get("name", path.stem)), vals["mass"], inertia, vals["arm"], model, kf, vals["km_over_kf"],
+                vals["rotor_speed_max"], vals["motor_time_constant"], float(d.get("rotor_inertia", 0.0)),
+                float(d.get("linear_drag", 0.0)), size)
+    if v.hover_command >= 1.0:
+        raise FlightError(f"{path}: the rotors cannot lift the mass (hover needs {v.hover_command:.2f} of full "
+                          "thrust)")
+    return v
