@@ -14,6 +14,7 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(VENV)/bin/quadplan maps check maps/*.txt maps/*.json
+	$(VENV)/bin/quadplan demo --out out/demo
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check quadplan tests benchmarks

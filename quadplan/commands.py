@@ -299,3 +299,146 @@ def register(sub) -> None:  # noqa: F811
     add_traj_options(p)
     add_fly_options(p)
     p.set_defaults(func=_cmd_fly)
+
+
+def scenario_from_args(args):
+    """A Scenario from `quadplan run` options (or the TOML file given as the map)."""
+    from .pipeline import Scenario, load_scenario
+    from .planning import parse_planner
+
+    if str(args.map).endswith(".toml"):
+        return load_scenario(args.map)
+    from .cli import _vec3, robot_from_args
+
+    if (args.start is None) != (args.goal is None):
+        raise ConfigError("give both --start and --goal, or neither (then the map's own are used)")
+    start = tuple(_vec3(args.start, "--start")) if args.start else None
+    goal = tuple(_vec3(args.goal, "--goal")) if args.goal else None
+    if args.query:
+        from .world import load_query
+
+        q = load_query(args.query)
+        start, goal = tuple(q.start), tuple(q.goal)
+    return Scenario(world=str(args.map), robot=robot_from_args(args), start=start, goal=goal,
+                    planner=parse_planner(args.planner), time_limit=args.time, iterations=args.iterations,
+                    seed=args.seed, space=args.space, objective=args.objective, tree=True,
+                    trajectory=traj_settings_from_args(args), vehicle=args.vehicle, controller=args.controller,
+                    gains=args.gains, flight=flight_settings_from_args(args), clip=args.clip)
+
+
+def write_run(res, out: Path, rate: float = 100.0, video: bool = False, fmt: str = "png") -> list[Path]:
+    """Every stage's files, the figures and (optionally) the animation of one run under out."""
+    import json
+
+    from .planning.files import write_plan
+    from .viz import animate_flight, save_run_figures
+
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    if res.plan is not None:
+        files += write_plan(res.plan, out, {"map": res.world.source})
+    if res.trajectory is not None:
+        files += write_traj(res.trajectory, out, rate)
+    if res.flight is not None:
+        files += write_flight(res.flight, out)
+    (out / "run.json").write_text(json.dumps(res.summary(), indent=2, default=float) + "\n")
+    files.append(out / "run.json")
+    files += save_run_figures(res, out, fmt)
+    if video and res.flight is not None:
+        try:
+            f, _ = animate_flight(res.world, res.flight, out / "flight.mp4", robot_scale=max(
+                1.0, float(max(res.world.extent)) / 40.0), half_extents=res.scenario.robot.half_extents)
+        except (OSError, RuntimeError, FileNotFoundError):
+            f, _ = animate_flight(res.world, res.flight, out / "flight.gif", robot_scale=max(
+                1.0, float(max(res.world.extent)) / 40.0), half_extents=res.scenario.robot.half_extents)
+        files.append(f)
+    return files
+
+
+def run_summary_line(res) -> str:
+    """One line per run for the terminal."""
+    s = res.summary()
+    parts = []
+    if res.plan is not None:
+        parts.append(f"plan {s['plan_time']:.2f} s, path {s['path_length']:.1f} m")
+    if res.trajectory is not None and res.trajectory.ok:
+        parts.append(f"trajectory {s['traj_duration']:.1f} s, cost {s['traj_cost']:.3g}")
+    if res.flight is not None:
+        parts.append(f"RMSE {100 * s['rmse']:.2f} cm, max {100 * s['max_error']:.2f} cm, collided {s['collided']}")
+    if res.failed_stage:
+        parts.append(f"FAILED at {res.failed_stage}: {res.error}")
+    return f"{s['map']}: " + ", ".join(parts)
+
+
+def _cmd_run(args) -> int:
+    from .pipeline import run
+
+    scen = scenario_from_args(args)
+    res = run(scen)
+    text = "\n".join([*(f"note: {n}" for n in res.notes), run_summary_line(res)])
+    if args.out:
+        files = write_run(res, args.out, args.rate, args.video, args.format)
+        text += f"\nwrote {len(files)} files under {args.out}"
+    _print_summary(args, text, res.summary())
+    return 0 if res.ok else 1
+
+
+def _cmd_demo(args) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from .cli import MAPS_DIR
+    from .pipeline import Scenario, run
+
+    console = Console(quiet=args.quiet)
+    rows = []
+    for name in args.maps.split(","):
+        path = MAPS_DIR / f"{name}.txt"
+        if not path.exists():
+            path = MAPS_DIR / f"{name}.json"
+        with console.status(f"{name}: plan -> trajectory -> flight"):
+            res = run(Scenario(world=str(path), seed=args.seed))
+            write_run(res, args.out / name, video=not args.no_video)
+        console.print(run_summary_line(res))
+        rows.append(res)
+    table = Table(title=f"quadplan demo (files, figures and videos under {args.out})")
+    for col in ("map", "plan s", "path m", "cost", "traj s", "RMSE cm", "max cm", "collided"):
+        table.add_column(col, justify="right")
+    for res in rows:
+        s = res.summary()
+
+        def f(v, fmt):
+            return "-" if v is None else format(v, fmt)
+
+        table.add_row(s["map"], f(s["plan_time"], ".2f"), f(s["path_length"], ".1f"), f(s["traj_cost"], ".3g"),
+                      f(s["traj_duration"], ".1f"), f(s["rmse"] and 100 * s["rmse"], ".2f"),
+                      f(s["max_error"] and 100 * s["max_error"], ".2f"), str(s["collided"]))
+    console.print(table)
+    import json
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "summary.json").write_text(json.dumps([r.summary() for r in rows], indent=2, default=float) + "\n")
+    return 0 if all(r.ok and not r.summary()["collided"] for r in rows) else 1
+
+
+_register_fly = register
+
+
+def register(sub) -> None:  # noqa: F811
+    """Add the stage subcommands to the `quadplan` parser."""
+    _register_fly(sub)
+    p = sub.add_parser("run", help="the whole pipeline on a map or a scenario TOML, with files and figures")
+    p.add_argument("map", help="world file (.txt/.json) or scenario (.toml)")
+    add_plan_options(p)
+    add_traj_options(p)
+    add_fly_options(p)
+    p.add_argument("--video", action="store_true", help="also render the flight animation (MP4, else GIF)")
+    p.add_argument("--format", default="png", choices=["png", "svg", "pdf"], help="figure format")
+    p.set_defaults(func=_cmd_run)
+    p = sub.add_parser("demo", help="the four assignment maps end to end, with a summary table")
+    p.add_argument("--out", type=Path, default=Path("out/demo"))
+    p.add_argument("--maps", default="map1,map2,map3,map4")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--no-video", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_demo)

@@ -1,0 +1,101 @@
+"""The pipeline end to end, failing stages, figures and the animation."""
+
+import json
+
+import numpy as np
+import pytest
+from conftest import MAPS
+
+from quadplan.pipeline import Scenario, load_scenario, run
+from quadplan.planning import PlannerSpec
+from quadplan.trajectory import QPSettings, TrajectorySettings
+
+
+@pytest.mark.parametrize("name", ["map1", "map4"])
+def test_pipeline_end_to_end(name, tmp_path):
+    from quadplan.commands import write_run
+
+    res = run(Scenario(world=str(MAPS / f"{name}.txt"), time_limit=0.5))
+    assert res.ok, res.error
+    assert res.plan.solved and res.trajectory.ok and res.flight.status == "goal reached"
+    assert res.flight.metrics["rmse"] < 0.05 and not res.flight.metrics["collided"]
+    files = write_run(res, tmp_path)
+    names = {f.name for f in files}
+    for expected in ("path.csv", "trajectory.json", "samples.csv", "corridor.json", "flight.csv", "metrics.json",
+                     "plan_tree_path.png", "trajectory.png", "profiles.png", "tracking.png", "top_down.png"):
+        assert expected in names
+        assert (tmp_path / expected).stat().st_size > 0
+    summary = json.loads((tmp_path / "run.json").read_text())
+    assert summary["ok"] and summary["rmse"] == pytest.approx(res.flight.metrics["rmse"])
+
+
+def test_failing_stage_keeps_earlier_results():
+    """Degree 5 with C4 and no recovery cannot meet the corridor: the trajectory stage fails, the plan stays."""
+    s = Scenario(world=str(MAPS / "map3.txt"), time_limit=0.5,
+                 trajectory=TrajectorySettings(qp=QPSettings(degree=5, continuity=4), recover=False))
+    res = run(s)
+    assert res.failed_stage == "trajectory" and res.plan is not None and res.plan.solved
+    assert res.trajectory is not None and not res.trajectory.ok and res.flight is None
+
+
+def test_planning_failure_is_recorded():
+    s = Scenario(world=str(MAPS / "window.txt"), planner=PlannerSpec("RRT"), time_limit=None, iterations=5)
+    res = run(s)
+    assert res.failed_stage == "plan" and res.trajectory is None
+
+
+def test_figures_have_expected_axes():
+    import matplotlib.pyplot as plt
+
+    from quadplan.viz import plot_profiles, plot_tracking, plot_trajectory, plot_world_tree_path
+
+    res = run(Scenario(world=str(MAPS / "map4.txt"), time_limit=0.3))
+    fig = plot_world_tree_path(res.world, res.plan)
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "x (m)" and ax.get_zlabel() == "z (m)"
+    assert any("simplified path" in t.get_text() for t in ax.get_legend().get_texts())
+    fig2 = plot_profiles(res.trajectory)
+    assert [a.get_ylabel() for a in fig2.axes] == ["speed (m/s)", "acceleration (m/s$^2$)", "jerk (m/s$^3$)"]
+    limit_lines = [ln for ln in fig2.axes[0].get_lines() if ln.get_linestyle() == "--"]
+    assert limit_lines and np.allclose(limit_lines[0].get_ydata(), 2.0)
+    fig3 = plot_tracking(res.flight)
+    assert len(fig3.axes) == 4 and fig3.axes[-1].get_xlabel() == "time (s)"
+    fig4 = plot_trajectory(res.world, res.trajectory)
+    assert "violation" in fig4.axes[0].get_title()
+    for f in (fig, fig2, fig3, fig4):
+        plt.close(f)
+
+
+def test_animation_frame_count(tmp_path):
+    from quadplan.flight import fly
+    from quadplan.trajectory.quintic import quintic_trajectory
+    from quadplan.viz import animate_flight
+    from quadplan.world import load_world
+
+    traj = quintic_trajectory(np.array([[2.0, 2, 1], [4.0, 3, 1.5]]), np.array([3.0]))
+    f = fly(traj, "tello")
+    w = load_world(MAPS / "map4.txt")
+    path, frames = animate_flight(w, f, tmp_path / "a.gif", speedup=2.0, fps=10)
+    expected = len(np.arange(0.0, f.t[-1] + 1e-9, 0.2))
+    assert frames == expected
+    from PIL import Image
+
+    with Image.open(path) as im:
+        assert im.n_frames == expected
+    mp4, _ = animate_flight(w, f, tmp_path / "a.mp4", speedup=4.0, fps=10)
+    assert mp4.stat().st_size > 1000
+
+
+def test_scenario_toml(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(f'world = "{MAPS / "map4.txt"}"\nplanner = "RRTConnect"\ntime_limit = 0.3\norder = 9\n'
+                 'stages = ["plan", "trajectory"]\n')
+    s = load_scenario(f)
+    assert s.planner.name == "RRTConnect" and s.trajectory.qp.degree == 9
+    res = run(s)
+    assert res.ok and res.flight is None and res.trajectory.ok
+    f.write_text('world = "x.txt"\nplaner = "RRT"\n')
+    from quadplan.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['planer'\]"):
+        load_scenario(f)
