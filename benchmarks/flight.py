@@ -46,7 +46,7 @@ def baseline(traj, vehicle, controller, gains, seconds=1.0, dt=1e-3):
             se3_control(x, ref[k], g.array, C, P, R, qd)
         mix(C, P, rcmd)
         cmd = rcmd.copy()
-        sol = solve_ivp(lambda _t, y: derivative_py(y, cmd, P), (0, dt), x, rtol=1e-6, atol=1e-9)
+        sol = solve_ivp(lambda _t, y, c=cmd: derivative_py(y, c, P), (0, dt), x, rtol=1e-6, atol=1e-9)
         x = sol.y[:, -1].copy()
         x[6:10] /= np.linalg.norm(x[6:10])
     return seconds / (time.perf_counter() - t0)
