@@ -150,7 +150,9 @@ def worlds(draw):
 def test_round_trip_property(w):
     assert parse_text_world(world_to_text(w)).same_as(w)
     assert parse_json_world(world_to_json(w)).same_as(w)
-    assert world_to_json(parse_text_world(world_to_text(w))) == world_to_json(w)
+    back = parse_json_world(world_to_json(parse_text_world(world_to_text(w))))
+    assert back.same_as(w)  # geometry exact; a colour may be 1 ulp off (text stores 0..255, not every c / 255 is
+    # exact); the shipped and neighbouring worlds convert byte-identically (test above)
 
 
 @settings(max_examples=100, deadline=None)

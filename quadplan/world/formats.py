@@ -263,15 +263,17 @@ def world_to_text(world: World) -> str:
 
 
 def _to_255(c: np.ndarray) -> np.ndarray:
-    """Colour 0..1 -> 0..255 such that dividing by 255 gives back exactly the same float."""
+    """Colour 0..1 -> 0..255, picking among the doubles nearest to 255 c one that divides back to exactly c
+    (one exists for every colour seen in practice; otherwise the nearest, 1 ulp off)."""
     out = []
     for v in c:
         w = float(v) * 255.0
-        if w / 255.0 != v:  # pick the neighbouring double that divides back exactly
-            for cand in (np.nextafter(w, np.inf), np.nextafter(w, -np.inf)):
-                if float(cand) / 255.0 == v:
-                    w = float(cand)
-                    break
+        cand = w
+        for _ in range(8):
+            if cand / 255.0 == v:
+                w = cand
+                break
+            cand = float(np.nextafter(cand, np.inf if cand / 255.0 < v else -np.inf))
         out.append(w)
     return np.array(out)
 

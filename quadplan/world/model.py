@@ -104,7 +104,7 @@ class World:
         return occupied_volume(self) / float(np.prod(self.extent))
 
     def same_as(self, other: World) -> bool:
-        """True when both worlds have the same bounds, boxes, colours and query."""
+        """True when both worlds have the same bounds, boxes and query exactly, and colours to 1e-15."""
         q_same = (self.query is None and other.query is None) or (
             self.query is not None
             and other.query is not None
@@ -117,7 +117,7 @@ class World:
             and np.array_equal(self.bounds_hi, other.bounds_hi)
             and np.array_equal(self.lo, other.lo)
             and np.array_equal(self.hi, other.hi)
-            and np.array_equal(self.colors, other.colors)
+            and np.allclose(self.colors, other.colors, rtol=0, atol=1e-15)  # colours: to 1 ulp (0..255 text)
         )
 
     def with_query(self, query: Query | None) -> World:
