@@ -442,3 +442,57 @@ def register(sub) -> None:  # noqa: F811
     p.add_argument("--no-video", action="store_true")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_demo)
+
+
+def _cmd_bench(args) -> int:
+    from .bench.sweep import bench
+
+    c = bench(args.config, args.db, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+              quiet=args.quiet, dry_run=args.dry_run)
+    if not args.dry_run and not args.quiet:
+        print(f"{c['done']} runs stored in {args.db} ({c['skipped']} already there, {c['failed']} without a "
+              f"solution or crashed) in {c['seconds']:.1f} s")
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from .bench.report import write_report
+
+    files = write_report(args.db, args.out, baseline=args.baseline)
+    print(f"wrote {', '.join(str(f) for f in files)}")
+    return 0
+
+
+def _cmd_export(args) -> int:
+    from .bench.export import export
+
+    files = export(args.db, args.format, args.out)
+    print(f"wrote {', '.join(str(f) for f in files)}")
+    return 0
+
+
+_register_run = register
+
+
+def register(sub) -> None:  # noqa: F811
+    """Add the stage subcommands to the `quadplan` parser."""
+    _register_run(sub)
+    p = sub.add_parser("bench", help="run a sweep (TOML) into an SQLite database Planner Arena opens")
+    p.add_argument("config")
+    p.add_argument("--db", type=Path, default=Path("out/bench.db"))
+    p.add_argument("--workers", type=int, help="parallel runs (default: the number of cores)")
+    p.add_argument("--scheduler", help="Dask: 'local' (a LocalCluster) or tcp://HOST:PORT")
+    p.add_argument("--resume", action="store_true", help="skip the runs already stored")
+    p.add_argument("--dry-run", action="store_true", help="print the expanded grid and its size")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_bench)
+    p = sub.add_parser("report", help="HTML and Markdown comparison report of a benchmark database")
+    p.add_argument("db", type=Path)
+    p.add_argument("--out", type=Path, default=Path("out/report"))
+    p.add_argument("--baseline", default="report-rrtstar", help="planner the others are compared with")
+    p.set_defaults(func=_cmd_report)
+    p = sub.add_parser("export", help="export a benchmark database (OMPL log, tidy CSV or Parquet)")
+    p.add_argument("db", type=Path)
+    p.add_argument("--format", default="csv", choices=["ompl-log", "csv", "parquet"])
+    p.add_argument("--out", type=Path, default=Path("out/export"))
+    p.set_defaults(func=_cmd_export)

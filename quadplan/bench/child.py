@@ -1,0 +1,100 @@
+"""One isolated run: `python -m quadplan.bench.child` reads a RunSpec (JSON) on stdin and prints the result
+(JSON) as its last line. A fresh interpreter per run, so OMPL's seed always takes effect and a planner that
+kills its process only loses that run."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import sys
+import time
+
+
+def _num(v):
+    if v is None:
+        return None
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def run_spec(spec: dict) -> dict:
+    """Execute a RunSpec dict: plan, then every trajectory variant, then every flight of each."""
+    from ..pipeline import Scenario, flight_stage, plan_stage, trajectory_stage
+    from ..planning import parse_planner
+    from ..trajectory import DERIVATIVES, TrajectorySettings
+    from ..trajectory.qp import QPSettings
+    from ..trajectory.solvers import ModelCache
+    from ..world import Query, Robot, check_query, load_world
+
+    crash = os.environ.get("QUADPLAN_TEST_CRASH_PLANNER")  # test hook: make one planner kill its process
+    if crash and spec["planner"].split(":")[0] == crash:
+        os.kill(os.getpid(), signal.SIGSEGV)
+    robot = Robot(tuple(spec["half_extents"]), spec["margin"])
+    world = load_world(spec["map"])
+    cq = check_query(world, robot, Query(spec["start"], spec["goal"]))
+    scen = Scenario(world=spec["map"], robot=robot, planner=parse_planner(spec["planner"]),
+                    time_limit=spec["time_limit"], iterations=spec["iterations"], seed=spec["seed"], tree=False)
+    pr = plan_stage(scen, world, cq)
+    out = {
+        "plan": {
+            "time": pr.time, "status": pr.status_code, "solved": int(pr.solved),
+            "approximate_solution": int(pr.status == "approximate solution"),
+            "solution_length": _num(pr.raw_length) if pr.solved else None,
+            "solution_segments": len(pr.raw_path) - 1 if pr.solved else None,
+            "simplified_solution_length": _num(pr.length) if pr.solved else None,
+            "simplified_solution_segments": len(pr.path) - 1 if pr.solved else None,
+            "simplification_time": pr.simplify_time, "best_cost": _num(pr.cost) if pr.solved else None,
+            "iterations": pr.iterations, "state_checks": pr.state_checks, "edge_checks": pr.edge_checks,
+            "seeded": int(pr.seeded), "settings": pr.settings,
+        },
+        "progress": [[float(t), _num(c)] for t, c in pr.cost_history],
+        "trajectories": [],
+    }
+    if "trajectory" not in spec["stages"] or not pr.solved:
+        return out
+    cache = ModelCache()
+    for v in spec["trajectories"]:
+        qs = QPSettings(degree=v["degree"], minimize=DERIVATIVES[v["minimize"]], continuity=v["continuity"],
+                        corridor=v["corridor"])
+        ts = TrajectorySettings(qp=qs, solver=v["solver"], vmax=spec["vmax"], amax=spec["amax"])
+        s2 = Scenario(world=spec["map"], robot=robot, trajectory=ts)
+        try:
+            tr = trajectory_stage(s2, world, pr, cache)
+        except Exception as e:  # a failed variant is a row with its error, the sweep goes on
+            out["trajectories"].append({**v, "status": f"error: {e}"[:200], "flights": []})
+            continue
+        row = {**v, "status": tr.status, "cost": _num(tr.cost), "solve_time": tr.solve_time,
+               "model_time": tr.model_time, "iterations": tr.iterations,
+               "duration": tr.trajectory.duration if tr.ok else None,
+               "max_violation_mm": _num(tr.max_violation_mm), "collides": int(tr.collides) if tr.ok else None,
+               "max_speed": _num(tr.max_speed), "max_acceleration": _num(tr.max_acceleration),
+               "segments": tr.corridor.n_boxes, "flights": []}
+        if "flight" in spec["stages"] and tr.ok:
+            for veh, ctl in spec["flights"]:
+                s3 = Scenario(world=spec["map"], robot=robot, vehicle=veh, controller=ctl)
+                t0 = time.perf_counter()
+                fr = flight_stage(s3, world, tr)
+                m = fr.metrics
+                row["flights"].append({"vehicle": veh, "controller": ctl, "status": fr.status, "rmse": m["rmse"],
+                                       "max_error": m["max_error"], "final_error": m["final_error"],
+                                       "time_to_goal": m["time_to_goal"], "collided": int(m["collided"]),
+                                       "min_clearance": _num(m["min_clearance"]),
+                                       "saturation_time": m["saturation_time"],
+                                       "control_effort": m["control_effort"],
+                                       "wall_time": time.perf_counter() - t0})
+        out["trajectories"].append(row)
+    return out
+
+
+def main() -> None:
+    spec = json.loads(sys.stdin.read())
+    result = run_spec(spec)
+    sys.stdout.write("\n" + json.dumps(result) + "\n")
+    sys.stdout.flush()
+    os._exit(0)  # skip interpreter teardown (OMPL objects are gone already; this is only faster)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,232 @@
+"""Sweep configs (TOML): maps x robot x queries x planners (with parameter grids) x runs, and per planning run
+the trajectory grid (degree x minimised derivative x continuity x solver x corridor) and flights (vehicle x
+controller). Validated up front; expand() gives the list of RunSpecs, each with a stable key for --resume."""
+
+from __future__ import annotations
+
+import glob
+import hashlib
+import itertools
+import json
+import tomllib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..planning.registry import parse_planner
+from ..trajectory.qp import DERIVATIVES, QPSettings
+from ..trajectory.solvers import check_solver
+
+_TOP = {"sweep", "planners", "trajectory", "flight"}
+_SWEEP = {"name", "maps", "margin", "robot", "queries", "runs", "seed", "time_limit", "iterations", "stages",
+          "run_timeout"}
+_TRAJ = {"orders", "minimize", "continuity", "solvers", "corridor", "vmax", "amax"}
+_FLIGHT = {"vehicles", "controllers"}
+
+
+@dataclass(frozen=True)
+class TrajVariant:
+    """One trajectory configuration of the grid."""
+
+    degree: int
+    minimize: str
+    continuity: int | None
+    solver: str
+    corridor: str
+
+    def label(self) -> str:
+        """Short name."""
+        c = "" if self.continuity is None else f" C{self.continuity}"
+        return f"deg{self.degree} {self.minimize}{c} {self.solver} {self.corridor}"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One isolated run: a planning run and everything downstream of it."""
+
+    key: str
+    map: str
+    half_extents: tuple[float, float, float]
+    margin: float
+    query_index: int
+    start: tuple[float, float, float]
+    goal: tuple[float, float, float]
+    planner: str
+    time_limit: float | None
+    iterations: int | None
+    seed: int
+    run_index: int
+    stages: tuple[str, ...]
+    trajectories: tuple[TrajVariant, ...] = ()
+    flights: tuple[tuple[str, str], ...] = ()
+    vmax: float = 2.0
+    amax: float = 2.0
+    timeout: float = 120.0
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """A validated sweep."""
+
+    name: str
+    source: str
+    runs: list[RunSpec] = field(default_factory=list)
+
+    def describe(self) -> str:
+        """The expanded grid and its size (for --dry-run)."""
+        maps = sorted({r.map for r in self.runs})
+        planners = sorted({r.planner for r in self.runs})
+        t = self.runs[0].trajectories if self.runs else ()
+        f = self.runs[0].flights if self.runs else ()
+        lines = [f"sweep {self.name!r} from {self.source}: {len(self.runs)} planning runs",
+                 f"  maps ({len(maps)}): " + ", ".join(Path(m).name for m in maps),
+                 f"  planners ({len(planners)}): " + ", ".join(planners),
+                 f"  queries per map: {len({(r.map, r.query_index) for r in self.runs}) // max(len(maps), 1)}, "
+                 f"runs per cell: {len({r.run_index for r in self.runs})}",
+                 f"  trajectory variants per run ({len(t)}): " + ", ".join(v.label() for v in t),
+                 f"  flights per trajectory ({len(f)}): " + ", ".join(f"{a}/{b}" for a, b in f),
+                 f"  stages: {', '.join(self.runs[0].stages) if self.runs else '-'}"]
+        return "\n".join(lines)
+
+
+def _check_keys(d: dict, allowed: set, where: str, source: str) -> None:
+    unknown = set(d) - allowed
+    if unknown:
+        raise ConfigError(f"{source}: unknown key(s) {sorted(unknown)} in {where}; known: {sorted(allowed)}")
+
+
+def _list(v):
+    return v if isinstance(v, list) else [v]
+
+
+def _planner_grid(entry, source: str) -> list[str]:
+    if isinstance(entry, str):
+        return [parse_planner(entry).label()]
+    if not isinstance(entry, dict) or "name" not in entry:
+        raise ConfigError(f"{source}: each [[planners]] needs a 'name'")
+    _check_keys(entry, {"name", "grid", "params"}, f"planner {entry.get('name')}", source)
+    base = dict(entry.get("params", {}))
+    grid = entry.get("grid", {})
+    keys = sorted(grid)
+    out = []
+    for combo in itertools.product(*(_list(grid[k]) for k in keys)) if keys else [()]:
+        params = {**base, **dict(zip(keys, combo, strict=True))}
+        out.append(parse_planner(entry["name"], params).label())
+    return out
+
+
+def random_queries(world, robot, n: int, seed: int, min_fraction: float = 0.3) -> list[tuple]:
+    """n valid start/goal pairs drawn uniformly in free space, at least min_fraction of the diagonal apart."""
+    from ..world.geometry import make_checker
+
+    c = make_checker(world, robot)
+    rng = np.random.default_rng(seed)
+    diag = float(np.linalg.norm(c.free_hi - c.free_lo))
+    out = []
+    for _ in range(200 * n):
+        if len(out) == n:
+            break
+        a, b = rng.uniform(c.free_lo, c.free_hi, size=(2, 3))
+        if c.point_valid(a) and c.point_valid(b) and np.linalg.norm(a - b) >= min_fraction * diag:
+            out.append((tuple(map(float, a)), tuple(map(float, b))))
+    if len(out) < n:
+        raise ConfigError(f"{world.source}: found only {len(out)} of {n} random valid start/goal pairs")
+    return out
+
+
+def load_sweep(path: str | Path) -> SweepConfig:
+    """Read, validate and expand a sweep TOML (paths are relative to the current directory, then the file)."""
+    from ..world import Robot, check_query, load_world
+
+    path = Path(path)
+    source = str(path)
+    try:
+        d = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{source}: no such file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{source}: invalid TOML ({e})") from None
+    _check_keys(d, _TOP, "the top level", source)
+    sw = d.get("sweep", {})
+    _check_keys(sw, _SWEEP, "[sweep]", source)
+    maps = []
+    for pattern in _list(sw.get("maps", [])):
+        hits = sorted(glob.glob(pattern)) or sorted(glob.glob(str(path.parent / pattern)))
+        if not hits:
+            raise ConfigError(f"{source}: maps entry {pattern!r} matches no file")
+        maps += hits
+    if not maps:
+        raise ConfigError(f"{source}: [sweep] maps is empty; list map files or globs")
+    size = sw.get("robot", [0.10, 0.10, 0.05])
+    robot = Robot(tuple(float(v) / 2 for v in size), float(sw.get("margin", 0.25)))
+    planners = [lbl for e in d.get("planners", ["RRTstar"]) for lbl in _planner_grid(e, source)]
+    time_limit = sw.get("time_limit", 1.0)
+    iterations = sw.get("iterations")
+    if time_limit is None and iterations is None:
+        raise ConfigError(f"{source}: give [sweep] time_limit and/or iterations")
+    stages = tuple(sw.get("stages", ["plan"]))
+    bad = set(stages) - {"plan", "trajectory", "flight"}
+    if bad or "plan" not in stages:
+        raise ConfigError(f"{source}: stages must include 'plan' and may add 'trajectory', 'flight'; got {stages}")
+    tr = d.get("trajectory", {})
+    _check_keys(tr, _TRAJ, "[trajectory]", source)
+    variants = []
+    if "trajectory" in stages:
+        for mn in _list(tr.get("minimize", ["snap"])):
+            if mn not in DERIVATIVES:
+                raise ConfigError(f"{source}: minimize {mn!r}: use one of {', '.join(DERIVATIVES)}")
+        for sv in _list(tr.get("solvers", ["clarabel"])):
+            check_solver(sv)
+        for deg, mn, cont, sv, cor in itertools.product(_list(tr.get("orders", [7])), _list(tr.get("minimize",
+                                                        ["snap"])), _list(tr.get("continuity", [None])),
+                                                        _list(tr.get("solvers", ["clarabel"])),
+                                                        _list(tr.get("corridor", ["bernstein"]))):
+            QPSettings(degree=int(deg), minimize=DERIVATIVES[mn], continuity=cont, corridor=cor)  # validates
+            variants.append(TrajVariant(int(deg), mn, cont, sv, cor))
+    fl = d.get("flight", {})
+    _check_keys(fl, _FLIGHT, "[flight]", source)
+    flights = []
+    if "flight" in stages:
+        if "trajectory" not in stages:
+            raise ConfigError(f"{source}: the flight stage needs the trajectory stage")
+        from ..flight.controllers import CONTROLLERS
+        from ..flight.vehicle import load_vehicle
+
+        for veh, ctl in itertools.product(_list(fl.get("vehicles", ["tello"])), _list(fl.get("controllers",
+                                                                                             ["px4-pid"]))):
+            load_vehicle(veh)
+            if ctl not in CONTROLLERS:
+                raise ConfigError(f"{source}: unknown controller {ctl!r}; known: {', '.join(CONTROLLERS)}")
+            flights.append((veh, ctl))
+    queries = sw.get("queries", "map")
+    n_runs = int(sw.get("runs", 1))
+    seed0 = int(sw.get("seed", 1))
+    timeout = float(sw.get("run_timeout", 3 * (time_limit or 10) + 120))
+    runs = []
+    for m in maps:
+        world = load_world(m)
+        if queries == "map":
+            if world.query is None:
+                raise ConfigError(f"{source}: {m} has no start/goal; use queries = {{ random = N, seed = S }}")
+            qs = [(tuple(map(float, world.query.start)), tuple(map(float, world.query.goal)))]
+        elif isinstance(queries, dict) and "random" in queries:
+            qs = random_queries(world, robot, int(queries["random"]), int(queries.get("seed", 0)))
+        else:
+            raise ConfigError(f"{source}: queries must be \"map\" or {{ random = N, seed = S }}")
+        for qi, (s, g) in enumerate(qs):
+            from ..world import Query
+
+            check_query(world, robot, Query(s, g))  # bad start/goal fails here, not in a worker
+            for planner in planners:
+                for run in range(n_runs):
+                    seed = seed0 + run
+                    ident = dict(map=str(Path(m).resolve()), h=robot.half_extents, m=robot.margin, s=s, g=g,
+                                 planner=planner, t=time_limit, i=iterations, seed=seed, run=run, stages=stages,
+                                 traj=[asdict(v) for v in variants], fl=flights)
+                    key = hashlib.sha1(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
+                    runs.append(RunSpec(key, m, robot.half_extents, robot.margin, qi, s, g, planner, time_limit,
+                                        iterations, seed, run, stages, tuple(variants), tuple(flights),
+                                        float(tr.get("vmax", 2.0)), float(tr.get("amax", 2.0)), timeout))
+    return SweepConfig(str(sw.get("name", path.stem)), source, runs)

@@ -1,0 +1,72 @@
+"""`quadplan export`: a benchmark database as an OMPL benchmark log (what ompl_benchmark_statistics reads) or as
+tidy CSV / Parquet tables through pandas."""
+
+from __future__ import annotations
+
+import sqlite3
+from pathlib import Path
+
+from ..errors import QuadplanError
+from .store import RUN_ATTRIBUTES
+
+
+def export(db: str | Path, fmt: str, out: str | Path) -> list[Path]:
+    """Write the database in `fmt` (ompl-log, csv, parquet) under out; returns the files."""
+    import pandas as pd
+
+    db, out = Path(db), Path(out)
+    if not db.exists():
+        raise QuadplanError(f"{db}: no such database")
+    out.mkdir(parents=True, exist_ok=True)
+    conn = sqlite3.connect(str(db))
+    try:
+        if fmt == "ompl-log":
+            return _ompl_logs(conn, out)
+        runs = pd.read_sql("SELECT runs.*, plannerConfigs.name AS planner, experiments.name AS experiment FROM runs "
+                           "JOIN plannerConfigs ON runs.plannerid = plannerConfigs.id JOIN experiments ON "
+                           "runs.experimentid = experiments.id", conn)
+        tables = {"runs": runs, "progress": pd.read_sql("SELECT * FROM progress", conn),
+                  "trajectories": pd.read_sql("SELECT * FROM trajectories", conn),
+                  "flights": pd.read_sql("SELECT * FROM flights", conn)}
+    finally:
+        conn.close()
+    files = []
+    for name, df in tables.items():
+        path = out / f"{name}.{'csv' if fmt == 'csv' else 'parquet'}"
+        if fmt == "csv":
+            df.to_csv(path, index=False)
+        else:
+            df.to_parquet(path, index=False)
+        files.append(path)
+    return files
+
+
+def _ompl_logs(conn, out: Path) -> list[Path]:
+    """One OMPL text log per experiment (the format of ompl::tools::Benchmark::saveResultsToFile)."""
+    files = []
+    attrs = [(n, "REAL" if t == "REAL" else "INTEGER") for n, t in RUN_ATTRIBUTES]
+    for exp in conn.execute("SELECT id, name, version, hostname, cpuinfo, date, seed, timelimit, totaltime, "
+                            "runcount FROM experiments").fetchall():
+        eid, name, version, host, cpu, date, seed, tl, total, _ = exp
+        lines = [version, f"Experiment {name}", f"Running on {host}", f"Starting at {date}", "<<<|", cpu or "",
+                 "|>>>", "<<<|", "", "|>>>", f"{seed} is the random seed", f"{tl} seconds per run",
+                 "0 MB per run", f"{conn.execute('SELECT COUNT(*) FROM runs WHERE experimentid=?', (eid,)).fetchone()[0]}"
+                 " runs per planner", f"{total} seconds spent to collect the data", "1 enum type", "status|" + "|".join(
+                     d for _, d in conn.execute("SELECT value, description FROM enums WHERE name='status' "
+                                                "ORDER BY value"))]
+        planners = conn.execute("SELECT DISTINCT plannerConfigs.id, plannerConfigs.name, plannerConfigs.settings "
+                                "FROM runs JOIN plannerConfigs ON runs.plannerid = plannerConfigs.id WHERE "
+                                "experimentid = ?", (eid,)).fetchall()
+        lines.append(f"{len(planners)} planners")
+        for pid, pname, settings in planners:
+            lines += [pname, "1 common properties", f"settings = {settings}", f"{len(attrs)} properties for each run"]
+            lines += [f"{n.replace('_', ' ')} {t}" for n, t in attrs]
+            rows = conn.execute(f"SELECT {', '.join(n for n, _ in attrs)} FROM runs WHERE experimentid = ? AND "
+                                "plannerid = ?", (eid, pid)).fetchall()
+            lines.append(f"{len(rows)} runs")
+            lines += ["; ".join("" if v is None else str(v) for v in r) + "; " for r in rows]
+            lines.append(".")
+        path = out / f"{name.replace(' ', '_')}.log"
+        path.write_text("\n".join(lines) + "\n")
+        files.append(path)
+    return files

@@ -1,0 +1,243 @@
+"""`quadplan report`: an HTML (single file, figures embedded) and a Markdown report of a benchmark database.
+
+Per experiment (map x robot): success with Clopper-Pearson 95 % intervals, time and cost distributions (box
+plots), median best cost over time with a 95 % order-statistic band, trajectory and flight tables, and the
+comparison with a baseline planner (two-sided Mann-Whitney U, Holm-corrected, rank-biserial effect size).
+Missing data (crashes, timeouts, no solution) is counted and shown, never dropped silently."""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import sqlite3
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from ..errors import QuadplanError
+
+
+def clopper_pearson(k: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
+    """Exact binomial confidence interval for k successes in n trials."""
+    if n == 0:
+        return (float("nan"), float("nan"))
+    lo = stats.beta.ppf(alpha / 2, k, n - k + 1) if k > 0 else 0.0
+    hi = stats.beta.ppf(1 - alpha / 2, k + 1, n - k) if k < n else 1.0
+    return float(lo), float(hi)
+
+
+def holm(pvalues: list[float]) -> list[float]:
+    """Holm-Bonferroni adjusted p-values (same order as given)."""
+    p = np.asarray(pvalues, float)
+    m = len(p)
+    order = np.argsort(p)
+    adj = np.empty(m)
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * p[i]))
+        adj[i] = running
+    return adj.tolist()
+
+
+def median_band(values: np.ndarray, alpha: float = 0.05) -> tuple[float, float, float]:
+    """Median and a distribution-free confidence interval from order statistics."""
+    v = np.sort(values[np.isfinite(values)])
+    n = len(v)
+    if n == 0:
+        return (float("nan"),) * 3
+    lo_i = int(stats.binom.ppf(alpha / 2, n, 0.5))
+    hi_i = min(n - 1, int(stats.binom.ppf(1 - alpha / 2, n, 0.5)))
+    return float(np.median(v)), float(v[max(lo_i - 1, 0)]), float(v[hi_i])
+
+
+def _png(fig) -> str:
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    return base64.b64encode(buf.getvalue()).decode()
+
+
+def _load(db: Path):
+    import pandas as pd
+
+    if not Path(db).exists():
+        raise QuadplanError(f"{db}: no such database")
+    conn = sqlite3.connect(str(db))
+    try:
+        runs = pd.read_sql("SELECT runs.*, plannerConfigs.name AS planner, experiments.name AS experiment, "
+                           "quadplan_runs.outcome AS outcome FROM runs JOIN plannerConfigs ON runs.plannerid = "
+                           "plannerConfigs.id JOIN experiments ON runs.experimentid = experiments.id LEFT JOIN "
+                           "quadplan_runs ON quadplan_runs.runid = runs.id", conn)
+        progress = pd.read_sql("SELECT * FROM progress", conn)
+        traj = pd.read_sql("SELECT trajectories.*, runs.experimentid FROM trajectories JOIN runs ON runs.id = "
+                           "trajectories.runid", conn)
+        flights = pd.read_sql("SELECT flights.*, runs.experimentid FROM flights JOIN runs ON runs.id = "
+                              "flights.runid", conn)
+    except (sqlite3.DatabaseError, pd.errors.DatabaseError) as e:
+        raise QuadplanError(f"{db}: not a quadplan benchmark database ({e})") from None
+    finally:
+        conn.close()
+    runs["planner"] = runs["planner"].str.replace("geometric_", "", regex=False)
+    return runs, progress, traj, flights
+
+
+def _table(headers, rows) -> tuple[str, str]:
+    h = "<table><tr>" + "".join(f"<th>{html.escape(str(c))}</th>" for c in headers) + "</tr>" + "".join(
+        "<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r) + "</tr>" for r in rows) + "</table>"
+    m = "| " + " | ".join(map(str, headers)) + " |\n|" + "---|" * len(headers) + "\n" + "".join(
+        "| " + " | ".join(map(str, r)) + " |\n" for r in rows)
+    return h, m
+
+
+def _fmt(v, f=".3g"):
+    return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, f)
+
+
+def write_report(db: str | Path, out: str | Path, baseline: str = "report-rrtstar") -> list[Path]:
+    """Write report.html and report.md (with its figures as PNG files) under out."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs, progress, traj, flights = _load(Path(db))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    H = ["<html><head><meta charset='utf-8'><title>quadplan benchmark report</title><style>body{font-family:"
+         "sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse;margin:8px 0}td,th{border:1px "
+         "solid #ccc;padding:3px 8px;font-size:13px}th{background:#eee}</style></head><body>",
+         f"<h1>quadplan benchmark report</h1><p>{html.escape(str(db))}: {len(runs)} runs, "
+         f"{runs['experiment'].nunique()} experiments, planners: "
+         f"{html.escape(', '.join(sorted(runs['planner'].unique())))}.</p>"]
+    M = [f"# quadplan benchmark report\n\n{db}: {len(runs)} runs, {runs['experiment'].nunique()} experiments.\n"]
+    fig_i = 0
+
+    def figure(fig, caption):
+        nonlocal fig_i
+        fig_i += 1
+        data = _png(fig)
+        name = f"figure{fig_i}.png"
+        (out / name).write_bytes(base64.b64decode(data))
+        H.append(f"<figure><img src='data:image/png;base64,{data}'/><figcaption>{html.escape(caption)}"
+                 "</figcaption></figure>")
+        M.append(f"![{caption}]({name})\n")
+
+    for exp_id, er in runs.groupby("experimentid", sort=True):
+        name = er["experiment"].iloc[0]
+        H.append(f"<h2>{html.escape(name)}</h2>")
+        M.append(f"\n## {name}\n")
+        planners = sorted(er["planner"].unique())
+        rows = []
+        for p in planners:
+            r = er[er["planner"] == p]
+            n, k = len(r), int(r["solved"].fillna(0).sum())
+            lo, hi = clopper_pearson(k, n)
+            t = r["time"].to_numpy(float)
+            c = r.loc[r["solved"] == 1, "best_cost"].to_numpy(float)
+            crashed = int((r["outcome"] == "crash").sum())
+            hung = int((r["outcome"] == "timeout").sum())
+            rows.append([p, n, f"{k}/{n} ({100 * k / n:.0f} %)", f"[{100 * lo:.0f}, {100 * hi:.0f}] %",
+                         _fmt(np.nanmedian(t)) if n else "-", _fmt(np.median(c)) if len(c) else "-",
+                         _fmt(np.percentile(c, 25)) + " - " + _fmt(np.percentile(c, 75)) if len(c) else "-",
+                         n - len(c), crashed, hung])
+        h, m = _table(["planner", "runs", "solved", "95 % CI", "median time (s)", "median best cost",
+                       "cost IQR", "no cost (missing)", "crashed", "hung"], rows)
+        H.append("<h3>Planning</h3>" + h)
+        M.append("### Planning\n\n" + m)
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+        for ax, col, label in ((axes[0], "time", "time (s)"), (axes[1], "best_cost", "best cost (m)")):
+            data = [er.loc[(er["planner"] == p) & ((er["solved"] == 1) | (col == "time")), col].dropna()
+                    .to_numpy(float) for p in planners]
+            ax.boxplot([d if len(d) else [np.nan] for d in data], tick_labels=planners)
+            ax.set_ylabel(label)
+            ax.tick_params(axis="x", rotation=30)
+            for i, d in enumerate(data, start=1):
+                ax.annotate(f"n={len(d)}", (i, 1.0), xycoords=("data", "axes fraction"), ha="center",
+                            va="bottom", fontsize=7)
+        fig.tight_layout()
+        figure(fig, f"{name}: time and best-cost distributions (box plots; n = runs with a value)")
+        pr = progress[progress["runid"].isin(er["id"])]
+        if len(pr):
+            fig, ax = plt.subplots(figsize=(8, 4))
+            tmax = float(er["time"].max())
+            grid = np.linspace(0, tmax, 100)
+            for p in planners:
+                ids = er.loc[er["planner"] == p, "id"]
+                curves = []
+                for rid in ids:
+                    g = pr[pr["runid"] == rid].sort_values("time")
+                    if len(g) == 0:
+                        curves.append(np.full(len(grid), np.nan))
+                        continue
+                    idx = np.searchsorted(g["time"].to_numpy(), grid, side="right") - 1
+                    vals = np.where(idx >= 0, g["best_cost"].to_numpy()[np.maximum(idx, 0)], np.nan)
+                    curves.append(vals)
+                C = np.array(curves)
+                bands = np.array([median_band(C[:, j]) for j in range(len(grid))])
+                line = ax.plot(grid, bands[:, 0], label=p)[0]
+                ax.fill_between(grid, bands[:, 1], bands[:, 2], color=line.get_color(), alpha=0.2)
+            ax.set_xlabel("time (s)")
+            ax.set_ylabel("best cost (m)")
+            ax.legend(fontsize=8)
+            ax.grid(alpha=0.3)
+            fig.tight_layout()
+            figure(fig, f"{name}: median best cost over time with 95 % order-statistic bands (runs without a "
+                        "solution yet are missing at that time)")
+        if baseline in planners:
+            base = er[(er["planner"] == baseline)]
+            rows, pvals = [], []
+            for p in planners:
+                if p == baseline:
+                    continue
+                other = er[er["planner"] == p]
+                for col in ("time", "best_cost"):
+                    a = other.loc[other["solved"] == 1, col].dropna().to_numpy(float)
+                    b = base.loc[base["solved"] == 1, col].dropna().to_numpy(float)
+                    if len(a) and len(b):
+                        u, pv = stats.mannwhitneyu(a, b, alternative="two-sided")
+                        rb = 2 * u / (len(a) * len(b)) - 1  # rank-biserial: -1 all lower, +1 all higher
+                    else:
+                        pv, rb = float("nan"), float("nan")
+                    rows.append([p, col, len(a), len(b), _fmt(np.median(a)) if len(a) else "-",
+                                 _fmt(np.median(b)) if len(b) else "-", rb, pv])
+                    pvals.append(pv)
+            finite = [i for i, v in enumerate(pvals) if np.isfinite(v)]
+            adj = [float("nan")] * len(pvals)
+            for i, v in zip(finite, holm([pvals[i] for i in finite]), strict=True):
+                adj[i] = v
+            table = [[*r[:6], _fmt(r[6], "+.2f"), _fmt(r[7]), _fmt(adj[i])] for i, r in enumerate(rows)]
+            h, m = _table(["planner", "metric", "n", f"n {baseline}", "median", f"median {baseline}",
+                           "rank-biserial r (negative: lower than baseline)", "p", "p (Holm)"], table)
+            H.append(f"<h3>Compared with {html.escape(baseline)}</h3>" + h)
+            M.append(f"### Compared with {baseline}\n\n" + m)
+        t = traj[traj["experimentid"] == exp_id]
+        if len(t):
+            rows = []
+            for key, g in t.groupby(["degree", "minimize", "solver", "corridor"], dropna=False):
+                ok = g["status"].astype(str).str.startswith("optimal")
+                rows.append([*key, len(g), int(ok.sum()), _fmt(1e3 * g["solve_time"].median()),
+                             _fmt(1e3 * g["model_time"].median()), _fmt(g["cost"].median()),
+                             _fmt(g["max_violation_mm"].max()), int(g["collides"].fillna(0).sum())])
+            h, m = _table(["degree", "minimise", "solver", "corridor", "runs", "solved", "median solver (ms)",
+                           "median modelling (ms)", "median cost", "max violation (mm)", "collisions"], rows)
+            H.append("<h3>Trajectories</h3>" + h)
+            M.append("### Trajectories\n\n" + m)
+        f = flights[flights["experimentid"] == exp_id]
+        if len(f):
+            rows = []
+            for key, g in f.groupby(["vehicle", "controller"]):
+                rows.append([*key, len(g), _fmt(100 * g["rmse"].median()), _fmt(100 * g["rmse"].max()),
+                             _fmt(100 * g["max_error"].max()), int(g["collided"].sum()),
+                             int((g["status"] != "goal reached").sum())])
+            h, m = _table(["vehicle", "controller", "flights", "median RMSE (cm)", "worst RMSE (cm)",
+                           "worst max error (cm)", "collisions", "goal not reached"], rows)
+            H.append("<h3>Flights</h3>" + h)
+            M.append("### Flights\n\n" + m)
+    H.append("</body></html>")
+    (out / "report.html").write_text("\n".join(H))
+    (out / "report.md").write_text("\n".join(M))
+    return [out / "report.html", out / "report.md"]

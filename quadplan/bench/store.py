@@ -1,0 +1,154 @@
+"""The benchmark database: the planning stage in the OMPL / Planner Arena schema, trajectory and flight stages in
+tables of their own keyed by runs.id, one transaction per run (WAL), and a key per run for --resume."""
+
+from __future__ import annotations
+
+import json
+import platform
+import sqlite3
+import time
+from pathlib import Path
+
+from .. import __version__
+from ..planning.result import STATUS_CODES
+
+SCHEMA_VERSION = 1
+RUN_ATTRIBUTES = [  # (name, type) after id, experimentid, plannerid; Planner Arena plots runs.columns[3:]
+    ("time", "REAL"), ("memory", "REAL"), ("status", "INTEGER"), ("solved", "INTEGER"),
+    ("approximate_solution", "INTEGER"), ("solution_length", "REAL"), ("solution_segments", "INTEGER"),
+    ("simplified_solution_length", "REAL"), ("simplified_solution_segments", "INTEGER"),
+    ("simplification_time", "REAL"), ("best_cost", "REAL"), ("iterations", "INTEGER"),
+    ("state_checks", "INTEGER"), ("edge_checks", "INTEGER"), ("query", "INTEGER"), ("seed", "INTEGER"),
+    ("run_index", "INTEGER"), ("wall_time", "REAL"),
+]
+TRAJ_COLUMNS = [("degree", "INTEGER"), ("minimize", "TEXT"), ("continuity", "INTEGER"), ("solver", "TEXT"),
+                ("corridor", "TEXT"), ("status", "TEXT"), ("cost", "REAL"), ("solve_time", "REAL"),
+                ("model_time", "REAL"), ("iterations", "INTEGER"), ("duration", "REAL"),
+                ("max_violation_mm", "REAL"), ("collides", "INTEGER"), ("max_speed", "REAL"),
+                ("max_acceleration", "REAL"), ("segments", "INTEGER")]
+FLIGHT_COLUMNS = [("vehicle", "TEXT"), ("controller", "TEXT"), ("status", "TEXT"), ("rmse", "REAL"),
+                  ("max_error", "REAL"), ("final_error", "REAL"), ("time_to_goal", "REAL"), ("collided", "INTEGER"),
+                  ("min_clearance", "REAL"), ("saturation_time", "REAL"), ("control_effort", "REAL"),
+                  ("wall_time", "REAL")]
+STATUS_TEXT = {v: k for k, v in STATUS_CODES.items()}
+
+_SCHEMA = f"""
+CREATE TABLE IF NOT EXISTS experiments (id INTEGER PRIMARY KEY AUTOINCREMENT, name VARCHAR(512), totaltime REAL,
+  timelimit REAL, memorylimit REAL, runcount INTEGER, version VARCHAR(128), hostname VARCHAR(1024), cpuinfo TEXT,
+  date DATETIME, seed VARCHAR(24), setup TEXT, map TEXT, margin REAL, robot_size TEXT);
+CREATE TABLE IF NOT EXISTS plannerConfigs (id INTEGER PRIMARY KEY AUTOINCREMENT, name VARCHAR(512) NOT NULL,
+  settings TEXT);
+CREATE TABLE IF NOT EXISTS enums (name VARCHAR(512), value INTEGER, description TEXT, PRIMARY KEY (name, value));
+CREATE TABLE IF NOT EXISTS runs (id INTEGER PRIMARY KEY AUTOINCREMENT, experimentid INTEGER, plannerid INTEGER,
+  {", ".join(f"{n} {t}" for n, t in RUN_ATTRIBUTES)},
+  FOREIGN KEY(experimentid) REFERENCES experiments(id) ON DELETE CASCADE,
+  FOREIGN KEY(plannerid) REFERENCES plannerConfigs(id) ON DELETE CASCADE);
+CREATE TABLE IF NOT EXISTS progress (runid INTEGER, time REAL, best_cost REAL, PRIMARY KEY (runid, time),
+  FOREIGN KEY(runid) REFERENCES runs(id) ON DELETE CASCADE);
+CREATE TABLE IF NOT EXISTS trajectories (id INTEGER PRIMARY KEY AUTOINCREMENT, runid INTEGER,
+  {", ".join(f"{n} {t}" for n, t in TRAJ_COLUMNS)}, FOREIGN KEY(runid) REFERENCES runs(id) ON DELETE CASCADE);
+CREATE TABLE IF NOT EXISTS flights (id INTEGER PRIMARY KEY AUTOINCREMENT, runid INTEGER, trajectoryid INTEGER,
+  {", ".join(f"{n} {t}" for n, t in FLIGHT_COLUMNS)}, FOREIGN KEY(runid) REFERENCES runs(id) ON DELETE CASCADE,
+  FOREIGN KEY(trajectoryid) REFERENCES trajectories(id) ON DELETE CASCADE);
+CREATE TABLE IF NOT EXISTS quadplan_runs (runid INTEGER PRIMARY KEY, sweep TEXT, key TEXT UNIQUE, outcome TEXT,
+  error TEXT, FOREIGN KEY(runid) REFERENCES runs(id) ON DELETE CASCADE);
+CREATE TABLE IF NOT EXISTS quadplan_meta (key TEXT PRIMARY KEY, value TEXT);
+CREATE VIEW IF NOT EXISTS bestPlannerConfigsPerExperiment AS SELECT plannerid, experimentid,
+  MIN(avg_solved) AS avg_solved, avg_time FROM (SELECT plannerConfigs.name AS plannerName, plannerid, experimentid,
+  AVG(solved) AS avg_solved, AVG(time) AS avg_time FROM plannerConfigs INNER JOIN runs
+  ON plannerConfigs.id = runs.plannerid GROUP BY plannerid, experimentid) GROUP BY plannerName, experimentid
+  ORDER BY avg_solved DESC, avg_time ASC;
+CREATE VIEW IF NOT EXISTS bestPlannerConfigs AS SELECT plannerid, MIN(avg_solved) AS avg_solved, avg_time FROM
+  (SELECT plannerConfigs.name AS plannerName, plannerid, AVG(solved) AS avg_solved, AVG(time) AS avg_time FROM
+  plannerConfigs INNER JOIN runs ON plannerConfigs.id = runs.plannerid GROUP BY plannerid) GROUP BY plannerName
+  ORDER BY avg_solved DESC, avg_time ASC;
+"""
+
+
+def connect(path: str | Path) -> sqlite3.Connection:
+    """Open (creating if needed) a benchmark database in WAL mode."""
+    conn = sqlite3.connect(str(path), timeout=60, isolation_level=None)
+    conn.execute("PRAGMA journal_mode=WAL")
+    conn.execute("PRAGMA foreign_keys=ON")
+    conn.executescript(_SCHEMA)
+    conn.execute("INSERT OR IGNORE INTO quadplan_meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
+    conn.executemany("INSERT OR IGNORE INTO enums VALUES ('status', ?, ?)",
+                     [(v, k[0].upper() + k[1:]) for k, v in STATUS_CODES.items()])
+    return conn
+
+
+def done_keys(conn: sqlite3.Connection) -> set[str]:
+    """Keys of the runs already stored (what --resume skips)."""
+    return {r[0] for r in conn.execute("SELECT key FROM quadplan_runs")}
+
+
+def _experiment(conn, spec, timelimit) -> int:
+    size = ",".join(f"{2 * h:g}" for h in spec.half_extents)
+    name = f"{Path(spec.map).stem} robot {size} margin {spec.margin:g}"
+    row = conn.execute("SELECT id FROM experiments WHERE name = ? AND version = ?",
+                       (name, f"quadplan {__version__}")).fetchone()
+    if row:
+        return row[0]
+    cur = conn.execute(
+        "INSERT INTO experiments (name, totaltime, timelimit, memorylimit, runcount, version, hostname, cpuinfo, "
+        "date, seed, setup, map, margin, robot_size) VALUES (?, 0, ?, 0, 0, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+        (name, timelimit, f"quadplan {__version__}", platform.node(), platform.processor() or platform.machine(),
+         time.strftime("%Y-%m-%d %H:%M:%S"), str(spec.seed), json.dumps({"map": spec.map}), Path(spec.map).name,
+         spec.margin, size))
+    return cur.lastrowid
+
+
+def _planner(conn, label: str, settings: dict | None) -> int:
+    name = "geometric_" + label.split(":")[0]
+    text = json.dumps(settings or {"label": label}, sort_keys=True, default=str)
+    row = conn.execute("SELECT id FROM plannerConfigs WHERE name = ? AND settings = ?", (name, text)).fetchone()
+    if row:
+        return row[0]
+    return conn.execute("INSERT INTO plannerConfigs (name, settings) VALUES (?, ?)", (name, text)).lastrowid
+
+
+def write_run(conn: sqlite3.Connection, sweep: str, spec, outcome: dict) -> int:
+    """Store one run (all its stages) in a single transaction; returns runs.id."""
+    res = outcome.get("result")
+    conn.execute("BEGIN IMMEDIATE")
+    try:
+        exp = _experiment(conn, spec, spec.time_limit or 0.0)
+        if res is None:
+            status = STATUS_CODES["timeout"] if outcome["outcome"] == "timeout" else STATUS_CODES["crash"]
+            plan = {"status": status, "solved": 0, "approximate_solution": 0}
+            pid = _planner(conn, spec.planner, None)
+        else:
+            plan = res["plan"]
+            pid = _planner(conn, spec.planner, plan.get("settings"))
+        values = {n: plan.get(n) for n, _ in RUN_ATTRIBUTES}
+        values.update(time=plan.get("time", outcome.get("wall")), query=spec.query_index, seed=spec.seed,
+                      run_index=spec.run_index, wall_time=outcome.get("wall"))
+        cols = ", ".join(n for n, _ in RUN_ATTRIBUTES)
+        marks = ", ".join("?" for _ in RUN_ATTRIBUTES)
+        runid = conn.execute(f"INSERT INTO runs (experimentid, plannerid, {cols}) VALUES (?, ?, {marks})",
+                             (exp, pid, *[values[n] for n, _ in RUN_ATTRIBUTES])).lastrowid
+        if res is not None:
+            seen = set()
+            for t, c in res["progress"]:
+                if t not in seen:
+                    seen.add(t)
+                    conn.execute("INSERT INTO progress VALUES (?, ?, ?)", (runid, t, c))
+            for tr in res["trajectories"]:
+                tcols = ", ".join(n for n, _ in TRAJ_COLUMNS)
+                tid = conn.execute(f"INSERT INTO trajectories (runid, {tcols}) VALUES (?, "
+                                   + ", ".join("?" for _ in TRAJ_COLUMNS) + ")",
+                                   (runid, *[tr.get(n) for n, _ in TRAJ_COLUMNS])).lastrowid
+                for fl in tr.get("flights", []):
+                    fcols = ", ".join(n for n, _ in FLIGHT_COLUMNS)
+                    conn.execute(f"INSERT INTO flights (runid, trajectoryid, {fcols}) VALUES (?, ?, "
+                                 + ", ".join("?" for _ in FLIGHT_COLUMNS) + ")",
+                                 (runid, tid, *[fl.get(n) for n, _ in FLIGHT_COLUMNS]))
+        conn.execute("INSERT INTO quadplan_runs VALUES (?, ?, ?, ?, ?)",
+                     (runid, sweep, spec.key, outcome["outcome"], outcome.get("error")))
+        conn.execute("UPDATE experiments SET runcount = runcount + 1, totaltime = totaltime + ? WHERE id = ?",
+                     (outcome.get("wall") or 0.0, exp))
+        conn.execute("COMMIT")
+    except BaseException:
+        conn.execute("ROLLBACK")
+        raise
+    return runid

@@ -1,0 +1,58 @@
+"""bench(): run a sweep into a database with a progress bar; what `quadplan bench` calls."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+from ..errors import ConfigError
+from .config import load_sweep
+from .executors import pending, run_dask, run_local
+from .store import connect, done_keys, write_run
+
+
+def bench(config: str | Path, db: str | Path, *, workers: int | None = None, scheduler: str | None = None,
+          resume: bool = False, quiet: bool = False, dry_run: bool = False) -> dict:
+    """Run (or with dry_run only describe) a sweep; returns counts {total, skipped, done, failed, seconds}."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, \
+        TimeRemainingColumn
+
+    sweep = load_sweep(config)
+    console = Console(quiet=quiet, stderr=True)
+    if dry_run:
+        print(sweep.describe())
+        return {"total": len(sweep.runs), "skipped": 0, "done": 0, "failed": 0, "seconds": 0.0}
+    workers = workers or os.cpu_count() or 1
+    if workers < 1:
+        raise ConfigError(f"--workers {workers}: must be >= 1")
+    conn = connect(db)
+    stored = done_keys(conn)
+    todo = pending(sweep.runs, stored)
+    already = len(sweep.runs) - len(todo)
+    if already and not resume:
+        raise ConfigError(f"{db}: {already} of the {len(sweep.runs)} runs of this sweep are stored already; "
+                          "use --resume to complete it (or another --db)")
+    counts = {"total": len(sweep.runs), "skipped": already, "done": 0, "failed": 0}
+    t0 = time.perf_counter()
+    progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                        TextColumn("failures {task.fields[failures]}"), TimeElapsedColumn(), TextColumn("ETA"),
+                        TimeRemainingColumn(), console=console, disable=quiet)
+    with progress:
+        task = progress.add_task(sweep.name, total=len(todo), failures=0)
+
+        def on_result(spec, out):
+            write_run(conn, sweep.name, spec, out)
+            counts["done"] += 1
+            if out["outcome"] != "ok" or not out["result"]["plan"]["solved"]:
+                counts["failed"] += 1
+            progress.update(task, advance=1, failures=counts["failed"])
+
+        if scheduler:
+            run_dask(todo, scheduler, workers, on_result)
+        else:
+            run_local(todo, workers, on_result)
+    conn.close()
+    counts["seconds"] = time.perf_counter() - t0
+    return counts

@@ -1,0 +1,166 @@
+"""The benchmark harness: a small sweep end to end, Planner Arena opens it, kill -9 then --resume, crash rows,
+and Dask's LocalCluster producing the same rows as the local pool."""
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import pytest
+from conftest import MAPS, ROOT
+
+from quadplan.bench import load_sweep
+from quadplan.bench.sweep import bench
+from quadplan.errors import ConfigError
+
+SWEEP = """
+[sweep]
+name = "t"
+maps = ["{m1}", "{m4}"]
+queries = "map"
+runs = {runs}
+seed = 3
+time_limit = {tl}
+{iters}
+stages = {stages}
+
+[[planners]]
+name = "RRTstar"
+[planners.grid]
+range = [0, 4.0]
+
+[[planners]]
+name = "report-rrtstar"
+
+[trajectory]
+orders = [7]
+solvers = ["clarabel"]
+
+[flight]
+vehicles = ["tello"]
+"""
+
+
+def sweep_file(tmp_path, runs=1, tl="0.3", iters="", stages='["plan", "trajectory", "flight"]'):
+    f = tmp_path / "s.toml"
+    f.write_text(SWEEP.format(m1=MAPS / "map1.txt", m4=MAPS / "map4.txt", runs=runs, tl=tl, iters=iters,
+                              stages=stages))
+    return f
+
+
+def rows(db):
+    conn = sqlite3.connect(db)
+    out = conn.execute("SELECT q.key, r.status, r.solved, r.best_cost, r.iterations, t.cost, f.rmse FROM runs r "
+                       "JOIN quadplan_runs q ON q.runid = r.id LEFT JOIN trajectories t ON t.runid = r.id "
+                       "LEFT JOIN flights f ON f.runid = r.id ORDER BY q.key").fetchall()
+    conn.close()
+    return out
+
+
+def test_small_sweep_end_to_end_and_planner_arena_opens_it(tmp_path):
+    from plannerarena.database import load_database
+
+    db = tmp_path / "b.db"
+    c = bench(sweep_file(tmp_path), db, workers=2, quiet=True)
+    assert c["done"] == 6 and c["total"] == 6
+    d = load_database(db)
+    assert len(d["problem_names"]) == 2
+    assert d["parameters"] == ["map", "margin", "robot size"]
+    assert {"time", "best cost", "solved", "status"} <= set(d["attributes"])
+    assert set(d["runs"]["planner"].cast(str).unique().to_list()) == {"RRTstar", "report-rrtstar"}
+    assert len(d["runs"]) == 6 and d["runs"]["solved"].sum() == 6
+    r = rows(db)
+    assert all(row[5] is not None and row[6] is not None and row[6] < 0.05 for row in r)
+    from quadplan.bench.report import write_report
+
+    files = write_report(db, tmp_path / "rep")
+    text = files[0].read_text()
+    assert "Compared with report-rrtstar" in text and "data:image/png;base64," in text
+    md = files[1].read_text()
+    assert "| RRTstar" in md and "Trajectories" in md and "Flights" in md
+
+
+def test_dry_run_and_validation(tmp_path, capsys):
+    f = sweep_file(tmp_path)
+    bench(f, tmp_path / "x.db", dry_run=True)
+    out = capsys.readouterr().out
+    assert "6 planning runs" in out and "RRTstar:range=4.0" in out
+    assert not (tmp_path / "x.db").exists()
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[sweep]\nmaps = ["' + str(MAPS / "map1.txt") + '"]\ntime_limt = 1\n')
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['time_limt'\] in \[sweep\]"):
+        load_sweep(bad)
+    bad.write_text('[sweep]\nmaps = ["' + str(MAPS / "map1.txt") + '"]\n[[planners]]\nname = "RRTstr"\n')
+    with pytest.raises(ConfigError, match="unknown planner 'RRTstr'; known planners"):
+        load_sweep(bad)
+    bad.write_text('[sweep]\nmaps = ["' + str(MAPS / "map1.txt") + '"]\nstages = ["plan", "trajectory"]\n'
+                   '[trajectory]\nsolvers = ["gurobi"]\n')
+    with pytest.raises(ConfigError, match="unknown solver 'gurobi'; known solvers"):
+        load_sweep(bad)
+
+
+def test_random_queries_are_valid_and_seeded(tmp_path):
+    f = tmp_path / "q.toml"
+    f.write_text('[sweep]\nmaps = ["' + str(MAPS / "forest.txt") + '"]\nqueries = { random = 3, seed = 5 }\n')
+    a, b = load_sweep(f), load_sweep(f)
+    assert len(a.runs) == 3 and [r.start for r in a.runs] == [r.start for r in b.runs]
+    from quadplan.world import Robot, load_world, make_checker
+
+    c = make_checker(load_world(MAPS / "forest.txt"), Robot())
+    assert all(c.point_valid(r.start) and c.point_valid(r.goal) for r in a.runs)
+
+
+def test_kill_9_then_resume_loses_nothing(tmp_path):
+    f = sweep_file(tmp_path, runs=3, stages='["plan"]')
+    db = tmp_path / "k.db"
+    cmd = [sys.executable, "-m", "quadplan.cli", "bench", str(f), "--db", str(db), "--workers", "1", "--quiet"]
+    p = subprocess.Popen(cmd, start_new_session=True, cwd=ROOT)
+    deadline = time.time() + 120
+    n = 0
+    while time.time() < deadline:
+        time.sleep(0.2)
+        if db.exists():
+            try:
+                n = sqlite3.connect(db).execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+            except sqlite3.OperationalError:
+                continue
+            if n >= 3:
+                break
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait()
+    stored = sqlite3.connect(db).execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+    assert 3 <= stored < 18
+    with pytest.raises(ConfigError, match="use --resume"):
+        bench(f, db, workers=2, quiet=True)
+    c = bench(f, db, workers=2, resume=True, quiet=True)
+    assert c["skipped"] == stored and c["done"] == 18 - stored
+    keys = [r[0] for r in rows(db)]
+    assert len(keys) == 18 and len(set(keys)) == 18
+    assert {r.key for r in load_sweep(f).runs} == set(keys)
+
+
+def test_a_crashing_planner_becomes_a_crash_row(tmp_path, monkeypatch):
+    monkeypatch.setenv("QUADPLAN_TEST_CRASH_PLANNER", "report-rrtstar")
+    db = tmp_path / "c.db"
+    c = bench(sweep_file(tmp_path, stages='["plan"]'), db, workers=2, quiet=True)
+    assert c["done"] == 6
+    conn = sqlite3.connect(db)
+    got = conn.execute("SELECT p.name, r.status, r.solved, r.best_cost, q.outcome, q.error FROM runs r JOIN "
+                       "plannerConfigs p ON p.id = r.plannerid JOIN quadplan_runs q ON q.runid = r.id").fetchall()
+    crashed = [g for g in got if g[0] == "geometric_report-rrtstar"]
+    assert len(crashed) == 2 and all(g[1] == 7 and g[2] == 0 and g[3] is None and g[4] == "crash" for g in crashed)
+    assert "signal 11" in crashed[0][5]
+    assert all(g[1] == 6 for g in got if g[0] == "geometric_RRTstar")
+
+
+def test_dask_local_cluster_gives_the_same_rows(tmp_path):
+    f = sweep_file(tmp_path, tl="60", iters="iterations = 400")
+    a, b = tmp_path / "local.db", tmp_path / "dask.db"
+    bench(f, a, workers=2, quiet=True)
+    bench(f, b, workers=2, scheduler="local", quiet=True)
+    ra, rb = rows(a), rows(b)
+    assert len(ra) == 6 and [r[:5] for r in ra] == [r[:5] for r in rb]
+    for x, y in zip(ra, rb, strict=True):
+        assert x[5] == pytest.approx(y[5], rel=1e-9) and x[6] == pytest.approx(y[6], rel=1e-9)
