@@ -8,11 +8,11 @@ import glob
 import hashlib
 import itertools
 import json
-import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+import tomllib
 
 from ..errors import ConfigError
 from ..planning.registry import parse_planner

@@ -16,8 +16,14 @@ def bench(config: str | Path, db: str | Path, *, workers: int | None = None, sch
           resume: bool = False, quiet: bool = False, dry_run: bool = False) -> dict:
     """Run (or with dry_run only describe) a sweep; returns counts {total, skipped, done, failed, seconds}."""
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, \
-        TimeRemainingColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     sweep = load_sweep(config)
     console = Console(quiet=quiet, stderr=True)
