@@ -48,10 +48,10 @@ def _ompl_logs(conn, out: Path) -> list[Path]:
     for exp in conn.execute("SELECT id, name, version, hostname, cpuinfo, date, seed, timelimit, totaltime, "
                             "runcount FROM experiments").fetchall():
         eid, name, version, host, cpu, date, seed, tl, total, _ = exp
+        n_runs = conn.execute("SELECT COUNT(*) FROM runs WHERE experimentid = ?", (eid,)).fetchone()[0]
         lines = [version, f"Experiment {name}", f"Running on {host}", f"Starting at {date}", "<<<|", cpu or "",
                  "|>>>", "<<<|", "", "|>>>", f"{seed} is the random seed", f"{tl} seconds per run",
-                 "0 MB per run", f"{conn.execute('SELECT COUNT(*) FROM runs WHERE experimentid=?', (eid,)).fetchone()[0]}"
-                 " runs per planner", f"{total} seconds spent to collect the data", "1 enum type", "status|" + "|".join(
+                 "0 MB per run", f"{n_runs} runs per planner", f"{total} seconds spent to collect the data", "1 enum type", "status|" + "|".join(
                      d for _, d in conn.execute("SELECT value, description FROM enums WHERE name='status' "
                                                 "ORDER BY value"))]
         planners = conn.execute("SELECT DISTINCT plannerConfigs.id, plannerConfigs.name, plannerConfigs.settings "
