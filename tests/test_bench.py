@@ -164,3 +164,25 @@ def test_dask_local_cluster_gives_the_same_rows(tmp_path):
     assert len(ra) == 6 and [r[:5] for r in ra] == [r[:5] for r in rb]
     for x, y in zip(ra, rb, strict=True):
         assert x[5] == pytest.approx(y[5], rel=1e-9) and x[6] == pytest.approx(y[6], rel=1e-9)
+
+
+def test_export_formats_read_back(tmp_path):
+    import pandas as pd
+    from ompl import tools
+
+    from quadplan.bench.export import export
+
+    db = tmp_path / "e.db"
+    bench(sweep_file(tmp_path, stages='["plan"]'), db, workers=2, quiet=True)
+    csvs = export(db, "csv", tmp_path / "csv")
+    runs = pd.read_csv([f for f in csvs if f.name == "runs.csv"][0])
+    assert len(runs) == 6 and {"best_cost", "planner", "experiment"} <= set(runs.columns)
+    pq = export(db, "parquet", tmp_path / "pq")
+    assert len(pd.read_parquet([f for f in pq if f.name == "runs.parquet"][0])) == 6
+    logs = export(db, "ompl-log", tmp_path / "log")
+    back = tmp_path / "from_log.db"
+    tools.readBenchmarkLog(str(back), [str(f) for f in logs], False)  # OMPL's own reader
+    conn = sqlite3.connect(back)
+    assert conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == 6
+    original = sorted(r[0] for r in sqlite3.connect(db).execute("SELECT best_cost FROM runs"))
+    assert sorted(r[0] for r in conn.execute("SELECT best_cost FROM runs")) == pytest.approx(original)

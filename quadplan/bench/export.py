@@ -49,11 +49,16 @@ def _ompl_logs(conn, out: Path) -> list[Path]:
                             "runcount FROM experiments").fetchall():
         eid, name, version, host, cpu, date, seed, tl, total, _ = exp
         n_runs = conn.execute("SELECT COUNT(*) FROM runs WHERE experimentid = ?", (eid,)).fetchone()[0]
-        lines = [version, f"Experiment {name}", f"Running on {host}", f"Starting at {date}", "<<<|", cpu or "",
-                 "|>>>", "<<<|", "", "|>>>", f"{seed} is the random seed", f"{tl} seconds per run",
-                 "0 MB per run", f"{n_runs} runs per planner", f"{total} seconds spent to collect the data", "1 enum type", "status|" + "|".join(
-                     d for _, d in conn.execute("SELECT value, description FROM enums WHERE name='status' "
-                                                "ORDER BY value"))]
+        mp, margin, size = conn.execute("SELECT map, margin, robot_size FROM experiments WHERE id = ?",
+                                        (eid,)).fetchone()
+        statuses = [d for _, d in conn.execute("SELECT value, description FROM enums WHERE name = 'status' "
+                                               "ORDER BY value")]
+        lines = [f"{version.replace(' ', ' version ', 1)}", f"Experiment {name.replace(' ', '_')}",
+                 "3 experiment properties", f"map TEXT = {mp}", f"margin REAL = {margin}",
+                 f"robot_size TEXT = {size}", f"Running on {host}", f"Starting at {date}", "<<<|", "quadplan sweep",
+                 "|>>>", "<<<|", cpu or "", "|>>>", f"{seed} is the random seed", f"{tl} seconds per run",
+                 "0 MB per run", f"{n_runs} runs per planner", f"{total} seconds spent to collect the data",
+                 "1 enum type", "status|" + "|".join(statuses)]
         planners = conn.execute("SELECT DISTINCT plannerConfigs.id, plannerConfigs.name, plannerConfigs.settings "
                                 "FROM runs JOIN plannerConfigs ON runs.plannerid = plannerConfigs.id WHERE "
                                 "experimentid = ?", (eid,)).fetchall()
