@@ -82,19 +82,6 @@ def _cmd_plan(args) -> int:
     return 0 if res.status in ("exact solution", "approximate solution") else 1
 
 
-def register(sub) -> None:
-    """Add the stage subcommands to the `quadplan` parser."""
-    p = sub.add_parser("planners", help="list the planners and their parameters")
-    p.set_defaults(func=_cmd_planners)
-    p = sub.add_parser("plan", help="plan a path with OMPL (or report-rrtstar)")
-    p.add_argument("map", help="world file (.txt or .json)")
-    add_plan_options(p)
-    p.set_defaults(func=_cmd_plan)
-
-
-__all__ = ["ConfigError", "add_plan_options", "load_stage_inputs", "register", "run_plan_from_args"]
-
-
 def add_traj_options(p: argparse.ArgumentParser) -> None:
     """Options of the trajectory stage."""
     p.add_argument("--path", type=Path, help="use this path.csv instead of planning")
@@ -154,24 +141,26 @@ def write_traj(res, out: Path, rate: float) -> list[Path]:
     return files
 
 
+def path_from_args(args, world, robot, query):
+    """The path to optimise: --path FILE, or a fresh plan (written under --out); with its escape-leg counts."""
+    from .planning.files import read_path_csv, write_plan
+
+    if args.path:
+        return read_path_csv(args.path), 0, 0
+    pr = run_plan_from_args(args, world, robot, query)
+    if not pr.solved:
+        raise ConfigError(f"planning failed ({pr.status}); give the planner more --time or another --planner")
+    if args.out:
+        write_plan(pr, args.out, {"map": world.source})
+    return pr.path, len(pr.start_escape) - 1, len(pr.goal_escape) - 1
+
+
 def _cmd_traj(args) -> int:
-    from .planning.files import read_path_csv
     from .trajectory import optimise
 
     world, robot, query = load_stage_inputs(args)
     settings = traj_settings_from_args(args)
-    head = tail = 0
-    if args.path:
-        path = read_path_csv(args.path)
-    else:
-        pr = run_plan_from_args(args, world, robot, query)
-        if not pr.solved:
-            raise ConfigError(f"planning failed ({pr.status}); give the planner more --time or another --planner")
-        path, head, tail = pr.path, len(pr.start_escape) - 1, len(pr.goal_escape) - 1
-        if args.out:
-            from .planning.files import write_plan
-
-            write_plan(pr, args.out, {"map": world.source})
+    path, head, tail = path_from_args(args, world, robot, query)
     res = optimise(path, world, robot, settings, head=head, tail=tail)
     text = (f"{settings.solver} on {world.source}: {res.status}, {res.corridor.n_boxes} pieces, "
             + (f"duration {res.trajectory.duration:.2f} s, cost {res.cost:.4g}, max violation "
@@ -192,21 +181,6 @@ def _cmd_solvers(args) -> int:
 
     print("\n".join(solver_names()))
     return 0
-
-
-_register_plan = register
-
-
-def register(sub) -> None:  # noqa: F811
-    """Add the stage subcommands to the `quadplan` parser."""
-    _register_plan(sub)
-    p = sub.add_parser("solvers", help="list the trajectory QP back ends")
-    p.set_defaults(func=_cmd_solvers)
-    p = sub.add_parser("traj", help="plan, then optimise a minimum-snap (or other) trajectory")
-    p.add_argument("map", help="world file (.txt or .json)")
-    add_plan_options(p)
-    add_traj_options(p)
-    p.set_defaults(func=_cmd_traj)
 
 
 def add_fly_options(p: argparse.ArgumentParser) -> None:
@@ -258,19 +232,7 @@ def _cmd_fly(args) -> int:
     else:
         from .trajectory import optimise
 
-        if args.path:
-            from .planning.files import read_path_csv
-
-            path, head, tail = read_path_csv(args.path), 0, 0
-        else:
-            pr = run_plan_from_args(args, world, robot, query)
-            if not pr.solved:
-                raise ConfigError(f"planning failed ({pr.status}); give the planner more --time")
-            path, head, tail = pr.path, len(pr.start_escape) - 1, len(pr.goal_escape) - 1
-            if args.out:
-                from .planning.files import write_plan
-
-                write_plan(pr, args.out, {"map": world.source})
+        path, head, tail = path_from_args(args, world, robot, query)
         tr = optimise(path, world, robot, traj_settings_from_args(args), head=head, tail=tail)
         if not tr.ok:
             raise ConfigError(f"trajectory optimisation failed ({tr.status}); see `quadplan traj`")
@@ -285,20 +247,6 @@ def _cmd_fly(args) -> int:
         text += f"\nwrote {', '.join(str(f) for f in files)}"
     _print_summary(args, text, res.metrics)
     return 0 if res.status == "goal reached" and not res.metrics.get("collided") else 1
-
-
-_register_traj = register
-
-
-def register(sub) -> None:  # noqa: F811
-    """Add the stage subcommands to the `quadplan` parser."""
-    _register_traj(sub)
-    p = sub.add_parser("fly", help="plan, optimise and fly a trajectory in the quadrotor simulator")
-    p.add_argument("map", help="world file (.txt or .json)")
-    add_plan_options(p)
-    add_traj_options(p)
-    add_fly_options(p)
-    p.set_defaults(func=_cmd_fly)
 
 
 def scenario_from_args(args):
@@ -421,29 +369,6 @@ def _cmd_demo(args) -> int:
     return 0 if all(r.ok and not r.summary()["collided"] for r in rows) else 1
 
 
-_register_fly = register
-
-
-def register(sub) -> None:  # noqa: F811
-    """Add the stage subcommands to the `quadplan` parser."""
-    _register_fly(sub)
-    p = sub.add_parser("run", help="the whole pipeline on a map or a scenario TOML, with files and figures")
-    p.add_argument("map", help="world file (.txt/.json) or scenario (.toml)")
-    add_plan_options(p)
-    add_traj_options(p)
-    add_fly_options(p)
-    p.add_argument("--video", action="store_true", help="also render the flight animation (MP4, else GIF)")
-    p.add_argument("--format", default="png", choices=["png", "svg", "pdf"], help="figure format")
-    p.set_defaults(func=_cmd_run)
-    p = sub.add_parser("demo", help="the four assignment maps end to end, with a summary table")
-    p.add_argument("--out", type=Path, default=Path("out/demo"))
-    p.add_argument("--maps", default="map1,map2,map3,map4")
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--no-video", action="store_true")
-    p.add_argument("--quiet", action="store_true")
-    p.set_defaults(func=_cmd_demo)
-
-
 def _cmd_bench(args) -> int:
     from .bench.sweep import bench
 
@@ -471,12 +396,42 @@ def _cmd_export(args) -> int:
     return 0
 
 
-_register_run = register
-
-
-def register(sub) -> None:  # noqa: F811
+def register(sub) -> None:
     """Add the stage subcommands to the `quadplan` parser."""
-    _register_run(sub)
+    p = sub.add_parser("planners", help="list the planners and their parameters")
+    p.set_defaults(func=_cmd_planners)
+    p = sub.add_parser("plan", help="plan a path with OMPL (or report-rrtstar)")
+    p.add_argument("map", help="world file (.txt or .json)")
+    add_plan_options(p)
+    p.set_defaults(func=_cmd_plan)
+    p = sub.add_parser("solvers", help="list the trajectory QP back ends")
+    p.set_defaults(func=_cmd_solvers)
+    p = sub.add_parser("traj", help="plan, then optimise a minimum-snap (or other) trajectory")
+    p.add_argument("map", help="world file (.txt or .json)")
+    add_plan_options(p)
+    add_traj_options(p)
+    p.set_defaults(func=_cmd_traj)
+    p = sub.add_parser("fly", help="plan, optimise and fly a trajectory in the quadrotor simulator")
+    p.add_argument("map", help="world file (.txt or .json)")
+    add_plan_options(p)
+    add_traj_options(p)
+    add_fly_options(p)
+    p.set_defaults(func=_cmd_fly)
+    p = sub.add_parser("run", help="the whole pipeline on a map or a scenario TOML, with files and figures")
+    p.add_argument("map", help="world file (.txt/.json) or scenario (.toml)")
+    add_plan_options(p)
+    add_traj_options(p)
+    add_fly_options(p)
+    p.add_argument("--video", action="store_true", help="also render the flight animation (MP4, else GIF)")
+    p.add_argument("--format", default="png", choices=["png", "svg", "pdf"], help="figure format")
+    p.set_defaults(func=_cmd_run)
+    p = sub.add_parser("demo", help="the four assignment maps end to end, with a summary table")
+    p.add_argument("--out", type=Path, default=Path("out/demo"))
+    p.add_argument("--maps", default="map1,map2,map3,map4")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--no-video", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_demo)
     p = sub.add_parser("bench", help="run a sweep (TOML) into an SQLite database Planner Arena opens")
     p.add_argument("config")
     p.add_argument("--db", type=Path, default=Path("out/bench.db"))
@@ -496,3 +451,4 @@ def register(sub) -> None:  # noqa: F811
     p.add_argument("--format", default="csv", choices=["ompl-log", "csv", "parquet"])
     p.add_argument("--out", type=Path, default=Path("out/export"))
     p.set_defaults(func=_cmd_export)
+

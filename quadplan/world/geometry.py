@@ -51,7 +51,8 @@ def point_free(x, y, z, F, I):
 
 @numba.njit(cache=True, inline="always")
 def _segment_hits_box(ax, ay, az, dx, dy, dz, F, k, n):
-    """Open-box slab test for the segment a + t d, t in [0, 1]."""
+    """Open-box slab test for the segment a + t d, t in [0, 1]. Unrolled per axis on purpose: a loop with
+    per-axis selection ran 6 x slower in the brute-force kernel (benchmarks/collision.py)."""
     b = _F_HEADER + 3 * k
     t = _F_HEADER + 3 * n + 3 * k
     lo_t = 0.0
