@@ -148,24 +148,26 @@ def write_report(db: str | Path, out: str | Path, baseline: str = "report-rrtsta
                        "cost IQR", "no cost (missing)", "crashed", "hung"], rows)
         H.append("<h3>Planning</h3>" + h)
         M.append("### Planning\n\n" + m)
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+        fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
         for ax, col, label in ((axes[0], "time", "time (s)"), (axes[1], "best_cost", "best cost (m)")):
             data = [er.loc[(er["planner"] == p) & ((er["solved"] == 1) | (col == "time")), col].dropna()
                     .to_numpy(float) for p in planners]
-            ax.boxplot([d if len(d) else [np.nan] for d in data], tick_labels=planners)
+            ax.boxplot([d if len(d) else [np.nan] for d in data],
+                       tick_labels=[f"{p} ({len(d)})" for p, d in zip(planners, data, strict=True)])
             ax.set_ylabel(label)
-            ax.tick_params(axis="x", rotation=30)
-            for i, d in enumerate(data, start=1):
-                ax.annotate(f"n={len(d)}", (i, 1.0), xycoords=("data", "axes fraction"), ha="center",
-                            va="bottom", fontsize=7)
+            ax.tick_params(axis="x", rotation=45, labelsize=8)
+            for lbl in ax.get_xticklabels():
+                lbl.set_horizontalalignment("right")
+            ax.grid(alpha=0.3, axis="y")
         fig.tight_layout()
-        figure(fig, f"{name}: time and best-cost distributions (box plots; n = runs with a value)")
+        figure(fig, f"{name}: time and best-cost distributions (box plots; in brackets: runs with a value)")
         pr = progress[progress["runid"].isin(er["id"])]
         if len(pr):
             fig, ax = plt.subplots(figsize=(8, 4))
             tmax = float(er["time"].max())
             grid = np.linspace(0, tmax, 100)
-            for p in planners:
+            colors = plt.get_cmap("tab20")(np.linspace(0, 1, max(len(planners), 2)))
+            for p, color in zip(planners, colors, strict=True):
                 ids = er.loc[er["planner"] == p, "id"]
                 curves = []
                 for rid in ids:
@@ -178,8 +180,10 @@ def write_report(db: str | Path, out: str | Path, baseline: str = "report-rrtsta
                     curves.append(vals)
                 C = np.array(curves)
                 bands = np.array([median_band(C[:, j]) for j in range(len(grid))])
-                line = ax.plot(grid, bands[:, 0], label=p)[0]
-                ax.fill_between(grid, bands[:, 1], bands[:, 2], color=line.get_color(), alpha=0.2)
+                if np.all(np.isnan(bands[:, 0])):
+                    continue  # no cost history (not an anytime planner)
+                ax.plot(grid, bands[:, 0], label=p, color=color)
+                ax.fill_between(grid, bands[:, 1], bands[:, 2], color=color, alpha=0.15)
             ax.set_xlabel("time (s)")
             ax.set_ylabel("best cost (m)")
             ax.legend(fontsize=8)
