@@ -167,8 +167,10 @@ def _solve(corridor, relaxed, T, settings: TrajectorySettings, world, robot, cac
         traj = quintic_trajectory(corridor.waypoints, T)
         return traj, "optimal", 0, time.perf_counter() - t0, 0.0
     full, bare = segment_checkers(world, robot)
-    st = cache.structure(qs, corridor.n_boxes, with_inequalities=settings.solver != "kkt",
-                         free_joints=corridor.free_joints)
+    # kkt is the classic unconstrained optimum through *every* waypoint: with no corridor to hold them, free
+    # inserted joints would leave the problem (near) singular, so it fixes them all
+    free = (False,) * (corridor.n_boxes - 1) if settings.solver == "kkt" else corridor.free_joints
+    st = cache.structure(qs, corridor.n_boxes, with_inequalities=settings.solver != "kkt", free_joints=free)
     num = qp_numbers(st, T, corridor.waypoints, corridor.lo, corridor.hi, full.free_lo, full.free_hi)
     out = solve_qp(settings.solver, st, num, cache)
     if out.X is None:
