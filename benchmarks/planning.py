@@ -33,10 +33,13 @@ def one_run(map_name: str, planner: str, seed: int, time_limit: float, always_va
 
         ompl_plan._solve_ompl = patched
     r = plan(world, Robot(), planner=planner, time_limit=time_limit, seed=seed)
+    from quadplan.world.verify import sampled_path_free
+
+    verified = sampled_path_free(r.margin_part(), world, Robot())[0] if r.solved else False
     first = float(r.cost_history[0, 0]) if len(r.cost_history) else (r.time if r.solved else math.nan)
     return {"map": map_name, "planner": planner, "seed": seed, "solved": r.solved, "first": first,
             "cost": r.cost if r.solved else math.nan, "iters_per_s": r.iterations / max(r.time, 1e-9),
-            "always_valid": always_valid, "seeded": r.seeded}
+            "always_valid": always_valid, "seeded": r.seeded, "verified": verified}
 
 
 def main() -> None:
@@ -59,12 +62,12 @@ def main() -> None:
                 rows.append(f.result())
             except Exception as e:  # a planner that kills its process counts as a failure
                 m, p, s, _, av = jobs[i]
-                rows.append({"map": m, "planner": p, "seed": s, "solved": False, "first": math.nan,
+                rows.append({"map": m, "planner": p, "seed": s, "solved": False, "first": math.nan, "verified": False,
                              "cost": math.nan, "iters_per_s": math.nan, "always_valid": av, "crash": str(e)})
     print(f"{args.seeds} seeds per cell, {args.time:g} s per run, each run in a fresh process\n")
-    print("| map | planner | success | first solution median (s) | cost median / best seen | iter/s real |"
-          " iter/s always-valid | ratio |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|")
+    print("| map | planner | success | verified free | first solution median (s) | cost median / best seen |"
+          " iter/s real | iter/s always-valid | ratio |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
     for m in maps:
         real = [r for r in rows if r["map"] == m and not r["always_valid"]]
         best = np.nanmin([r["cost"] for r in real]) if any(r["solved"] for r in real) else math.nan
@@ -76,7 +79,8 @@ def main() -> None:
             ips_av = av[0]["iters_per_s"] if av else math.nan
             first = np.nanmedian([r["first"] for r in ok]) if ok else math.nan
             cost = np.nanmedian([r["cost"] for r in ok]) / best if ok else math.nan
-            print(f"| {m} | {p} | {len(ok)}/{len(rs)} | {first:.3f} | {cost:.3f} | {ips:,.0f} | "
+            ver = sum(1 for r in ok if r.get("verified"))
+            print(f"| {m} | {p} | {len(ok)}/{len(rs)} | {ver}/{len(ok)} | {first:.3f} | {cost:.3f} | {ips:,.0f} | "
                   f"{ips_av:,.0f} | {ips / ips_av if ips_av == ips_av else math.nan:.2f} |")
 
 

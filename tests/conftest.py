@@ -19,18 +19,7 @@ def shared_worlds():
 
 
 def dense_path_free(path, world, robot, step=0.002):
-    """Independent check: sample every segment every `step` m and test each sample by brute force."""
-    import numpy as np
+    """Independent check: dense samples of every segment tested by brute force (quadplan.world.verify)."""
+    from quadplan.world.verify import sampled_path_free
 
-    path = np.asarray(path, float)
-    g = robot.inflation
-    pts = [path[:1]]
-    for a, b in zip(path[:-1], path[1:], strict=True):
-        n = max(2, int(np.ceil(np.linalg.norm(b - a) / step)) + 1)
-        pts.append(a + np.linspace(0, 1, n)[:, None] * (b - a))
-    P = np.concatenate(pts)
-    inb = np.all((P >= world.bounds_lo + g - 1e-9) & (P <= world.bounds_hi - g + 1e-9), axis=1)
-    hit = np.zeros(len(P), bool)
-    for lo, hi in zip(world.lo - g, world.hi + g, strict=True):
-        hit |= np.all((P > lo + 1e-9) & (P < hi - 1e-9), axis=1)
-    return bool(np.all(inb & ~hit)), P[~(inb & ~hit)]
+    return sampled_path_free(path, world, robot, step)
