@@ -213,28 +213,93 @@ def _clarabel_direct(st: QPStructure, num: QPNumbers) -> SolveOutput:
                        model_time)
 
 
+class KKTTemplate:
+    """The KKT matrix [[P, A'], [A, 0]] of one structure, assembled once: every nonzero comes from exactly one
+    source (a piece's cost block, a constant row, or a continuity row), so an instance only multiplies the
+    stored values by a gathered vector of (w_i, a_r, b_r, 1). The rows and columns are reordered by reverse
+    Cuthill-McKee once, so each instance is one banded LU (LAPACK gbsv) instead of a general sparse one."""
+
+    def __init__(self, st: QPStructure):
+        from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+        from .bernstein import cost_matrix
+
+        s = st.settings
+        m = s.degree + 1
+        N, nx = st.n_pieces, st.n_vars
+        H = 2.0 * cost_matrix(s.degree, s.minimize)
+        r_i, c_i = np.nonzero(np.ones((m, m)))
+        rows, cols, vals, src = [], [], [], []  # src: index into the multiplier vector
+        for i in range(N):
+            rows.append(i * m + r_i)
+            cols.append(i * m + c_i)
+            vals.append(H[r_i, c_i])
+            src.append(np.full(len(r_i), i))
+        m_eq = st.A_C.shape[0]
+        off_a, off_b, one = N, N + m_eq, N + 2 * m_eq
+        self.n, self.nx = nx + m_eq, nx
+        for M, base in ((st.A_C.tocoo(), None), (st.A_L.tocoo(), off_a), (st.A_R.tocoo(), off_b)):
+            idx = np.full(M.nnz, one) if base is None else base + M.row
+            for rr, cc in ((nx + M.row, M.col), (M.col, nx + M.row)):
+                rows.append(rr)
+                cols.append(cc)
+                vals.append(M.data)
+                src.append(idx)
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        self.vals, self.src = np.concatenate(vals), np.concatenate(src)
+        pattern = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(self.n, self.n))
+        self.perm = np.asarray(reverse_cuthill_mckee(pattern, symmetric_mode=True))
+        inv = np.empty(self.n, dtype=int)
+        inv[self.perm] = np.arange(self.n)
+        pr, pc = inv[rows], inv[cols]
+        self.l = self.u = int(np.max(np.abs(pr - pc)))
+        # banded storage for solve_banded: ab[u + i - j, j] = K[i, j]
+        self.flat = (self.u + pr - pc) * self.n + pc
+        self.rows_per_piece = st.L.shape[0] // N
+
+    def solve(self, num: QPNumbers, rhs_b: np.ndarray) -> np.ndarray:
+        """x (nx, 3) solving K [x; lambda] = [0; B]."""
+        from scipy.linalg import solve_banded
+
+        w = num.sqrt_w[:: self.rows_per_piece] ** 2  # sqrt(w_i) is repeated over the cost rows of piece i
+        mult = np.concatenate([w, num.a, num.b, [1.0]])
+        data = self.vals * mult[self.src]
+        ab = np.zeros((self.l + self.u + 1) * self.n)
+        ab[self.flat] = data  # every (row, column) appears once
+        rhs = np.vstack([np.zeros((self.nx, 3)), rhs_b])[self.perm]
+        y = solve_banded((self.l, self.u), ab.reshape(self.l + self.u + 1, self.n), rhs, check_finite=False)
+        out = np.empty_like(y)
+        out[self.perm] = y
+        return out[: self.nx]
+
+
 def _kkt(st: QPStructure, num: QPNumbers) -> SolveOutput:
     from scipy.sparse.linalg import splu
 
     if st.settings.waypoints != "fixed":
         raise ConfigError("the kkt back end solves the equality-only problem: it needs --waypoints fixed")
     t0 = time.perf_counter()
-    P, A, _ = standard_form(st, num)
-    nx, m = P.shape[0], A.shape[0]
-    K = sp.bmat([[P, A.T], [A, None]], format="csc")
-    rhs = np.vstack([np.zeros((nx, 3)), num.B])
+    tpl = st.extra.get("kkt")
+    if tpl is None:  # built once per structure, kept with it
+        tpl = st.extra["kkt"] = KKTTemplate(st)
     model_time = time.perf_counter() - t0
     t1 = time.perf_counter()
     try:
-        lu = splu(K)
-        sol = lu.solve(rhs)
-        status = "optimal" if np.all(np.isfinite(sol)) else "singular"
-    except RuntimeError as e:
-        return SolveOutput(None, f"singular KKT system ({e}); the formulation leaves the optimum undefined",
-                           0, time.perf_counter() - t1, model_time)
+        X = tpl.solve(num, num.B)
+        ok = bool(np.all(np.isfinite(X)))
+    except (np.linalg.LinAlgError, ValueError):
+        ok = False
+    if not ok:  # banded LU without enough pivoting room: fall back to a general sparse LU
+        P, A, _ = standard_form(st, num)
+        K = sp.bmat([[P, A.T], [A, None]], format="csc")
+        try:
+            X = splu(K).solve(np.vstack([np.zeros((st.n_vars, 3)), num.B]))[: st.n_vars]
+        except RuntimeError as e:
+            return SolveOutput(None, f"singular KKT system ({e}); the formulation leaves the optimum undefined",
+                               0, time.perf_counter() - t1, model_time)
     solve_time = time.perf_counter() - t1
-    del m
-    return SolveOutput(sol[:nx] if status == "optimal" else None, status, 1, solve_time, model_time)
+    status = "optimal" if np.all(np.isfinite(X)) else "singular"
+    return SolveOutput(X if status == "optimal" else None, status, 1, solve_time, model_time)
 
 
 def _slsqp(st: QPStructure, num: QPNumbers) -> SolveOutput:
