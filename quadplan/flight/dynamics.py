@@ -87,8 +87,10 @@ def derivative(x, rcmd, P, dx, R):
 
 
 @numba.njit(cache=True)
-def rk4_step(x, rcmd, P, dt, k1, k2, k3, k4, tmp, R):
-    """Advance x in place by one RK4 step of dt s with rotor commands held; renormalise the quaternion."""
+def rk4_step(x, rcmd, P, dt, W, R):
+    """Advance x in place by one RK4 step of dt s with rotor commands held; renormalise the quaternion.
+    W (5, 17) and R (3, 3) are scratch space (see scratch())."""
+    k1, k2, k3, k4, tmp = W[0], W[1], W[2], W[3], W[4]
     if P[P_TAU] <= 0:  # no lag: the rotors take the command at once
         for i in range(4):
             x[13 + i] = rcmd[i]
@@ -113,20 +115,21 @@ def rk4_step(x, rcmd, P, dt, k1, k2, k3, k4, tmp, R):
 
 
 @numba.njit(cache=True)
+def scratch():
+    """Scratch arrays for rk4_step: the four stages and a temporary state (5, 17), a rotation matrix."""
+    return np.empty((5, NX)), np.empty((3, 3))
+
+
+@numba.njit(cache=True)
 def simulate_open_loop(x0, commands, P, dt):
     """States (n+1, 17) from x0 under rotor commands (n, 4) held for dt each (for tests and baselines)."""
     n = commands.shape[0]
     out = np.empty((n + 1, NX))
     x = x0.copy()
     out[0] = x
-    k1 = np.empty(NX)
-    k2 = np.empty(NX)
-    k3 = np.empty(NX)
-    k4 = np.empty(NX)
-    tmp = np.empty(NX)
-    R = np.empty((3, 3))
+    W, R = scratch()
     for k in range(n):
-        rk4_step(x, commands[k], P, dt, k1, k2, k3, k4, tmp, R)
+        rk4_step(x, commands[k], P, dt, W, R)
         out[k + 1] = x
     return out
 

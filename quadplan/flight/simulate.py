@@ -30,7 +30,7 @@ from .controllers import (
     px4_rate,
     se3_control,
 )
-from .dynamics import NX, hover_state, rk4_step
+from .dynamics import NX, hover_state, rk4_step, scratch
 from .vehicle import Vehicle, load_vehicle
 
 STATUS = {0: "goal reached", 1: "timeout", 2: "diverged"}
@@ -85,12 +85,7 @@ def _run(x0, ref, P, G, controller, dt, div_pos, div_att, n_traj, goal, tol_p, t
     x = x0.copy()
     C = np.zeros(N_STATE)
     rcmd = np.full(4, x0[13])
-    k1 = np.empty(NX)
-    k2 = np.empty(NX)
-    k3 = np.empty(NX)
-    k4 = np.empty(NX)
-    tmp = np.empty(NX)
-    R = np.empty((3, 3))
+    W, R = scratch()
     qd = np.array([1.0, 0.0, 0.0, 0.0])
     status = 1
     last = n - 1
@@ -120,7 +115,7 @@ def _run(x0, ref, P, G, controller, dt, div_pos, div_att, n_traj, goal, tol_p, t
                 status = 0
                 last = k
                 break
-        rk4_step(x, rcmd, P, dt, k1, k2, k3, k4, tmp, R)
+        rk4_step(x, rcmd, P, dt, W, R)
     return states[: last + 1], cmds[: last + 1], sat[: last + 1], status
 
 
