@@ -4,7 +4,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 MAPS = ROOT / "maps"
-SHARED = ROOT.parent / "shared"
+DATA = Path(__file__).resolve().parent / "data"  # verbatim copies of ../shared/maps and ../shared/worlds
 ASSIGNMENT = ["map1", "map2", "map3", "map4"]
 
 
@@ -14,8 +14,8 @@ def maps_dir():
 
 
 def shared_worlds():
-    d = SHARED / "worlds"
-    return sorted(d.glob("*.json")) + [d / "splat.txt", d / "p2b_real.txt"] if d.exists() else []
+    d = DATA / "worlds"
+    return sorted(d.glob("*.json")) + [d / "splat.txt", d / "p2b_real.txt"]
 
 
 def dense_path_free(path, world, robot, step=0.002):

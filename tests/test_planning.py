@@ -73,11 +73,12 @@ def test_thin_wall_is_not_tunnelled(name):
     assert ok, bad[:3]
     # the only way through is the hole at y 1-2, z 1-2
     crossing = [i for i in range(len(res.path) - 1) if (res.path[i, 0] - 5) * (res.path[i + 1, 0] - 5) < 0]
+    assert crossing, "the path must cross the wall plane x = 5"
     for i in crossing:
         a, b = res.path[i], res.path[i + 1]
         t = (5.0 - a[0]) / (b[0] - a[0])
         y, z = a[1:] + t * (b[1:] - a[1:])
-        assert 1.0 <= y <= 2.0 and 1.0 <= z <= 2.0
+        assert (1.0 <= y <= 2.0) and (1.0 <= z <= 2.0), (y, z)
 
 
 def _cli_plan(tmp_path, tag, seed, planner="RRTstar"):

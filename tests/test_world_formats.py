@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import ASSIGNMENT, MAPS, SHARED, shared_worlds
+from conftest import ASSIGNMENT, DATA, MAPS, shared_worlds
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -41,10 +41,7 @@ def test_assignment_maps_load(name):
 @pytest.mark.parametrize("name", ASSIGNMENT)
 def test_verbatim_shared_maps_load(name):
     """The untouched course files (comments, %f numbers, boundary mid-file, CRLF) parse too."""
-    src = SHARED / "maps" / f"{name}.txt"
-    if not src.exists():
-        pytest.skip("shared/maps not beside the checkout")
-    w = load_world(src)
+    w = load_world(DATA / "assignment" / f"{name}.txt")
     ours = load_world(MAPS / f"{name}.txt")
     np.testing.assert_array_equal(w.lo, ours.lo)
     np.testing.assert_array_equal(w.hi, ours.hi)
@@ -71,9 +68,7 @@ def test_neighbouring_worlds_load_as_they_are(path):
 
 
 def test_splat_block_sticking_out_is_kept_with_warning():
-    p = SHARED / "worlds" / "splat.txt"
-    if not p.exists():
-        pytest.skip("shared/worlds not beside the checkout")
+    p = DATA / "worlds" / "splat.txt"
     w = load_world(p)
     assert w.n_boxes == 2 and len(w.warnings) == 1 and "line 8" in w.warnings[0]
     c = load_world(p, clip=True)
@@ -81,10 +76,7 @@ def test_splat_block_sticking_out_is_kept_with_warning():
 
 
 def test_p2b_startgoal_file():
-    p = SHARED / "worlds" / "p2b_real.startgoal.txt"
-    if not p.exists():
-        pytest.skip("shared/worlds not beside the checkout")
-    q = load_query(p)
+    q = load_query(DATA / "worlds" / "p2b_real.startgoal.txt")
     np.testing.assert_array_equal(q.start, [0, 0, 0])
     np.testing.assert_array_equal(q.goal, [-0.59, 6.81, 0])
 
