@@ -7,6 +7,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from conftest import MAPS, ROOT
@@ -186,3 +187,21 @@ def test_export_formats_read_back(tmp_path):
     assert conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == 6
     original = sorted(r[0] for r in sqlite3.connect(db).execute("SELECT best_cost FROM runs"))
     assert sorted(r[0] for r in conn.execute("SELECT best_cost FROM runs")) == pytest.approx(original)
+
+
+@pytest.mark.parametrize("name", ["planners-vs-maps", "orders-vs-solvers", "controllers", "small"])
+def test_shipped_sweeps_are_valid(name, tmp_path):
+    cfg = load_sweep(ROOT / "benchmarks" / f"{name}.toml")
+    assert cfg.runs and all(Path(r.map).exists() for r in cfg.runs)
+    if name == "small":
+        c = bench(ROOT / "benchmarks" / "small.toml", tmp_path / "small.db", workers=2, quiet=True)
+        assert c["done"] == len(cfg.runs) == 8
+
+
+def test_bad_database_paths(tmp_path):
+    junk = tmp_path / "junk.db"
+    junk.write_text("not sqlite")
+    from quadplan.errors import QuadplanError
+
+    with pytest.raises(QuadplanError, match="junk.db: cannot open the database"):
+        bench(sweep_file(tmp_path), junk, quiet=True)

@@ -137,7 +137,8 @@ def random_queries(world, robot, n: int, seed: int, min_fraction: float = 0.3) -
 
 
 def load_sweep(path: str | Path) -> SweepConfig:
-    """Read, validate and expand a sweep TOML (paths are relative to the current directory, then the file)."""
+    """Read, validate and expand a sweep TOML (map paths are relative to the file, else to the current
+    directory)."""
     from ..world import Robot, check_query, load_world
 
     path = Path(path)
@@ -153,7 +154,7 @@ def load_sweep(path: str | Path) -> SweepConfig:
     _check_keys(sw, _SWEEP, "[sweep]", source)
     maps = []
     for pattern in _list(sw.get("maps", [])):
-        hits = sorted(glob.glob(pattern)) or sorted(glob.glob(str(path.parent / pattern)))
+        hits = sorted(glob.glob(str(path.parent / pattern))) or sorted(glob.glob(pattern))
         if not hits:
             raise ConfigError(f"{source}: maps entry {pattern!r} matches no file")
         maps += hits

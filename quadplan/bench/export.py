@@ -20,6 +20,11 @@ def export(db: str | Path, fmt: str, out: str | Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     conn = sqlite3.connect(str(db))
     try:
+        conn.execute("SELECT id FROM runs LIMIT 1")
+    except sqlite3.DatabaseError as e:
+        conn.close()
+        raise QuadplanError(f"{db}: not a quadplan benchmark database ({e})") from None
+    try:
         if fmt == "ompl-log":
             return _ompl_logs(conn, out)
         runs = pd.read_sql("SELECT runs.*, plannerConfigs.name AS planner, experiments.name AS experiment FROM runs "

@@ -66,11 +66,22 @@ CREATE VIEW IF NOT EXISTS bestPlannerConfigs AS SELECT plannerid, MIN(avg_solved
 
 
 def connect(path: str | Path) -> sqlite3.Connection:
-    """Open (creating if needed) a benchmark database in WAL mode."""
-    conn = sqlite3.connect(str(path), timeout=60, isolation_level=None)
-    conn.execute("PRAGMA journal_mode=WAL")
+    """Open (creating it and its folder if needed) a benchmark database in WAL mode."""
+    from ..errors import QuadplanError
+
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        conn = sqlite3.connect(str(path), timeout=60, isolation_level=None)
+        conn.execute("PRAGMA journal_mode=WAL")
+    except (OSError, sqlite3.DatabaseError) as e:
+        raise QuadplanError(f"{path}: cannot open the database ({e}); give another --db") from None
     conn.execute("PRAGMA foreign_keys=ON")
-    conn.executescript(_SCHEMA)
+    try:
+        conn.executescript(_SCHEMA)
+    except sqlite3.DatabaseError as e:
+        conn.close()
+        raise QuadplanError(f"{path}: not a quadplan benchmark database ({e}); give another --db") from None
     conn.execute("INSERT OR IGNORE INTO quadplan_meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
     conn.executemany("INSERT OR IGNORE INTO enums VALUES ('status', ?, ?)",
                      [(v, k[0].upper() + k[1:]) for k, v in STATUS_CODES.items()])
