@@ -38,10 +38,15 @@ def test_failing_stage_keeps_earlier_results():
     assert res.trajectory is not None and not res.trajectory.ok and res.flight is None
 
 
-def test_planning_failure_is_recorded():
+def test_planning_failure_is_recorded(tmp_path):
+    from quadplan.commands import write_run
+
     s = Scenario(world=str(MAPS / "window.txt"), planner=PlannerSpec("RRT"), time_limit=None, iterations=5)
     res = run(s)
     assert res.failed_stage == "plan" and res.trajectory is None
+    write_run(res, tmp_path)  # the files of a failed run are still written, with no rows
+    assert (tmp_path / "path.csv").read_text().strip() == "x,y,z"
+    assert json.loads((tmp_path / "run.json").read_text())["failed_stage"] == "plan"
 
 
 def test_figures_have_expected_axes():

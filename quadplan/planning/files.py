@@ -12,8 +12,9 @@ from .result import PlanResult
 
 def write_points_csv(path: Path, points: np.ndarray, header: str = "x,y,z") -> None:
     """Points (n, k) as CSV with a header line."""
-    np.savetxt(path, np.asarray(points, float).reshape(len(points), -1), delimiter=",", header=header,
-               comments="", fmt="%.9g")
+    cols = header.count(",") + 1
+    np.savetxt(path, np.asarray(points, float).reshape(-1, cols), delimiter=",", header=header, comments="",
+               fmt="%.9g")
 
 
 def write_plan(result: PlanResult, out: Path, extra: dict | None = None) -> list[Path]:
