@@ -44,9 +44,17 @@ def test_planning_failure_is_recorded(tmp_path):
     s = Scenario(world=str(MAPS / "window.txt"), planner=PlannerSpec("RRT"), time_limit=None, iterations=5)
     res = run(s)
     assert res.failed_stage == "plan" and res.trajectory is None
-    write_run(res, tmp_path)  # the files of a failed run are still written, with no rows
-    assert (tmp_path / "path.csv").read_text().strip() == "x,y,z"
+    write_run(res, tmp_path)  # the files of a failed run are still written (here: RRT's approximate path)
+    assert (tmp_path / "path.csv").read_text().startswith("x,y,z")
+    assert json.loads((tmp_path / "plan.json").read_text())["status"] in ("approximate solution", "timeout")
     assert json.loads((tmp_path / "run.json").read_text())["failed_stage"] == "plan"
+
+
+def test_empty_path_writes_header_only_csv(tmp_path):
+    from quadplan.planning.files import write_points_csv
+
+    write_points_csv(tmp_path / "p.csv", np.zeros((0, 3)))
+    assert (tmp_path / "p.csv").read_text().strip() == "x,y,z"
 
 
 def test_figures_have_expected_axes():
