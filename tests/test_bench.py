@@ -44,7 +44,7 @@ vehicles = ["tello"]
 """
 
 
-def sweep_file(tmp_path, runs=1, tl="0.3", iters="", stages='["plan", "trajectory", "flight"]'):
+def sweep_file(tmp_path, runs=1, tl="30", iters="iterations = 1500", stages='["plan", "trajectory", "flight"]'):
     f = tmp_path / "s.toml"
     f.write_text(SWEEP.format(m1=MAPS / "map1.txt", m4=MAPS / "map4.txt", runs=runs, tl=tl, iters=iters,
                               stages=stages))

@@ -50,6 +50,13 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     cq = query if isinstance(query, CheckedQuery) else check_query(world, robot, query)
     checker = make_checker(world, robot)
     start, goal = cq.start.position, cq.goal.position
+    # load (or compile) the numba kernels now, so the planner's time budget is not spent on it
+    checker.point_valid(start)
+    checker.segment_valid(start, goal)
+    if objective == "length+clearance":
+        from ..world.geometry import point_clearance
+
+        point_clearance(*map(float, start), checker.F, checker.I)
     settings = {**{k: p.default for k, p in planner_params(spec.name).items()}, **spec.params}
     if spec.name == REPORT_RRTSTAR:
         if space != "r3":
