@@ -122,8 +122,7 @@ def traj_settings_from_args(args):
     if args.rate is not None and not args.rate > 0:
         raise ConfigError(f"--rate {args.rate}: must be > 0 Hz")
     qp = preset(args.preset, **over)
-    solver = "slsqp" if args.preset == "report" and args.solver == "clarabel" and False else args.solver
-    return TrajectorySettings(qp=qp, solver=solver, vmax=args.vmax, amax=args.amax, refine_times=args.refine_times)
+    return TrajectorySettings(qp=qp, solver=args.solver, vmax=args.vmax, amax=args.amax, refine_times=args.refine_times)
 
 
 def write_traj(res, out: Path, rate: float) -> list[Path]:

@@ -13,7 +13,7 @@ from ..world.model import Robot, World
 from .bernstein import difference_matrix, gram
 from .corridor import Corridor, boundary_corridor, build_corridor
 from .polynomial import Trajectory
-from .qp import DERIVATIVES, QPSettings, qp_numbers
+from .qp import QPSettings, qp_numbers
 from .quintic import quintic_trajectory
 from .solvers import ModelCache, check_solver, solve_qp
 from .timing import dense_times, limits_ratio, scale_to_limits, trapezoid_times
@@ -166,12 +166,12 @@ def _solve(corridor, relaxed, T, settings: TrajectorySettings, world, robot, cac
         t0 = time.perf_counter()
         traj = quintic_trajectory(corridor.waypoints, T)
         return traj, "optimal", 0, time.perf_counter() - t0, 0.0
-    full, bare = segment_checkers(world, robot)
+    free_lo, free_hi = world.bounds_lo + robot.inflation, world.bounds_hi - robot.inflation
     # kkt is the classic unconstrained optimum through *every* waypoint: with no corridor to hold them, free
     # inserted joints would leave the problem (near) singular, so it fixes them all
     free = (False,) * (corridor.n_boxes - 1) if settings.solver == "kkt" else corridor.free_joints
     st = cache.structure(qs, corridor.n_boxes, with_inequalities=settings.solver != "kkt", free_joints=free)
-    num = qp_numbers(st, T, corridor.waypoints, corridor.lo, corridor.hi, full.free_lo, full.free_hi)
+    num = qp_numbers(st, T, corridor.waypoints, corridor.lo, corridor.hi, free_lo, free_hi)
     out = solve_qp(settings.solver, st, num, cache)
     if out.X is None:
         return None, out.status, out.iterations, out.solve_time, out.model_time
@@ -287,11 +287,6 @@ def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
         collides=collides, max_speed=vr * settings.vmax, max_acceleration=ar * settings.amax,
         continuity=traj.continuity_residuals(k), time_factor=factor, attempts=tuple(attempts))
     return result
-
-
-def minimize_name(r: int) -> str:
-    """Name of the r-th derivative."""
-    return {v: k for k, v in DERIVATIVES.items()}.get(r, f"derivative {r}")
 
 
 __all__ = ["TrajectoryResult", "TrajectorySettings", "corridor_for_path", "dense_times", "optimise",

@@ -89,7 +89,6 @@ class CvxpyModel:
         self.problem = cp.Problem(cp.Minimize(cost), cons)
         assert self.problem.is_dcp(dpp=True)
         self.build_time = time.perf_counter() - t0
-        self.compiled: set[str] = set()
 
     def load(self, num: QPNumbers) -> None:
         """Set the parameter values of one instance."""
@@ -118,8 +117,6 @@ class CvxpyModel:
         st_time = stats.solve_time if stats is not None and stats.solve_time is not None else wall
         iters = stats.num_iters if stats is not None and stats.num_iters is not None else -1
         X = self.X.value if status in ("optimal", "optimal_inaccurate") else None
-        if solver not in self.compiled:  # the first solve of a structure also compiles it: count it as modelling
-            self.compiled.add(solver)
         return SolveOutput(None if X is None else np.array(X), status, int(iters), float(st_time),
                            max(0.0, wall - float(st_time)))
 

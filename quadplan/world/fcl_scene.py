@@ -63,7 +63,6 @@ class FclScene:
         self._grown_half = h + robot.margin
         self._grown = fcl.CollisionObject(fcl.Box(*(2 * self._grown_half)), fcl.Transform())
         self._bare = fcl.CollisionObject(fcl.Box(*(2 * h)), fcl.Transform())
-        self.checks = 0
 
     def _collides(self, obj) -> bool:
         if not self._objects:
@@ -78,7 +77,6 @@ class FclScene:
 
     def pose_valid(self, p, q=(1.0, 0.0, 0.0, 0.0), extra: float = 0.0) -> bool:
         """The robot box grown by the margin (and `extra` m) at position p (m), quaternion q (w,x,y,z)."""
-        self.checks += 1
         R = quat_to_matrix(q)
         half = self._grown_half + extra
         p = np.asarray(p, float)
