@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from .errors import ConfigError
+from .trajectory.solvers import DEFAULT_SOLVER
 
 
 def add_plan_options(p: argparse.ArgumentParser) -> None:
@@ -90,7 +91,8 @@ def add_traj_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--order", type=int, help="polynomial degree (default 7)")
     p.add_argument("--minimize", help="derivative to minimise: velocity, acceleration, jerk, snap (default snap)")
     p.add_argument("--continuity", type=int, help="continuity order at interior waypoints (default 4)")
-    p.add_argument("--solver", default="clarabel", help="QP back end (see `quadplan solvers`)")
+    p.add_argument("--solver", default=DEFAULT_SOLVER,
+                   help=f"QP back end (default {DEFAULT_SOLVER}; see `quadplan solvers`)")
     p.add_argument("--corridor", choices=["bernstein", "sampled", "none"], help="corridor constraint mode")
     p.add_argument("--waypoints", choices=["fixed", "free"], help="waypoints fixed or free inside the corridor")
     p.add_argument("--vmax", type=float, default=2.0, help="speed limit in m/s (default 2)")

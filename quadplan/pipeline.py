@@ -16,7 +16,7 @@ from .errors import ConfigError, QuadplanError
 from .flight import FlightResult, FlightSettings, fly
 from .planning import PlannerSpec, PlanResult, parse_planner, plan
 from .trajectory import DERIVATIVES, TrajectoryResult, TrajectorySettings, optimise, preset
-from .trajectory.solvers import ModelCache
+from .trajectory.solvers import DEFAULT_SOLVER, ModelCache
 from .world import CheckedQuery, Query, Robot, World, check_query, load_world
 
 STAGES = ("plan", "trajectory", "flight")
@@ -165,7 +165,7 @@ def load_scenario(path: str | Path) -> Scenario:
         if d["minimize"] not in DERIVATIVES:
             raise ConfigError(f"{path}: minimize {d['minimize']!r}: use one of {', '.join(DERIVATIVES)}")
         over["minimize"] = DERIVATIVES[d["minimize"]]
-    ts = TrajectorySettings(qp=preset(d.get("preset", "default"), **over), solver=d.get("solver", "clarabel"),
+    ts = TrajectorySettings(qp=preset(d.get("preset", "default"), **over), solver=d.get("solver", DEFAULT_SOLVER),
                             vmax=float(d.get("vmax", 2.0)), amax=float(d.get("amax", 2.0)),
                             refine_times=bool(d.get("refine_times", False)))
     kw = {k: d[k] for k in ("time_limit", "iterations", "seed", "space", "objective", "tree", "vehicle",

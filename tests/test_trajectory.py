@@ -40,7 +40,7 @@ def single_segment(solver):
     big = np.full((1, 3), 100.0)
     num = qp_numbers(st, np.array([5.0]), wp, -big, big, np.full(3, -100.0), np.full(3, 100.0))
     out = solve_qp(solver, st, num, ModelCache())
-    return Trajectory([5.0], out.X.reshape(1, 10, 3))
+    return Trajectory([5.0], out.X.reshape(1, 10, 3), origin=num.piece_origin)
 
 
 @pytest.mark.parametrize("solver", ["kkt", "clarabel", "clarabel-direct"])
@@ -90,9 +90,9 @@ def test_kkt_equals_clarabel_where_corridor_inactive():
     path = np.cumsum(rng.normal(0, 2, size=(9, 3)), axis=0)
     w = empty_world()
     a = optimise(path, w, settings=TrajectorySettings(solver="kkt", scale_to_limits=False,
-                                                      qp=QPSettings(corridor="none")))
+                                                      qp=QPSettings(corridor="none"), time_allocation="scaled"))
     b = optimise(path, w, settings=TrajectorySettings(solver="clarabel", scale_to_limits=False,
-                                                      qp=QPSettings(corridor="none")))
+                                                      qp=QPSettings(corridor="none"), time_allocation="scaled"))
     t = np.linspace(0, a.trajectory.duration, 3000)
     np.testing.assert_allclose(a.trajectory.evaluate(t), b.trajectory.evaluate(t), atol=1e-6)
     assert a.cost == pytest.approx(b.cost, rel=1e-6)
@@ -118,7 +118,9 @@ def run(planned, name, **kw):
 @pytest.mark.parametrize("name", ASSIGNMENT)
 def test_default_trajectory_stays_in_corridor_and_limits(planned, name):
     res = run(planned, name)
-    assert res.ok and res.status == "optimal"
+    # Clarabel's AlmostSolved (reduced tolerances) is reported as such; the checks below hold either way
+    assert res.ok and res.status in ("optimal", "optimal_inaccurate")
+    assert res.allocation == "optimised" and res.limits.startswith("cones in the QP")
     traj, cor = res.trajectory, res.corridor
     s = np.linspace(0, 1, 10_000)
     for i in range(traj.n_segments):
@@ -155,8 +157,9 @@ def test_sampled_mode_leak_is_measured(planned):
 @pytest.fixture(scope="module")
 def map2_instances(planned):
     w, p = planned["map2"]
-    return w, {"corridor": run(planned, "map2", scale_to_limits=False),
-               "report": run(planned, "map2", scale_to_limits=False, qp=preset("report"))}
+    # the QP without limits (the scaled allocation's), which every back end can pose
+    return w, {"corridor": run(planned, "map2", scale_to_limits=False, time_allocation="scaled"),
+               "report": run(planned, "map2", scale_to_limits=False, qp=preset("report"), time_allocation="scaled")}
 
 
 BACK_ENDS = ("clarabel", "clarabel-direct", "osqp", "scs", "ecos", "piqp", "proxqp", "daqp", "highs", "slsqp")

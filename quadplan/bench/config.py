@@ -17,7 +17,7 @@ import tomllib
 from ..errors import ConfigError
 from ..planning.registry import parse_planner
 from ..trajectory.qp import DERIVATIVES, QPSettings
-from ..trajectory.solvers import check_solver
+from ..trajectory.solvers import DEFAULT_SOLVER, check_solver
 
 _TOP = {"sweep", "planners", "trajectory", "flight"}
 _SWEEP = {"name", "maps", "margin", "robot", "queries", "runs", "seed", "time_limit", "iterations", "stages",
@@ -178,11 +178,11 @@ def load_sweep(path: str | Path) -> SweepConfig:
         for mn in _list(tr.get("minimize", ["snap"])):
             if mn not in DERIVATIVES:
                 raise ConfigError(f"{source}: minimize {mn!r}: use one of {', '.join(DERIVATIVES)}")
-        for sv in _list(tr.get("solvers", ["clarabel"])):
+        for sv in _list(tr.get("solvers", [DEFAULT_SOLVER])):
             check_solver(sv)
         for deg, mn, cont, sv, cor in itertools.product(_list(tr.get("orders", [7])), _list(tr.get("minimize",
                                                         ["snap"])), _list(tr.get("continuity", [None])),
-                                                        _list(tr.get("solvers", ["clarabel"])),
+                                                        _list(tr.get("solvers", [DEFAULT_SOLVER])),
                                                         _list(tr.get("corridor", ["bernstein"]))):
             QPSettings(degree=int(deg), minimize=DERIVATIVES[mn], continuity=cont, corridor=cor)  # validates
             variants.append(TrajVariant(int(deg), mn, cont, sv, cor))

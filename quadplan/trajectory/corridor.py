@@ -96,6 +96,28 @@ def _split_until_free(a, b, checker, depth=0):
     return out
 
 
+def _merge_splits(pts: list, checker: ExactChecker, max_piece: float | None) -> list:
+    """Drop split points where the two pieces around one fit in one free bounding box (shortest pieces first).
+
+    Splitting at every crossing plane leaves slivers (a diagonal past a corner crosses two planes 2 cm apart):
+    a 2 cm piece flown at speed lasts 10 ms, and a float64 control point 30 m from the origin then resolves
+    its snap to ~1e-6 only. Every merged piece still has a free bounding box, so containment is unchanged."""
+    pts = list(pts)
+    while len(pts) > 2:
+        lengths = [float(np.linalg.norm(q - p)) for p, q in zip(pts[:-1], pts[1:], strict=True)]
+        order = sorted(range(1, len(pts) - 1), key=lambda i: min(lengths[i - 1], lengths[i]))
+        for i in order:
+            a, b = pts[i - 1], pts[i + 1]
+            if max_piece and np.linalg.norm(b - a) > max_piece:
+                continue
+            if box_is_free(np.minimum(a, b), np.maximum(a, b), checker):
+                del pts[i]
+                break
+        else:
+            break
+    return pts
+
+
 def _grow(lo, hi, checker: ExactChecker, limit_lo, limit_hi, step: float):
     ilo, ihi = checker.inflated_lo, checker.inflated_hi
     lo, hi = lo.copy(), hi.copy()
@@ -153,7 +175,7 @@ def build_corridor(path: np.ndarray, checker: ExactChecker, *, max_grow: float =
         k = max(1, int(np.ceil(np.linalg.norm(b - a) / max_piece))) if max_piece else 1
         ends = [a + (b - a) * (j / k) for j in range(k + 1)]
         for p, q in zip(ends[:-1], ends[1:], strict=True):
-            pts += _split_until_free(p, q, checker)[1:]
+            pts += _merge_splits(_split_until_free(p, q, checker), checker, max_piece)[1:]
     wp = np.array(pts)
     orig = {tuple(p) for p in path}
     ins = np.array([tuple(p) not in orig for p in wp])  # every point the splitting added

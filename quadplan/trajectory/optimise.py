@@ -7,28 +7,39 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from ..errors import TrajectoryError
+from ..errors import ConfigError, TrajectoryError
 from ..world.geometry import ExactChecker, make_checker
 from ..world.model import Robot, World
+from .allocation import ALLOCATIONS, DEFAULT_TIME_WEIGHT, Allocation, optimise_durations
 from .bernstein import difference_matrix, gram
 from .corridor import Corridor, boundary_corridor, build_corridor
 from .polynomial import Trajectory
 from .qp import QPSettings, qp_numbers
 from .quintic import quintic_trajectory
-from .solvers import ModelCache, check_solver, solve_qp
-from .timing import dense_times, limits_ratio, scale_to_limits, trapezoid_times
+from .solvers import BACKENDS, DEFAULT_SOLVER, ModelCache, check_capabilities, check_solver, solve_qp
+from .timing import dense_times, limits_ratio, scale_to_limits, slow_down_to_limits, trapezoid_times
 
 
 @dataclass(frozen=True)
 class TrajectorySettings:
-    """Everything the trajectory stage needs: the QP formulation, the back end, the limits (m/s, m/s^2),
-    whether to put the limits into the QP too, time refinement, corridor growth (m), and the rate used for
-    dense checks (samples per piece)."""
+    """Everything the trajectory stage needs: the QP formulation, the back end, the limits (m/s, m/s^2), the
+    time allocation and its weight, corridor growth (m), and the rate used for dense checks (samples per piece).
+
+    time_allocation: 'optimised' (minimise cost / J0 + time_weight x duration / T0 over the piece durations,
+    limits as hard constraints in the QP; allocation.py), 'min-time' (the same with the weight driven up until
+    the limits bind), or 'scaled' (trapezoid times per piece, optional refinement, then one uniform scaling that
+    meets the tighter limit; the first build's method). None: 'optimised' for a QP back end with inequalities,
+    'scaled' for kkt and quintic. solver_time: a wall-time limit (s) for each back-end solve, where the back end
+    has one. max_resolves: the outer loop's budget of QP re-solves."""
 
     qp: QPSettings = QPSettings()
-    solver: str = "clarabel"
+    solver: str = DEFAULT_SOLVER
     vmax: float = 2.0
     amax: float = 2.0
+    time_allocation: str | None = None
+    time_weight: float = DEFAULT_TIME_WEIGHT
+    max_resolves: int = 40
+    solver_time: float | None = None
     refine_times: bool = False
     scale_to_limits: bool = True
     corridor_grow: float = 2.0
@@ -37,12 +48,22 @@ class TrajectorySettings:
     max_piece: float = 3.0
     min_time_ratio: float = 0.2
 
+    @property
+    def allocation(self) -> str:
+        """The time allocation that runs (time_allocation, or the back end's default when None)."""
+        if self.time_allocation is not None:
+            return self.time_allocation
+        return "scaled" if self.solver in ("kkt", "quintic") else "optimised"
+
 
 @dataclass(frozen=True, eq=False)
 class TrajectoryResult:
     """One trajectory optimisation. cost: integral of the squared r-th derivative (SI units); times in s;
     max_violation_mm: largest distance outside its corridor box over dense samples (mm); collides: a dense
-    sample leaves free space; continuity: max jumps of derivatives 0..k at joints; attempts: recovery log."""
+    sample leaves free space; continuity: max jumps of derivatives 0..k at joints; attempts: recovery log;
+    allocation: the time allocation that ran, resolves: QP solves it used, allocation_time: its wall time (s);
+    duality_gap: the back end's relative gap (NaN where it reports none); limits: how the speed and
+    acceleration limits were enforced (cones in the QP, per-axis bounds, or a uniform scaling)."""
 
     status: str
     trajectory: Trajectory | None
@@ -60,6 +81,11 @@ class TrajectoryResult:
     continuity: np.ndarray
     time_factor: float
     attempts: tuple[str, ...] = field(default=())
+    allocation: str = "scaled"
+    resolves: int = 1
+    allocation_time: float = 0.0
+    duality_gap: float = float("nan")
+    limits: str = "uniform scaling"
 
     @property
     def ok(self) -> bool:
@@ -76,7 +102,10 @@ class TrajectoryResult:
             "max_acceleration": self.max_acceleration, "continuity_residuals": self.continuity.tolist(),
             "time_factor": self.time_factor, "attempts": list(self.attempts),
             "duration": self.trajectory.duration if self.trajectory else None,
-            "segments": self.corridor.n_boxes, "settings": {**asdict(s), "qp": asdict(s.qp)},
+            "segments": self.corridor.n_boxes, "allocation": self.allocation, "time_weight": s.time_weight,
+            "resolves": self.resolves, "allocation_time": self.allocation_time,
+            "time_per_resolve": self.allocation_time / max(self.resolves, 1), "duality_gap": self.duality_gap,
+            "limits": self.limits, "settings": {**asdict(s), "qp": asdict(s.qp)},
         }
 
 
@@ -86,7 +115,7 @@ def trajectory_cost(traj: Trajectory, r: int) -> float:
     if r > n:
         return 0.0
     # through the r-th derivative's control points: differences first, so large positions do not cancel
-    d = np.einsum("ij,njd->nid", difference_matrix(n, r), traj.control_points())
+    d = np.einsum("ij,njd->nid", difference_matrix(n, r), traj.control_points(local=True))
     per = np.einsum("nid,ij,njd->n", d, gram(n - r), d)
     return float(np.sum(per * traj.durations ** (1.0 - 2 * r)))
 
@@ -160,47 +189,61 @@ def _split(corridor: Corridor, relaxed: np.ndarray, T: np.ndarray):
             np.repeat(relaxed, 2), np.repeat(T / 2, 2))
 
 
-def _solve(corridor, relaxed, T, settings: TrajectorySettings, world, robot, cache):
+def _solve(corridor, relaxed, T, settings: TrajectorySettings, world, robot, cache, cost_scale=None):
+    """One solve at fixed durations T with settings.solver. Returns (trajectory or None, status, iterations,
+    solve time, modelling time, duality gap). cost_scale: the expected cost (SI), if known, so that the back
+    end sees an objective of order 1 (qp_numbers)."""
     qs = settings.qp
     if settings.solver == "quintic":
         t0 = time.perf_counter()
         traj = quintic_trajectory(corridor.waypoints, T)
-        return traj, "optimal", 0, time.perf_counter() - t0, 0.0
+        return traj, "optimal", 0, time.perf_counter() - t0, 0.0, float("nan")
     free_lo, free_hi = world.bounds_lo + robot.inflation, world.bounds_hi - robot.inflation
     # kkt is the classic unconstrained optimum through *every* waypoint: with no corridor to hold them, free
     # inserted joints would leave the problem (near) singular, so it fixes them all
     free = (False,) * (corridor.n_boxes - 1) if settings.solver == "kkt" else corridor.free_joints
     st = cache.structure(qs, corridor.n_boxes, with_inequalities=settings.solver != "kkt", free_joints=free)
-    num = qp_numbers(st, T, corridor.waypoints, corridor.lo, corridor.hi, free_lo, free_hi)
-    out = solve_qp(settings.solver, st, num, cache)
+    num = qp_numbers(st, T, corridor.waypoints, corridor.lo, corridor.hi, free_lo, free_hi, cost_scale)
+    out = solve_qp(settings.solver, st, num, cache, settings.solver_time)
     if out.X is None:
-        return None, out.status, out.iterations, out.solve_time, out.model_time
+        return None, out.status, out.iterations, out.solve_time, out.model_time, out.gap
     X = polish_equalities(st, num, out.X)
-    traj = Trajectory(T, X.reshape(corridor.n_boxes, qs.degree + 1, 3), "bernstein")
-    return traj, out.status, out.iterations, out.solve_time, out.model_time
+    traj = Trajectory(T, X.reshape(corridor.n_boxes, qs.degree + 1, 3), "bernstein", num.piece_origin)
+    return traj, out.status, out.iterations, out.solve_time, out.model_time, out.gap
 
 
 def polish_equalities(st, num, X: np.ndarray) -> np.ndarray:
-    """Project a solver's answer onto the equality constraints (least-norm correction), so waypoints and
-    continuity hold to round-off whatever the solver's tolerance; the move is of the order of that tolerance."""
+    """Project a solver's answer X (nx, 3, local coordinates) onto the equality constraints (least-norm
+    correction), so waypoints and continuity hold to round-off whatever the solver's tolerance; the move is of
+    the order of that tolerance."""
+    import scipy.sparse as sp
     import scipy.sparse.linalg as spla
 
     from .qp import standard_form
 
     _, A, _ = standard_form(st, num)
-    R = num.B - A @ X
-    AAt = (A @ A.T).tocsc()
+    X0 = X
+    n, m = A.shape[1], A.shape[0]
+    # the least-norm move from the augmented system [I A'; A 0] (stable where A A' is not: continuity rows
+    # between a 0.05 s and a 2 s piece carry factors 1 and 5e-7)
+    K = sp.bmat([[sp.identity(n), A.T], [A, -1e-14 * sp.identity(m)]], format="csc")
     try:
-        Y = spla.splu(AAt).solve(R)
+        lu = spla.splu(K)
     except RuntimeError:  # dependent rows: leave the answer as the solver gave it
         return X
-    dX = A.T @ Y
-    # accept only a small move that really lowers the residual (near-dependent rows can make it garbage)
-    scale = max(1.0, float(np.abs(X).max()))
-    if not np.all(np.isfinite(dX)) or np.abs(dX).max() > 1e-6 * scale:
-        return X
-    Xp = X + dX
-    return Xp if np.abs(num.B - A @ Xp).max() < np.abs(R).max() else X
+    scale = max(1.0, float(np.abs(X0).max()))
+    X = X0
+    R = num.B - A @ X
+    for _ in range(3):  # a few steps of iterative refinement
+        dX = lu.solve(np.vstack([np.zeros((n, 3)), R]))[:n]
+        # accept only a small move that does not raise the residual (near-dependent rows can make it garbage)
+        if not np.all(np.isfinite(dX)) or np.abs(X + dX - X0).max() > 1e-6 * scale:
+            break
+        R2 = num.B - A @ (X + dX)
+        if np.abs(R2).max() > np.abs(R).max():
+            break
+        X, R = X + dX, R2
+    return X
 
 
 def refine_durations(corridor: Corridor, relaxed, T: np.ndarray, settings: TrajectorySettings, world, robot,
@@ -225,6 +268,157 @@ def refine_durations(corridor: Corridor, relaxed, T: np.ndarray, settings: Traje
     return np.exp(z) / np.exp(z).sum() * total
 
 
+def check_settings(settings: TrajectorySettings) -> str:
+    """Refuse, before any work, what the back end or the allocation cannot honour; returns the allocation."""
+    check_solver(settings.solver)
+    for name, v in (("vmax", settings.vmax), ("amax", settings.amax)):
+        if not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
+            raise TrajectoryError(f"{name} {v}: must be a finite number > 0")
+    mode = settings.allocation
+    if mode not in ALLOCATIONS:
+        raise ConfigError(f"time allocation {mode!r}: use one of {', '.join(ALLOCATIONS)}")
+    if not (np.isfinite(settings.time_weight) and settings.time_weight > 0):
+        raise ConfigError(f"time weight {settings.time_weight}: must be a finite number > 0")
+    if not (isinstance(settings.max_resolves, int) and 1 <= settings.max_resolves <= 10_000):
+        raise ConfigError(f"max_resolves {settings.max_resolves}: must be an integer in 1..10000")
+    if settings.solver_time is not None and not (np.isfinite(settings.solver_time) and settings.solver_time > 0):
+        raise ConfigError(f"solver time {settings.solver_time}: must be a finite number of seconds > 0")
+    if mode != "scaled":
+        if settings.refine_times:
+            raise ConfigError("--refine-times belongs to the 'scaled' time allocation (the optimised one already "
+                              "chooses every duration); add --time-allocation scaled or drop it")
+        if not BACKENDS[settings.solver].inequalities:
+            raise ConfigError(f"time allocation {mode!r} keeps the corridor and the limits as constraints, which "
+                              f"solver {settings.solver!r} cannot honour; use --time-allocation scaled or a back "
+                              f"end with inequalities")
+    check_capabilities(settings.solver, inequalities=False, cones=False,
+                       time_limit=settings.solver_time is not None)
+    return mode
+
+
+def _recovery_steps(qs: QPSettings):
+    """Reformulations tried in turn when (and only when) a formulation is certified infeasible."""
+    steps = []
+    if qs.waypoints == "fixed" and qs.corridor != "none":
+        steps.append(("free the waypoints inside the corridor overlaps",
+                      lambda c, m, t, s: (c, m, t, replace(s, qp=replace(s.qp, waypoints="free")))))
+    steps.append(("split every segment in two", lambda c, m, t, s: (*_split(c, m, t), s)))
+    return steps
+
+
+INFEASIBLE = ("infeasible", "primal infeasible", "infeasible_inaccurate")
+ALLOCATION_TOL = 1e-6  # the allocation loop's solver tolerance (its gradients agree to ~1e-7 relative)
+
+
+def _allocate(corridor, relaxed, T0, settings: TrajectorySettings, world, robot, cache) -> Allocation:
+    """The optimised durations for one corridor: the assembled QP with the limits as cones, re-solved."""
+    from .conic import conic_model
+
+    qs = replace(settings.qp, vmax=settings.vmax, amax=settings.amax)
+    st = cache.structure(qs, corridor.n_boxes, free_joints=corridor.free_joints)
+    free_lo, free_hi = world.bounds_lo + robot.inflation, world.bounds_hi - robot.inflation
+
+    def numbers(st, T, cost_scale=None):
+        return qp_numbers(st, T, corridor.waypoints, corridor.lo, corridor.hi, free_lo, free_hi, cost_scale)
+
+    # J0, the scale of the cost: the corridor-only optimum at the start durations
+    st0 = cache.structure(replace(qs, vmax=None, amax=None), corridor.n_boxes, free_joints=corridor.free_joints)
+    num0 = numbers(st0, T0)
+    first = conic_model(st0, num0, settings.solver_time, tol=ALLOCATION_TOL, refine=False).solve(num0)
+    if first.X is None:
+        return Allocation(T0, None, 1, first.solve_time, first.model_time, (), settings.time_weight, first.status)
+
+    def solve(T, penalty):
+        # scaled by the largest weight: at the loop's tolerance (1e-6) this takes 16-20 interior point
+        # iterations where the cost-normalised objective takes 40-150 (measured on map1 and map3)
+        num = numbers(st, T, float(np.max(T ** (1.0 - 2 * qs.minimize))))
+        model = conic_model(st, num, settings.solver_time, slack=True, tol=ALLOCATION_TOL, refine=False)
+        sol = model.solve(num, True, penalty)
+        if sol.X is None and sol.status in ("numerical error", "insufficient progress"):
+            # the other scaling (objective of order 1): slower, but it gets through where this one stalls
+            again = model.solve(numbers(st, T, first.cost), True, penalty)
+            sol = replace(again, solve_time=again.solve_time + sol.solve_time,
+                          model_time=again.model_time + sol.model_time)
+        return sol
+
+    alloc = optimise_durations(solve, T0, first.cost, time_weight=settings.time_weight,
+                               min_time=settings.allocation == "min-time", max_resolves=settings.max_resolves - 1,
+                               t_floor=max(1e-2, 0.02 * float(np.max(T0))), minimize=qs.minimize)
+    return replace(alloc, resolves=alloc.resolves + 1, solve_time=alloc.solve_time + first.solve_time,
+                   model_time=alloc.model_time + first.model_time)
+
+
+@dataclass(frozen=True, eq=False)
+class _Optimised:
+    """What _solve_optimised hands back: the final trajectory (or None) and how it was reached."""
+
+    traj: Trajectory | None
+    status: str
+    iterations: int
+    solve_time: float
+    model_time: float
+    gap: float
+    alloc: Allocation
+    alloc_wall: float
+    limits: str
+    settings: TrajectorySettings
+    notes: tuple[str, ...] = ()
+
+
+def _solve_optimised(corridor, relaxed, T0, settings: TrajectorySettings, world, robot, cache) -> _Optimised:
+    """Allocate, then the final solve with the chosen back end at those durations (with the limits in the QP
+    where the back end has cones; a uniform slow-down where it has not)."""
+    t0 = time.perf_counter()
+    alloc = _allocate(corridor, relaxed, T0, settings, world, robot, cache)
+    alloc_wall = time.perf_counter() - t0
+    if not alloc.ok:
+        return _Optimised(None, alloc.status, 0, alloc.solve_time, alloc.model_time, float("nan"), alloc,
+                          alloc_wall, "", settings)
+    T = alloc.durations
+    qs = settings.qp
+    if BACKENDS[settings.solver].cones or qs.limits == "axis":
+        limits = "cones in the QP (Euclidean norm, Bernstein hull)" if qs.limits == "norm" else \
+            "per-axis bounds in the QP"
+        final = replace(settings, qp=replace(qs, vmax=settings.vmax, amax=settings.amax))
+    else:  # the allocation had the cones; this back end cannot, so its answer is slowed down where it must be
+        limits = f"uniform slow-down ({settings.solver} has no cones)"
+        final = replace(settings, qp=replace(qs, vmax=None, amax=None))
+    notes = []
+    solve_t, model_t = alloc.solve_time, alloc.model_time
+    # The durations are strictly feasible. Clarabel gets the objective scaled by the allocation's cost (of
+    # order 1 it solves to 1e-9 where one scaled by the largest weight, a short piece's T^-7, stalls near 1e-6:
+    # measured on map1 and map3), then by the weights' geometric mean; a stalled solve gets 1 % more time.
+    if settings.solver in ("clarabel", "clarabel-direct"):
+        gmean = float(np.exp(np.mean(np.log(T ** (1.0 - 2 * qs.minimize)))))
+        tries = [(1.0, alloc.solution.cost), (1.0, gmean), (1.01, alloc.solution.cost)]
+    else:
+        tries = [(1.0, None), (1.01, None)]
+    best = None
+    for factor, scale in tries:
+        out = _solve(corridor, relaxed, T * factor, final, world, robot, cache, scale)
+        solve_t, model_t = solve_t + out[3], model_t + out[4]
+        if out[0] is not None and best is None:
+            best = out
+        if out[1] == "optimal":
+            best = out
+            break
+        notes.append(f"{settings.solver} at the allocated durations x{factor:g}"
+                     f"{'' if scale is None else f', objective scale {scale:.3g}'}: {out[1]}")
+    traj, status, iters, _, _, gap = best if best is not None else out
+
+    if traj is None and settings.solver == "clarabel-direct":
+        # the allocation's own last answer: its control points with the durations scaled by (1 + slack)
+        # (1 + backoff) meet every constraint (corridor and continuity unchanged, limits strictly)
+        st = cache.structure(final.qp, corridor.n_boxes, free_joints=corridor.free_joints)
+        free_lo, free_hi = world.bounds_lo + robot.inflation, world.bounds_hi - robot.inflation
+        num = qp_numbers(st, T, corridor.waypoints, corridor.lo, corridor.hi, free_lo, free_hi)
+        X = polish_equalities(st, num, alloc.solution.X)
+        traj = Trajectory(T, X.reshape(corridor.n_boxes, qs.degree + 1, 3), "bernstein", num.piece_origin)
+        status, iters, gap = "optimal_inaccurate", alloc.solution.iterations, alloc.solution.gap
+        notes.append("kept the allocation's last solution (tolerance 1e-6), time-scaled to the limits")
+    return _Optimised(traj, status, iters, solve_t, model_t, gap, alloc, alloc_wall, limits, final, tuple(notes))
+
+
 def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
              settings: TrajectorySettings = TrajectorySettings(), *, head: int = 0, tail: int = 0,
              cache: ModelCache | None = None) -> TrajectoryResult:
@@ -233,9 +427,7 @@ def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
     head/tail: how many leading/trailing segments are start/goal escape legs (checked for the bare robot).
     cache: a ModelCache to reuse compiled QPs across calls (benchmarks, sweeps).
     """
-    check_solver(settings.solver)
-    if settings.vmax <= 0 or settings.amax <= 0:
-        raise TrajectoryError(f"vmax {settings.vmax}, amax {settings.amax}: must be > 0")
+    mode = check_settings(settings)
     cache = cache or ModelCache()
     corridor, relaxed = corridor_for_path(path, world, robot, head, tail, settings.corridor_grow,
                                           settings.qp.corridor, settings.max_piece)
@@ -248,35 +440,54 @@ def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
         T = refine_durations(corridor, relaxed, T, settings, world, robot, cache)
         attempts.append("refined segment times (total fixed) with the kkt optimum")
     current = settings
-    traj, status, iters, solve_t, model_t = _solve(corridor, relaxed, T, current, world, robot, cache)
-    total_solve, total_model = solve_t, model_t
-    if traj is None and settings.recover:
-        steps = []
-        if current.qp.waypoints == "fixed" and current.qp.corridor != "none":
-            steps.append(("free the waypoints inside the corridor overlaps",
-                          lambda c, m, t, s: (c, m, t, replace(s, qp=replace(s.qp, waypoints="free")))))
-        if current.qp.vmax is not None or current.qp.amax is not None:
-            steps.append(("lengthen times x2", lambda c, m, t, s: (c, m, t * 2, s)))
-        steps.append(("split every segment in two", lambda c, m, t, s: (*_split(c, m, t), s)))
-        if current.qp.corridor == "bernstein":
-            steps.append(("fall back to the sampled corridor (containment only at samples)",
-                          lambda c, m, t, s: (c, m, t, replace(s, qp=replace(s.qp, corridor="sampled")))))
-        for label, step in steps:
+    total_solve = total_model = alloc_wall = 0.0
+    resolves = 0
+    limits = "uniform scaling" if settings.scale_to_limits else "none"
+    if mode == "scaled" and settings.qp.has_limits:
+        limits = ("per-axis bounds in the QP" if settings.qp.limits == "axis" else "cones in the QP") + \
+            (", then uniform scaling" if settings.scale_to_limits else "")
+    formulations = [("", lambda c, m, t, s: (c, m, t, s))]
+    if settings.recover and settings.solver != "quintic":
+        formulations += _recovery_steps(settings.qp)
+    traj, status, iters, gap = None, "not run", 0, float("nan")
+    for k, (label, step) in enumerate(formulations):
+        if k:
             attempts.append(f"{current.solver}: {status}; retry: {label}")
-            corridor, relaxed, T, current = step(corridor, relaxed, T, current)
-            traj, status, iters, solve_t, model_t = _solve(corridor, relaxed, T, current, world, robot, cache)
-            total_solve += solve_t
-            total_model += model_t
+        corridor, relaxed, T, current = step(corridor, relaxed, T, current)
+        if mode == "scaled":
+            traj, status, iters, solve_t, model_t, gap = _solve(corridor, relaxed, T, current, world, robot, cache)
+            resolves += 1
+        else:
+            o = _solve_optimised(corridor, relaxed, T, current, world, robot, cache)
+            traj, status, iters, solve_t, model_t, gap, limits = (o.traj, o.status, o.iterations, o.solve_time,
+                                                                  o.model_time, o.gap, o.limits)
+            resolves += o.alloc.resolves + 1 + len(o.notes)
+            alloc_wall += o.alloc_wall
+            if o.alloc.ok:
+                attempts.append(f"time allocation: {o.alloc.status}, {o.alloc.resolves} re-solves, "
+                                f"slack left {o.alloc.slack:.1e}")
+            attempts += o.notes
             if traj is not None:
-                break
+                current = o.settings
+        total_solve += solve_t
+        total_model += model_t
+        # only a certified infeasibility is a reason to change the formulation; an iteration or time limit,
+        # a numerical failure or an inaccurate answer is reported as it is
+        if traj is not None or str(status).lower() not in INFEASIBLE:
+            break
     if traj is None:
         attempts.append(f"{current.solver}: {status}")
         return TrajectoryResult("failed: " + status, None, corridor, settings.solver, current, float("nan"),
                                 total_model, total_solve, iters, float("nan"), False, float("nan"), float("nan"),
-                                np.zeros(0), 1.0, tuple(attempts))
+                                np.zeros(0), 1.0, tuple(attempts), mode, resolves, alloc_wall, gap, limits)
     factor = 1.0
-    if settings.scale_to_limits:
-        traj, factor = scale_to_limits(traj, settings.vmax, settings.amax)
+    if mode == "scaled":
+        if settings.scale_to_limits:
+            traj, factor = scale_to_limits(traj, settings.vmax, settings.amax)
+    else:  # the limits were constraints: slow down only where a back end without them overshot (or round-off)
+        traj, factor = slow_down_to_limits(traj, settings.vmax, settings.amax)
+        if factor > 1.0 + 1e-3 and "slow-down" not in limits:
+            limits += f", then a uniform slow-down x{factor:.4f}"
     vr, ar, _ = limits_ratio(traj, settings.vmax, settings.amax, 400)
     viol, collides = _metrics(traj, corridor, relaxed, world, robot, settings.check_samples)
     k = current.qp.continuity if settings.solver != "quintic" else 1
@@ -285,7 +496,8 @@ def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
         solver=settings.solver, settings=current, cost=trajectory_cost(traj, current.qp.minimize),
         model_time=total_model, solve_time=total_solve, iterations=iters, max_violation_mm=viol,
         collides=collides, max_speed=vr * settings.vmax, max_acceleration=ar * settings.amax,
-        continuity=traj.continuity_residuals(k), time_factor=factor, attempts=tuple(attempts))
+        continuity=traj.continuity_residuals(k), time_factor=factor, attempts=tuple(attempts), allocation=mode,
+        resolves=resolves, allocation_time=alloc_wall, duality_gap=gap, limits=limits)
     return result
 
 

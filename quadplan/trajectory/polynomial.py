@@ -27,17 +27,28 @@ def _monomial_derivative(a: np.ndarray, k: int) -> np.ndarray:
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """durations (N,) s; coefficients (N, n+1, 3): Bernstein control points (m) or monomial coefficients of
-    q(s) = sum a_i s^i on s = (t - t_i) / T_i in [0, 1]. evaluate(t, k) gives the k-th time derivative."""
+    q(s) = sum a_i s^i on s = (t - t_i) / T_i in [0, 1], relative to each piece's origin (N, 3) m (zeros
+    unless given). evaluate(t, k) gives the k-th time derivative.
+
+    The origins keep the digits: a piece's snap is a fourth difference of its control points divided by T^4,
+    so control points stored 30 m (or, in a city, 400 m) from the map's origin resolve the snap of a 0.1 s piece
+    to ~1e-6 only; stored relative to the piece's own origin they resolve it to round-off."""
 
     durations: np.ndarray
     coefficients: np.ndarray
     basis: str = "bernstein"
+    origin: np.ndarray | None = None
 
     def __post_init__(self):
         d = np.array(self.durations, dtype=float).reshape(-1)
         c = np.array(self.coefficients, dtype=float)
         if c.ndim != 3 or c.shape[0] != len(d) or c.shape[2] != 3:
             raise ValueError(f"coefficients must be (N, n+1, 3) with N = {len(d)}, got {c.shape}")
+        o = np.zeros((len(d), 3)) if self.origin is None else np.array(self.origin, dtype=float)
+        if o.shape != (len(d), 3) or not np.all(np.isfinite(o)):
+            raise ValueError(f"origin must be (N, 3) finite with N = {len(d)}, got {o.shape}")
+        o.setflags(write=False)
+        object.__setattr__(self, "origin", o)
         if self.basis not in BASES:
             raise ValueError(f"basis must be one of {BASES}")
         if np.any(d <= 0) or not np.all(np.isfinite(d)):
@@ -80,7 +91,10 @@ class Trajectory:
         if self.basis == "bernstein":
             if k > self.degree:
                 return np.zeros((self.n_segments, 1, 3))
-            return np.einsum("ij,njd->nid", difference_matrix(self.degree, k), self.coefficients)
+            c = self.coefficients
+            if k:  # differences of points relative to the piece's first one: no cancellation of an offset
+                c = c - c[:, :1, :]
+            return np.einsum("ij,njd->nid", difference_matrix(self.degree, k), c)
         return _monomial_derivative(self.coefficients, k)
 
     def evaluate(self, t, derivative: int = 0) -> np.ndarray:
@@ -94,6 +108,8 @@ class Trajectory:
         else:
             P = s[:, None] ** np.arange(m + 1)
             val = np.einsum("tj,tjd->td", P, c[i])
+        if derivative == 0:
+            return val + self.origin[i]
         return val / self.durations[i, None] ** derivative
 
     def segment_values(self, k: int, s: float) -> np.ndarray:
@@ -103,7 +119,8 @@ class Trajectory:
         m = c.shape[1] - 1
         B = basis(m, np.full(self.n_segments, s)) if self.basis == "bernstein" else \
             np.full(self.n_segments, s)[:, None] ** np.arange(m + 1)
-        return np.einsum("tj,tjd->td", B, c[i]) / self.durations[:, None] ** k
+        val = np.einsum("tj,tjd->td", B, c[i])
+        return val + self.origin if k == 0 else val / self.durations[:, None] ** k
 
     def continuity_residuals(self, up_to: int, relative: bool = True) -> np.ndarray:
         """Max jump of the 0..up_to-th time derivatives at interior waypoints: (up_to+1,). relative=True
@@ -119,33 +136,38 @@ class Trajectory:
             out.append(jump / scale)
         return np.array(out)
 
-    def control_points(self) -> np.ndarray:
-        """Bernstein control points (N, n+1, 3) (converted from monomial if needed)."""
+    def control_points(self, local: bool = False) -> np.ndarray:
+        """Bernstein control points (N, n+1, 3) m (converted from monomial if needed); local=True: relative to
+        each piece's origin (exact for differences: derivatives and costs)."""
         if self.basis == "bernstein":
-            return np.array(self.coefficients)
-        n = self.degree
-        # monomial -> Bernstein: c_j = sum_{i<=j} C(j,i)/C(n,i) a_i
-        T = np.array([[comb(j, i) / comb(n, i) if i <= j else 0.0 for i in range(n + 1)] for j in range(n + 1)])
-        return np.einsum("ji,nid->njd", T, self.coefficients)
+            c = np.array(self.coefficients)
+        else:
+            n = self.degree
+            # monomial -> Bernstein: c_j = sum_{i<=j} C(j,i)/C(n,i) a_i
+            T = np.array([[comb(j, i) / comb(n, i) if i <= j else 0.0 for i in range(n + 1)]
+                          for j in range(n + 1)])
+            c = np.einsum("ji,nid->njd", T, self.coefficients)
+        return c if local else c + self.origin[:, None, :]
 
     def scaled(self, factor: float) -> Trajectory:
         """The same curve flown factor times slower (durations x factor; velocities / factor)."""
-        return Trajectory(self.durations * factor, self.coefficients, self.basis)
+        return Trajectory(self.durations * factor, self.coefficients, self.basis, self.origin)
 
     def to_dict(self) -> dict:
-        """JSON-ready form."""
+        """JSON-ready form: position = origin[i] + the piece's polynomial."""
         return {"basis": self.basis, "order": self.degree, "durations": self.durations.tolist(),
-                "coefficients": self.coefficients.tolist()}
+                "origin": self.origin.tolist(), "coefficients": self.coefficients.tolist()}
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "<dict>") -> Trajectory:
-        """Inverse of to_dict; bad content raises a QuadplanError naming the source."""
+        """Inverse of to_dict (origin optional: zeros); bad content raises a QuadplanError naming the source."""
         try:
+            origin = data.get("origin")
             return cls(np.array(data["durations"], float), np.array(data["coefficients"], float),
-                       data.get("basis", "bernstein"))
-        except (KeyError, TypeError, ValueError) as e:
+                       data.get("basis", "bernstein"), None if origin is None else np.array(origin, float))
+        except (KeyError, TypeError, ValueError, AttributeError) as e:
             raise QuadplanError(f"{source}: not a trajectory file ({e}); expected keys durations, "
-                                "coefficients, basis") from None
+                                "coefficients, basis, origin") from None
 
     def save(self, path: Path) -> None:
         """Write trajectory.json."""

@@ -5,17 +5,29 @@ share the matrices). With piece durations T_i, waypoints w, corridor boxes and l
 
     minimise   sum_i  w_i || L c_i ||^2               w_i = T_i^(1-2r) / max_j T_j^(1-2r),  L^T L = H_r
     subject to A_C X + diag(a) A_L X + diag(b) A_R X = B          (ends, waypoints, C^k continuity)
-               lo <= G X <= hi                                    (corridor, boundary, v/a limits)
+               lo <= G X <= hi                                    (corridor, boundary, per-axis v/a limits)
+               || K_k X ||_2 <= t_k                               (Euclidean v/a limits: second-order cones)
 
 Continuity of the j-th derivative at joint i is E1_j c_i / T_i^j = E0_j c_{i+1} / T_{i+1}^j, written with
 rho = T_i / T_{i+1} as a E1_j c_i - b E0_j c_{i+1} = 0, a = 1/max(1, rho^j), b = rho^j a (rows stay O(1)).
 QPStructure holds what does not depend on the numbers (the constant sparse matrices); qp_numbers() fills
 in the parameter values for one instance. Back ends (solvers.py) take both.
+
+Local coordinates: every piece is posed relative to its own origin o_i (the midpoint of its waypoints), c_i = o_i + d_i,
+so the unknowns d are of the size of a piece whatever the map's coordinates (a city 400 m across conditions like
+a room). Differences of control points (continuity of derivatives >= 1, the cost, the limits) do not see o_i;
+positions do: QPNumbers holds B - A O, lo - G O, hi - G O and the origin O to add back.
+
+Limits: the j-th derivative's control points of piece i are D_j c_i / T_i^j (D_j = n!/(n-j)! x j-th forward
+differences), so speed <= vmax for every t when || (D_1 c_i)_q || <= vmax T_i for every control point q (the
+Bernstein hull: the curve lies in the convex hull of its control points, and a ball is convex), and acceleration
+<= amax when || (D_2 c_i)_q || <= amax T_i^2. limits = "norm" poses these as cones (sufficient for the Euclidean
+norm at every t); "axis" as per-axis bounds (|v_x|, |v_y|, |v_z| <= vmax each).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -26,14 +38,15 @@ from .bernstein import basis, cost_factor, derivative_at_ends, difference_matrix
 DERIVATIVES = {"velocity": 1, "acceleration": 2, "jerk": 3, "snap": 4, "crackle": 5}
 CORRIDOR_MODES = ("bernstein", "sampled", "none")
 WAYPOINT_MODES = ("fixed", "free")
+LIMIT_MODES = ("norm", "axis")
 
 
 @dataclass(frozen=True)
 class QPSettings:
     """The formulation. degree n, minimised derivative r, continuity order k at interior waypoints, end
     derivatives set to zero (None: velocity, acceleration, and jerk where the degree allows), waypoint mode,
-    corridor mode, samples per piece for sampled constraints, and optional per-axis limits in the QP (m/s,
-    m/s^2) on the derivative control points."""
+    corridor mode, samples per piece for sampled constraints, and optional limits in the QP (m/s, m/s^2) on
+    the derivative control points: Euclidean-norm cones (limits "norm") or per-axis bounds ("axis")."""
 
     degree: int = 7
     minimize: int = 4
@@ -44,11 +57,12 @@ class QPSettings:
     end_derivatives: int | None = None
     vmax: float | None = None
     amax: float | None = None
+    limits: str = "norm"
     preset: str = "default"
 
     def __post_init__(self):
         if self.continuity is None:  # C4 for degree >= 7, fewer below (degree 5 with C4 has no freedom left)
-            object.__setattr__(self, "continuity", max(1, min(4, self.degree - 3)))
+            object.__setattr__(self, "continuity", default_continuity(self.degree))
         n, r, k = self.degree, self.minimize, self.continuity
         if n < 1 or r < 1 or k < 0:
             raise ConfigError(f"degree {n}, minimised derivative {r}, continuity {k}: must be >= 1, >= 1, >= 0")
@@ -67,8 +81,22 @@ class QPSettings:
         if 2 * (e + 1) > n + 1:
             raise ConfigError(f"degree {n} cannot take {e} zero end derivatives at both ends; lower them")
         for name, v in (("vmax", self.vmax), ("amax", self.amax)):
-            if v is not None and not v > 0:
-                raise ConfigError(f"{name} {v}: must be > 0")
+            if v is not None and not (v > 0 and np.isfinite(v)):
+                raise ConfigError(f"{name} {v}: must be a finite number > 0")
+        if self.limits not in LIMIT_MODES:
+            raise ConfigError(f"limits {self.limits!r}: use one of {', '.join(LIMIT_MODES)}")
+        if self.amax is not None and n < 2:
+            raise ConfigError(f"an acceleration limit needs degree >= 2; got --order {n}")
+
+    @property
+    def has_limits(self) -> bool:
+        """True when speed or acceleration limits are part of the QP."""
+        return self.vmax is not None or self.amax is not None
+
+    @property
+    def has_cones(self) -> bool:
+        """True when the QP has second-order cone (Euclidean-norm limit) constraints."""
+        return self.has_limits and self.limits == "norm"
 
     @property
     def ends(self) -> int:
@@ -78,16 +106,28 @@ class QPSettings:
         return 3 if self.degree >= 7 else 2
 
 
+def default_continuity(degree: int) -> int:
+    """C4 for degree >= 7, degree - 3 below (C2 for a quintic: C4 would leave it no freedom), at least C1."""
+    return max(1, min(4, degree - 3))
+
+
+PRESETS = {
+    "default": {},
+    "report": {"degree": 7, "minimize": 4, "continuity": 3, "waypoints": "fixed", "corridor": "none",
+               "samples": 25, "end_derivatives": 2, "preset": "report"},
+}
+
+
 def preset(name: str, **overrides) -> QPSettings:
     """Named formulations: 'default' (degree 7, snap, C4, Bernstein corridor) and 'report' (the founding
-    report: degree 7, snap, C3, fixed waypoints, zero v and a at the ends, boundary at 25 samples)."""
-    if name == "default":
-        return replace(QPSettings(), **overrides)
-    if name == "report":
-        base = QPSettings(degree=7, minimize=4, continuity=3, waypoints="fixed", corridor="none", samples=25,
-                          end_derivatives=2, preset="report")
-        return replace(base, **overrides)
-    raise ConfigError(f"unknown preset {name!r}; use 'default' or 'report'")
+    report: degree 7, snap, C3, fixed waypoints, zero v and a at the ends, boundary at 25 samples).
+    Settings derived from the degree (continuity) follow an overridden degree unless given too."""
+    if name not in PRESETS:
+        raise ConfigError(f"unknown preset {name!r}; use one of {', '.join(PRESETS)}")
+    fields = dict(PRESETS[name])
+    if "degree" in overrides and "continuity" not in overrides and name != "default":
+        fields.pop("continuity", None)  # the report's C3 belongs to its degree 7
+    return QPSettings(**{**fields, **overrides})
 
 
 @dataclass(frozen=True, eq=False)
@@ -108,7 +148,15 @@ class QPStructure:
     G: sp.csr_matrix
     in_kind: np.ndarray  # 0 corridor box of piece in_ref, 1 free bounds, 2 velocity of piece, 3 acceleration
     in_ref: np.ndarray
+    K: sp.csr_matrix  # (n_cones, nx): cone k bounds || K_k X ||_2 (the three axes of one difference)
+    cone_kind: np.ndarray  # 2 velocity, 3 acceleration
+    cone_ref: np.ndarray  # piece of each cone
     extra: dict = field(default_factory=dict)
+
+    @property
+    def n_cones(self) -> int:
+        """Number of second-order cones (Euclidean-norm limits), each of dimension 4."""
+        return self.K.shape[0]
 
     @property
     def n_vars(self) -> int:
@@ -209,25 +257,33 @@ def build_structure(settings: QPSettings, n_pieces: int, *, with_inequalities: b
             blocks.append(sp.block_diag([sp.csr_matrix(Bs)] * N, format="csr"))
             in_kind += [0] * (N * s.samples)  # mode none: the pieces' boxes are the free bounds
             in_ref += list(np.repeat(np.arange(N), s.samples))
-        if s.vmax is not None:
-            D1 = difference_matrix(n, 1) / n
-            blocks.append(sp.block_diag([sp.csr_matrix(D1)] * N, format="csr"))
-            in_kind += [2] * (N * D1.shape[0])
-            in_ref += list(np.repeat(np.arange(N), D1.shape[0]))
-        if s.amax is not None:
-            D2 = difference_matrix(n, 2) / (n * (n - 1))
-            blocks.append(sp.block_diag([sp.csr_matrix(D2)] * N, format="csr"))
-            in_kind += [3] * (N * D2.shape[0])
-            in_ref += list(np.repeat(np.arange(N), D2.shape[0]))
+    cone_blocks, cone_kind, cone_ref = [], [], []
+    if with_inequalities:
+        for lim_kind, lim, j in ((2, s.vmax, 1), (3, s.amax, 2)):
+            if lim is None:
+                continue
+            Dj = sp.block_diag([sp.csr_matrix(difference_matrix(n, j))] * N, format="csr")
+            rows = difference_matrix(n, j).shape[0]
+            if s.limits == "axis":
+                blocks.append(Dj)
+                in_kind += [lim_kind] * (N * rows)
+                in_ref += list(np.repeat(np.arange(N), rows))
+            else:
+                cone_blocks.append(Dj)
+                cone_kind += [lim_kind] * (N * rows)
+                cone_ref += list(np.repeat(np.arange(N), rows))
     G = sp.vstack(blocks, format="csr") if blocks else sp.csr_matrix((0, nx))
+    K = sp.vstack(cone_blocks, format="csr") if cone_blocks else sp.csr_matrix((0, nx))
     return QPStructure(s, N, L, cost_rows, A_C, A_L, A_R, np.array(kind), np.array(ref), np.array(order), G,
-                       np.array(in_kind, dtype=int), np.array(in_ref, dtype=int), {"free_joints": free_joints})
+                       np.array(in_kind, dtype=int), np.array(in_ref, dtype=int), K, np.array(cone_kind, dtype=int),
+                       np.array(cone_ref, dtype=int), {"free_joints": free_joints})
 
 
 @dataclass(frozen=True, eq=False)
 class QPNumbers:
-    """Parameter values for one instance: cost row weights (sqrt), continuity scalings a, b, right-hand
-    side B (m_eq, 3), inequality bounds lo, hi (m_in, 3), and the cost scale to undo."""
+    """Parameter values for one instance, in local coordinates: cost row weights (sqrt), continuity scalings
+    a, b, right-hand side B (m_eq, 3), inequality bounds lo, hi (m_in, 3), cone bounds t (n_cones,), the cost
+    scale to undo, the durations T (N,) s, and the origin O (nx, 3) m with X = O + (the back end's answer)."""
 
     sqrt_w: np.ndarray
     a: np.ndarray
@@ -236,16 +292,31 @@ class QPNumbers:
     lo: np.ndarray
     hi: np.ndarray
     cost_scale: float
+    cone_t: np.ndarray
+    durations: np.ndarray
+    origin: np.ndarray
+
+    @property
+    def piece_origin(self) -> np.ndarray:
+        """The origin of each piece (N, 3) m: a back end's local X plus this is the global control points."""
+        return self.origin[:: len(self.origin) // len(self.durations)]
 
 
 def qp_numbers(st: QPStructure, durations: np.ndarray, waypoints: np.ndarray, box_lo: np.ndarray | None,
-               box_hi: np.ndarray | None, free_lo: np.ndarray, free_hi: np.ndarray) -> QPNumbers:
-    """Fill the parameters: durations (N,) s, waypoints (N+1, 3) m, boxes (N, 3) m, free bounds (3,) m."""
+               box_hi: np.ndarray | None, free_lo: np.ndarray, free_hi: np.ndarray,
+               cost_scale: float | None = None) -> QPNumbers:
+    """Fill the parameters: durations (N,) s, waypoints (N+1, 3) m, boxes (N, 3) m, free bounds (3,) m.
+    cost_scale (SI cost): what the objective is divided by; default the largest weight T_i^(1-2r) (what HiGHS and
+    ProxQP need: with the geometric mean HiGHS ran over 120 s and ProxQP said infeasible on a map2 instance).
+    Scaled so, the objective can be 1e-7 when one piece is short, and Clarabel at 1e-9 then stops short of the
+    optimum (153 for 116 on a map1 instance); a caller that knows the cost's size passes it instead."""
     s = st.settings
     T = np.asarray(durations, float)
+    if T.shape != (st.n_pieces,) or not np.all(np.isfinite(T)) or np.any(T <= 0):
+        raise ConfigError(f"durations must be {st.n_pieces} finite values > 0 s")
     r = s.minimize
     w = T ** (1.0 - 2 * r)
-    scale = float(w.max())
+    scale = float(cost_scale) if cost_scale is not None and cost_scale > 0 else float(w.max())
     sqrt_w = np.sqrt(w / scale)[st.cost_rows]
     m_eq = len(st.eq_kind)
     a = np.zeros(m_eq)
@@ -272,13 +343,33 @@ def qp_numbers(st: QPStructure, durations: np.ndarray, waypoints: np.ndarray, bo
             lo[sel], hi[sel] = box_lo[piece], box_hi[piece]
         elif kind == 1:
             lo[sel], hi[sel] = free_lo, free_hi
-        elif kind == 2:
-            v = (s.vmax * T[piece])[:, None]
-            lo[sel], hi[sel] = -v, v
         else:
-            v = (s.amax * T[piece] ** 2)[:, None]
+            v = limit_bound(st, kind, T[piece])[:, None]
             lo[sel], hi[sel] = -v, v
-    return QPNumbers(sqrt_w, a, b, B, lo, hi, scale)
+    cone_t = limit_bound(st, 2, T[st.cone_ref]) if st.n_cones else np.zeros(0)
+    if st.n_cones:
+        acc = st.cone_kind == 3
+        cone_t[acc] = limit_bound(st, 3, T[st.cone_ref[acc]])
+    # local coordinates: each piece relative to the midpoint of its own waypoints, so the unknowns are of the
+    # size of the piece (a 5 cm piece next to a 2 m box keeps its digits; its derivatives scale as T^-k)
+    wpa = np.asarray(waypoints, float)
+    O = np.repeat((wpa[:-1] + wpa[1:]) / 2, s.degree + 1, axis=0)
+    # positions move with the origin; derivative rows (orders >= 1: their coefficients sum to zero) do not, and
+    # are kept exactly 0 (A O would leave ~1e-15 x the map's size there, which a 0.05 s piece turns into 1e-6
+    # of snap)
+    pos = st.eq_ord == 0
+    A = (st.A_C + sp.diags(a) @ st.A_L + sp.diags(b) @ st.A_R).tocsr()[pos]
+    B[pos] = B[pos] - A @ O
+    if m_in:
+        GO = st.G @ O
+        lo, hi = lo - GO, hi - GO
+    return QPNumbers(sqrt_w, a, b, B, lo, hi, scale, cone_t, T, O)
+
+
+def limit_bound(st: QPStructure, kind: int, T: np.ndarray) -> np.ndarray:
+    """Bound on the s-derivative control points D_j c: vmax T (kind 2, j = 1) or amax T^2 (kind 3, j = 2), m."""
+    s = st.settings
+    return s.vmax * T if kind == 2 else s.amax * T**2
 
 
 def standard_form(st: QPStructure, num: QPNumbers):

@@ -2,9 +2,14 @@
 
 - cvxpy back ends (clarabel, osqp, scs, ecos, piqp, proxqp, daqp, highs): the problem is built once per
   structure with cvxpy Parameters (DPP), so re-solving only loads numbers; no re-canonicalisation.
-- clarabel-direct: the same matrices straight to Clarabel's own API (one solve for the three axes).
+- clarabel-direct: the same matrices straight to Clarabel's own API (one resident solver per structure,
+  re-loaded per instance; conic.py), which also gives the cost's gradient with respect to the durations.
 - kkt: the equality-only optimum in closed form (one sparse LU of the KKT matrix, three right-hand sides).
 - slsqp: SciPy SLSQP from the kkt solution, per axis (the founding report's method).
+
+Every back end works in the structure's local coordinates (qp.py) and solve_qp adds the origin back. Each
+declares what it can honour (BACKENDS): inequalities (corridor, bounds), cones (Euclidean-norm limits) and a
+time limit; optimise() refuses a formulation a back end cannot solve before anything runs.
 """
 
 from __future__ import annotations
@@ -29,7 +34,38 @@ CVXPY_SOLVERS = {  # our name -> (cvxpy name, options)
     "highs": ("HIGHS", {}),
 }
 DIRECT = ("clarabel-direct", "kkt", "slsqp")
+DEFAULT_SOLVER = "clarabel-direct"  # Clarabel's own API: no cvxpy import or canonicalisation on the default path
 OTHER = ("quintic",)  # the report's per-segment quintic: not a QP back end, handled by optimise()
+
+
+@dataclass(frozen=True)
+class Backend:
+    """What a back end can honour: inequality constraints (corridor, bounds, per-axis limits), second-order
+    cones (Euclidean-norm limits), and a wall-time limit."""
+
+    name: str
+    inequalities: bool
+    cones: bool
+    time_limit: bool
+    note: str
+
+
+BACKENDS = {b.name: b for b in (
+    Backend("clarabel", True, True, True, "cvxpy -> Clarabel (interior point, conic)"),
+    Backend("osqp", True, False, True, "cvxpy -> OSQP (ADMM)"),
+    Backend("scs", True, True, True, "cvxpy -> SCS (conic ADMM)"),
+    Backend("ecos", True, True, False, "cvxpy -> ECOS (interior point, conic)"),
+    Backend("piqp", True, False, True, "cvxpy -> PIQP (proximal interior point)"),
+    Backend("proxqp", True, False, False, "cvxpy -> ProxQP (proximal ALM)"),
+    Backend("daqp", True, False, False, "cvxpy -> DAQP (dual active set)"),
+    Backend("highs", True, False, True, "cvxpy -> HiGHS (active set)"),
+    Backend("clarabel-direct", True, True, True, "Clarabel's own API, resident solver, cost gradient"),
+    Backend("kkt", False, False, False, "closed form of the equality-only problem (no corridor, no limits)"),
+    Backend("slsqp", True, False, False, "SciPy SLSQP per axis from the kkt optimum (the report's method)"),
+    Backend("quintic", False, False, False, "the report's quintic per segment (no QP, no corridor)"),
+)}
+TIME_LIMIT_OPTIONS = {"clarabel": "time_limit", "osqp": "time_limit", "scs": "time_limit_secs",
+                      "piqp": "max_time", "highs": "time_limit"}
 
 
 def solver_names() -> tuple[str, ...]:
@@ -48,15 +84,30 @@ def check_solver(name: str) -> str:
     return name
 
 
+def check_capabilities(name: str, *, inequalities: bool, cones: bool, time_limit: bool) -> Backend:
+    """The back end, or a ConfigError naming what it cannot honour and the back ends that can."""
+    b = BACKENDS[check_solver(name)]
+    have = set(solver_names())
+    for need, attr, what in ((inequalities, "inequalities", "corridor or bound constraints"),
+                             (cones, "cones", "Euclidean-norm limits (second-order cones)"),
+                             (time_limit, "time_limit", "a solver time limit")):
+        if need and not getattr(b, attr):
+            can = [n for n, o in BACKENDS.items() if getattr(o, attr) and n in have]
+            raise ConfigError(f"solver {name!r} cannot honour {what}; use one of {', '.join(can)}")
+    return b
+
+
 @dataclass
 class SolveOutput:
-    """X (nx, 3) or None, status text, iterations, solver time and modelling time (s)."""
+    """X (nx, 3, local coordinates: add QPNumbers.origin) or None, status text, iterations, solver time and
+    modelling time (s), and the relative duality gap where the back end reports one (NaN otherwise)."""
 
     X: np.ndarray | None
     status: str
     iterations: int
     solve_time: float
     model_time: float
+    gap: float = float("nan")
 
 
 class CvxpyModel:
@@ -86,6 +137,10 @@ class CvxpyModel:
             self.hi = cp.Parameter((m_in, 3))
             GX = st.G @ self.X
             cons += [GX >= self.lo, GX <= self.hi]
+        self.t = None
+        if st.n_cones:
+            self.t = cp.Parameter(st.n_cones, nonneg=True)
+            cons.append(cp.norm(st.K @ self.X, 2, axis=1) <= self.t)
         self.problem = cp.Problem(cp.Minimize(cost), cons)
         assert self.problem.is_dcp(dpp=True)
         self.build_time = time.perf_counter() - t0
@@ -100,12 +155,16 @@ class CvxpyModel:
             # cvxpy parameters must be finite: unbounded sides become a huge bound
             self.lo.value = np.where(np.isfinite(num.lo), num.lo, -1e9)
             self.hi.value = np.where(np.isfinite(num.hi), num.hi, 1e9)
+        if self.t is not None:
+            self.t.value = num.cone_t
 
-    def solve(self, solver: str) -> SolveOutput:
+    def solve(self, solver: str, time_limit: float | None = None) -> SolveOutput:
         """Solve with a cvxpy back end; model_time is the wall time outside the solver itself."""
         import cvxpy as cp
 
         cv_name, opts = CVXPY_SOLVERS[solver]
+        if time_limit is not None:
+            opts = {**opts, TIME_LIMIT_OPTIONS[solver]: float(time_limit)}
         t0 = time.perf_counter()
         try:
             self.problem.solve(solver=cv_name, warm_start=False, **opts)
@@ -147,67 +206,43 @@ class ModelCache:
         return self._cvxpy[key]
 
 
-def solve_qp(solver: str, st: QPStructure, num: QPNumbers, cache: ModelCache) -> SolveOutput:
-    """Solve one QP instance with the named back end."""
+def solve_qp(solver: str, st: QPStructure, num: QPNumbers, cache: ModelCache,
+             time_limit: float | None = None) -> SolveOutput:
+    """Solve one QP instance with the named back end; X (nx, 3) in the local coordinates of the numbers (m):
+    num.origin + X are the global control points."""
+    b = BACKENDS.get(solver)
+    if b is None or solver == "quintic":
+        raise ConfigError(f"unknown solver {solver!r}; known solvers: {', '.join(solver_names())}")
+    if st.G.shape[0] and not b.inequalities or st.n_cones and not b.cones:
+        raise ConfigError(f"solver {solver!r} cannot honour this QP's "
+                          f"{'cones' if st.n_cones and not b.cones else 'inequalities'}")
     if solver in CVXPY_SOLVERS:
         t0 = time.perf_counter()
         model = cache.cvxpy(st)
         model.load(num)
         load_time = time.perf_counter() - t0
-        out = model.solve(solver)
+        out = model.solve(solver, time_limit if b.time_limit else None)
         out.model_time += load_time
-        return out
-    if solver == "clarabel-direct":
-        return _clarabel_direct(st, num)
-    if solver == "kkt":
-        return _kkt(st, num)
-    if solver == "slsqp":
-        return _slsqp(st, num)
-    raise ConfigError(f"unknown solver {solver!r}; known solvers: {', '.join(solver_names())}")
+    elif solver == "clarabel-direct":
+        out = _clarabel_direct(st, num, time_limit)
+    elif solver == "kkt":
+        out = _kkt(st, num)
+    else:
+        out = _slsqp(st, num)
+    return out
 
 
-def _clarabel_direct(st: QPStructure, num: QPNumbers) -> SolveOutput:
-    """Clarabel's own API on the factored form: unknowns [x; y] with y = W L x and cost ||y||^2 (what cvxpy
-    also hands Clarabel for a sum of squares; far better conditioned than x' L'W^2L x)."""
-    import clarabel
+def _clarabel_direct(st: QPStructure, num: QPNumbers, time_limit: float | None = None) -> SolveOutput:
+    """Clarabel's own API on the factored form (conic.py): the model is resident per structure."""
+    from .conic import conic_model
 
     t0 = time.perf_counter()
-    _, A, G = standard_form(st, num)
-    WL = (sp.diags(num.sqrt_w) @ st.L).tocsr()
-    I3 = sp.identity(3, format="csc")
-    nx, ny = st.n_vars, WL.shape[0]
-    n = 3 * (nx + ny)
-    P = sp.block_diag([sp.csc_matrix((3 * nx, 3 * nx)), 2.0 * sp.identity(3 * ny)], format="csc")
-
-    def lift(M):  # a per-axis matrix on x -> the same on [x (3 axes); y]
-        return sp.hstack([sp.kron(I3, M), sp.csc_matrix((3 * M.shape[0], 3 * ny))], format="csc")
-
-    blocks = [sp.hstack([sp.kron(I3, WL), -sp.identity(3 * ny)], format="csc"), lift(A)]
-    rhs = [np.zeros(3 * ny), num.B.T.reshape(-1)]
-    cones = [clarabel.ZeroConeT(3 * ny + 3 * A.shape[0])]
-    if G.shape[0]:
-        G3 = lift(G).tocsr()
-        hi = num.hi.T.reshape(-1)
-        lo = num.lo.T.reshape(-1)
-        up, dn = np.isfinite(hi), np.isfinite(lo)
-        blocks += [G3[up], -G3[dn]]
-        rhs += [hi[up], -lo[dn]]
-        cones.append(clarabel.NonnegativeConeT(int(up.sum() + dn.sum())))
-    Aall = sp.vstack(blocks, format="csc")
-    ball = np.concatenate(rhs)
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-9
-    model_time = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    solver = clarabel.DefaultSolver(sp.triu(P, format="csc"), np.zeros(n), Aall, ball, cones, settings)
-    sol = solver.solve()
-    solve_time = time.perf_counter() - t1
-    status = str(sol.status)
-    ok = status in ("Solved", "AlmostSolved")
-    X = np.array(sol.x)[: 3 * nx].reshape(3, -1).T if ok else None
-    return SolveOutput(X, "optimal" if status == "Solved" else status.lower(), int(sol.iterations), solve_time,
-                       model_time)
+    model = conic_model(st, num, time_limit)
+    build = time.perf_counter() - t0
+    sol = model.solve(num)
+    out = SolveOutput(sol.X, sol.status, sol.iterations, sol.solve_time, sol.model_time + build)
+    out.gap = sol.gap
+    return out
 
 
 class KKTTemplate:

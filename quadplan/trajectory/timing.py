@@ -44,3 +44,13 @@ def scale_to_limits(traj: Trajectory, vmax: float, amax: float) -> tuple[Traject
     out = traj.scaled(f)
     _, _, f2 = limits_ratio(out, vmax, amax, 1000)
     return out.scaled(f2), f * f2
+
+
+def slow_down_to_limits(traj: Trajectory, vmax: float, amax: float, tol: float = 1e-4,
+                        samples_per_segment: int = 1000) -> tuple[Trajectory, float]:
+    """Uniformly slow the trajectory down (never speed it up) so that both limits hold to tol at dense
+    samples. Returns the trajectory and the factor (1.0 when it already met them)."""
+    _, _, f = limits_ratio(traj, vmax, amax, samples_per_segment)
+    if f <= 1.0 + tol:
+        return traj, 1.0
+    return traj.scaled(f), f

@@ -1,0 +1,306 @@
+"""The QP of one QPStructure in Clarabel's own API, resident and re-loaded per instance, with sensitivities.
+
+Unknowns per instance: the local control points d (3 axes x nx) and the factored cost rows y = W L d (3 x ny),
+so the objective is ||y||^2 (P = 2 I on y, far better conditioned than d' L'W^2 L d). Constraints, in Clarabel's
+form A x + s = b, s in K:
+
+    zero cone     y - W L d = 0,  A_eq(T) d = B             (cost rows, ends, waypoints, continuity)
+    nonnegative   G d <= hi,  -G d <= -lo                   (corridor boxes, free bounds, per-axis limits)
+    SOC (dim 4)   (t_k, K_k d_x, K_k d_y, K_k d_z)          (Euclidean speed / acceleration limits)
+
+With slack=True (the time allocation's model) every cone bound gets a relative slack of its piece,
+t_k (1 + sigma_i), sigma >= 0, priced quadratically in the objective (penalty x sum sigma^2): the problem is
+then feasible for every T and its optimal value is finite and smooth, so the outer loop never meets a wall of
+infeasible durations. A T with sigma > 0 becomes feasible by scaling all durations by (1 + max sigma) (speeds
+scale by 1/k, accelerations by 1/k^2, continuity is kept), which the allocation does at its end.
+
+Every nonzero of A comes from one source: a constant, a cost row's sqrt weight, or a continuity row's a or b,
+so loading an instance is one gather-multiply into the stored CSC values and `solver.update` (no new solver,
+no new symbolic factorisation). The structure of A never changes within one model.
+
+Sensitivity (envelope theorem): with x*, z* the primal and dual solutions, the optimal objective J*(T) has
+    dJ*/dT_i = z*' (dA/dT_i x* - db/dT_i)
+(the Lagrangian's partial derivative; Clarabel's Lagrangian is 1/2 x'Px + q'x + z'(Ax - b), z in K*).
+The cost weights, the continuity scalings and the limit bounds are the only entries that depend on T.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import scipy.sparse as sp
+
+from .qp import QPNumbers, QPStructure
+
+TOL = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class ConicSolution:
+    """One solve: X (nx, 3) control points in local coordinates (add QPNumbers.origin) or None, status,
+    iterations, times (s), the objective in SI units (the integral of the squared derivative), its gradient
+    with respect to the durations (N,), and
+    the relative duality gap; slack: the limits' relative slack per piece (slack models), 0 when met; ratio:
+    per piece, the largest of ||v control point|| / vmax and sqrt(||a control point|| / amax) (the time
+    scaling that would make the piece's own limits just bind); piece_cost: the cost of each piece (SI)."""
+
+    X: np.ndarray | None
+    status: str
+    iterations: int
+    solve_time: float
+    model_time: float
+    cost: float
+    grad: np.ndarray | None
+    gap: float
+    slack: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ratio: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    piece_cost: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+class ConicModel:
+    """A resident Clarabel solver for every instance of one structure (built on first use, kept in st.extra)."""
+
+    def __init__(self, st: QPStructure, num: QPNumbers, time_limit: float | None = None, slack: bool = False,
+                 tol: float = TOL, refine: bool = True):
+        t0 = time.perf_counter()
+        self.st = st
+        nx, ny = st.n_vars, st.L.shape[0]
+        self.nx, self.ny = nx, ny
+        m_eq = st.A_C.shape[0]
+        N = st.n_pieces
+        self.slack = bool(slack and st.n_cones)
+        ns = N if self.slack else 0
+        self.sig0 = 3 * (nx + ny)  # first slack variable
+        # multiplier vector: [sqrt_w (ny), a (m_eq), b (m_eq), 1, cone bounds (n_cones)]
+        self.off_a, self.off_b, self.one = ny, ny + m_eq, ny + 2 * m_eq
+        self.off_t = self.one + 1
+        rows, cols, vals, src = [], [], [], []
+        row = 0
+
+        def put(r, c, v, s):
+            rows.append(np.asarray(r))
+            cols.append(np.asarray(c))
+            vals.append(np.asarray(v, float))
+            src.append(np.broadcast_to(np.asarray(s), np.shape(r)).copy())
+
+        Lc = st.L.tocoo()
+        for ax in range(3):  # y - W L d = 0
+            put(row + np.arange(ny), 3 * nx + ax * ny + np.arange(ny), np.ones(ny), self.one)
+            put(row + Lc.row, ax * nx + Lc.col, -Lc.data, Lc.row)
+            row += ny
+        self.eq_row0 = row
+        for ax in range(3):  # A_C + diag(a) A_L + diag(b) A_R
+            for M, base in ((st.A_C.tocoo(), None), (st.A_L.tocoo(), self.off_a), (st.A_R.tocoo(), self.off_b)):
+                put(row + M.row, ax * nx + M.col, M.data, self.one if base is None else base + M.row)
+            row += m_eq
+        n_zero = row
+        # inequalities: keep the sides that are finite in this instance (the mask is part of the structure)
+        self.up = np.isfinite(num.hi)
+        self.dn = np.isfinite(num.lo)
+        Gc = st.G.tocoo()
+        n_nonneg = 0
+        for ax in range(3):
+            for side, mask in ((1.0, self.up[:, ax]), (-1.0, self.dn[:, ax])):
+                keep = mask[Gc.row]
+                idx = np.cumsum(mask) - 1  # new row of each kept G row
+                put(row + idx[Gc.row[keep]], ax * nx + Gc.col[keep], side * Gc.data[keep], self.one)
+                row += int(mask.sum())
+                n_nonneg += int(mask.sum())
+        if ns:  # sigma >= 0
+            put(row + np.arange(ns), self.sig0 + np.arange(ns), -np.ones(ns), self.one)
+            row += ns
+            n_nonneg += ns
+        # cones: rows (t, x, y, z) per cone; s = b - A x = (t_k, K_k d) means A = -K on the axis rows
+        self.cone_row0 = row
+        Kc = st.K.tocoo()
+        for ax in range(3):
+            put(row + 4 * Kc.row + 1 + ax, ax * nx + Kc.col, -Kc.data, self.one)
+        if ns:  # t_k (1 + sigma_i): the entry on sigma_i is -t_k
+            k = np.arange(st.n_cones)
+            put(row + 4 * k, self.sig0 + st.cone_ref, -np.ones(st.n_cones), self.off_t + k)
+        row += 4 * st.n_cones
+        self.m = row
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        vals, src = np.concatenate(vals), np.concatenate(src).astype(int)
+        order = np.lexsort((rows, cols))
+        self.rows, self.cols, self.vals, self.src = rows[order], cols[order], vals[order], src[order]
+        if np.any((np.diff(self.cols) == 0) & (np.diff(self.rows) == 0)):
+            raise AssertionError("conic model: an entry of A has two sources")
+        n = 3 * (nx + ny) + ns
+        self.n = n
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(self.cols, minlength=n))])
+        import clarabel
+
+        self.cones = [clarabel.ZeroConeT(n_zero)]
+        if n_nonneg:
+            self.cones.append(clarabel.NonnegativeConeT(n_nonneg))
+        self.cones += [clarabel.SecondOrderConeT(4)] * st.n_cones
+        ys = np.arange(3 * nx, n)  # y then sigma: P = diag(2 (y), 2 penalty / cost_scale (sigma))
+        self.P = sp.csc_matrix((np.full(len(ys), 2.0), (ys, ys)), shape=(n, n))
+        self.settings = clarabel.DefaultSettings()
+        self.settings.verbose = False
+        self.settings.presolve_enable = False  # keeps data updates allowed
+        self.settings.input_sparse_dropzeros = False
+        self.settings.tol_gap_abs = self.settings.tol_gap_rel = tol
+        # primal feasibility to 1e-8: continuity rows between a 0.05 s and a 2 s piece carry factors 1 and 5e-7,
+        # and Clarabel's primal residual then stalls at a few 1e-9 (map4); the equalities are polished to
+        # round-off afterwards and the corridor is checked densely
+        self.settings.tol_feas = max(tol, 1e-8)
+        # iterative refinement of every KKT solve: half the solve time on these problems; the allocation's
+        # loop (tol 1e-6) gets the same answers to 1e-8 without it
+        self.settings.iterative_refinement_enable = bool(refine)
+        self.refine = bool(refine)
+        self.retry = None  # the same model with refinement on, for a solve that failed numerically without it
+        self.args = (time_limit, slack, tol)
+        if time_limit is not None:
+            self.settings.time_limit = float(time_limit)
+        self.solver = None
+        self.build_time = time.perf_counter() - t0
+
+    def matches(self, num: QPNumbers) -> bool:
+        """True when num has the finite-bound pattern this model was built for."""
+        return bool(np.array_equal(np.isfinite(num.hi), self.up) and np.array_equal(np.isfinite(num.lo), self.dn))
+
+    def _data(self, num: QPNumbers) -> tuple[np.ndarray, np.ndarray]:
+        mult = np.concatenate([num.sqrt_w, num.a, num.b, [1.0], num.cone_t])
+        data = self.vals * mult[self.src]
+        b = np.zeros(self.m)
+        b[self.eq_row0: self.eq_row0 + 3 * len(num.a)] = num.B.T.reshape(-1)
+        parts = []
+        for ax in range(3):
+            parts += [num.hi[self.up[:, ax], ax], -num.lo[self.dn[:, ax], ax]]
+        ineq = np.concatenate(parts) if parts else np.zeros(0)
+        start = self.eq_row0 + 3 * len(num.a)
+        b[start: start + len(ineq)] = ineq
+        b[self.cone_row0: self.m: 4] = num.cone_t
+        return data, b
+
+    def solve(self, num: QPNumbers, gradient: bool = False, penalty: float = 0.0,
+              cost_ref: float | None = None) -> ConicSolution:
+        """Load num into the resident solver and solve; with gradient, also dJ/dT (N,) in SI units.
+
+        penalty: the price (SI cost units) of the squared relative slack of a piece's limits (slack models,
+        > 0); the reported cost then includes penalty x sum(sigma^2), and `slack` holds sigma (N,).
+        cost_ref: the cost (SI) the solver's objective is divided by, so that it is O(1) (tolerances are then
+        relative to the cost that matters); default the instance's weight scale."""
+        import clarabel
+
+        t0 = time.perf_counter()
+        data, b = self._data(num)
+        scale = float(cost_ref) if cost_ref else num.cost_scale
+        P = self.P.data.copy()
+        P[: 3 * self.ny] = 2.0 * num.cost_scale / scale
+        if self.slack:
+            if not penalty > 0:
+                raise ValueError("a slack model needs a penalty > 0")
+            P[3 * self.ny:] = 2.0 * penalty / scale
+        if self.solver is None:
+            A = sp.csc_matrix((data, self.rows, self.indptr), shape=(self.m, self.n))
+            Pm = sp.csc_matrix((P, self.P.indices, self.P.indptr), shape=self.P.shape)
+            self.solver = clarabel.DefaultSolver(Pm, np.zeros(self.n), A, b, self.cones, self.settings)
+        else:
+            self.solver.update(A=data, b=b, P=P)
+        model_time = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        sol = self.solver.solve()
+        solve_time = time.perf_counter() - t1
+        status = str(sol.status)
+        ok = status in ("Solved", "AlmostSolved")
+        if not ok and not self.refine and status in ("NumericalError", "InsufficientProgress"):
+            if self.retry is None:
+                self.retry = ConicModel(self.st, num, *self.args, refine=True)
+            out = self.retry.solve(num, gradient, penalty, cost_ref)
+            return replace(out, solve_time=out.solve_time + solve_time, model_time=out.model_time + model_time)
+        if not ok:
+            return ConicSolution(None, _STATUS.get(status, status.lower()), int(sol.iterations), solve_time,
+                                 model_time, float("nan"), None, float("nan"))
+        x = np.asarray(sol.x)
+        sigma = np.maximum(x[self.sig0:], 0.0) if self.slack else np.zeros(0)
+        d = x[: 3 * self.nx].reshape(3, -1).T
+        X = d
+        obj, dual = float(sol.obj_val), float(sol.obj_val_dual)
+        gap = abs(obj - dual) / max(1.0, abs(obj))
+        grad = self._gradient(num, x, np.asarray(sol.z)) * scale if gradient else None
+        ratio = np.zeros(0)
+        if self.st.n_cones:
+            norms = np.linalg.norm(self.st.K @ d, axis=1) / num.cone_t
+            norms = np.where(self.st.cone_kind == 3, np.sqrt(norms), norms)
+            ratio = np.zeros(self.st.n_pieces)
+            np.maximum.at(ratio, self.st.cone_ref, norms)
+        y = x[3 * self.nx: 3 * (self.nx + self.ny)].reshape(3, -1)
+        piece_cost = np.bincount(self.st.cost_rows, weights=np.sum(y**2, axis=0), minlength=self.st.n_pieces)
+        return ConicSolution(X, "optimal" if status == "Solved" else "optimal_inaccurate", int(sol.iterations),
+                             solve_time, model_time, obj * scale, grad, gap, sigma, ratio,
+                             piece_cost * num.cost_scale)
+
+    def _gradient(self, num: QPNumbers, x: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """d(objective)/dT_i = z' (dA/dT_i x - db/dT_i) of the solver's (scaled) objective, with the weights'
+        scale held at this instance's value; the caller multiplies by the objective's scale."""
+        st = self.st
+        T = num.durations
+        N = st.n_pieces
+        r = st.settings.minimize
+        g = np.zeros(N)
+        contrib = z[self.rows] * self.vals * x[self.cols]  # d(entry)/d(its multiplier) times z_row x_col
+        ny = self.ny
+        # cost rows: multiplier sqrt(w_i / s) = sqrt(T_i^(1-2r) / s): d/dT_i = (1-2r)/(2 T_i) * multiplier
+        c = self.src < ny
+        piece = st.cost_rows[self.src[c]]
+        np.add.at(g, piece, contrib[c] * num.sqrt_w[self.src[c]] * (1 - 2 * r) / (2 * T[piece]))
+        # continuity rows: a = 1/max(1, rho^j), b = rho^j a with rho = T_i / T_{i+1} of joint i
+        for off, is_a in ((self.off_a, True), (self.off_b, False)):
+            sel = (self.src >= off) & (self.src < off + len(num.a))
+            if not np.any(sel):
+                continue
+            er = self.src[sel] - off
+            cont = st.eq_kind[er] == 2
+            er, val = er[cont], contrib[sel][cont]
+            i, j = st.eq_ref[er], st.eq_ord[er]
+            rho = T[i] / T[i + 1]
+            rj = rho**j
+            if is_a:  # a = 1 (rho^j <= 1) or rho^-j: da/drho = -j rho^(-j-1)
+                dm = np.where(rj > 1, -j * rho ** (-j - 1.0), 0.0)
+            else:  # b = rho^j (rho^j <= 1) or 1
+                dm = np.where(rj > 1, 0.0, j * rho ** (j - 1.0))
+            np.add.at(g, i, val * dm / T[i + 1])  # drho/dT_i = 1 / T_{i+1}
+            np.add.at(g, i + 1, val * dm * (-T[i] / T[i + 1] ** 2))
+        # cone bounds t_k: vmax T_i or amax T_i^2
+        if st.n_cones:
+            zt = z[self.cone_row0: self.m: 4]
+            s = st.settings
+            piece = st.cone_ref
+            dt = np.where(st.cone_kind == 2, s.vmax or 0.0, 2 * (s.amax or 0.0) * T[piece])
+            sig = x[self.sig0 + piece] if self.slack else 0.0
+            np.add.at(g, piece, -zt * dt * (1.0 + sig))
+        # per-axis limit rows: hi = +-bound(T); lower sides enter as -lo = bound(T)
+        lim = np.isin(st.in_kind, (2, 3))
+        if np.any(lim):
+            start = self.eq_row0 + 3 * len(num.a)
+            s = st.settings
+            piece = st.in_ref
+            dbound = np.where(st.in_kind == 2, s.vmax or 0.0, 2 * (s.amax or 0.0) * T[piece])
+            pos = start
+            for ax in range(3):
+                for mask in (self.up[:, ax], self.dn[:, ax]):
+                    zz = z[pos: pos + int(mask.sum())]
+                    sel = lim[mask]
+                    np.add.at(g, piece[mask][sel], -zz[sel] * dbound[mask][sel])
+                    pos += int(mask.sum())
+        return g
+
+
+_STATUS = {"PrimalInfeasible": "infeasible", "DualInfeasible": "unbounded", "AlmostPrimalInfeasible": "infeasible",
+           "MaxIterations": "iteration limit", "MaxTime": "time limit", "NumericalError": "numerical error",
+           "InsufficientProgress": "insufficient progress"}
+
+
+def conic_model(st: QPStructure, num: QPNumbers, time_limit: float | None = None, slack: bool = False,
+                tol: float = TOL, refine: bool = True) -> ConicModel:
+    """The resident model of a structure for num's bound pattern (built on first use, kept with the structure)."""
+    key = ("conic", time_limit, slack, tol, refine)
+    model = st.extra.get(key)
+    if model is None or not model.matches(num):
+        model = st.extra[key] = ConicModel(st, num, time_limit, slack, tol, refine)
+    return model
