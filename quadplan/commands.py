@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from .errors import ConfigError
+from .trajectory.allocation import ALLOCATIONS, DEFAULT_TIME_WEIGHT
 from .trajectory.solvers import DEFAULT_SOLVER
 
 
@@ -97,8 +98,18 @@ def add_traj_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--waypoints", choices=["fixed", "free"], help="waypoints fixed or free inside the corridor")
     p.add_argument("--vmax", type=float, default=2.0, help="speed limit in m/s (default 2)")
     p.add_argument("--amax", type=float, default=2.0, help="acceleration limit in m/s^2 (default 2)")
-    p.add_argument("--qp-limits", action="store_true", help="also put per-axis v/a limits into the QP")
-    p.add_argument("--refine-times", action="store_true", help="redistribute segment times to lower the cost")
+    p.add_argument("--time-allocation", choices=list(ALLOCATIONS),
+                   help="optimised (default: durations minimise cost + weight x time, limits as cones in the QP), "
+                        "min-time (the weight driven up until the limits bind), scaled (trapezoid times, one "
+                        "uniform scaling: the first build's method)")
+    p.add_argument("--time-weight", type=float, default=DEFAULT_TIME_WEIGHT,
+                   help=f"price of time against the derivative cost, dimensionless (default {DEFAULT_TIME_WEIGHT:g})")
+    p.add_argument("--max-resolves", type=int, default=40, help="QP solves the optimised allocation may use")
+    p.add_argument("--solver-time", type=float, help="wall-time limit per back-end solve in s")
+    p.add_argument("--qp-limits", action="store_true",
+                   help="scaled allocation: also put the v/a limits into the QP (cones where the back end has them)")
+    p.add_argument("--refine-times", action="store_true",
+                   help="scaled allocation: redistribute segment times to lower the cost")
     p.add_argument("--rate", type=float, default=100.0, help="samples.csv rate in Hz (default 100)")
 
 
@@ -124,7 +135,14 @@ def traj_settings_from_args(args):
     if args.rate is not None and not args.rate > 0:
         raise ConfigError(f"--rate {args.rate}: must be > 0 Hz")
     qp = preset(args.preset, **over)
-    return TrajectorySettings(qp=qp, solver=args.solver, vmax=args.vmax, amax=args.amax, refine_times=args.refine_times)
+    from .trajectory.optimise import check_settings
+
+    settings = TrajectorySettings(qp=qp, solver=args.solver, vmax=args.vmax, amax=args.amax,
+                                  refine_times=args.refine_times, time_allocation=args.time_allocation,
+                                  time_weight=args.time_weight, max_resolves=args.max_resolves,
+                                  solver_time=args.solver_time)
+    check_settings(settings)  # refused before any planning
+    return settings
 
 
 def write_traj(res, out: Path, rate: float) -> list[Path]:

@@ -16,6 +16,8 @@ from .errors import ConfigError, QuadplanError
 from .flight import FlightResult, FlightSettings, fly
 from .planning import PlannerSpec, PlanResult, parse_planner, plan
 from .trajectory import DERIVATIVES, TrajectoryResult, TrajectorySettings, optimise, preset
+from .trajectory.allocation import DEFAULT_TIME_WEIGHT
+from .trajectory.optimise import check_settings
 from .trajectory.solvers import DEFAULT_SOLVER, ModelCache
 from .world import CheckedQuery, Query, Robot, World, check_query, load_world
 
@@ -100,6 +102,8 @@ def flight_stage(s: Scenario, world: World, tr: TrajectoryResult) -> FlightResul
 def run(scenario: Scenario, cache: ModelCache | None = None) -> RunResult:
     """Run the scenario's stages in order; stop at the first that fails, keeping what came before."""
     s = scenario
+    if "trajectory" in s.stages:
+        check_settings(s.trajectory)  # a setting the trajectory stage cannot honour fails before planning
     world = load_world(s.world, clip=s.clip)
     query = Query(s.start, s.goal) if s.start is not None else None
     cq = check_query(world, s.robot, query)
@@ -136,7 +140,8 @@ def run(scenario: Scenario, cache: ModelCache | None = None) -> RunResult:
 
 _KNOWN = {f.name for f in fields(Scenario)} | {"margin", "robot_size", "minimize", "order", "continuity",
                                               "solver", "corridor", "waypoints", "vmax", "amax", "preset",
-                                              "dt", "refine_times"}
+                                              "dt", "refine_times", "time_allocation", "time_weight",
+                                              "max_resolves", "solver_time"}
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -167,7 +172,11 @@ def load_scenario(path: str | Path) -> Scenario:
         over["minimize"] = DERIVATIVES[d["minimize"]]
     ts = TrajectorySettings(qp=preset(d.get("preset", "default"), **over), solver=d.get("solver", DEFAULT_SOLVER),
                             vmax=float(d.get("vmax", 2.0)), amax=float(d.get("amax", 2.0)),
-                            refine_times=bool(d.get("refine_times", False)))
+                            refine_times=bool(d.get("refine_times", False)),
+                            time_allocation=d.get("time_allocation"),
+                            time_weight=float(d.get("time_weight", DEFAULT_TIME_WEIGHT)),
+                            max_resolves=int(d.get("max_resolves", 40)),
+                            solver_time=None if d.get("solver_time") is None else float(d["solver_time"]))
     kw = {k: d[k] for k in ("time_limit", "iterations", "seed", "space", "objective", "tree", "vehicle",
                             "controller", "gains", "clip") if k in d}
     if "stages" in d:

@@ -58,7 +58,8 @@ def run_spec(spec: dict) -> dict:
     for v in spec["trajectories"]:
         qs = QPSettings(degree=v["degree"], minimize=DERIVATIVES[v["minimize"]], continuity=v["continuity"],
                         corridor=v["corridor"])
-        ts = TrajectorySettings(qp=qs, solver=v["solver"], vmax=spec["vmax"], amax=spec["amax"])
+        ts = TrajectorySettings(qp=qs, solver=v["solver"], vmax=spec["vmax"], amax=spec["amax"],
+                                time_allocation=v.get("time_allocation"), time_weight=v.get("time_weight", 50.0))
         s2 = Scenario(world=spec["map"], robot=robot, trajectory=ts)
         try:
             tr = trajectory_stage(s2, world, pr, cache)
@@ -70,7 +71,8 @@ def run_spec(spec: dict) -> dict:
                "duration": tr.trajectory.duration if tr.ok else None,
                "max_violation_mm": _num(tr.max_violation_mm), "collides": int(tr.collides) if tr.ok else None,
                "max_speed": _num(tr.max_speed), "max_acceleration": _num(tr.max_acceleration),
-               "segments": tr.corridor.n_boxes, "flights": []}
+               "segments": tr.corridor.n_boxes, "time_allocation": tr.allocation, "resolves": tr.resolves,
+               "allocation_time": tr.allocation_time, "flights": []}
         if "flight" in spec["stages"] and tr.ok:
             for veh, ctl in spec["flights"]:
                 s3 = Scenario(world=spec["map"], robot=robot, vehicle=veh, controller=ctl)

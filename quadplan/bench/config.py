@@ -14,15 +14,18 @@ from pathlib import Path
 import numpy as np
 import tomllib
 
-from ..errors import ConfigError
+from ..errors import ConfigError, QuadplanError
 from ..planning.registry import parse_planner
+from ..trajectory.allocation import DEFAULT_TIME_WEIGHT
+from ..trajectory.optimise import TrajectorySettings, check_settings
 from ..trajectory.qp import DERIVATIVES, QPSettings
 from ..trajectory.solvers import DEFAULT_SOLVER, check_solver
 
 _TOP = {"sweep", "planners", "trajectory", "flight"}
 _SWEEP = {"name", "maps", "margin", "robot", "queries", "runs", "seed", "time_limit", "iterations", "stages",
           "run_timeout"}
-_TRAJ = {"orders", "minimize", "continuity", "solvers", "corridor", "vmax", "amax"}
+_TRAJ = {"orders", "minimize", "continuity", "solvers", "corridor", "vmax", "amax", "time_allocation",
+         "time_weight"}
 _FLIGHT = {"vehicles", "controllers"}
 
 
@@ -35,11 +38,14 @@ class TrajVariant:
     continuity: int | None
     solver: str
     corridor: str
+    time_allocation: str | None = None
+    time_weight: float = DEFAULT_TIME_WEIGHT
 
     def label(self) -> str:
         """Short name."""
         c = "" if self.continuity is None else f" C{self.continuity}"
-        return f"deg{self.degree} {self.minimize}{c} {self.solver} {self.corridor}"
+        a = "" if self.time_allocation is None else f" {self.time_allocation} w{self.time_weight:g}"
+        return f"deg{self.degree} {self.minimize}{c} {self.solver} {self.corridor}{a}"
 
 
 @dataclass(frozen=True)
@@ -180,12 +186,20 @@ def load_sweep(path: str | Path) -> SweepConfig:
                 raise ConfigError(f"{source}: minimize {mn!r}: use one of {', '.join(DERIVATIVES)}")
         for sv in _list(tr.get("solvers", [DEFAULT_SOLVER])):
             check_solver(sv)
-        for deg, mn, cont, sv, cor in itertools.product(_list(tr.get("orders", [7])), _list(tr.get("minimize",
-                                                        ["snap"])), _list(tr.get("continuity", [None])),
-                                                        _list(tr.get("solvers", [DEFAULT_SOLVER])),
-                                                        _list(tr.get("corridor", ["bernstein"]))):
+        grid = itertools.product(_list(tr.get("orders", [7])), _list(tr.get("minimize", ["snap"])),
+                                 _list(tr.get("continuity", [None])), _list(tr.get("solvers", [DEFAULT_SOLVER])),
+                                 _list(tr.get("corridor", ["bernstein"])), _list(tr.get("time_allocation", [None])),
+                                 _list(tr.get("time_weight", [DEFAULT_TIME_WEIGHT])))
+        for deg, mn, cont, sv, cor, alloc, tw in grid:
             QPSettings(degree=int(deg), minimize=DERIVATIVES[mn], continuity=cont, corridor=cor)  # validates
-            variants.append(TrajVariant(int(deg), mn, cont, sv, cor))
+            if not isinstance(tw, int | float) or isinstance(tw, bool):
+                raise ConfigError(f"{source}: [trajectory] time_weight {tw!r}: must be a number")
+            v = TrajVariant(int(deg), mn, cont, sv, cor, alloc, float(tw))
+            try:  # what the trajectory stage would refuse, refused here (before any run)
+                check_settings(TrajectorySettings(solver=sv, time_allocation=alloc, time_weight=float(tw)))
+            except QuadplanError as e:
+                raise ConfigError(f"{source}: [trajectory] {v.label()}: {e}") from None
+            variants.append(v)
     fl = d.get("flight", {})
     _check_keys(fl, _FLIGHT, "[flight]", source)
     flights = []

@@ -221,12 +221,16 @@ def write_report(db: str | Path, out: str | Path, baseline: str = "report-rrtsta
         t = traj[traj["experimentid"] == exp_id]
         if len(t):
             rows = []
-            for key, g in t.groupby(["degree", "minimize", "solver", "corridor"], dropna=False):
+            t = t.assign(time_allocation=t["time_allocation"].fillna("scaled (v1 row)"))
+            for key, g in t.groupby(["degree", "minimize", "solver", "corridor", "time_allocation", "time_weight"],
+                                    dropna=False):
                 ok = g["status"].astype(str).str.startswith("optimal")
-                rows.append([*key, len(g), int(ok.sum()), _fmt(1e3 * g["solve_time"].median()),
+                rows.append([*key[:5], _fmt(key[5]), len(g), int(ok.sum()), _fmt(g["duration"].median()),
+                             _fmt(g["resolves"].median()), _fmt(1e3 * g["solve_time"].median()),
                              _fmt(1e3 * g["model_time"].median()), _fmt(g["cost"].median()),
                              _fmt(g["max_violation_mm"].max()), int(g["collides"].fillna(0).sum())])
-            h, m = _table(["degree", "minimise", "solver", "corridor", "runs", "solved", "median solver (ms)",
+            h, m = _table(["degree", "minimise", "solver", "corridor", "time allocation", "time weight", "runs",
+                           "solved", "median duration (s)", "median QP solves", "median solver (ms)",
                            "median modelling (ms)", "median cost", "max violation (mm)", "collisions"], rows)
             H.append("<h3>Trajectories</h3>" + h)
             M.append("### Trajectories\n\n" + m)

@@ -12,7 +12,7 @@ from pathlib import Path
 from .. import __version__
 from ..planning.result import STATUS_CODES
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: trajectories.time_allocation, time_weight, resolves, allocation_time
 RUN_ATTRIBUTES = [  # (name, type) after id, experimentid, plannerid; Planner Arena plots runs.columns[3:]
     ("time", "REAL"), ("memory", "REAL"), ("status", "INTEGER"), ("solved", "INTEGER"),
     ("approximate_solution", "INTEGER"), ("solution_length", "REAL"), ("solution_segments", "INTEGER"),
@@ -25,7 +25,8 @@ TRAJ_COLUMNS = [("degree", "INTEGER"), ("minimize", "TEXT"), ("continuity", "INT
                 ("corridor", "TEXT"), ("status", "TEXT"), ("cost", "REAL"), ("solve_time", "REAL"),
                 ("model_time", "REAL"), ("iterations", "INTEGER"), ("duration", "REAL"),
                 ("max_violation_mm", "REAL"), ("collides", "INTEGER"), ("max_speed", "REAL"),
-                ("max_acceleration", "REAL"), ("segments", "INTEGER")]
+                ("max_acceleration", "REAL"), ("segments", "INTEGER"), ("time_allocation", "TEXT"),
+                ("time_weight", "REAL"), ("resolves", "INTEGER"), ("allocation_time", "REAL")]
 FLIGHT_COLUMNS = [("vehicle", "TEXT"), ("controller", "TEXT"), ("status", "TEXT"), ("rmse", "REAL"),
                   ("max_error", "REAL"), ("final_error", "REAL"), ("time_to_goal", "REAL"), ("collided", "INTEGER"),
                   ("min_clearance", "REAL"), ("saturation_time", "REAL"), ("control_effort", "REAL"),
@@ -79,6 +80,11 @@ def connect(path: str | Path) -> sqlite3.Connection:
     conn.execute("PRAGMA foreign_keys=ON")
     try:
         conn.executescript(_SCHEMA)
+        have = {r[1] for r in conn.execute("PRAGMA table_info(trajectories)")}
+        for name, kind in TRAJ_COLUMNS:  # a version-1 database gains the new columns (NULL for its old rows)
+            if name not in have:
+                conn.execute(f"ALTER TABLE trajectories ADD COLUMN {name} {kind}")
+        conn.execute("INSERT OR REPLACE INTO quadplan_meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
     except sqlite3.DatabaseError as e:
         conn.close()
         raise QuadplanError(f"{path}: not a quadplan benchmark database ({e}); give another --db") from None
