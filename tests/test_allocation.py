@@ -1,0 +1,294 @@
+"""Time allocation (issue 13) against independent references: finite differences of the QP's optimal cost,
+dense checks of the corridor (10^4 samples per piece), the limits (10 kHz) and continuity, a translated copy of
+the same instance, and the first build's scaled allocation on the same fixed path."""
+
+import json
+import sqlite3
+
+import numpy as np
+import pytest
+from conftest import MAPS
+
+from quadplan.errors import ConfigError
+from quadplan.trajectory import ModelCache, QPSettings, Trajectory, TrajectorySettings, optimise, qp_numbers
+from quadplan.trajectory.conic import ConicModel
+from quadplan.trajectory.optimise import corridor_for_path
+from quadplan.trajectory.qp import preset
+from quadplan.trajectory.solvers import solve_qp
+from quadplan.trajectory.timing import trapezoid_times
+from quadplan.world import Robot, World
+
+VMAX = AMAX = 2.0
+
+
+def zigzag_world():
+    """Two walls across a 12 m hall: the path has to wind around them (a fixed, hand-made instance)."""
+    lo = np.array([[3.0, -1.0, 0.0], [7.0, 1.5, 0.0]])
+    hi = np.array([[3.5, 4.0, 3.0], [7.5, 6.0, 3.0]])
+    return World([0, -1, 0], [11, 6, 3], lo, hi, np.zeros((2, 3)))
+
+
+PATH = np.array([[1.0, 1.0, 1.5], [2.5, 4.7, 1.5], [4.5, 4.7, 1.5], [6.5, 0.8, 1.5], [8.5, 0.8, 1.5],
+                 [10.0, 3.0, 1.5]])
+
+
+def dense_check(res, world):
+    traj, cor = res.trajectory, res.corridor
+    s = np.linspace(0, 1, 10_000)
+    for i in range(traj.n_segments):
+        P = traj.evaluate(traj.breaks[i] + s * traj.durations[i])
+        assert np.all(P >= cor.lo[i] - 1e-9) and np.all(P <= cor.hi[i] + 1e-9), i
+    t = np.arange(0.0, traj.duration, 1e-4)
+    v = np.linalg.norm(traj.evaluate(t, 1), axis=1).max()
+    a = np.linalg.norm(traj.evaluate(t, 2), axis=1).max()
+    assert v <= VMAX * 1.001 and a <= AMAX * 1.001
+    assert res.continuity.max() < 1e-8
+    assert not res.collides
+    return v, a
+
+
+def test_optimised_allocation_is_faster_than_scaled_and_keeps_every_constraint():
+    w = zigzag_world()
+    scaled = optimise(PATH, w, Robot(), TrajectorySettings(time_allocation="scaled"))
+    opt = optimise(PATH, w, Robot(), TrajectorySettings())
+    assert scaled.ok and opt.ok and opt.allocation == "optimised"
+    dense_check(scaled, w)
+    v, a = dense_check(opt, w)
+    assert opt.trajectory.duration < 0.8 * scaled.trajectory.duration
+    # near the limits: the speed limit binds somewhere (the scaled allocation meets only its worst instant)
+    assert v > 0.99 * VMAX
+    # min-time drives the weight up: no slower than the weighted optimum
+    mt = optimise(PATH, w, Robot(), TrajectorySettings(time_allocation="min-time", max_resolves=80))
+    dense_check(mt, w)
+    assert mt.trajectory.duration <= opt.trajectory.duration * 1.01
+
+
+def test_time_weight_trades_cost_for_time():
+    w = zigzag_world()
+    slow = optimise(PATH, w, Robot(), TrajectorySettings(time_weight=0.5))
+    fast = optimise(PATH, w, Robot(), TrajectorySettings(time_weight=500.0))
+    assert slow.trajectory.duration > fast.trajectory.duration
+    assert slow.cost < fast.cost
+
+
+def _instance(offset=(0.0, 0.0, 0.0), vmax=VMAX):
+    """The zigzag path's corridor QP, optionally translated by offset (m): the corridor is built once and
+    moved, so both copies are the same problem (a corridor rebuilt 400 m away may split differently)."""
+    w = zigzag_world()
+    off = np.asarray(offset, float)
+    cor, _ = corridor_for_path(PATH, w, Robot())
+    T = np.maximum(trapezoid_times(cor.waypoints, VMAX, AMAX), 0.5) * 1.6
+    st = ModelCache().structure(QPSettings(vmax=vmax, amax=vmax), cor.n_boxes, free_joints=cor.free_joints)
+    lo, hi = w.bounds_lo + off + 0.3, w.bounds_hi + off - 0.3
+
+    def numbers(T):
+        return qp_numbers(st, T, cor.waypoints + off, cor.lo + off, cor.hi + off, lo, hi)
+
+    return st, numbers, T
+
+
+@pytest.mark.parametrize("limits,slack", [(False, False), (True, False), (True, True)])
+def test_cost_gradient_matches_finite_differences(limits, slack):
+    """dJ*/dT from the duals (envelope theorem) against central differences of re-solved optima (the slack
+    model prices the limits' cones, so it comes with limits only)."""
+    st, numbers, T = _instance(vmax=VMAX if limits else None)
+    num = numbers(T)
+    model = ConicModel(st, num, slack=slack)
+    pen = 50.0
+    sol = model.solve(num, True, pen)
+    assert sol.X is not None and sol.grad is not None
+    fd = np.zeros_like(T)
+    for i in range(len(T)):
+        h = 1e-5 * T[i]
+        up, dn = T.copy(), T.copy()
+        up[i] += h
+        dn[i] -= h
+        fd[i] = (model.solve(numbers(up), False, pen).cost - model.solve(numbers(dn), False, pen).cost) / (2 * h)
+    np.testing.assert_allclose(sol.grad, fd, rtol=1e-4, atol=1e-6 * np.abs(fd).max())
+
+
+def test_local_coordinates_make_a_far_instance_solve_like_a_near_one():
+    """The same problem 400 m away (a city's coordinates): same optimum to 1e-9, positions shifted exactly."""
+    st0, n0, T = _instance()
+    st1, n1, _ = _instance(offset=np.array([400.0, -350.0, 0.0]))
+    a = solve_qp("clarabel-direct", st0, n0(T), ModelCache())
+    b = solve_qp("clarabel-direct", st1, n1(T), ModelCache())
+    ta = Trajectory(T, a.X.reshape(st0.n_pieces, 8, 3), origin=n0(T).piece_origin)
+    tb = Trajectory(T, b.X.reshape(st1.n_pieces, 8, 3), origin=n1(T).piece_origin)
+    from quadplan.trajectory import trajectory_cost
+
+    assert trajectory_cost(tb, 4) == pytest.approx(trajectory_cost(ta, 4), rel=1e-8)
+    t = np.linspace(0, ta.duration, 500)
+    np.testing.assert_allclose(tb.evaluate(t) - [400.0, -350.0, 0.0], ta.evaluate(t), atol=1e-7)
+    np.testing.assert_allclose(tb.evaluate(t, 4), ta.evaluate(t, 4), atol=1e-6)
+
+
+@pytest.mark.parametrize("solver", ["clarabel", "ecos", "scs"])
+def test_cone_back_ends_reach_clarabel_directs_optimum(solver):
+    st, numbers, T = _instance()
+    num = numbers(T)
+    ref = solve_qp("clarabel-direct", st, num, ModelCache())
+    out = solve_qp(solver, st, num, ModelCache())
+    assert out.X is not None, out.status
+    from quadplan.trajectory import trajectory_cost
+
+    def cost(o):
+        return trajectory_cost(Trajectory(T, o.X.reshape(st.n_pieces, 8, 3), origin=num.piece_origin), 4)
+
+    assert cost(out) == pytest.approx(cost(ref), rel=1e-3 if solver == "scs" else 1e-6)
+
+
+def test_qp_without_cones_is_refused_by_a_back_end_without_them():
+    st, numbers, T = _instance()
+    with pytest.raises(ConfigError, match="cannot honour"):
+        solve_qp("osqp", st, numbers(T), ModelCache())
+
+
+def test_per_axis_limits_in_the_qp_hold_before_any_scaling():
+    """--qp-limits with the scaled allocation: the QP's own answer meets |v_i| <= vmax per axis (the bounds
+    were 7 x (speed) and 42 x (acceleration) too loose in the first build)."""
+    w = zigzag_world()
+    qs = QPSettings(vmax=VMAX, amax=AMAX, limits="axis")
+    T = np.maximum(trapezoid_times(corridor_for_path(PATH, w, Robot())[0].waypoints, VMAX, AMAX), 0.5) * 2.0
+    cor, _ = corridor_for_path(PATH, w, Robot())
+    st = ModelCache().structure(qs, cor.n_boxes, free_joints=cor.free_joints)
+    num = qp_numbers(st, T, cor.waypoints, cor.lo, cor.hi, w.bounds_lo + 0.3, w.bounds_hi - 0.3)
+    out = solve_qp("clarabel-direct", st, num, ModelCache())
+    assert out.X is not None, out.status
+    tr = Trajectory(T, out.X.reshape(cor.n_boxes, 8, 3), origin=num.piece_origin)
+    t = np.arange(0, tr.duration, 1e-3)
+    assert np.abs(tr.evaluate(t, 1)).max() <= VMAX * (1 + 1e-6)
+    assert np.abs(tr.evaluate(t, 2)).max() <= AMAX * (1 + 1e-6)
+    # and they bind: the optimum without them is faster somewhere
+    st2 = ModelCache().structure(QPSettings(), cor.n_boxes, free_joints=cor.free_joints)
+    num2 = qp_numbers(st2, T / 2.5, cor.waypoints, cor.lo, cor.hi, w.bounds_lo + 0.3, w.bounds_hi - 0.3)
+    free = solve_qp("clarabel-direct", st2, num2, ModelCache())
+    tr2 = Trajectory(T / 2.5, free.X.reshape(cor.n_boxes, 8, 3), origin=num2.piece_origin)
+    assert np.abs(tr2.evaluate(np.arange(0, tr2.duration, 1e-3), 1)).max() > VMAX
+
+
+def test_degree_follows_for_continuity():
+    """--order 5 gets C2 (C4 would leave a quintic no freedom), through every preset, unless given."""
+    assert preset("default", degree=5).continuity == 2
+    assert preset("report", degree=5).continuity == 2
+    assert preset("report").continuity == 3
+    assert preset("default", degree=5, continuity=1).continuity == 1
+    assert QPSettings(degree=9).continuity == 4
+
+
+def test_degree_5_flies_map3():
+    from quadplan.planning import plan
+    from quadplan.world import load_world
+
+    w = load_world(MAPS / "map3.txt")
+    p = plan(w, Robot(), time_limit=0.5)
+    res = optimise(p.path, w, Robot(), TrajectorySettings(qp=preset("default", degree=5)),
+                   head=len(p.start_escape) - 1, tail=len(p.goal_escape) - 1)
+    assert res.ok and res.settings.qp.continuity == 2 and not res.collides and res.max_violation_mm < 1e-6
+
+
+def test_recovery_fires_only_on_certified_infeasibility(monkeypatch):
+    """An iteration limit is reported as it is: no reformulation (the first build's OSQP 'recovered' map3 by
+    silently solving a different, free-waypoint problem)."""
+    import sys
+
+    mod = sys.modules["quadplan.trajectory.optimise"]
+    calls = []
+
+    def stalled(corridor, relaxed, T, settings, world, robot, cache, cost_scale=None):
+        calls.append(settings.qp.waypoints)
+        return None, "iteration limit", 0, 0.0, 0.0, float("nan")
+
+    monkeypatch.setattr(mod, "_solve", stalled)
+    res = optimise(PATH, zigzag_world(), Robot(), TrajectorySettings(time_allocation="scaled"))
+    assert not res.ok and res.status == "failed: iteration limit" and calls == ["fixed"]
+    assert not any("retry" in a for a in res.attempts)
+
+    def infeasible(corridor, relaxed, T, settings, world, robot, cache, cost_scale=None):
+        calls.append(settings.qp.waypoints)
+        return None, "infeasible", 0, 0.0, 0.0, float("nan")
+
+    calls.clear()
+    monkeypatch.setattr(mod, "_solve", infeasible)
+    res = optimise(PATH, zigzag_world(), Robot(), TrajectorySettings(time_allocation="scaled"))
+    assert calls == ["fixed", "free", "free"]  # free waypoints, then split; never a sampled corridor
+    assert all("sampled" not in a for a in res.attempts)
+
+
+def test_settings_that_cannot_be_honoured_are_refused():
+    w = zigzag_world()
+    with pytest.raises(ConfigError, match="kkt"):
+        optimise(PATH, w, Robot(), TrajectorySettings(solver="kkt", time_allocation="optimised"))
+    with pytest.raises(ConfigError, match="refine-times"):
+        optimise(PATH, w, Robot(), TrajectorySettings(refine_times=True))
+    with pytest.raises(ConfigError, match="time weight"):
+        optimise(PATH, w, Robot(), TrajectorySettings(time_weight=float("inf")))
+    with pytest.raises(ConfigError, match="time allocation"):
+        optimise(PATH, w, Robot(), TrajectorySettings(time_allocation="fastest"))
+    with pytest.raises(ConfigError, match="time limit"):
+        optimise(PATH, w, Robot(), TrajectorySettings(solver="ecos", solver_time=1.0))
+    assert TrajectorySettings(solver="kkt").allocation == "scaled"
+    assert TrajectorySettings(solver="quintic").allocation == "scaled"
+
+
+def test_trajectory_json_keeps_origins_and_reads_files_without_them(tmp_path):
+    res = optimise(PATH + 300.0, World([300, 299, 300], [311, 306, 303], zigzag_world().lo + 300,
+                                       zigzag_world().hi + 300, np.zeros((2, 3))), Robot())
+    f = tmp_path / "trajectory.json"
+    res.trajectory.save(f)
+    back = Trajectory.load(f)
+    t = np.linspace(0, back.duration, 300)
+    np.testing.assert_array_equal(back.evaluate(t), res.trajectory.evaluate(t))
+    d = json.loads(f.read_text())
+    assert len(d["origin"]) == res.trajectory.n_segments
+    old = {k: v for k, v in d.items() if k != "origin"}
+    old["coefficients"] = res.trajectory.control_points().tolist()  # a first-build file: global control points
+    f.write_text(json.dumps(old))
+    np.testing.assert_allclose(Trajectory.load(f).evaluate(t), res.trajectory.evaluate(t), atol=1e-9)
+
+
+def test_sweep_grid_over_allocations(tmp_path):
+    from quadplan.bench.config import load_sweep
+
+    f = tmp_path / "s.toml"
+    f.write_text(f'''
+planners = ["RRTstar"]
+[sweep]
+maps = ["{MAPS / 'map1.txt'}"]
+iterations = 300
+stages = ["plan", "trajectory"]
+[trajectory]
+time_allocation = ["optimised", "scaled"]
+time_weight = [5, 50]
+''')
+    cfg = load_sweep(f)
+    labels = sorted(v.label() for v in cfg.runs[0].trajectories)
+    assert len(labels) == 4 and any("scaled w5" in s for s in labels) and any("optimised w50" in s for s in labels)
+    f.write_text(f.read_text().replace('"scaled"]', '"scaled"]\nsolvers = ["kkt"]'))
+    with pytest.raises(ConfigError, match="kkt"):
+        load_sweep(f)
+
+
+def test_old_database_gains_the_allocation_columns(tmp_path):
+    from quadplan.bench.store import TRAJ_COLUMNS, connect
+
+    db = tmp_path / "v1.db"
+    conn = sqlite3.connect(db)
+    conn.execute("CREATE TABLE trajectories (id INTEGER PRIMARY KEY AUTOINCREMENT, runid INTEGER, degree INTEGER)")
+    conn.execute("INSERT INTO trajectories (runid, degree) VALUES (1, 7)")
+    conn.commit()
+    conn.close()
+    c = connect(db)
+    cols = {r[1] for r in c.execute("PRAGMA table_info(trajectories)")}
+    assert {n for n, _ in TRAJ_COLUMNS} <= cols
+    assert c.execute("SELECT degree, time_allocation FROM trajectories").fetchall() == [(7, None)]
+    assert c.execute("SELECT value FROM quadplan_meta WHERE key = 'schema_version'").fetchone() == ("2",)
+    c.close()
+
+
+def test_settings_echo_in_traj_json(tmp_path):
+    res = optimise(PATH, zigzag_world(), Robot(), TrajectorySettings(time_weight=7.0))
+    s = res.summary()
+    assert s["allocation"] == "optimised" and s["time_weight"] == 7.0 and s["resolves"] == res.resolves > 1
+    assert s["limits"].startswith("cones") and s["duality_gap"] < 1e-6
+    assert s["settings"]["qp"]["vmax"] == VMAX  # the QP that was solved carries the limits
