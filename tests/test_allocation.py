@@ -292,3 +292,13 @@ def test_settings_echo_in_traj_json(tmp_path):
     assert s["allocation"] == "optimised" and s["time_weight"] == 7.0 and s["resolves"] == res.resolves > 1
     assert s["limits"].startswith("cones") and s["duality_gap"] < 1e-6
     assert s["settings"]["qp"]["vmax"] == VMAX  # the QP that was solved carries the limits
+
+
+def test_a_back_end_time_limit_is_a_status():
+    """--solver-time reaches the back end; running out is a failed result saying so, not a hang."""
+    res = optimise(PATH, zigzag_world(), Robot(), TrajectorySettings(solver="slsqp", solver_time=1e-4,
+                                                                      recover=False))
+    assert not res.ok and res.status == "failed: time limit"
+    res = optimise(PATH, zigzag_world(), Robot(), TrajectorySettings(solver="clarabel-direct", solver_time=1e-5,
+                                                                      recover=False))
+    assert not res.ok and "time limit" in res.status

@@ -61,7 +61,7 @@ BACKENDS = {b.name: b for b in (
     Backend("highs", True, False, True, "cvxpy -> HiGHS (active set)"),
     Backend("clarabel-direct", True, True, True, "Clarabel's own API, resident solver, cost gradient"),
     Backend("kkt", False, False, False, "closed form of the equality-only problem (no corridor, no limits)"),
-    Backend("slsqp", True, False, False, "SciPy SLSQP per axis from the kkt optimum (the report's method)"),
+    Backend("slsqp", True, False, True, "SciPy SLSQP per axis from the kkt optimum (the report's method)"),
     Backend("quintic", False, False, False, "the report's quintic per segment (no QP, no corridor)"),
 )}
 TIME_LIMIT_OPTIONS = {"clarabel": "time_limit", "osqp": "time_limit", "scs": "time_limit_secs",
@@ -173,7 +173,9 @@ class CvxpyModel:
             status = f"solver error: {str(e).splitlines()[0][:120]}"
         wall = time.perf_counter() - t0
         stats = self.problem.solver_stats
-        st_time = stats.solve_time if stats is not None and stats.solve_time is not None else wall
+        st_time = stats.solve_time if stats is not None and stats.solve_time else None
+        if st_time is None:  # PIQP and ProxQP report 0: their solve is the wall time less cvxpy's own work
+            st_time = max(0.0, wall - float(getattr(self.problem, "compilation_time", 0.0) or 0.0))
         iters = stats.num_iters if stats is not None and stats.num_iters is not None else -1
         X = self.X.value if status in ("optimal", "optimal_inaccurate") else None
         return SolveOutput(None if X is None else np.array(X), status, int(iters), float(st_time),
@@ -228,7 +230,7 @@ def solve_qp(solver: str, st: QPStructure, num: QPNumbers, cache: ModelCache,
     elif solver == "kkt":
         out = _kkt(st, num)
     else:
-        out = _slsqp(st, num)
+        out = _slsqp(st, num, time_limit)
     return out
 
 
@@ -334,7 +336,7 @@ def _kkt(st: QPStructure, num: QPNumbers) -> SolveOutput:
     return SolveOutput(X if status == "optimal" else None, status, 1, solve_time, model_time)
 
 
-def _slsqp(st: QPStructure, num: QPNumbers) -> SolveOutput:
+def _slsqp(st: QPStructure, num: QPNumbers, time_limit: float | None = None) -> SolveOutput:
     """SciPy SLSQP from the kkt optimum, per axis, on the equality constraints' null space: x = x0 + Z z with
     x0 the kkt solution, so z = 0 is the report's initial guess and only the inequalities remain."""
     from scipy.linalg import null_space
@@ -372,8 +374,14 @@ def _slsqp(st: QPStructure, num: QPNumbers) -> SolveOutput:
         def grad(z, r0=r0):
             return 2.0 * WLZ.T @ (r0 + WLZ @ z)
 
+        def stop(*_):  # the time limit, checked every iteration
+            if time_limit is not None and time.perf_counter() - t1 > time_limit:
+                raise StopIteration
+
         res = minimize(f, np.zeros(Z.shape[1]), jac=grad, constraints=cons, method="SLSQP",
-                       options={"maxiter": 1000, "ftol": 1e-12})
+                       options={"maxiter": 1000, "ftol": 1e-12}, callback=stop)
+        if res.status == 99:  # the callback stopped it
+            return SolveOutput(None, "time limit", iters + int(res.nit), time.perf_counter() - t1, model_time)
         X[:, ax] = x0 + Z @ res.x
         iters += int(res.nit)
         if not res.success:
