@@ -150,7 +150,7 @@ def allocation_table(iterations: int) -> None:
         for label, st in (("scaled", TrajectorySettings(time_allocation="scaled")),
                           ("report", TrajectorySettings(qp=preset("report"), time_allocation="scaled")),
                           ("optimised", TrajectorySettings()),
-                          ("min-time", TrajectorySettings(time_allocation="min-time", max_resolves=80))):
+                          ("min-time", TrajectorySettings(time_allocation="min-time"))):
             optimise(path, world, robot, st, **kw)  # warm: imports, compiled kernels
             t0 = time.perf_counter()
             res = optimise(path, world, robot, st, **kw)

@@ -104,7 +104,8 @@ def add_traj_options(p: argparse.ArgumentParser) -> None:
                         "uniform scaling: the first build's method)")
     p.add_argument("--time-weight", type=float, default=DEFAULT_TIME_WEIGHT,
                    help=f"price of time against the derivative cost, dimensionless (default {DEFAULT_TIME_WEIGHT:g})")
-    p.add_argument("--max-resolves", type=int, default=40, help="QP solves the optimised allocation may use")
+    p.add_argument("--max-resolves", type=int,
+                   help="QP solves the allocation may use (default 40; 120 for min-time)")
     p.add_argument("--solver-time", type=float, help="wall-time limit per back-end solve in s")
     p.add_argument("--qp-limits", action="store_true",
                    help="scaled allocation: also put the v/a limits into the QP (cones where the back end has them)")

@@ -175,7 +175,7 @@ def load_scenario(path: str | Path) -> Scenario:
                             refine_times=bool(d.get("refine_times", False)),
                             time_allocation=d.get("time_allocation"),
                             time_weight=float(d.get("time_weight", DEFAULT_TIME_WEIGHT)),
-                            max_resolves=int(d.get("max_resolves", 40)),
+                            max_resolves=None if d.get("max_resolves") is None else int(d["max_resolves"]),
                             solver_time=None if d.get("solver_time") is None else float(d["solver_time"]))
     kw = {k: d[k] for k in ("time_limit", "iterations", "seed", "space", "objective", "tree", "vehicle",
                             "controller", "gains", "clip") if k in d}

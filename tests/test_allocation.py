@@ -58,7 +58,7 @@ def test_optimised_allocation_is_faster_than_scaled_and_keeps_every_constraint()
     # near the limits: the speed limit binds somewhere (the scaled allocation meets only its worst instant)
     assert v > 0.99 * VMAX
     # min-time drives the weight up: no slower than the weighted optimum
-    mt = optimise(PATH, w, Robot(), TrajectorySettings(time_allocation="min-time", max_resolves=80))
+    mt = optimise(PATH, w, Robot(), TrajectorySettings(time_allocation="min-time"))
     dense_check(mt, w)
     assert mt.trajectory.duration <= opt.trajectory.duration * 1.01
 
@@ -263,7 +263,8 @@ time_weight = [5, 50]
 ''')
     cfg = load_sweep(f)
     labels = sorted(v.label() for v in cfg.runs[0].trajectories)
-    assert len(labels) == 4 and any("scaled w5" in s for s in labels) and any("optimised w50" in s for s in labels)
+    # the scaled allocation has no weight: one variant, not two
+    assert len(labels) == 3 and any(s.endswith("scaled") for s in labels) and any("optimised w50" in s for s in labels)
     f.write_text(f.read_text().replace('"scaled"]', '"scaled"]\nsolvers = ["kkt"]'))
     with pytest.raises(ConfigError, match="kkt"):
         load_sweep(f)

@@ -59,7 +59,7 @@ def run_spec(spec: dict) -> dict:
         qs = QPSettings(degree=v["degree"], minimize=DERIVATIVES[v["minimize"]], continuity=v["continuity"],
                         corridor=v["corridor"])
         ts = TrajectorySettings(qp=qs, solver=v["solver"], vmax=spec["vmax"], amax=spec["amax"],
-                                time_allocation=v.get("time_allocation"), time_weight=v.get("time_weight", 50.0))
+                                time_allocation=v.get("time_allocation"), time_weight=v.get("time_weight") or 50.0)
         s2 = Scenario(world=spec["map"], robot=robot, trajectory=ts)
         try:
             tr = trajectory_stage(s2, world, pr, cache)

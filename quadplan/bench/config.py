@@ -39,12 +39,13 @@ class TrajVariant:
     solver: str
     corridor: str
     time_allocation: str | None = None
-    time_weight: float = DEFAULT_TIME_WEIGHT
+    time_weight: float | None = DEFAULT_TIME_WEIGHT
 
     def label(self) -> str:
         """Short name."""
         c = "" if self.continuity is None else f" C{self.continuity}"
-        a = "" if self.time_allocation is None else f" {self.time_allocation} w{self.time_weight:g}"
+        a = "" if self.time_allocation is None else f" {self.time_allocation}"
+        a += "" if self.time_allocation is None or self.time_weight is None else f" w{self.time_weight:g}"
         return f"deg{self.degree} {self.minimize}{c} {self.solver} {self.corridor}{a}"
 
 
@@ -194,9 +195,14 @@ def load_sweep(path: str | Path) -> SweepConfig:
             QPSettings(degree=int(deg), minimize=DERIVATIVES[mn], continuity=cont, corridor=cor)  # validates
             if not isinstance(tw, int | float) or isinstance(tw, bool):
                 raise ConfigError(f"{source}: [trajectory] time_weight {tw!r}: must be a number")
-            v = TrajVariant(int(deg), mn, cont, sv, cor, alloc, float(tw))
+            # the scaled allocation has no time weight: one variant for it, whatever the weights listed
+            v = TrajVariant(int(deg), mn, cont, sv, cor, alloc, None if alloc == "scaled" else float(tw))
+            if v in variants:
+                continue
             try:  # what the trajectory stage would refuse, refused here (before any run)
                 check_settings(TrajectorySettings(solver=sv, time_allocation=alloc, time_weight=float(tw)))
+                if not float(tw) > 0:
+                    raise ConfigError(f"time weight {tw}: must be > 0")
             except QuadplanError as e:
                 raise ConfigError(f"{source}: [trajectory] {v.label()}: {e}") from None
             variants.append(v)

@@ -166,7 +166,7 @@ def write_report(db: str | Path, out: str | Path, baseline: str = "report-rrtsta
             fig, ax = plt.subplots(figsize=(8, 4))
             tmax = float(er["time"].max())
             grid = np.linspace(0, tmax, 100)
-            colors = plt.get_cmap("tab20")(np.linspace(0, 1, max(len(planners), 2)))
+            colors = plt.get_cmap("tab20")(np.linspace(0, 1, max(len(planners), 2)))[: len(planners)]
             for p, color in zip(planners, colors, strict=True):
                 ids = er.loc[er["planner"] == p, "id"]
                 curves = []

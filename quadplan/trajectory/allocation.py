@@ -94,13 +94,16 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
             break
         T, sol = Tn, sn
     history: list[float] = []
-    T, sol, status, hist = _bfgs(lambda t: run(t, w), T, sol, J0, S0, w, max_resolves - count[0], rtol, t_floor, r)
+    # min-time: stages at w, 10 w, 100 w, ... each with half of the budget left, until a stage gains < 1 %
+    first = (max_resolves - count[0]) // 2 if min_time else max_resolves - count[0]
+    T, sol, status, hist = _bfgs(lambda t: run(t, w), T, sol, J0, S0, w, first, rtol, t_floor, r)
     history += hist
     while min_time and count[0] < max_resolves and w < 1e8:
         before = float(T.sum())
         w *= 10.0
-        T, sol, status, hist = _bfgs(lambda t, w=w: run(t, w), T, sol, J0, S0, w, max_resolves - count[0], rtol,
-                                     t_floor, r)
+        left = max_resolves - count[0]
+        T, sol, status, hist = _bfgs(lambda t, w=w: run(t, w), T, sol, J0, S0, w, max(left // 2, min(left, 8)),
+                                     rtol, t_floor, r)
         history += hist
         if before - float(T.sum()) < 0.01 * before:
             break
@@ -135,6 +138,7 @@ def _bfgs(run, T, sol, J0, S0, w, budget, rtol, t_floor, r):
     hist = [f]
     used = 0
     status = "converged"
+    fresh = True  # H is the diagonal model (not yet updated)
     while used < budget:
         p = -H @ g
         if not np.all(np.isfinite(p)) or g @ p >= 0:  # not a descent direction: restart from steepest descent
@@ -158,8 +162,13 @@ def _bfgs(run, T, sol, J0, S0, w, budget, rtol, t_floor, r):
                     break
             alpha *= 0.5
         if not accepted:
-            status = "line search: no further decrease"
-            break
+            if fresh:  # the model's own step failed too: as far as this loop goes
+                status = "line search: no further decrease"
+                break
+            H = np.diag(1.0 / _model_hessian(sol, J0, r))  # a stale quasi-Newton matrix: restart from the model
+            fresh = True
+            continue
+        fresh = False
         gt = grad_z(st, Tt)
         s_, y_ = zt - z, gt - g
         sy = float(s_ @ y_)

@@ -63,7 +63,7 @@ class ConicModel:
     """A resident Clarabel solver for every instance of one structure (built on first use, kept in st.extra)."""
 
     def __init__(self, st: QPStructure, num: QPNumbers, time_limit: float | None = None, slack: bool = False,
-                 tol: float = TOL, refine: bool = True):
+                 tol: float = TOL, refine: bool = True, regularization: float | None = None):
         t0 = time.perf_counter()
         self.st = st
         nx, ny = st.n_vars, st.L.shape[0]
@@ -152,8 +152,11 @@ class ConicModel:
         # loop (tol 1e-6) gets the same answers to 1e-8 without it
         self.settings.iterative_refinement_enable = bool(refine)
         self.refine = bool(refine)
-        self.retry = None  # the same model with refinement on, for a solve that failed numerically without it
-        self.args = (time_limit, slack, tol)
+        self.regularization = regularization
+        if regularization is not None:
+            self.settings.static_regularization_constant = float(regularization)
+        self.retry = None  # the same model more regularised, for a solve that failed numerically
+        self.args = (time_limit, slack, tol, refine)
         if time_limit is not None:
             self.settings.time_limit = float(time_limit)
         self.solver = None
@@ -208,9 +211,12 @@ class ConicModel:
         solve_time = time.perf_counter() - t1
         status = str(sol.status)
         ok = status in ("Solved", "AlmostSolved")
-        if not ok and not self.refine and status in ("NumericalError", "InsufficientProgress"):
+        if not ok and self.regularization is None and status in ("NumericalError", "InsufficientProgress"):
+            # many speed cones active at once (a straight run at v_max: every velocity control point on the
+            # cone's rim) leave the KKT system nearly singular; static regularisation 1e-7 (Clarabel's default
+            # 1e-8) gets through (maps/city.json)
             if self.retry is None:
-                self.retry = ConicModel(self.st, num, *self.args, refine=True)
+                self.retry = ConicModel(self.st, num, *self.args, regularization=1e-7)
             out = self.retry.solve(num, gradient, penalty, cost_ref)
             return replace(out, solve_time=out.solve_time + solve_time, model_time=out.model_time + model_time)
         if not ok:

@@ -30,7 +30,7 @@ class TrajectorySettings:
     the limits bind), or 'scaled' (trapezoid times per piece, optional refinement, then one uniform scaling that
     meets the tighter limit; the first build's method). None: 'optimised' for a QP back end with inequalities,
     'scaled' for kkt and quintic. solver_time: a wall-time limit (s) for each back-end solve, where the back end
-    has one. max_resolves: the outer loop's budget of QP re-solves."""
+    has one. max_resolves: the outer loop's budget of QP re-solves (None: 40, or 120 for 'min-time')."""
 
     qp: QPSettings = QPSettings()
     solver: str = DEFAULT_SOLVER
@@ -38,7 +38,7 @@ class TrajectorySettings:
     amax: float = 2.0
     time_allocation: str | None = None
     time_weight: float = DEFAULT_TIME_WEIGHT
-    max_resolves: int = 40
+    max_resolves: int | None = None
     solver_time: float | None = None
     refine_times: bool = False
     scale_to_limits: bool = True
@@ -47,6 +47,13 @@ class TrajectorySettings:
     recover: bool = True
     max_piece: float = 3.0
     min_time_ratio: float = 0.2
+
+    @property
+    def resolve_budget(self) -> int:
+        """The allocation's budget of QP solves (max_resolves, or its default for the allocation)."""
+        if self.max_resolves is not None:
+            return self.max_resolves
+        return 120 if self.allocation == "min-time" else 40
 
     @property
     def allocation(self) -> str:
@@ -279,8 +286,9 @@ def check_settings(settings: TrajectorySettings) -> str:
         raise ConfigError(f"time allocation {mode!r}: use one of {', '.join(ALLOCATIONS)}")
     if not (np.isfinite(settings.time_weight) and settings.time_weight > 0):
         raise ConfigError(f"time weight {settings.time_weight}: must be a finite number > 0")
-    if not (isinstance(settings.max_resolves, int) and 1 <= settings.max_resolves <= 10_000):
-        raise ConfigError(f"max_resolves {settings.max_resolves}: must be an integer in 1..10000")
+    if settings.max_resolves is not None and not (isinstance(settings.max_resolves, int)
+                                                  and 2 <= settings.max_resolves <= 10_000):
+        raise ConfigError(f"max_resolves {settings.max_resolves}: must be an integer in 2..10000")
     if settings.solver_time is not None and not (np.isfinite(settings.solver_time) and settings.solver_time > 0):
         raise ConfigError(f"solver time {settings.solver_time}: must be a finite number of seconds > 0")
     if mode != "scaled":
@@ -342,7 +350,7 @@ def _allocate(corridor, relaxed, T0, settings: TrajectorySettings, world, robot,
         return sol
 
     alloc = optimise_durations(solve, T0, first.cost, time_weight=settings.time_weight,
-                               min_time=settings.allocation == "min-time", max_resolves=settings.max_resolves - 1,
+                               min_time=settings.allocation == "min-time", max_resolves=settings.resolve_budget - 1,
                                t_floor=max(1e-2, 0.02 * float(np.max(T0))), minimize=qs.minimize)
     return replace(alloc, resolves=alloc.resolves + 1, solve_time=alloc.solve_time + first.solve_time,
                    model_time=alloc.model_time + first.model_time)
