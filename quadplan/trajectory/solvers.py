@@ -68,12 +68,17 @@ TIME_LIMIT_OPTIONS = {"clarabel": "time_limit", "osqp": "time_limit", "scs": "ti
                       "piqp": "max_time", "highs": "time_limit"}
 
 
-def solver_names() -> tuple[str, ...]:
-    """Every back-end name (cvxpy ones only if cvxpy has them installed)."""
-    import cvxpy as cp
+_PACKAGES = {"clarabel": "clarabel", "osqp": "osqp", "scs": "scs", "ecos": "ecos", "piqp": "piqp",
+             "proxqp": "proxsuite", "daqp": "daqp", "highs": "highspy"}  # the module each cvxpy back end needs
 
-    have = set(cp.installed_solvers())
-    return tuple(n for n, (c, _) in CVXPY_SOLVERS.items() if c in have) + DIRECT + OTHER
+
+def solver_names() -> tuple[str, ...]:
+    """Every back-end name (cvxpy ones only where cvxpy and the solver's package are installed). Looked up
+    without importing cvxpy (about 1 s), so the default path (clarabel-direct) never pays for it."""
+    from importlib.util import find_spec
+
+    have = find_spec("cvxpy") is not None
+    return tuple(n for n in CVXPY_SOLVERS if have and find_spec(_PACKAGES[n]) is not None) + DIRECT + OTHER
 
 
 def check_solver(name: str) -> str:
