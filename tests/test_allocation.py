@@ -54,20 +54,23 @@ def test_optimised_allocation_is_faster_than_scaled_and_keeps_every_constraint()
     assert scaled.ok and opt.ok and opt.allocation == "optimised"
     dense_check(scaled, w)
     v, a = dense_check(opt, w)
-    assert opt.trajectory.duration < 0.8 * scaled.trajectory.duration
+    fly_opt, fly_scaled = opt.trajectory.duration, scaled.trajectory.duration  # flight times (s), not wall time
+    assert fly_opt < 0.8 * fly_scaled
     # near the limits: the speed limit binds somewhere (the scaled allocation meets only its worst instant)
     assert v > 0.99 * VMAX
     # min-time drives the weight up: no slower than the weighted optimum
     mt = optimise(PATH, w, Robot(), TrajectorySettings(time_allocation="min-time"))
     dense_check(mt, w)
-    assert mt.trajectory.duration <= opt.trajectory.duration * 1.01
+    fly_mt = mt.trajectory.duration
+    assert fly_mt <= fly_opt * 1.01
 
 
 def test_time_weight_trades_cost_for_time():
     w = zigzag_world()
     slow = optimise(PATH, w, Robot(), TrajectorySettings(time_weight=0.5))
     fast = optimise(PATH, w, Robot(), TrajectorySettings(time_weight=500.0))
-    assert slow.trajectory.duration > fast.trajectory.duration
+    fly_slow, fly_fast = slow.trajectory.duration, fast.trajectory.duration  # flight times (s)
+    assert fly_slow > fly_fast
     assert slow.cost < fast.cost
 
 
