@@ -81,10 +81,14 @@ def _fmt(v) -> str:
 
 
 def _cmd_maps_check(args) -> int:
+    import time
+
     from .world import check_query, load_world
+    from .world.freespace import reachability
 
     robot = robot_from_args(args)
     reports = []
+    infeasible = 0
     for f in args.files:
         w = load_world(f, clip=args.clip)
         rep = {"file": str(f), "boxes": w.n_boxes, "bounds": [list(w.bounds_lo), list(w.bounds_hi)],
@@ -101,12 +105,24 @@ def _cmd_maps_check(args) -> int:
                 lines.append("  " + e.describe())
                 rep[e.name] = {"original": list(e.original), "position": list(e.position),
                                "repaired": e.repaired, "moved_m": e.moved}
+            t0 = time.perf_counter()
+            r = reachability(w, robot, cq.start.position, cq.goal.position)
+            rep.update(free_boxes=r.boxes, connected=r.connected, connecting_margin=r.connecting_margin,
+                       decomposition_time=time.perf_counter() - t0)
+            if r.connected:
+                lines.append(f"  free space: {r.boxes} boxes; start and goal are connected")
+            else:
+                infeasible += 1
+                lines.append(f"  INFEASIBLE: the free space ({r.boxes} boxes) does not connect start and goal at "
+                             f"margin {robot.margin:g} m; " + (
+                                 f"they connect with a margin up to {r.connecting_margin:.4f} m"
+                                 if r.connecting_margin is not None else "not even with margin 0"))
         reports.append(rep)
         if not args.json:
             print("\n".join(lines))
     if args.json:
         print(json.dumps(reports, indent=2, default=float))
-    return 0
+    return 1 if infeasible else 0
 
 
 def _cmd_maps_convert(args) -> int:
@@ -130,7 +146,8 @@ def build_parser() -> argparse.ArgumentParser:
     msub = maps.add_subparsers(dest="maps_command", required=True)
     p = msub.add_parser("list", help="the maps shipped in maps/")
     p.set_defaults(func=_cmd_maps_list)
-    p = msub.add_parser("check", help="bounds, boxes, occupancy and start/goal validity of world files")
+    p = msub.add_parser("check", help="bounds, boxes, occupancy, start/goal validity and whether the free space "
+                                      "connects them (exit 1 if not) for world files")
     p.add_argument("files", nargs="+")
     add_world_options(p)
     p.add_argument("--json", action="store_true", help="machine-readable output")

@@ -24,11 +24,35 @@ def _join(*parts: np.ndarray) -> np.ndarray:
     return out
 
 
+def _infeasible(world: World, robot: Robot, cq: CheckedQuery, name: str, settings: dict, seed) -> PlanResult | None:
+    """A PlanResult with status 'infeasible' when the free space does not connect start and goal, else None."""
+    import time
+
+    from ..world.freespace import reachability
+
+    t0 = time.perf_counter()
+    r = reachability(world, robot, cq.start.position, cq.goal.position)
+    if r.connected:
+        return None
+    size = " x ".join(f"{2 * h:g}" for h in robot.half_extents)
+    why = (f"infeasible: the free space of the {size} m box with margin "
+           f"{robot.margin:g} m does not connect start and goal ({r.boxes} free boxes); "
+           + (f"they connect with a margin up to {r.connecting_margin:.4f} m" if r.connecting_margin is not None
+              else "not even the bare box (margin 0) gets through"))
+    empty = np.zeros((0, 3))
+    return PlanResult(status="infeasible", planner=name, settings=settings, space="r3", path=empty, raw_path=empty,
+                      time=time.perf_counter() - t0, iterations=0, cost=float("nan"), cost_history=np.zeros((0, 2)),
+                      state_checks=0, edge_checks=0, seed=seed, seeded=False, notes=(why,),
+                      start_escape=cq.start.escape, goal_escape=cq.goal.escape[::-1])
+
+
 def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | None = None,
          planner: str | PlannerSpec = "RRTstar", *, time_limit: float | None = 1.0,
          iterations: int | None = None, seed: int | None = None, space: str = "r3",
          objective: str = "length", tree: bool = False, simplify: bool = True) -> PlanResult:
-    """Plan a collision-free path for the robot box (plus margin) from the query's start to its goal.
+    """Plan a collision-free path for the robot box (plus margin) from the query's start to its goal. Over r3 the
+    exact free-space decomposition (quadplan.world.freespace) is asked first: when it does not connect start and
+    goal the result is 'infeasible' at once, with the largest margin that would connect them; no planner runs.
 
     time_limit (s) and/or iterations bound the solve; seed (> 0) makes runs with an iteration bound
     reproducible when each runs in a fresh process (OMPL seeds once per process). Returns a PlanResult
@@ -50,6 +74,11 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     cq = query if isinstance(query, CheckedQuery) else check_query(world, robot, query)
     checker = make_checker(world, robot)
     start, goal = cq.start.position, cq.goal.position
+    settings = {**{k: p.default for k, p in planner_params(spec.name).items()}, **spec.params}
+    if space == "r3":  # exact for the axis-aligned box: no sampling planner can prove this
+        infeasible = _infeasible(world, robot, cq, spec.name, settings, seed)
+        if infeasible is not None:
+            return infeasible
     # load (or compile) the numba kernels now, so the planner's time budget is not spent on it
     checker.point_valid(start)
     checker.segment_valid(start, goal)
@@ -57,7 +86,6 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         from ..world.geometry import point_clearance
 
         point_clearance(*map(float, start), checker.F, checker.I)
-    settings = {**{k: p.default for k, p in planner_params(spec.name).items()}, **spec.params}
     if spec.name == REPORT_RRTSTAR:
         if space != "r3":
             raise ConfigError("report-rrtstar plans over r3 only")

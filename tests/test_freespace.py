@@ -1,0 +1,112 @@
+"""The exact free-space decomposition against brute force: dense sampling with the exact point checker, a
+pairwise box check against every grown obstacle, faces of adjacent boxes, and closed-form window widths."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+from conftest import MAPS
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from quadplan.planning import plan
+from quadplan.world import Robot, World, check_query, load_world, make_checker
+from quadplan.world.freespace import free_space, reachability
+
+
+def random_world(seed: int, n: int) -> World:
+    rng = np.random.default_rng(seed)
+    lo = rng.uniform(0, 8, size=(n, 3)) * [1, 1, 0.5]
+    hi = lo + rng.uniform(0.2, 3, size=(n, 3))
+    return World([0, 0, 0], [10, 10, 5], lo, np.minimum(hi, [10, 10, 5]), np.zeros((n, 3)))
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000), st.integers(0, 25), st.floats(0.0, 0.4))
+def test_boxes_cover_free_space_exactly(seed, n, margin):
+    w = random_world(seed, n)
+    robot = Robot(margin=margin)
+    fs = free_space(w, robot)
+    infl = robot.inflation
+    flo, fhi = w.bounds_lo + infl, w.bounds_hi - infl
+    olo, ohi = w.lo - infl, w.hi + infl
+    # every box is free: inside the shrunk bounds and off every grown obstacle's open interior (brute force)
+    assert np.all(fs.lo >= flo - 1e-12) and np.all(fs.hi <= fhi + 1e-12) and np.all(fs.hi > fs.lo)
+    if n:
+        hit = np.all((olo[None] < fs.hi[:, None]) & (ohi[None] > fs.lo[:, None]), axis=2)
+        assert not hit.any()
+    # boxes do not overlap one another (a partition of the free space)
+    over = np.all((fs.lo[:, None] < fs.hi[None]) & (fs.hi[:, None] > fs.lo[None]), axis=2)
+    np.fill_diagonal(over, False)
+    assert not over.any()
+    # every free point is in a box: dense random samples judged by the exact checker
+    rng = np.random.default_rng(seed + 1)
+    P = rng.uniform(w.bounds_lo, w.bounds_hi, size=(4000, 3))
+    valid = make_checker(w, robot).points_valid(P)
+    assert np.all(fs.locate(P[valid]) >= 0)
+    # and no invalid point is (up to the boundary, which sampling does not hit)
+    assert np.all(fs.locate(P[~valid]) < 0)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 10_000), st.integers(1, 20))
+def test_adjacent_boxes_share_a_face(seed, n):
+    fs = free_space(random_world(seed, n), Robot())
+    for (i, j), area in zip(fs.edges, fs.areas, strict=True):
+        touch = np.isclose(fs.hi[i], fs.lo[j]) | np.isclose(fs.hi[j], fs.lo[i])
+        w = np.minimum(fs.hi[i], fs.hi[j]) - np.maximum(fs.lo[i], fs.lo[j])
+        assert touch.sum() >= 1 and np.sum(w > 0) == 2 and area > 0
+        assert np.isclose(area, np.prod(w[w > 0]))
+
+
+def wall_with_window(width: float) -> World:
+    """A wall across y = 5 with a square window `width` m wide centred at x = 5, z = 2."""
+    a, b = 5 - width / 2, 5 + width / 2
+    lo = np.array([[0, 4.9, 0], [b, 4.9, 0], [a, 4.9, 0], [a, 4.9, 2 + width / 2]])
+    hi = np.array([[a, 5.1, 4], [10, 5.1, 4], [b, 5.1, 2 - width / 2], [b, 5.1, 4]])
+    return World([0, 0, 0], [10, 10, 4], lo, hi, np.zeros((4, 3)))
+
+
+def test_window_connectivity_threshold_is_the_closed_form():
+    """A window w m wide admits the box (half extent h) grown by m exactly when 2 (h + m) < w."""
+    w = wall_with_window(0.7)
+    a, b = [5, 2, 2], [5, 8, 2]
+    h = 0.05  # the default robot's smallest half extent in x and its z half extent is 0.025
+    r = reachability(w, Robot(margin=0.25), a, b)
+    assert r.connected
+    r = reachability(w, Robot(margin=0.31), a, b)
+    # x is the binding axis: 2 (0.05 + m) = 0.7 at m = 0.30
+    assert not r.connected and abs(r.connecting_margin - (0.7 / 2 - h)) < 2e-4
+
+
+def test_plan_says_infeasible_without_running_a_planner():
+    w = load_world(MAPS / "window.txt")
+    res = plan(w, Robot(margin=0.35), time_limit=5.0)
+    assert res.status == "infeasible" and res.iterations == 0 and res.time < 1.0
+    assert "connect with a margin up to 0.299" in res.notes[0]
+    assert plan(w, Robot(margin=0.2), time_limit=1.0).status != "infeasible"
+
+
+def test_cli_reports_infeasible_with_exit_1(tmp_path):
+    def run(*a):
+        return subprocess.run([sys.executable, "-m", "quadplan.cli", *a], capture_output=True, text=True)
+
+    out = run("maps", "check", str(MAPS / "window.txt"), "--margin", "0.35", "--json")
+    assert out.returncode == 1, out.stderr
+    rep = json.loads(out.stdout)[0]
+    assert rep["connected"] is False and abs(rep["connecting_margin"] - 0.3) < 2e-4
+    out = run("maps", "check", str(MAPS / "window.txt"), "--json")
+    assert out.returncode == 0 and json.loads(out.stdout)[0]["connected"] is True
+    out = run("plan", str(MAPS / "window.txt"), "--margin", "0.35", "--out", str(tmp_path / "p"))
+    assert out.returncode == 1
+    assert json.loads((tmp_path / "p" / "plan.json").read_text())["status"] == "infeasible"
+
+
+def test_shipped_maps_are_connected_and_the_city_decomposes():
+    for name in ("map1.txt", "map2.txt", "map3.txt", "map4.txt", "forest.txt", "window.txt", "city.json"):
+        w = load_world(MAPS / name)
+        cq = check_query(w, Robot(), w.query)  # map2/map3 start on the boundary: the repaired points
+        r = reachability(w, Robot(), cq.start.position, cq.goal.position)
+        assert r.connected, name
+    assert free_space(load_world(MAPS / "city.json"), Robot()).n_boxes > 1000
