@@ -31,7 +31,8 @@ def test_every_planner_solves_map1_collision_free(name):
         assert res.tree_vertices is None and any("no tree" in n for n in res.notes)
     elif name != "AORRTC":  # AORRTC's getPlannerData returns an empty graph in OMPL 2.0.1
         assert len(res.tree_vertices) >= 2 and len(res.tree_edges) >= 1
-    assert res.edge_checks > 0
+    if name != "boxes":  # boxes checks no edge: its segments lie in free boxes by construction
+        assert res.edge_checks > 0
 
 
 @pytest.mark.parametrize("name", ASSIGNMENT)

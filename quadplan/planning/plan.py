@@ -9,7 +9,7 @@ from ..world.geometry import make_checker
 from ..world.model import Query, Robot, World
 from ..world.query import CheckedQuery, check_query
 from .ompl_plan import OBJECTIVES, SPACES, seed_ompl, solve_ompl
-from .registry import REPORT_RRTSTAR, PlannerSpec, parse_planner, planner_params
+from .registry import BOXES, REPORT_RRTSTAR, PlannerSpec, parse_planner, planner_params
 from .report_rrtstar import solve_report_rrtstar
 from .result import PlanResult, path_length
 from .simplify import shortcut
@@ -58,7 +58,8 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     reproducible when each runs in a fresh process (OMPL seeds once per process). Returns a PlanResult
     whose path (n, 3) m starts and ends at the original start/goal, escape segments included.
     """
-    if seed is not None and not isinstance(planner, PlannerSpec) and not str(planner).startswith(REPORT_RRTSTAR):
+    if seed is not None and not isinstance(planner, PlannerSpec) and \
+            not str(planner).startswith((REPORT_RRTSTAR, BOXES)):
         seed_ompl(seed)  # before anything touches OMPL's RNG (building a planner to read its defaults does)
     spec = parse_planner(planner)
     if space not in SPACES:
@@ -86,7 +87,14 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         from ..world.geometry import point_clearance
 
         point_clearance(*map(float, start), checker.F, checker.I)
-    if spec.name == REPORT_RRTSTAR:
+    if spec.name == BOXES:
+        if space != "r3":
+            raise ConfigError("boxes plans over r3 only (the decomposition is for the axis-aligned box)")
+        from ..world.freespace import free_space
+        from .boxes import solve_boxes
+
+        out = solve_boxes(free_space(world, robot), start, goal, settings, want_tree=tree)
+    elif spec.name == REPORT_RRTSTAR:
         if space != "r3":
             raise ConfigError("report-rrtstar plans over r3 only")
         out = solve_report_rrtstar(checker, start, goal, settings, time_limit=time_limit,

@@ -17,6 +17,8 @@ from ..errors import ConfigError
 OMPL_PLANNERS = ("RRT", "RRTConnect", "RRTstar", "InformedRRTstar", "SORRTstar", "AORRTC", "BITstar", "FMT",
                  "BFMT", "PRM", "PRMstar", "KPIECE1", "BKPIECE1", "LBKPIECE1")
 REPORT_RRTSTAR = "report-rrtstar"
+BOXES = "boxes"  # the exact free-space decomposition's shortest paths (boxes.py)
+BOXES_DEFAULTS = {"rounds": 3}
 # setters that are not tunable parameters, or have no effect in 2.0.1 (BIT* warns that they do nothing)
 _SKIP = {"ProblemDefinition", "Name", "ProjectionEvaluator", "DefaultConnectionStrategy", "IntermediateStates",
          "DelayRewiringUntilInitialSolution", "StrictQueueOrdering", "PlannerInputStates"}
@@ -53,7 +55,7 @@ class PlannerSpec:
 
 def planner_names() -> tuple[str, ...]:
     """Every registered planner name."""
-    return (*OMPL_PLANNERS, REPORT_RRTSTAR)
+    return (*OMPL_PLANNERS, REPORT_RRTSTAR, BOXES)
 
 
 @cache
@@ -61,6 +63,8 @@ def planner_params(name: str) -> dict[str, Param]:
     """The settable parameters of a planner with their defaults (read from OMPL's setters/getters)."""
     if name == REPORT_RRTSTAR:
         return {k: Param(k, k, float, v) for k, v in REPORT_DEFAULTS.items()}
+    if name == BOXES:
+        return {k: Param(k, k, int, v) for k, v in BOXES_DEFAULTS.items()}
     if name == "AORRTC":
         # 2.0.1: destroying an AORRTC that was never set up segfaults, so its one setter is listed by hand
         return {"range": Param("range", "setRange", float, 0.0)}
