@@ -2,7 +2,9 @@
 
 In the spirit of Marcucci et al., "Fast Path Planning Through Large Collections of Safe Boxes" (the
 fastpathplanning package): (1) a graph whose nodes are the faces shared by adjacent free boxes (plus start and
-goal), two nodes joined when they bound the same box, weighted by the distance between the faces' centres;
+goal), two nodes joined when they bound the same box, weighted by the distance between the faces' centres (the
+distance between the faces themselves, a lower bound, let Dijkstra wander through touching faces at no cost:
+12 % longer paths on maps/city.json);
 Dijkstra gives a sequence of boxes; (2) a small convex program (cvxpy + Clarabel) places one point on each
 shared face so that the polyline start -> faces -> goal is as short as possible, each segment inside one box
 (a box is convex, so the segment is free); (3) `rounds` times, the graph's weights become the lengths the
@@ -55,7 +57,7 @@ def _graph(fs: FreeSpace, start, goal, ia: int, ib: int, weights: dict | None):
     """Face graph: node k < m is face k; m is the start, m+1 the goal. Edge weights: centre distances, or the
     lengths of the last convex program where known (weights)."""
     flo, fhi = _faces(fs)
-    centres = np.vstack([(flo + fhi) / 2, start, goal])
+    nlo, nhi = np.vstack([flo, start, goal]), np.vstack([fhi, start, goal])
     m = len(flo)
     by_box: list[list[int]] = [[] for _ in range(fs.n_boxes)]
     for k, (i, j) in enumerate(fs.edges):
@@ -70,8 +72,9 @@ def _graph(fs: FreeSpace, start, goal, ia: int, ib: int, weights: dict | None):
             for y in nodes:
                 if x < y:
                     w = weights.get((x, y)) if weights else None
-                    if w is None:
-                        w = float(np.linalg.norm(centres[x] - centres[y]))
+                    if w is None:  # the distance between the faces' centres
+                        c = (nlo[x] + nhi[x] - nlo[y] - nhi[y]) / 2
+                        w = float(np.sqrt(c @ c))
                     adj[x].append((y, w))
                     adj[y].append((x, w))
                     box_of_pair[(x, y)] = b

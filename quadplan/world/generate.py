@@ -38,6 +38,32 @@ def narrow_window(robot: Robot = Robot(), slack: float = 0.1) -> World:
                  Query([1.0, 2.0, 1.0], [9.0, 8.0, 3.0]))
 
 
+def two_windows(robot: Robot = Robot(), slack: float = 0.05, seed: int = 11) -> World:
+    """A wall across the map with two windows, each only `slack` m wider (and taller) than the grown robot,
+    at seeded places (issue 14's narrow-passage test)."""
+    rng = np.random.default_rng(seed)
+    g = np.asarray(robot.half_extents) + robot.margin
+    w_y, w_z = 2 * g[1] + slack, 2 * g[2] + slack
+    x0, x1 = 4.9, 5.1
+    ys = sorted(rng.uniform(1.5, 8.5 - w_y, size=2) + [0.0, 0.0])
+    if ys[1] - ys[0] < w_y + 1.0:
+        ys[1] = min(ys[0] + w_y + 1.0, 9.5 - w_y)
+    zs = rng.uniform(1.0, 3.0 - w_z, size=2)
+    lo, hi = [], []
+    edges = [0.0]
+    for y0, z0 in zip(ys, zs, strict=True):  # wall pieces between and around the windows
+        lo.append([x0, edges[-1], 0.0])
+        hi.append([x1, y0, 4.0])
+        lo += [[x0, y0, 0.0], [x0, y0, z0 + w_z]]
+        hi += [[x1, y0 + w_y, z0], [x1, y0 + w_y, 4.0]]
+        edges.append(y0 + w_y)
+    lo.append([x0, edges[-1], 0.0])
+    hi.append([x1, 10.0, 4.0])
+    colors = np.tile([0.6, 0.6, 0.65], (len(lo), 1))
+    return World([0, 0, 0], [10, 10, 4], np.round(lo, 4), np.round(hi, 4), colors, "two-windows",
+                 Query([1.0, 2.0, 1.0], [9.0, 8.0, 3.0]))
+
+
 def city(n_side: int = 34, block: float = 7.0, street: float = 5.0, seed: int = 3) -> World:
     """A large city: n_side^2 buildings (>= 1000 by default) on a street grid, seeded heights 5-50 m."""
     rng = np.random.default_rng(seed)
