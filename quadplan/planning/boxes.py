@@ -5,7 +5,7 @@ fastpathplanning package): (1) a graph whose nodes are the faces shared by adjac
 goal), two nodes joined when they bound the same box, weighted by the distance between the faces' centres (the
 distance between the faces themselves, a lower bound, let Dijkstra wander through touching faces at no cost:
 12 % longer paths on maps/city.json);
-Dijkstra gives a sequence of boxes; (2) a small convex program (cvxpy + Clarabel) places one point on each
+Dijkstra gives a sequence of boxes; (2) a small convex program (an SOCP for Clarabel) places one point on each
 shared face so that the polyline start -> faces -> goal is as short as possible, each segment inside one box
 (a box is convex, so the segment is free); (3) `rounds` times, the graph's weights become the lengths the
 convex program found and (1)-(2) repeat while the path shortens. It is complete for the decomposition: it
@@ -82,23 +82,64 @@ def _graph(fs: FreeSpace, start, goal, ia: int, ib: int, weights: dict | None):
 
 
 def _place(start, goal, flo, fhi, nodes: list[int], m: int) -> tuple[np.ndarray, float]:
-    """Points on the faces along `nodes` (start and goal fixed) minimising the polyline's length."""
-    import cvxpy as cp
+    """Points on the faces along `nodes` (start and goal fixed) minimising the polyline's length: a small SOCP
+    (min sum t_j, ||p_{j+1} - p_j|| <= t_j, lo <= p <= hi) in Clarabel's own API (cvxpy's import alone would
+    take 50 x the solve)."""
+    import clarabel
+    import scipy.sparse as sp
 
     inner = [k for k in nodes if k < m]
     if not inner:
         P = np.vstack([start, goal])
         return P, float(np.linalg.norm(goal - start))
-    X = cp.Variable((len(inner), 3))
-    pts = cp.vstack([start[None, :], X, goal[None, :]])
-    cost = cp.sum(cp.norm(pts[1:] - pts[:-1], 2, axis=1))
+    k = len(inner)
     lo, hi = flo[inner], fhi[inner]
-    prob = cp.Problem(cp.Minimize(cost), [X >= lo, X <= hi])
-    prob.solve(solver="CLARABEL")
-    if X.value is None:  # cannot happen for a non-empty feasible box sequence; keep the face centres
-        P = np.vstack([start, (lo + hi) / 2, goal])
+    nx, nt = 3 * k, k + 1  # unknowns: the k points (x, y, z each), then one t per leg
+    rows, cols, vals, b = [], [], [], []
+    r = 0
+    # boxes: p <= hi, -p <= -lo
+    for sign, bound in ((1.0, hi), (-1.0, lo)):
+        rows += list(range(r, r + nx))
+        cols += list(range(nx))
+        vals += [sign] * nx
+        b += list(sign * bound.reshape(-1))
+        r += nx
+    n_box = r
+    # legs j = 0..k: (t_j, p_{j+1} - p_j) in the second-order cone; s = b - A x
+    ends = [None, *range(k), None]  # None: a fixed end (start or goal)
+    for j in range(k + 1):
+        rows.append(r)
+        cols.append(nx + j)
+        vals.append(-1.0)
+        b.append(0.0)
+        a_, c_ = ends[j], ends[j + 1]
+        for ax in range(3):
+            const = 0.0
+            if c_ is None:
+                const += goal[ax]
+            else:
+                rows.append(r + 1 + ax)
+                cols.append(3 * c_ + ax)
+                vals.append(-1.0)
+            if a_ is None:
+                const -= start[ax]
+            else:
+                rows.append(r + 1 + ax)
+                cols.append(3 * a_ + ax)
+                vals.append(1.0)
+            b.append(const)
+        r += 4
+    A = sp.csc_matrix((vals, (rows, cols)), shape=(r, nx + nt))
+    q = np.concatenate([np.zeros(nx), np.ones(nt)])
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    cones = [clarabel.NonnegativeConeT(n_box)] + [clarabel.SecondOrderConeT(4)] * (k + 1)
+    sol = clarabel.DefaultSolver(sp.csc_matrix((nx + nt, nx + nt)), q, A, np.array(b), cones, settings).solve()
+    if str(sol.status) not in ("Solved", "AlmostSolved"):  # cannot happen for a non-empty box sequence
+        X = (lo + hi) / 2
     else:  # clip to the faces: the solver's tolerance must not leave them
-        P = np.vstack([start, np.clip(X.value, lo, hi), goal])
+        X = np.clip(np.asarray(sol.x)[:nx].reshape(k, 3), lo, hi)
+    P = np.vstack([start, X, goal])
     return P, float(np.sum(np.linalg.norm(np.diff(P, axis=0), axis=1)))
 
 

@@ -76,8 +76,13 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     checker = make_checker(world, robot)
     start, goal = cq.start.position, cq.goal.position
     settings = {**{k: p.default for k, p in planner_params(spec.name).items()}, **spec.params}
+    decomposition_time = 0.0
     if space == "r3":  # exact for the axis-aligned box: no sampling planner can prove this
+        import time
+
+        t0 = time.perf_counter()
         infeasible = _infeasible(world, robot, cq, spec.name, settings, seed)
+        decomposition_time = time.perf_counter() - t0
         if infeasible is not None:
             return infeasible
     # load (or compile) the numba kernels now, so the planner's time budget is not spent on it
@@ -94,6 +99,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         from .boxes import solve_boxes
 
         out = solve_boxes(free_space(world, robot), start, goal, settings, want_tree=tree)
+        out["time"] += decomposition_time  # the decomposition is this planner's work (made by the check above)
     elif spec.name == REPORT_RRTSTAR:
         if space != "r3":
             raise ConfigError("report-rrtstar plans over r3 only")
