@@ -177,10 +177,6 @@ def _bfgs(run, T, sol, J0, S0, w, budget, rtol, t_floor, r):
             I = np.eye(len(z))
             H = (I - rho * np.outer(s_, y_)) @ H @ (I - rho * np.outer(y_, s_)) + rho * np.outer(s_, s_)
         rel = (hist[max(0, len(hist) - 3)] - ft) / max(abs(ft), 1e-300)  # decrease over the last 3 steps
-        import os
-        if os.environ.get("DBG"):
-            print(f"  bfgs f={f:.5f} -> {ft:.5f} alpha={alpha} S={Tt.sum():.2f} slack={st.slack.max():.2e} "
-                  f"|p|={np.abs(p).max():.3f}")
         z, f, g, sol, T = zt, ft, gt, st, Tt
         hist.append(f)
         if rel < rtol or np.max(np.abs(g)) < 1e-8:
