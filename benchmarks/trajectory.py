@@ -130,15 +130,16 @@ def dense_checks(res) -> tuple[float, float, float, float]:
 def allocation_table(iterations: int) -> None:
     from quadplan import Robot, load_world
     from quadplan.flight import fly
-    from quadplan.trajectory import TrajectorySettings, optimise, preset
+    from quadplan.trajectory import QPSettings, TrajectorySettings, optimise, preset
 
     vmax = amax = 2.0
     main_today = {"map1": 25.7, "map2": 22.5, "map3": 52.3, "map4": 43.0}  # issue 13's table, main at 3f71aae
     print("| map | L (m) | bound (s) | scaled (s) | report preset (s) | optimised (s) | min-time (s) |"
+          " decomposition corridor (s, cost / grown's) |"
           " TOPP-RA per-axis v,a (s) | TOPP-RA v,a / sqrt 3 (s) | optimised / bound | scaled / optimised |"
           " optimised / TOPP-RA per-axis | time > 0.8 v_max | max v, a at 10 kHz | corridor mm | continuity |"
           " re-solves | ms / re-solve | stage wall (s) |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|")
     flights = []
     for name in ("map1", "map2", "map3", "map4"):
         p = planned(name, iterations)
@@ -150,7 +151,8 @@ def allocation_table(iterations: int) -> None:
         for label, st in (("scaled", TrajectorySettings(time_allocation="scaled")),
                           ("report", TrajectorySettings(qp=preset("report"), time_allocation="scaled")),
                           ("optimised", TrajectorySettings()),
-                          ("min-time", TrajectorySettings(time_allocation="min-time"))):
+                          ("min-time", TrajectorySettings(time_allocation="min-time")),
+                          ("decomposition", TrajectorySettings(qp=QPSettings(corridor="decomposition")))):
             optimise(path, world, robot, st, **kw)  # warm: imports, compiled kernels
             t0 = time.perf_counter()
             res = optimise(path, world, robot, st, **kw)
@@ -161,7 +163,8 @@ def allocation_table(iterations: int) -> None:
         tp3 = toppra_duration(res.trajectory, vmax / np.sqrt(3), amax / np.sqrt(3))
         vm, am, viol, fast = dense_checks(res)
         print(f"| {name} | {L:.1f} | {bound:.1f} | {d['scaled']:.2f} | {d['report']:.2f} | {d['optimised']:.2f} |"
-              f" {d['min-time']:.2f} | {tp:.2f} | {tp3:.2f} | {d['optimised'] / bound:.3f} |"
+              f" {d['min-time']:.2f} | {d['decomposition']:.2f}, {runs['decomposition'][0].cost / res.cost:.2f} |"
+              f" {tp:.2f} | {tp3:.2f} | {d['optimised'] / bound:.3f} |"
               f" {d['scaled'] / d['optimised']:.2f} | {d['optimised'] / tp:.3f} | {100 * fast:.0f} % |"
               f" {vm:.4f}, {am:.4f} | {viol:.1e} | {res.continuity.max():.1e} | {res.resolves} |"
               f" {1e3 * res.allocation_time / max(res.resolves, 1):.1f} | {wall:.2f} |")

@@ -94,7 +94,9 @@ def add_traj_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--continuity", type=int, help="continuity order at interior waypoints (default 4)")
     p.add_argument("--solver", default=DEFAULT_SOLVER,
                    help=f"QP back end (default {DEFAULT_SOLVER}; see `quadplan solvers`)")
-    p.add_argument("--corridor", choices=["bernstein", "sampled", "none"], help="corridor constraint mode")
+    p.add_argument("--corridor", choices=["bernstein", "decomposition", "sampled", "none"],
+                   help="corridor: bernstein (boxes grown around each segment, default), decomposition (the exact "
+                        "free-space boxes the path passes through), sampled, none")
     p.add_argument("--waypoints", choices=["fixed", "free"], help="waypoints fixed or free inside the corridor")
     p.add_argument("--vmax", type=float, default=2.0, help="speed limit in m/s (default 2)")
     p.add_argument("--amax", type=float, default=2.0, help="acceleration limit in m/s^2 (default 2)")

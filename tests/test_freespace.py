@@ -136,3 +136,26 @@ def test_boxes_planner_on_window_and_city():
         mp = res.margin_part()
         assert all(chk.segment_valid(a, b) for a, b in zip(mp[:-1], mp[1:], strict=True))
     assert plan(load_world(MAPS / "window.txt"), Robot(margin=0.35), planner="boxes").status == "infeasible"
+
+
+def test_decomposition_corridor_is_free_and_holds_the_trajectory():
+    """corridor = 'decomposition': boxes taken from the free space, each free (brute force), the path's pieces
+    inside their boxes, and the optimised trajectory inside them at dense samples."""
+    from quadplan.trajectory import QPSettings, TrajectorySettings, optimise
+
+    w = load_world(MAPS / "map1.txt")
+    p = plan(w, Robot(), time_limit=0.5)
+    res = optimise(p.path, w, Robot(), TrajectorySettings(qp=QPSettings(corridor="decomposition")),
+                   head=len(p.start_escape) - 1, tail=len(p.goal_escape) - 1)
+    assert res.ok and not res.collides
+    cor = res.corridor
+    infl = Robot().inflation
+    hit = np.all((w.lo[None] - infl < cor.hi[:, None]) & (w.hi[None] + infl > cor.lo[:, None]), axis=2)
+    assert not hit.any()
+    wp = cor.waypoints
+    assert np.all(np.minimum(wp[:-1], wp[1:]) >= cor.lo - 1e-9) and np.all(np.maximum(wp[:-1], wp[1:]) <= cor.hi + 1e-9)
+    traj = res.trajectory
+    s = np.linspace(0, 1, 10_000)
+    for i in range(traj.n_segments):
+        P = traj.evaluate(traj.breaks[i] + s * traj.durations[i])
+        assert np.all(P >= cor.lo[i] - 1e-9) and np.all(P <= cor.hi[i] + 1e-9), i

@@ -197,3 +197,51 @@ def boundary_corridor(path: np.ndarray, checker: ExactChecker) -> Corridor:
     path = path[keep]
     n = len(path) - 1
     return Corridor(np.tile(checker.free_lo, (n, 1)), np.tile(checker.free_hi, (n, 1)), path)
+
+
+def _segment_interval(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Parameter intervals [t0, t1] of the segment a + t (b - a), t in [0, 1], inside each closed box (k,):
+    t0 > t1 where it misses the box (the slab method)."""
+    d = b - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta = (lo - a) / d
+        tb = (hi - a) / d
+    t_lo = np.where(d == 0, np.where((a >= lo) & (a <= hi), -np.inf, np.inf), np.minimum(ta, tb))
+    t_hi = np.where(d == 0, np.where((a >= lo) & (a <= hi), np.inf, -np.inf), np.maximum(ta, tb))
+    return np.maximum(t_lo.max(axis=1), 0.0), np.minimum(t_hi.min(axis=1), 1.0)
+
+
+def decomposition_corridor(path: np.ndarray, free_lo: np.ndarray, free_hi: np.ndarray,
+                           max_piece: float | None = 3.0) -> Corridor:
+    """Corridor boxes taken from the exact free-space decomposition (free_lo, free_hi (n, 3) m, see
+    quadplan.world.freespace): each segment of a valid path is covered, greedily, by the free boxes it passes
+    through (each next box is the one that carries the segment furthest), split where it changes box and into
+    pieces of at most max_piece m. The boxes are free by construction and usually far larger than boxes grown
+    around the segment; consecutive ones share at least the point where the piece changes box."""
+    path = np.asarray(path, float).reshape(-1, 3)
+    if len(path) < 2:
+        raise TrajectoryError("a corridor needs a path of at least 2 points")
+    pts, los, his = [path[0]], [], []
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        if np.all(a == b):
+            continue
+        t0, t1 = _segment_interval(a, b, free_lo, free_hi)
+        t = 0.0
+        while t < 1.0 - 1e-12:
+            cand = np.flatnonzero((t0 <= t + 1e-12) & (t1 > t + 1e-12))
+            if len(cand) == 0:
+                raise TrajectoryError(f"path segment {a.round(3).tolist()} -> {b.round(3).tolist()} leaves the free "
+                                      "space; plan it with the same robot and margin")
+            k = int(cand[np.argmax(t1[cand])])
+            t_next = min(1.0, float(t1[k]))
+            seg = (t_next - t) * np.linalg.norm(b - a)
+            n = max(1, int(np.ceil(seg / max_piece))) if max_piece else 1
+            for j in range(1, n + 1):
+                pts.append(a + (b - a) * (t + (t_next - t) * j / n) if not (j == n and t_next >= 1.0) else b)
+                los.append(free_lo[k])
+                his.append(free_hi[k])
+            t = t_next
+    wp = np.array(pts)
+    orig = {tuple(p) for p in path}
+    ins = np.array([tuple(p) not in orig for p in wp])
+    return Corridor(np.array(los), np.array(his), wp, ins)

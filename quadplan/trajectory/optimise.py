@@ -12,7 +12,7 @@ from ..world.geometry import ExactChecker, make_checker
 from ..world.model import Robot, World
 from .allocation import ALLOCATIONS, DEFAULT_TIME_WEIGHT, Allocation, optimise_durations
 from .bernstein import difference_matrix, gram
-from .corridor import Corridor, boundary_corridor, build_corridor
+from .corridor import Corridor, boundary_corridor, build_corridor, decomposition_corridor
 from .polynomial import Trajectory
 from .qp import QPSettings, qp_numbers
 from .quintic import quintic_trajectory
@@ -138,7 +138,9 @@ def corridor_for_path(path: np.ndarray, world: World, robot: Robot, head: int = 
     """Corridor for a path whose first `head` and last `tail` segments are escape legs (bare robot).
 
     mode 'none' (no corridor, the report's formulation): one piece per path segment, its 'box' the free
-    bounds. Returns the corridor and a boolean mask (N,) of relaxed (bare) pieces.
+    bounds; 'decomposition': the free boxes of the exact decomposition the path passes through (the escape
+    legs keep grown boxes for the bare robot). Returns the corridor and a boolean mask (N,) of relaxed (bare)
+    pieces.
     """
     path = np.asarray(path, float).reshape(-1, 3)
     if len(path) < 2:
@@ -152,7 +154,12 @@ def corridor_for_path(path: np.ndarray, world: World, robot: Robot, head: int = 
             continue
         if mode == "none":
             c = boundary_corridor(path[a: b + 1], chk)
-        else:
+        elif mode == "decomposition" and chk is full:
+            from ..world.freespace import free_space
+
+            fs = free_space(world, robot)
+            c = decomposition_corridor(path[a: b + 1], fs.lo, fs.hi, max_piece=max_piece)
+        else:  # grown boxes (and always for the bare robot's escape legs, which the decomposition does not see)
             c = build_corridor(path[a: b + 1], chk, max_grow=grow, max_piece=max_piece)
         parts.append(c)
         mask += [chk is bare] * c.n_boxes

@@ -36,7 +36,8 @@ from ..errors import ConfigError
 from .bernstein import basis, cost_factor, derivative_at_ends, difference_matrix, falling
 
 DERIVATIVES = {"velocity": 1, "acceleration": 2, "jerk": 3, "snap": 4, "crackle": 5}
-CORRIDOR_MODES = ("bernstein", "sampled", "none")
+CORRIDOR_MODES = ("bernstein", "decomposition", "sampled", "none")  # decomposition: Bernstein containment in
+# the exact free-space decomposition's boxes (corridor.py) instead of boxes grown around each segment
 WAYPOINT_MODES = ("fixed", "free")
 LIMIT_MODES = ("norm", "axis")
 
@@ -248,7 +249,7 @@ def build_structure(settings: QPSettings, n_pieces: int, *, with_inequalities: b
 
     blocks, in_kind, in_ref = [], [], []
     if with_inequalities:
-        if s.corridor == "bernstein":
+        if s.corridor in ("bernstein", "decomposition"):
             blocks.append(sp.identity(nx, format="csr"))
             in_kind += [0] * nx
             in_ref += list(np.repeat(np.arange(N), m))
