@@ -12,7 +12,7 @@ from .trajectory.solvers import DEFAULT_SOLVER
 
 def add_plan_options(p: argparse.ArgumentParser) -> None:
     """Options of the planning stage (shared by plan, traj, fly and run)."""
-    from .cli import add_world_options
+    from .cli_args import add_world_options
 
     add_world_options(p)
     p.add_argument("--planner", default="RRTstar", help="NAME or NAME:key=value,... (see `quadplan planners`)")
@@ -29,7 +29,7 @@ def add_plan_options(p: argparse.ArgumentParser) -> None:
 
 def load_stage_inputs(args):
     """World, robot and query from the common options."""
-    from .cli import query_from_args, robot_from_args
+    from .cli_args import query_from_args, robot_from_args
     from .world import load_world
 
     world = load_world(args.map, clip=args.clip)
@@ -278,7 +278,7 @@ def scenario_from_args(args):
 
     if str(args.map).endswith(".toml"):
         return load_scenario(args.map)
-    from .cli import _vec3, robot_from_args
+    from .cli_args import _vec3, robot_from_args
 
     if (args.start is None) != (args.goal is None):
         raise ConfigError("give both --start and --goal, or neither (then the map's own are used)")
@@ -357,7 +357,7 @@ def _cmd_demo(args) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from .cli import MAPS_DIR
+    from .cli_args import MAPS_DIR
     from .pipeline import Scenario, run
 
     console = Console(quiet=args.quiet)

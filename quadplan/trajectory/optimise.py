@@ -203,6 +203,13 @@ def _split(corridor: Corridor, relaxed: np.ndarray, T: np.ndarray):
             np.repeat(relaxed, 2), np.repeat(T / 2, 2))
 
 
+def corridor_numbers(st, corridor: Corridor, T: np.ndarray, world: World, robot: Robot, cost_scale=None):
+    """The QP numbers of one corridor for durations T (s): its waypoints and boxes, the world's free bounds."""
+    infl = robot.inflation
+    return qp_numbers(st, T, corridor.waypoints, corridor.lo, corridor.hi, world.bounds_lo + infl,
+                      world.bounds_hi - infl, cost_scale)
+
+
 def _solve(corridor, relaxed, T, settings: TrajectorySettings, world, robot, cache, cost_scale=None):
     """One solve at fixed durations T with settings.solver. Returns (trajectory or None, status, iterations,
     solve time, modelling time, duality gap). cost_scale: the expected cost (SI), if known, so that the back
@@ -212,12 +219,11 @@ def _solve(corridor, relaxed, T, settings: TrajectorySettings, world, robot, cac
         t0 = time.perf_counter()
         traj = quintic_trajectory(corridor.waypoints, T)
         return traj, "optimal", 0, time.perf_counter() - t0, 0.0, float("nan")
-    free_lo, free_hi = world.bounds_lo + robot.inflation, world.bounds_hi - robot.inflation
     # kkt is the classic unconstrained optimum through *every* waypoint: with no corridor to hold them, free
     # inserted joints would leave the problem (near) singular, so it fixes them all
     free = (False,) * (corridor.n_boxes - 1) if settings.solver == "kkt" else corridor.free_joints
     st = cache.structure(qs, corridor.n_boxes, with_inequalities=settings.solver != "kkt", free_joints=free)
-    num = qp_numbers(st, T, corridor.waypoints, corridor.lo, corridor.hi, free_lo, free_hi, cost_scale)
+    num = corridor_numbers(st, corridor, T, world, robot, cost_scale)
     out = solve_qp(settings.solver, st, num, cache, settings.solver_time)
     if out.X is None:
         return None, out.status, out.iterations, out.solve_time, out.model_time, out.gap
@@ -331,10 +337,9 @@ def _allocate(corridor, relaxed, T0, settings: TrajectorySettings, world, robot,
 
     qs = replace(settings.qp, vmax=settings.vmax, amax=settings.amax)
     st = cache.structure(qs, corridor.n_boxes, free_joints=corridor.free_joints)
-    free_lo, free_hi = world.bounds_lo + robot.inflation, world.bounds_hi - robot.inflation
 
     def numbers(st, T, cost_scale=None):
-        return qp_numbers(st, T, corridor.waypoints, corridor.lo, corridor.hi, free_lo, free_hi, cost_scale)
+        return corridor_numbers(st, corridor, T, world, robot, cost_scale)
 
     # J0, the scale of the cost: the corridor-only optimum at the start durations
     st0 = cache.structure(replace(qs, vmax=None, amax=None), corridor.n_boxes, free_joints=corridor.free_joints)
@@ -425,8 +430,7 @@ def _solve_optimised(corridor, relaxed, T0, settings: TrajectorySettings, world,
         # the allocation's own last answer: its control points with the durations scaled by (1 + slack)
         # (1 + backoff) meet every constraint (corridor and continuity unchanged, limits strictly)
         st = cache.structure(final.qp, corridor.n_boxes, free_joints=corridor.free_joints)
-        free_lo, free_hi = world.bounds_lo + robot.inflation, world.bounds_hi - robot.inflation
-        num = qp_numbers(st, T, corridor.waypoints, corridor.lo, corridor.hi, free_lo, free_hi)
+        num = corridor_numbers(st, corridor, T, world, robot)
         X = polish_equalities(st, num, alloc.solution.X)
         traj = Trajectory(T, X.reshape(corridor.n_boxes, qs.degree + 1, 3), "bernstein", num.piece_origin)
         status, iters, gap = "optimal_inaccurate", alloc.solution.iterations, alloc.solution.gap
