@@ -7,14 +7,14 @@ quadplan.viz. Shapes are (n, 3) arrays in metres and seconds, z up.
 
 __version__ = "0.1.0"
 
-from .errors import QuadplanError
-from .flight import FlightResult, FlightSettings, fly
-from .pipeline import RunResult, Scenario, load_scenario, run
-from .planning import PlannerSpec, PlanResult, plan
-from .trajectory import QPSettings, Trajectory, TrajectoryResult, TrajectorySettings, optimise
-from .world import Query, Robot, World, check_query, load_world, save_world
+import lazy_loader
 
-__all__ = ["FlightResult", "FlightSettings", "PlanResult", "PlannerSpec", "QPSettings", "QuadplanError", "Query",
-           "Robot", "RunResult", "Scenario", "Trajectory", "TrajectoryResult", "TrajectorySettings", "World",
-           "__version__", "check_query", "fly", "load_scenario", "load_world", "optimise", "plan", "run",
-           "save_world"]
+# names resolve on first use (PEP 562), so importing the package costs nothing until a stage runs
+__getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
+    'errors': ['QuadplanError'],
+    'flight': ['FlightResult', 'FlightSettings', 'fly'],
+    'pipeline': ['RunResult', 'Scenario', 'load_scenario', 'run'],
+    'planning': ['PlanResult', 'PlannerSpec', 'plan'],
+    'trajectory': ['QPSettings', 'Trajectory', 'TrajectoryResult', 'TrajectorySettings', 'optimise'],
+    'world': ['Query', 'Robot', 'World', 'check_query', 'load_world', 'save_world'],
+})

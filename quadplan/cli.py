@@ -121,6 +121,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("quadplan: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `quadplan planners | head`: the reader left; stop quietly (Python's recipe)
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":

@@ -68,7 +68,7 @@ def test_figures_have_expected_axes():
     assert ax.get_xlabel() == "x (m)" and ax.get_zlabel() == "z (m)"
     assert any("simplified path" in t.get_text() for t in ax.get_legend().get_texts())
     fig2 = plot_profiles(res.trajectory)
-    assert [a.get_ylabel() for a in fig2.axes] == ["speed (m/s)", "acceleration (m/s$^2$)", "jerk (m/s$^3$)"]
+    assert [a.get_ylabel() for a in fig2.axes] == ["speed (m/s)", "acceleration (m/s²)", "jerk (m/s³)"]
     limit_lines = [ln for ln in fig2.axes[0].get_lines() if ln.get_linestyle() == "--"]
     assert limit_lines and np.allclose(limit_lines[0].get_ydata(), 2.0)
     fig3 = plot_tracking(res.flight)

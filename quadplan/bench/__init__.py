@@ -1,7 +1,10 @@
 """Benchmark harness: sweep configs, isolated runs, local and Dask executors, the SQLite store, reports."""
 
-from .config import RunSpec, SweepConfig, TrajVariant, load_sweep
-from .store import connect, done_keys, write_run
-from .worker import execute
+import lazy_loader
 
-__all__ = ["RunSpec", "SweepConfig", "TrajVariant", "connect", "done_keys", "execute", "load_sweep", "write_run"]
+# names resolve on first use (PEP 562), so importing the package costs nothing until a stage runs
+__getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
+    'config': ['RunSpec', 'SweepConfig', 'TrajVariant', 'load_sweep'],
+    'store': ['connect', 'done_keys', 'write_run'],
+    'worker': ['execute'],
+})

@@ -1,5 +1,6 @@
-"""Executors: a local pool (threads that each wait on one isolated child interpreter) and Dask distributed.
-Both call worker.execute, so they produce the same rows."""
+"""Executors: a local pool (threads that each hand one run at a time to a warm zygote, worker.py) and Dask
+distributed (each Dask worker process hosts a zygote through a worker plugin). Both go through
+WorkerPool.execute, so they produce the same rows."""
 
 from __future__ import annotations
 
@@ -7,23 +8,39 @@ from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor, as_completed
 
 from .config import RunSpec
-from .worker import execute
+from .worker import WorkerPool, isolation_mode
 
 
-def run_local(specs: list[RunSpec], workers: int, on_result: Callable[[RunSpec, dict], None]) -> None:
-    """Run specs `workers` at a time, each in its own child process; on_result is called in this thread."""
+def run_local(specs: list[RunSpec], workers: int, on_result: Callable[[RunSpec, dict], None],
+              mode: str | None = None) -> str:
+    """Run specs `workers` at a time, each isolated; on_result is called in this thread. Returns the mode."""
     by_key = {s.key: s for s in specs}
-    with ThreadPoolExecutor(max_workers=max(1, workers)) as ex:
-        futures = [ex.submit(execute, s) for s in specs]
-        for f in as_completed(futures):
-            out = f.result()
-            on_result(by_key[out["key"]], out)
+    with WorkerPool(workers, mode) as pool, ThreadPoolExecutor(max_workers=max(1, workers)) as ex:
+        futures = [ex.submit(pool.execute, s) for s in specs]
+        try:
+            for f in as_completed(futures):
+                out = f.result()
+                on_result(by_key[out["key"]], out)
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+        return pool.mode
 
 
-def run_dask(specs: list[RunSpec], scheduler: str, workers: int, on_result: Callable[[RunSpec, dict], None]
-             ) -> None:
+def _execute_on_dask_worker(spec: RunSpec) -> dict:
+    from dask.distributed import get_worker
+
+    from .dask_plugin import ZygotePlugin
+
+    return get_worker().plugins[ZygotePlugin.name].pool.execute(spec)
+
+
+def run_dask(specs: list[RunSpec], scheduler: str, workers: int, on_result: Callable[[RunSpec, dict], None],
+             mode: str | None = None) -> str:
     """Run specs on Dask: scheduler 'local' starts a LocalCluster on loopback with `workers` processes, else
-    the address of a running scheduler (tcp://HOST:PORT, e.g. one started by dask-jobqueue on Slurm)."""
+    the address of a running scheduler (tcp://HOST:PORT, e.g. one started by dask-jobqueue on Slurm). Every
+    Dask worker hosts a warm zygote (ZygotePlugin). Returns the isolation mode."""
     from dask.distributed import Client, LocalCluster
     from dask.distributed import as_completed as dask_completed
 
@@ -34,9 +51,13 @@ def run_dask(specs: list[RunSpec], scheduler: str, workers: int, on_result: Call
         client = Client(cluster)
     else:
         client = Client(scheduler)
+    from .dask_plugin import ZygotePlugin
+
     by_key = {s.key: s for s in specs}
+    plugin = ZygotePlugin(mode)
     try:
-        futures = client.map(execute, specs, pure=False)
+        client.register_plugin(plugin, name=ZygotePlugin.name)
+        futures = client.map(_execute_on_dask_worker, specs, pure=False)
         for f in dask_completed(futures):
             out = f.result()
             on_result(by_key[out["key"]], out)
@@ -44,6 +65,7 @@ def run_dask(specs: list[RunSpec], scheduler: str, workers: int, on_result: Call
         client.close()
         if cluster is not None:
             cluster.close()
+    return isolation_mode(mode)
 
 
 def pending(specs: Iterable[RunSpec], done: set[str]) -> list[RunSpec]:

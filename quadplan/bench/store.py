@@ -138,8 +138,10 @@ def write_run(conn: sqlite3.Connection, sweep: str, spec, outcome: dict) -> int:
             plan = res["plan"]
             pid = _planner(conn, spec.planner, plan.get("settings"))
         values = {n: plan.get(n) for n, _ in RUN_ATTRIBUTES}
-        values.update(time=plan.get("time", outcome.get("wall")), query=spec.query_index, seed=spec.seed,
-                      run_index=spec.run_index, wall_time=outcome.get("wall"))
+        # a crash or timeout has no planning time (the run's wall time is in wall_time); memory is the run's
+        # peak resident set (MB) where the isolation measures it
+        values.update(time=plan.get("time"), query=spec.query_index, seed=spec.seed, run_index=spec.run_index,
+                      wall_time=outcome.get("wall"), memory=outcome.get("memory_mb"))
         cols = ", ".join(n for n, _ in RUN_ATTRIBUTES)
         marks = ", ".join("?" for _ in RUN_ATTRIBUTES)
         runid = conn.execute(f"INSERT INTO runs (experimentid, plannerid, {cols}) VALUES (?, ?, {marks})",

@@ -10,6 +10,7 @@ from ..errors import ConfigError
 from .config import load_sweep
 from .executors import pending, run_dask, run_local
 from .store import connect, done_keys, write_run
+from .worker import isolation_mode
 
 
 def bench(config: str | Path, db: str | Path, *, workers: int | None = None, scheduler: str | None = None,
@@ -55,10 +56,14 @@ def bench(config: str | Path, db: str | Path, *, workers: int | None = None, sch
                 counts["failed"] += 1
             progress.update(task, advance=1, failures=counts["failed"])
 
+        mode = isolation_mode()
+        if mode == "spawn":
+            console.print("note: os.fork is unavailable here (or QUADPLAN_NO_ZYGOTE is set): every run starts "
+                          "a fresh interpreter (~1 s of start-up per run)")
         if scheduler:
-            run_dask(todo, scheduler, workers, on_result)
+            counts["isolation"] = run_dask(todo, scheduler, workers, on_result)
         else:
-            run_local(todo, workers, on_result)
+            counts["isolation"] = run_local(todo, workers, on_result)
     conn.close()
     counts["seconds"] = time.perf_counter() - t0
     return counts

@@ -1,11 +1,10 @@
 """Flight: vehicle presets and RK4 dynamics, px4-pid and se3 controllers, closed-loop simulation, metrics."""
 
-from ._cache import drop_stale
+import lazy_loader
 
-drop_stale()
-
-from .controllers import CONTROLLERS, Gains, load_gains  # noqa: E402
-from .simulate import FlightResult, FlightSettings, fly  # noqa: E402
-from .vehicle import Vehicle, load_vehicle  # noqa: E402
-
-__all__ = ["CONTROLLERS", "FlightResult", "FlightSettings", "Gains", "Vehicle", "fly", "load_gains", "load_vehicle"]
+# names resolve on first use (PEP 562), so importing the package costs nothing until a stage runs
+__getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
+    'controllers': ['CONTROLLERS', 'Gains', 'load_gains'],
+    'simulate': ['FlightResult', 'FlightSettings', 'fly'],
+    'vehicle': ['Vehicle', 'load_vehicle'],
+})

@@ -19,9 +19,12 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+from .._kernel_cache import register as _register_kernel_cache
 from ..errors import FlightError
 from .dynamics import MIX, quat_to_rot
 from .vehicle import P_A, P_FMAX, P_G, P_J, P_KM, P_MASS, P_QUAD, P_WMAX, _read_toml, preset_path
+
+_register_kernel_cache()  # compiled kernels go to the user cache, keyed by content (see _kernel_cache)
 
 CONTROLLERS = ("px4-pid", "se3")
 DEFAULT_GAINS = {("px4-pid", "tello"): "tello-gains", ("px4-pid", "course-starter"): "report-gains",

@@ -14,7 +14,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .._kernel_cache import register as _register_kernel_cache
 from .vehicle import P_A, P_DRAG, P_FMAX, P_G, P_J, P_JR, P_K, P_KM, P_MASS, P_QUAD, P_TAU, P_WMAX
+
+_register_kernel_cache()  # compiled kernels go to the user cache, keyed by content (see _kernel_cache)
 
 RX = np.array([-1.0, 1.0, -1.0, 1.0])
 RY = np.array([-1.0, 1.0, 1.0, -1.0])

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+from .._kernel_cache import register as _register_kernel_cache
 from ..errors import FlightError
 from ..trajectory.polynomial import Trajectory
 from ..world.model import Robot, World
@@ -32,6 +33,8 @@ from .controllers import (
 )
 from .dynamics import NX, hover_state, rk4_step, scratch
 from .vehicle import Vehicle, load_vehicle
+
+_register_kernel_cache()  # compiled kernels go to the user cache, keyed by content (see _kernel_cache)
 
 STATUS = {0: "goal reached", 1: "timeout", 2: "diverged"}
 
@@ -184,20 +187,24 @@ def flight_metrics(res: FlightResult, n_traj: int, dt: float, veh: Vehicle, worl
         "flight_time": float(res.t[-1]), "saturation_time": float(res.saturated.sum() * dt),
         "sim_speed": float(res.t[-1] / max(res.wall_time, 1e-9)),
     }
-    from .dynamics import rotor_thrust
-
-    P = veh.packed()
-    thrust = np.array([[rotor_thrust(r, P) for r in row] for row in res.states[::10, 13:]]).sum(axis=1)
-    out["control_effort"] = float(np.sum((thrust - veh.mass * 9.81) ** 2) * dt * 10)
+    thrust = veh.rotor_thrusts(res.states[:, 13:]).sum(axis=1)
+    out["control_effort"] = float(np.sum((thrust - veh.mass * 9.81) ** 2) * dt)
     if world is not None:
         out.update(collision_metrics(res.states, world, robot))
     return out
 
 
-def collision_metrics(states: np.ndarray, world: World, robot: Robot, clearance_every: int = 10) -> dict:
-    """Exact collision of the bare robot box (at its attitude) at every step, and the minimum clearance."""
+def collision_metrics(states: np.ndarray, world: World, robot: Robot) -> dict:
+    """Exact collision of the bare robot box (at its attitude) at every step, and its exact minimum clearance.
+
+    Each step's distance d_i (signed, python-fcl) is bracketed by compiled box distances: the robot box lies in
+    its axis-aligned bounding box (half size |R| h), so d_i >= L_i = distance of that box; it contains the
+    ball of radius min(h) about its centre, so d_i <= distance of the centre - min(h). Only steps whose L_i
+    is below the best exact distance found so far are given to FCL, in increasing L_i, stopping at the first
+    L_i above it (branch and bound: the minimum is FCL's, the work a few dozen queries); every step with
+    L_i <= 0 is checked for collision."""
     from ..world.fcl_scene import FclScene
-    from ..world.geometry import make_checker
+    from ..world.geometry import box_distances
 
     q = states[:, 6:10]
     w, x, y, z = q.T
@@ -206,19 +213,44 @@ def collision_metrics(states: np.ndarray, world: World, robot: Robot, clearance_
                   np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)
     h = np.asarray(robot.half_extents)
     reach = np.abs(R) @ h  # (n, 3): half size of each step's axis-aligned bounding box
-    big = make_checker(world, Robot(tuple(reach.max(axis=0)), 0.0), bounds_shrink=0.0)
-    flagged = np.flatnonzero(~big.points_valid(states[:, :3]))
+    P = np.ascontiguousarray(states[:, :3])
+    lower = box_distances(P, np.ascontiguousarray(reach), world.lo, world.hi)
+    upper = box_distances(P, np.zeros_like(P), world.lo, world.hi) - h.min()
     scene = FclScene(world, Robot(robot.half_extents, 0.0))
+    exact = {}
+
+    def d(i: int) -> float:
+        if i not in exact:
+            exact[i] = scene.clearance(states[i, :3], q[i])
+        return exact[i]
+
+    collided_steps = [int(i) for i in np.flatnonzero(lower <= 0.0) if d(int(i)) <= 0.0]
+    clear = min(upper.min(initial=math.inf), min(exact.values(), default=math.inf))
+    for i in np.argsort(lower, kind="stable"):
+        if lower[i] >= clear:
+            break
+        clear = min(clear, d(int(i)))
     # leaving the map: the robot's centre further outside the bounds than its own half size (so the whole box
     # is out). map2's and map3's start and goal lie on the boundary: their box sticks half out by design and
     # tracking error there takes the centre a few cm outside, which is reported as bounds_excursion.
-    out_by = np.maximum(world.bounds_lo - states[:, :3], states[:, :3] - world.bounds_hi).max(axis=1)
     out_axes = np.maximum(world.bounds_lo - states[:, :3], states[:, :3] - world.bounds_hi)
     inb = ~np.any(out_axes > h[None, :], axis=1)
-    collided_steps = [int(i) for i in flagged if scene.clearance(states[i, :3], q[i]) <= 0.0]
-    idx = np.unique(np.concatenate([np.arange(0, len(states), clearance_every), flagged]).astype(int))
-    clear = min((scene.clearance(states[i, :3], q[i]) for i in idx), default=math.inf)
     first = min(collided_steps) if collided_steps else None
     return {"collided": bool(collided_steps or not np.all(inb)), "left_bounds": bool(not np.all(inb)),
-            "bounds_excursion": float(max(out_by.max(), 0.0)),
-            "first_collision_step": first, "min_clearance": float(clear)}
+            "bounds_excursion": float(max(out_axes.max(axis=1).max(), 0.0)),
+            "first_collision_step": first, "min_clearance": float(clear), "clearance_queries": len(exact)}
+
+
+def warm_kernels() -> None:
+    """Load (or compile, once per machine) every flight kernel for the types a flight passes: both controllers,
+    the collision metrics' box distances. The warm zygote calls this; a normal fly() needs no warming."""
+    from ..world.geometry import box_distances
+
+    veh = load_vehicle("tello")
+    P = veh.packed()
+    x0 = hover_state(veh, np.zeros(3))
+    ref = np.zeros((2, 9))
+    for ctl, name in ((0, "px4-pid"), (1, "se3")):
+        g = load_gains(DEFAULT_GAINS[(name, veh.name)], name)
+        _run(x0, ref, P, g.array, ctl, 1e-3, 1, 1, 2, ref[1, :3], 0.0, 0.0, 0.0, 1e9, 1e9)
+    box_distances(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), np.ones((1, 3)))

@@ -56,6 +56,12 @@ class Vehicle:
         u = self.hover_command
         return self.rotor_speed_max * math.sqrt(u) if self.thrust_model == "quadratic" else u
 
+    def rotor_thrusts(self, rotor_states: np.ndarray) -> np.ndarray:
+        """Thrust (N) of rotor states (any shape): kf w^2 (quadratic, w rad/s) or kf u (linear, u 0..1), as
+        dynamics.rotor_thrust."""
+        r = np.asarray(rotor_states, float)
+        return self.kf * r * r if self.thrust_model == "quadratic" else self.kf * r
+
     def packed(self) -> np.ndarray:
         """The parameter array the compiled dynamics read."""
         a = self.arm / math.sqrt(2.0)

@@ -1,9 +1,11 @@
 """Planning: OMPL planners over r3/se3 with exact validity, the report's RRT*, path shortcutting."""
 
-from .plan import plan
-from .registry import PlannerSpec, describe_planners, parse_planner, planner_names, planner_params
-from .result import STATUS_CODES, PlanResult, path_length
-from .simplify import shortcut
+import lazy_loader
 
-__all__ = ["STATUS_CODES", "PlanResult", "PlannerSpec", "describe_planners", "parse_planner", "path_length",
-           "plan", "planner_names", "planner_params", "shortcut"]
+# names resolve on first use (PEP 562), so importing the package costs nothing until a stage runs
+__getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
+    'plan': ['plan'],
+    'registry': ['PlannerSpec', 'describe_planners', 'parse_planner', 'planner_names', 'planner_params'],
+    'result': ['PlanResult', 'STATUS_CODES', 'path_length'],
+    'simplify': ['shortcut'],
+})

@@ -24,6 +24,7 @@ from .registry import PlannerSpec, planner_params
 SPACES = ("r3", "se3")
 OBJECTIVES = ("length", "length+clearance")
 THREADED = ("PRM", "PRMstar")
+SIMPLIFY_RESERVE = 0.05  # s of a time limit kept for OMPL's path simplifier (at most 10 % of the limit)
 NO_TREE = ("BITstar",)
 
 
@@ -146,9 +147,14 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
                time_limit: float | None, iterations: int | None, seed: int | None, space: str = "r3",
                objective: str = "length", clearance_weight: float = 0.5, goal_tolerance: float = 0.0,
                want_tree: bool = False, simplify: bool = True, log_level: str = "warn",
-               always_valid: bool = False) -> dict:
+               always_valid: bool = False, deadline: float | None = None) -> dict:
     """The OMPL run itself (see solve_ompl). always_valid: every state and motion is valid (a benchmark
-    baseline measuring the planner alone, with the same Python call overhead)."""
+    baseline measuring the planner alone, with the same Python call overhead).
+
+    deadline (time.perf_counter() s): when the time limit ends, counted from the caller's start (plan() starts
+    it before checking the query and building the checker), default now + time_limit. The solve stops
+    SIMPLIFY_RESERVE before it, and OMPL's simplifier gets what is left (a time-bounded simplify, not
+    simplifyMax), so the whole planning stage ends within a few ms of the limit."""
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
@@ -216,7 +222,10 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
     history: list[tuple[float, float]] = []
     state = {"it": 0, "best": math.inf}
     t0 = time.perf_counter()
-    limit_t = math.inf if time_limit is None else float(time_limit)
+    if time_limit is not None and deadline is None:
+        deadline = t0 + float(time_limit)
+    reserve = 0.0 if time_limit is None or not simplify else min(SIMPLIFY_RESERVE, 0.1 * float(time_limit))
+    limit_t = math.inf if time_limit is None else max(deadline - reserve - t0, 0.0)
     limit_i = math.inf if iterations is None else int(iterations)
 
     def done() -> bool:
@@ -235,7 +244,7 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
         if time_limit is None:
             raise PlanningError(f"{spec.name} grows its roadmap in a second thread and only takes a time "
                                 "limit; give --time")
-        ptc = ob.timedPlannerTerminationCondition(float(time_limit))
+        ptc = ob.timedPlannerTerminationCondition(max(limit_t, 1e-3))
     else:
         ptc = ob.PlannerTerminationCondition(done)
     try:
@@ -259,7 +268,10 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
         if simplify:
             ts = time.perf_counter()
             ps = og.PathSimplifier(si)
-            ps.simplifyMax(path)
+            if deadline is None:  # an iteration budget only: simplify until nothing improves
+                ps.simplifyMax(path)
+            else:  # what is left of the time limit, at least the reserve's share
+                ps.simplify(path, max(deadline - ts, 1e-3), False)
             simplified, _ = _path_array(path, space)
             simplify_time = time.perf_counter() - ts
         else:

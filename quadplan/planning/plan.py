@@ -58,6 +58,8 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     reproducible when each runs in a fresh process (OMPL seeds once per process). Returns a PlanResult
     whose path (n, 3) m starts and ends at the original start/goal, escape segments included.
     """
+    import time
+
     if seed is not None and not isinstance(planner, PlannerSpec) and \
             not str(planner).startswith((REPORT_RRTSTAR, BOXES)):
         seed_ompl(seed)  # before anything touches OMPL's RNG (building a planner to read its defaults does)
@@ -78,8 +80,6 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     settings = {**{k: p.default for k, p in planner_params(spec.name).items()}, **spec.params}
     decomposition_time = 0.0
     if space == "r3":  # exact for the axis-aligned box: no sampling planner can prove this
-        import time
-
         t0 = time.perf_counter()
         infeasible = _infeasible(world, robot, cq, spec.name, settings, seed)
         decomposition_time = time.perf_counter() - t0
@@ -92,6 +92,9 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         from ..world.geometry import point_clearance
 
         point_clearance(*map(float, start), checker.F, checker.I)
+    # the time limit counts from here: the planner's set-up, solve and simplification (not the exact
+    # infeasibility check above, reported as its own time, nor loading the compiled kernels once per process)
+    t_begin = time.perf_counter()
     if spec.name == BOXES:
         if space != "r3":
             raise ConfigError("boxes plans over r3 only (the decomposition is for the axis-aligned box)")
@@ -108,7 +111,8 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     else:
         out = solve_ompl(checker, start, goal, spec, time_limit=time_limit, iterations=iterations, seed=seed,
                          space=space, objective=objective, goal_tolerance=cq.query.goal_tolerance,
-                         want_tree=tree, simplify=simplify)
+                         want_tree=tree, simplify=simplify,
+                         deadline=None if time_limit is None else t_begin + float(time_limit))
     head, tail = cq.start.escape, cq.goal.escape[::-1]
     notes = tuple(e.describe() for e in (cq.start, cq.goal) if e.repaired) + tuple(out.get("notes", ()))
     if seed is not None and not out["seeded"]:
@@ -130,6 +134,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         state_checks=out["state_checks"], edge_checks=out["edge_checks"], seed=seed, seeded=out["seeded"],
         simplify_time=out["simplify_time"], orientations=orient, tree_vertices=out["tree_vertices"],
         tree_edges=out["tree_edges"], notes=notes, start_escape=head, goal_escape=tail,
+        wall_time=time.perf_counter() - t_begin, check_time=decomposition_time,
     )
 
 

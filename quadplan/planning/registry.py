@@ -8,8 +8,9 @@ setters, with their defaults from the matching getters.
 
 from __future__ import annotations
 
+import os
 import re
-from dataclasses import dataclass, field
+from dataclasses import astuple, dataclass, field
 from functools import cache
 
 from ..errors import ConfigError
@@ -68,6 +69,56 @@ def planner_params(name: str) -> dict[str, Param]:
     if name == "AORRTC":
         # 2.0.1: destroying an AORRTC that was never set up segfaults, so its one setter is listed by hand
         return {"range": Param("range", "setRange", float, 0.0)}
+    return _ompl_tables((name,))[name]
+
+
+def _ompl_tables(names: tuple[str, ...]) -> dict[str, dict[str, Param]]:
+    """Parameter tables of OMPL planners, read in a forked child where fork exists.
+
+    Building an OMPL planner creates an RNG, and OMPL's seed takes effect only before the first RNG of a
+    process: reading the defaults here would make every later seed in this process a no-op. A child reads
+    them instead (one fork for all names, ~10 ms), so parsing a planner never costs the caller its seed.
+    Tables are kept for the process (a memo, like functools.cache)."""
+    missing = tuple(n for n in dict.fromkeys(names) if n not in _TABLES)
+    if missing:
+        _TABLES.update(_read_tables(missing))
+    return {n: _TABLES[n] for n in names}
+
+
+_TABLES: dict[str, dict[str, Param]] = {}
+
+
+def _read_tables(names: tuple[str, ...]) -> dict[str, dict[str, Param]]:
+    if not hasattr(os, "fork"):
+        return {n: _read_ompl_params(n) for n in names}
+    import pickle
+
+    rfd, wfd = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: read, send, leave without running any teardown
+        os.close(rfd)
+        code = 0
+        try:
+            data = pickle.dumps({n: [astuple(p) for p in _read_ompl_params(n).values()] for n in names})
+            view = memoryview(data)
+            while view:
+                view = view[os.write(wfd, view):]
+        except BaseException:  # noqa: BLE001
+            code = 1
+        os._exit(code)
+    os.close(wfd)
+    chunks = []
+    while b := os.read(rfd, 1 << 16):
+        chunks.append(b)
+    os.close(rfd)
+    _, status = os.waitpid(pid, 0)
+    if status != 0 or not chunks:
+        return {n: _read_ompl_params(n) for n in names}  # the child failed: read here (costs the seed)
+    raw = pickle.loads(b"".join(chunks))
+    return {n: {p[0]: Param(*p) for p in rows} for n, rows in raw.items()}
+
+
+def _read_ompl_params(name: str) -> dict[str, Param]:
     from ompl import base as ob
     from ompl import geometric as og
 
@@ -162,4 +213,7 @@ def parse_planner(text: str | PlannerSpec, extra: dict | None = None) -> Planner
 
 def describe_planners() -> list[tuple[str, list[tuple[str, str, object]]]]:
     """(name, [(key, type name, default)]) for every planner, for `quadplan planners`."""
-    return [(n, [(p.key, p.type.__name__, p.default) for p in planner_params(n).values()]) for n in planner_names()]
+    special = (REPORT_RRTSTAR, BOXES, "AORRTC")
+    tables = _ompl_tables(tuple(n for n in planner_names() if n not in special))  # one fork for all
+    return [(n, [(p.key, p.type.__name__, p.default) for p in (tables.get(n) or planner_params(n)).values()])
+            for n in planner_names()]

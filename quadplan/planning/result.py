@@ -26,6 +26,9 @@ class PlanResult:
     path: (n, 3) m, the simplified path including the start/goal escape segments; raw_path: the planner's
     own path (with escapes). orientations: (n, 4) quaternions (w, x, y, z) of the raw path for SE3, else None.
     cost_history: (k, 2) [time s, best cost]. tree_vertices (v, 3), tree_edges (e, 2) when asked.
+    time: the solve (s); simplify_time: OMPL's simplifier (s); wall_time: the planner's whole window (set-up,
+    solve, simplification, shortcutting, tree), which a time limit bounds; check_time: the exact
+    infeasibility check before it (free-space decomposition, s), not counted in the limit.
     """
 
     status: str
@@ -48,6 +51,8 @@ class PlanResult:
     tree_edges: np.ndarray | None = None
     notes: tuple[str, ...] = field(default=())
     start_escape: np.ndarray | None = None
+    wall_time: float = 0.0
+    check_time: float = 0.0
     goal_escape: np.ndarray | None = None
 
     def margin_part(self, path: np.ndarray | None = None) -> np.ndarray:
@@ -83,7 +88,8 @@ class PlanResult:
             "status": self.status, "planner": self.planner, "settings": self.settings, "space": self.space,
             "solved": self.solved, "cost": self.cost, "length": self.length, "raw_length": self.raw_length,
             "waypoints": int(len(self.path)), "raw_waypoints": int(len(self.raw_path)), "time": self.time,
-            "simplify_time": self.simplify_time, "iterations": self.iterations,
+            "simplify_time": self.simplify_time, "wall_time": self.wall_time, "check_time": self.check_time,
+            "iterations": self.iterations,
             "state_checks": self.state_checks, "edge_checks": self.edge_checks, "seed": self.seed,
             "seeded": self.seeded, "notes": list(self.notes),
             "cost_history": [[float(t), float(c)] for t, c in self.cost_history],

@@ -1,14 +1,14 @@
 """Trajectories: Bernstein/monomial pieces, corridors, time allocation, the QP and its back ends."""
 
-from .corridor import Corridor, box_is_free, build_corridor
-from .optimise import TrajectoryResult, TrajectorySettings, corridor_for_path, optimise, trajectory_cost
-from .polynomial import Trajectory
-from .qp import DERIVATIVES, QPSettings, build_structure, preset, qp_numbers
-from .quintic import quintic_trajectory
-from .solvers import ModelCache, solve_qp, solver_names
-from .timing import scale_to_limits, trapezoid_times
+import lazy_loader
 
-__all__ = ["DERIVATIVES", "Corridor", "ModelCache", "QPSettings", "Trajectory", "TrajectoryResult",
-           "TrajectorySettings", "box_is_free", "build_corridor", "build_structure", "corridor_for_path",
-           "optimise", "preset", "qp_numbers", "quintic_trajectory", "scale_to_limits", "solve_qp",
-           "solver_names", "trajectory_cost", "trapezoid_times"]
+# names resolve on first use (PEP 562), so importing the package costs nothing until a stage runs
+__getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
+    'corridor': ['Corridor', 'box_is_free', 'build_corridor'],
+    'optimise': ['TrajectoryResult', 'TrajectorySettings', 'corridor_for_path', 'optimise', 'trajectory_cost'],
+    'polynomial': ['Trajectory'],
+    'qp': ['DERIVATIVES', 'QPSettings', 'build_structure', 'preset', 'qp_numbers'],
+    'quintic': ['quintic_trajectory'],
+    'solvers': ['ModelCache', 'solve_qp', 'solver_names'],
+    'timing': ['scale_to_limits', 'trapezoid_times'],
+})

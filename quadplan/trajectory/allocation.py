@@ -21,10 +21,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .conic import ConicSolution
+if TYPE_CHECKING:
+    from .conic import ConicSolution
 
 ALLOCATIONS = ("optimised", "min-time", "scaled")
 DEFAULT_TIME_WEIGHT = 50.0

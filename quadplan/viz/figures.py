@@ -10,11 +10,17 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection  # noqa: E402
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 STYLE = {"path": "#d62728", "raw": "#ff9896", "tree": "#7f7f7f", "traj": "#1f77b4", "ref": "#2ca02c",
          "flown": "#1f77b4", "corridor": "#17becf", "start": "#2ca02c", "goal": "#9467bd"}
 AXES = ("x", "y", "z")
+PLOT_POINTS = 1500  # samples per time-series line: more than the ~1000 pixels a line spans at 120 dpi
+PNG_OPTIONS = {"compress_level": 1}  # zlib level 1: ~4 x faster to encode than the default 6, files ~1.3 x
+
+
+def _stride(n: int) -> int:
+    return max(1, -(-n // PLOT_POINTS))
 
 
 def _box_faces(lo, hi):
@@ -60,8 +66,10 @@ def plot_world_tree_path(world, plan_result, title: str | None = None):
     pr = plan_result
     if pr.tree_vertices is not None and len(pr.tree_edges):
         v, e = pr.tree_vertices, pr.tree_edges
-        ax.add_collection3d(Line3DCollection(np.stack([v[e[:, 0]], v[e[:, 1]]], axis=1), colors=STYLE["tree"],
-                                             linewidths=0.2, alpha=0.25, label=f"tree ({len(v)} vertices)"))
+        seg = np.full((len(e), 3, 3), np.nan)  # every edge as (a, b, NaN): one polyline, one path to project
+        seg[:, 0], seg[:, 1] = v[e[:, 0]], v[e[:, 1]]
+        ax.plot(*seg.reshape(-1, 3).T, color=STYLE["tree"], lw=0.2, alpha=0.25, label=f"tree ({len(v)} vertices)",
+                rasterized=True)
     if len(pr.raw_path):
         ax.plot(*pr.raw_path.T, color=STYLE["raw"], lw=1.2, label=f"raw path {pr.raw_length:.1f} m")
         ax.plot(*pr.path.T, color=STYLE["path"], lw=2.5, marker="o", ms=3,
@@ -69,7 +77,7 @@ def plot_world_tree_path(world, plan_result, title: str | None = None):
         _mark_ends(ax, pr.path)
     ax.set_title(title or f"{pr.planner} tree and path ({pr.status}, {pr.time:.2f} s)")
     ax.legend(loc="upper left", fontsize=8)
-    fig.tight_layout()
+    fig.subplots_adjust(0.0, 0.02, 1.0, 0.95)
     return fig
 
 
@@ -85,18 +93,18 @@ def plot_top_down(world, plan_result=None, trajectory_result=None, flight=None, 
         _mark_ends(ax, plan_result.path, three_d=False)
     if trajectory_result is not None and trajectory_result.ok:
         tr = trajectory_result.trajectory
-        P = tr.evaluate(np.linspace(0, tr.duration, 2000))
+        P = tr.evaluate(np.linspace(0, tr.duration, PLOT_POINTS))
         ax.plot(*P[:, :2].T, color=STYLE["traj"], lw=1.5, label="trajectory")
     if flight is not None:
-        ax.plot(*flight.states[:, :2].T, color=STYLE["ref"], lw=1, ls="--", label="flown")
+        ax.plot(*flight.states[::_stride(len(flight.states)), :2].T, color=STYLE["ref"], lw=1, ls="--", label="flown")
     ax.set_xlim(world.bounds_lo[0], world.bounds_hi[0])
     ax.set_ylim(world.bounds_lo[1], world.bounds_hi[1])
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(title or "top-down view")
-    ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
+    ax.legend(loc="upper right", fontsize=8)
+    fig.subplots_adjust(0.1, 0.07, 0.97, 0.95)
     return fig
 
 
@@ -113,7 +121,7 @@ def plot_trajectory(world, trajectory_result, title: str | None = None, show_cor
     wp = tr.corridor.waypoints
     ax.scatter(*wp.T, color="k", s=8, depthshade=False, label=f"{len(wp)} waypoints")
     if tr.ok:
-        P = tr.trajectory.evaluate(np.linspace(0, tr.trajectory.duration, 3000))
+        P = tr.trajectory.evaluate(np.linspace(0, tr.trajectory.duration, PLOT_POINTS))
         ax.plot(*P.T, color=STYLE["traj"], lw=2, label=f"trajectory {tr.trajectory.duration:.1f} s")
         _mark_ends(ax, P)
     qp = tr.settings.qp
@@ -121,19 +129,19 @@ def plot_trajectory(world, trajectory_result, title: str | None = None, show_cor
                  f"violation {tr.max_violation_mm:.2g} mm")
     ax.plot([], [], color=STYLE["corridor"], label=f"corridor ({tr.corridor.n_boxes} boxes)")
     ax.legend(loc="upper left", fontsize=8)
-    fig.tight_layout()
+    fig.subplots_adjust(0.0, 0.02, 1.0, 0.95)
     return fig
 
 
 def plot_profiles(trajectory_result, vmax: float | None = None, amax: float | None = None, title=None):
     """Speed, acceleration and jerk magnitude against time, with the limits drawn."""
     tr = trajectory_result.trajectory
-    t = np.linspace(0, tr.duration, 4000)
+    t = np.linspace(0, tr.duration, PLOT_POINTS)
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     vmax = trajectory_result.settings.vmax if vmax is None else vmax
     amax = trajectory_result.settings.amax if amax is None else amax
     for ax, k, name, unit, lim in zip(axes, (1, 2, 3), ("speed", "acceleration", "jerk"),
-                                      ("m/s", "m/s$^2$", "m/s$^3$"), (vmax, amax, None), strict=True):
+                                      ("m/s", "m/s²", "m/s³"), (vmax, amax, None), strict=True):
         d = tr.evaluate(t, k)
         ax.plot(t, np.linalg.norm(d, axis=1), color="k", lw=1.5, label=f"|{name}|")
         for j, c in enumerate(("#1f77b4", "#ff7f0e", "#2ca02c")):
@@ -148,7 +156,7 @@ def plot_profiles(trajectory_result, vmax: float | None = None, amax: float | No
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time (s)")
     axes[0].set_title(title or "trajectory derivatives (grey lines: piece boundaries)")
-    fig.tight_layout()
+    fig.subplots_adjust(0.09, 0.07, 0.98, 0.95, hspace=0.12)
     return fig
 
 
@@ -156,20 +164,22 @@ def plot_tracking(flight, title: str | None = None):
     """Reference vs flown position and velocity per axis, error norm, rotor commands with saturation."""
     f = flight
     fig, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
+    k = _stride(len(f.t))  # the lines at most ~PLOT_POINTS samples (1 kHz flights are far denser than pixels)
+    t, ref, x = f.t[::k], f.reference[::k], f.states[::k]
     for j, c in enumerate(("#1f77b4", "#ff7f0e", "#2ca02c")):
-        axes[0].plot(f.t, f.reference[:, j], color=c, ls="--", lw=1, label=f"{AXES[j]} ref")
-        axes[0].plot(f.t, f.states[:, j], color=c, lw=1.2, label=f"{AXES[j]} flown")
-        axes[1].plot(f.t, f.reference[:, 3 + j], color=c, ls="--", lw=1)
-        axes[1].plot(f.t, f.states[:, 3 + j], color=c, lw=1.2, label=f"v{AXES[j]}")
+        axes[0].plot(t, ref[:, j], color=c, ls="--", lw=1, label=f"{AXES[j]} ref")
+        axes[0].plot(t, x[:, j], color=c, lw=1.2, label=f"{AXES[j]} flown")
+        axes[1].plot(t, ref[:, 3 + j], color=c, ls="--", lw=1)
+        axes[1].plot(t, x[:, 3 + j], color=c, lw=1.2, label=f"v{AXES[j]}")
     axes[0].set_ylabel("position (m)")
     axes[1].set_ylabel("velocity (m/s)")
     err = np.linalg.norm(f.states[:, :3] - f.reference[:, :3], axis=1)
-    axes[2].plot(f.t, 100 * err, color="k", lw=1)
+    axes[2].plot(t, 100 * np.maximum.reduceat(err, np.arange(0, len(err), k)), color="k", lw=1)  # keeps peaks
     axes[2].set_ylabel("error (cm)")
     axes[2].set_title(f"RMSE {100 * f.metrics['rmse']:.2f} cm, max {100 * f.metrics['max_error']:.2f} cm",
                       fontsize=9)
     for i in range(4):
-        axes[3].plot(f.t, f.commands[:, i], lw=0.8, label=f"rotor {i + 1}")
+        axes[3].plot(t, f.commands[::k, i], lw=0.8, label=f"rotor {i + 1}")
     if f.saturated.any():
         axes[3].fill_between(f.t, 0, 1, where=f.saturated, transform=axes[3].get_xaxis_transform(),
                              color="r", alpha=0.15, label="saturated")
@@ -180,7 +190,7 @@ def plot_tracking(flight, title: str | None = None):
         if ax.get_legend_handles_labels()[0]:
             ax.legend(loc="upper right", fontsize=7, ncol=6)
     axes[0].set_title(title or f"{f.controller} on {f.vehicle} ({f.gains}): {f.status}")
-    fig.tight_layout()
+    fig.subplots_adjust(0.08, 0.05, 0.98, 0.96, hspace=0.18)
     return fig
 
 
@@ -192,7 +202,7 @@ def save_run_figures(run_result, out: Path, fmt: str = "png", dpi: int = 120) ->
 
     def save(fig, name):
         path = out / f"{name}.{fmt}"
-        fig.savefig(path, dpi=dpi)
+        fig.savefig(path, dpi=dpi, **({"pil_kwargs": PNG_OPTIONS} if fmt == "png" else {}))
         plt.close(fig)
         written.append(path)
 

@@ -14,12 +14,16 @@ Everything is packed into one float64 and one int64 array so a compiled call cos
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
+from .._kernel_cache import register as _register_kernel_cache
 from .model import Robot, World
+
+_register_kernel_cache()  # compiled kernels go to the user cache, keyed by content (see _kernel_cache)
 
 _F_HEADER = 12  # free lo (3), free hi (3), grid origin (3), cell size (3)
 _I_HEADER = 5  # dims (3), n boxes, n cells
@@ -320,3 +324,22 @@ def point_clearance(x, y, z, F, I):
         if d < best:
             best = d
     return np.sqrt(best)
+
+
+@numba.njit(cache=True)
+def box_distances(C, H, LO, HI):
+    """Euclidean distance (m) from each box [C_i - H_i, C_i + H_i] (C, H (n, 3)) to the nearest of the boxes
+    [LO_k, HI_k] (m, 3); 0 where they touch or overlap, inf for m = 0. Brute force, O(n m)."""
+    n, m = C.shape[0], LO.shape[0]
+    out = np.full(n, np.inf)
+    for i in range(n):
+        best = np.inf
+        for k in range(m):
+            gx = max(LO[k, 0] - C[i, 0] - H[i, 0], 0.0, C[i, 0] - H[i, 0] - HI[k, 0])
+            gy = max(LO[k, 1] - C[i, 1] - H[i, 1], 0.0, C[i, 1] - H[i, 1] - HI[k, 1])
+            gz = max(LO[k, 2] - C[i, 2] - H[i, 2], 0.0, C[i, 2] - H[i, 2] - HI[k, 2])
+            d = gx * gx + gy * gy + gz * gz
+            if d < best:
+                best = d
+        out[i] = math.sqrt(best)
+    return out

@@ -1,0 +1,125 @@
+"""Warm isolated workers (bench/zygote.py): a crash or hang loses only its run, seeds still take effect in
+every forked run, and nothing outlives a sweep killed with SIGKILL."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import pytest
+
+from quadplan.bench import load_sweep
+from quadplan.bench.worker import WorkerPool, execute_spawn
+from quadplan.bench.zygote import run_forked
+
+ROOT = Path(__file__).resolve().parent.parent
+pytestmark = pytest.mark.skipif(not hasattr(os, "fork"), reason="zygotes need os.fork")
+
+
+def _crash(spec):
+    os.kill(os.getpid(), signal.SIGSEGV)
+
+
+def _hang(spec):
+    while True:
+        time.sleep(0.05)
+
+
+def _echo(spec):
+    return {"got": spec["x"] * 2}
+
+
+def test_forked_runs_report_ok_crash_and_timeout():
+    ok = run_forked({"x": 21}, 10.0, target=_echo)
+    assert ok["outcome"] == "ok" and ok["result"] == {"got": 42} and ok["memory_mb"] > 1
+    crash = run_forked({}, 10.0, target=_crash)
+    assert crash["outcome"] == "crash" and "signal 11" in crash["error"]
+    t0 = time.perf_counter()
+    hang = run_forked({}, 0.5, target=_hang)
+    assert hang["outcome"] == "timeout" and time.perf_counter() - t0 < 3.0
+
+
+def _plan_spec(tmp_path, iterations=300, seed=4, runs=1):
+    f = tmp_path / "s.toml"
+    f.write_text(textwrap.dedent(f"""
+        [sweep]
+        maps = ["{ROOT / 'maps/map1.txt'}"]
+        runs = {runs}
+        seed = {seed}
+        time_limit = 60
+        iterations = {iterations}
+        stages = ["plan"]
+        [[planners]]
+        name = "RRTstar"
+    """))
+    return load_sweep(f).runs
+
+
+def test_seeds_take_effect_in_every_forked_run_and_match_a_fresh_interpreter(tmp_path):
+    spec = _plan_spec(tmp_path)[0]
+    with WorkerPool(1) as pool:
+        assert pool.mode == "zygote"
+        a, b = pool.execute(spec), pool.execute(spec)
+    fresh = execute_spawn(spec)
+    plans = [o["result"]["plan"] for o in (a, b, fresh)]
+    assert all(p["seeded"] == 1 and p["iterations"] == 300 for p in plans)
+    assert plans[0]["best_cost"] == plans[1]["best_cost"] == plans[2]["best_cost"]  # same seed, same path
+
+
+def test_a_crash_in_one_run_leaves_the_zygote_serving(tmp_path, monkeypatch):
+    monkeypatch.setenv("QUADPLAN_TEST_CRASH_PLANNER", "RRTstar")
+    spec = _plan_spec(tmp_path)[0]
+    with WorkerPool(1) as pool:
+        first = pool.execute(spec)
+        monkeypatch.delenv("QUADPLAN_TEST_CRASH_PLANNER")
+        second = pool.execute(spec)  # the zygote's environment still has the hook: it crashes again
+        pid = pool._all[0].pid
+        assert first["outcome"] == second["outcome"] == "crash" and "signal 11" in first["error"]
+        assert pool._all[0].proc.poll() is None and pool._all[0].pid == pid  # same zygote, still alive
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as f:  # a zombie waiting for its reaper counts as gone
+        return f.read().split(")")[-1].split()[0] != "Z"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_kill_9_of_the_sweep_leaves_no_process_behind(tmp_path):
+    spec = asdict(_plan_spec(tmp_path)[0]) | {"time_limit": 300.0, "iterations": None}  # runs for minutes
+    script = tmp_path / "parent.py"
+    script.write_text(textwrap.dedent(f"""
+        import json, time
+        from quadplan.bench.zygote import Zygote
+        z = Zygote()
+        print(json.dumps({{"zygote": z.pid}}), flush=True)
+        z.run({spec!r}, 600.0)  # blocks: the sweep is killed during this run
+    """))
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, env=env, cwd=tmp_path)
+    zpid = json.loads(p.stdout.readline())["zygote"]
+    deadline = time.time() + 20
+    kids = []
+    while time.time() < deadline and not kids:
+        time.sleep(0.1)
+        try:
+            kids = [int(k) for k in Path(f"/proc/{zpid}/task/{zpid}/children").read_text().split()]
+        except OSError:
+            break
+    assert kids, "the zygote forked no child for the run"
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    t0 = time.time()
+    while time.time() - t0 < 3.0 and any(_alive(x) for x in [zpid, *kids]):
+        time.sleep(0.05)
+    assert not any(_alive(x) for x in [zpid, *kids]), "a zygote or run outlived its sweep by 3 s"
