@@ -128,5 +128,16 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
 
+def entry() -> None:
+    """The console script: main(), then leave without the interpreter's teardown (~0.25 s of finalising OMPL,
+    numba and the module graph after every file is closed and both streams are flushed)."""
+    import os
+
+    rc = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(rc)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

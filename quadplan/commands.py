@@ -296,14 +296,20 @@ def scenario_from_args(args):
                     gains=args.gains, flight=flight_settings_from_args(args), clip=args.clip)
 
 
-def write_run(res, out: Path, rate: float = 100.0, video: bool = False, fmt: str = "png") -> list[Path]:
-    """Every stage's files, the figures and (optionally) the animation of one run under out."""
+def write_run(res, out: Path, rate: float = 100.0, video: bool = False, fmt: str = "png",
+              figures=None) -> list[Path]:
+    """Every stage's files, the figures and (optionally) the animation of one run under out. figures: a
+    viz.background.FigurePool started before the run (the figures are drawn there while the files are
+    written here), else they are drawn in this process."""
     import json
 
     from .planning.files import write_plan
-    from .viz import animate_flight, save_run_figures
+    from .viz.background import FigurePool
 
     out.mkdir(parents=True, exist_ok=True)
+    own = figures is None
+    figures = FigurePool(workers=0) if own else figures
+    drawing = figures.submit(res, out, fmt)
     files = []
     if res.plan is not None:
         files += write_plan(res.plan, out, {"map": res.world.source})
@@ -313,8 +319,10 @@ def write_run(res, out: Path, rate: float = 100.0, video: bool = False, fmt: str
         files += write_flight(res.flight, out)
     (out / "run.json").write_text(json.dumps(res.summary(), indent=2, default=float) + "\n")
     files.append(out / "run.json")
-    files += save_run_figures(res, out, fmt)
+    files += drawing.result()
     if video and res.flight is not None:
+        from .viz import animate_flight
+
         try:
             f, _ = animate_flight(res.world, res.flight, out / "flight.mp4", robot_scale=max(
                 1.0, float(max(res.world.extent)) / 40.0), half_extents=res.scenario.robot.half_extents)
@@ -342,13 +350,15 @@ def run_summary_line(res) -> str:
 
 def _cmd_run(args) -> int:
     from .pipeline import run
+    from .viz.background import FigurePool
 
     scen = scenario_from_args(args)
-    res = run(scen)
-    text = "\n".join([*(f"note: {n}" for n in res.notes), run_summary_line(res)])
-    if args.out:
-        files = write_run(res, args.out, args.rate, args.video, args.format)
-        text += f"\nwrote {len(files)} files under {args.out}"
+    with FigurePool(workers=2 if args.out else 0) as figures:  # forked now, they import while we plan
+        res = run(scen)
+        text = "\n".join([*(f"note: {n}" for n in res.notes), run_summary_line(res)])
+        if args.out:
+            files = write_run(res, args.out, args.rate, args.video, args.format, figures=figures)
+            text += f"\nwrote {len(files)} files under {args.out}"
     _print_summary(args, text, res.summary())
     return 0 if res.ok else 1
 
@@ -359,18 +369,20 @@ def _cmd_demo(args) -> int:
 
     from .cli_args import MAPS_DIR
     from .pipeline import Scenario, run
+    from .viz.background import FigurePool
 
     console = Console(quiet=args.quiet)
     rows = []
-    for name in args.maps.split(","):
-        path = MAPS_DIR / f"{name}.txt"
-        if not path.exists():
-            path = MAPS_DIR / f"{name}.json"
-        with console.status(f"{name}: plan -> trajectory -> flight"):
-            res = run(Scenario(world=str(path), seed=args.seed))
-            write_run(res, args.out / name, video=not args.no_video)
-        console.print(run_summary_line(res))
-        rows.append(res)
+    with FigurePool() as figures:  # forked before the spinner's thread and OMPL start
+        for name in args.maps.split(","):
+            path = MAPS_DIR / f"{name}.txt"
+            if not path.exists():
+                path = MAPS_DIR / f"{name}.json"
+            with console.status(f"{name}: plan -> trajectory -> flight"):
+                res = run(Scenario(world=str(path), seed=args.seed))
+                write_run(res, args.out / name, video=not args.no_video, figures=figures)
+            console.print(run_summary_line(res))
+            rows.append(res)
     table = Table(title=f"quadplan demo (files, figures and videos under {args.out})")
     for col in ("map", "plan s", "path m", "cost", "traj s", "RMSE cm", "max cm", "collided"):
         table.add_column(col, justify="right")

@@ -176,6 +176,10 @@ def serve() -> None:
     out = os.fdopen(os.dup(1), "w")
     os.dup2(2, 1)  # anything a library prints goes to stderr, never into the protocol
     seconds = warm()
+    import gc
+
+    gc.collect()
+    gc.freeze()  # the warm heap is never scanned again, so a child's collections copy none of its pages
     out.write(json.dumps({"ready": True, "warm_seconds": seconds, "pid": os.getpid()}) + "\n")
     out.flush()
     stdin = sys.stdin.buffer

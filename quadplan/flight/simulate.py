@@ -74,8 +74,9 @@ class FlightResult:
         names = (["t", "x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz",
                   "r1", "r2", "r3", "r4", "ref_x", "ref_y", "ref_z", "ref_vx", "ref_vy", "ref_vz", "ref_ax",
                   "ref_ay", "ref_az", "cmd1", "cmd2", "cmd3", "cmd4"])
-        data = np.hstack([self.t[:, None], self.states, self.reference, self.commands])
-        np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.8g")
+        from ..tables import write_csv
+
+        write_csv(path, names, np.hstack([self.t[:, None], self.states, self.reference, self.commands]))
 
 
 @numba.njit(cache=True)

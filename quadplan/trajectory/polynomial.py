@@ -196,5 +196,6 @@ class Trajectory:
         """samples.csv: t and position, velocity, acceleration, jerk, snap (m, s)."""
         t, table = self.sample(rate)
         names = ["t"] + [f"{q}_{a}" for q in ("x", "v", "a", "j", "s") for a in "xyz"]
-        np.savetxt(path, np.hstack([t[:, None], table]), delimiter=",", header=",".join(names), comments="",
-                   fmt="%.10g")
+        from ..tables import write_csv
+
+        write_csv(path, names, np.hstack([t[:, None], table]))

@@ -194,24 +194,26 @@ def plot_tracking(flight, title: str | None = None):
     return fig
 
 
-def save_run_figures(run_result, out: Path, fmt: str = "png", dpi: int = 120) -> list[Path]:
-    """Every figure a run supports, written under out; returns the files."""
+def save_run_figures(run_result, out: Path, fmt: str = "png", dpi: int = 120,
+                     only: tuple[str, ...] | None = None) -> list[Path]:
+    """Every figure a run supports (or those named in `only`), written under out; returns the files."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
     w, p, t, f = run_result.world, run_result.plan, run_result.trajectory, run_result.flight
-
-    def save(fig, name):
+    makers = []
+    if p is not None and len(p.path):
+        makers += [("plan_tree_path", lambda: plot_world_tree_path(w, p)),
+                   ("top_down", lambda: plot_top_down(w, p, t, f))]
+    if t is not None and t.ok:
+        makers += [("trajectory", lambda: plot_trajectory(w, t)), ("profiles", lambda: plot_profiles(t))]
+    if f is not None:
+        makers.append(("tracking", lambda: plot_tracking(f)))
+    for name, make in makers:
+        if only is not None and name not in only:
+            continue
+        fig = make()
         path = out / f"{name}.{fmt}"
         fig.savefig(path, dpi=dpi, **({"pil_kwargs": PNG_OPTIONS} if fmt == "png" else {}))
         plt.close(fig)
         written.append(path)
-
-    if p is not None and len(p.path):
-        save(plot_world_tree_path(w, p), "plan_tree_path")
-        save(plot_top_down(w, p, t, f), "top_down")
-    if t is not None and t.ok:
-        save(plot_trajectory(w, t), "trajectory")
-        save(plot_profiles(t), "profiles")
-    if f is not None:
-        save(plot_tracking(f), "tracking")
     return written
