@@ -1,6 +1,8 @@
 """Simulation speed: simulated seconds per wall second at 1 kHz with the full cascade, per controller, against
 a baseline of the same model and controller stepped with scipy's solve_ivp every 1 ms (how the course
-simulator and rotorpy integrate), in the same run.
+simulator and rotorpy integrate), in the same run. Then the whole fly() on map1's optimised trajectory beside
+its compiled loop (the rest is the metrics: exact clearance by branch and bound against python-fcl at every
+step as the baseline), and writing flight.csv with Arrow against numpy.savetxt.
 Run: .venv/bin/python benchmarks/flight.py
 """
 
@@ -65,6 +67,48 @@ def main() -> None:
         base = baseline(traj, veh, controller, gains)
         print(f"| {controller} | {speed:,.0f} x | {base:.2f} x | {speed / base:,.0f} | "
               f"{100 * runs[0].metrics['rmse']:.2f} |")
+    whole_fly()
+
+
+def whole_fly() -> None:
+    import tempfile
+    from pathlib import Path
+
+    from quadplan import Robot, Scenario, run
+    from quadplan.flight.simulate import collision_metrics
+    from quadplan.world.fcl_scene import FclScene
+
+    root = Path(__file__).resolve().parent.parent
+    print("\n| map | flight (s) | steps | fly() wall (ms) | compiled loop (ms) | rest: metrics (ms) | exact clearance "
+          "(ms, FCL queries) | dense FCL baseline (ms) | same minimum | flight.csv Arrow (ms) | numpy.savetxt (ms) |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|")
+    for m in ("map1.txt", "map3.txt", "city.json"):
+        res = run(Scenario(world=str(root / "maps" / m), seed=3, stages=("plan", "trajectory")))
+        if not res.ok:
+            continue
+        tr, w = res.trajectory.trajectory, res.world
+        fly(tr, "tello", "px4-pid", world=w, robot=Robot())
+        t0 = time.perf_counter()
+        f = fly(tr, "tello", "px4-pid", world=w, robot=Robot())
+        whole = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        cm = collision_metrics(f.states, w, Robot())
+        bb = time.perf_counter() - t0
+        scene = FclScene(w, Robot(Robot().half_extents, 0.0))
+        t0 = time.perf_counter()
+        dense = min(scene.clearance(s[:3], s[6:10]) for s in f.states)
+        base = time.perf_counter() - t0
+        with tempfile.TemporaryDirectory() as d:
+            t0 = time.perf_counter()
+            f.write_csv(Path(d) / "flight.csv")
+            arrow = time.perf_counter() - t0
+            data = np.hstack([f.t[:, None], f.states, f.reference, f.commands])
+            t0 = time.perf_counter()
+            np.savetxt(Path(d) / "b.csv", data, delimiter=",", fmt="%.8g")
+            savetxt = time.perf_counter() - t0
+        print(f"| {m} | {f.t[-1]:.1f} | {len(f.t)} | {1000 * whole:.0f} | {1000 * f.wall_time:.0f} | "
+              f"{1000 * (whole - f.wall_time):.0f} | {1000 * bb:.1f} ({cm['clearance_queries']}) | {1000 * base:.0f} | "
+              f"{cm['min_clearance'] == dense} | {1000 * arrow:.0f} | {1000 * savetxt:.0f} |")
 
 
 if __name__ == "__main__":

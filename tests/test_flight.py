@@ -141,3 +141,29 @@ def test_bad_presets(tmp_path):
     g.write_text("[position]\nkp = [1, 1]\nki=0\nkd=0\n[velocity]\n[attitude]\n[rate]\n")
     with pytest.raises(FlightError, match="gain 'kp' must be 3 finite numbers"):
         load_gains(str(g))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_collision_metrics_match_python_fcl_at_every_step(seed):
+    """The branch-and-bound minimum clearance equals python-fcl's minimum over every step, and collisions are
+    the steps FCL calls colliding (random poses near the obstacles, random attitudes)."""
+    from quadplan.flight.simulate import collision_metrics
+    from quadplan.world import FclScene, Robot, load_world
+
+    w = load_world(MAPS / "map1.txt")
+    rng = np.random.default_rng(seed)
+    n = 3000
+    k = rng.integers(0, w.n_boxes, n)
+    P = rng.uniform(w.lo[k] - 0.4, w.hi[k] + 0.4)  # around the boxes: near misses and some collisions
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    states = np.zeros((n, 17))
+    states[:, :3], states[:, 6:10] = P, q
+    robot = Robot()
+    got = collision_metrics(states, w, robot)
+    scene = FclScene(w, Robot(robot.half_extents, 0.0))
+    dense = np.array([scene.clearance(s[:3], s[6:10]) for s in states])
+    assert got["min_clearance"] == dense.min()
+    hits = np.flatnonzero(dense <= 0.0)
+    assert got["first_collision_step"] == (int(hits[0]) if len(hits) else None)
+    assert got["clearance_queries"] < n / 2  # the bound prunes, it does not query everything

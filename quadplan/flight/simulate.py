@@ -200,12 +200,12 @@ def collision_metrics(states: np.ndarray, world: World, robot: Robot) -> dict:
 
     Each step's distance d_i (signed, python-fcl) is bracketed by compiled box distances: the robot box lies in
     its axis-aligned bounding box (half size |R| h), so d_i >= L_i = distance of that box; it contains the
-    ball of radius min(h) about its centre, so d_i <= distance of the centre - min(h). Only steps whose L_i
-    is below the best exact distance found so far are given to FCL, in increasing L_i, stopping at the first
-    L_i above it (branch and bound: the minimum is FCL's, the work a few dozen queries); every step with
-    L_i <= 0 is checked for collision."""
+    ball of radius min(h) about its centre, so d_i <= U_i = distance of the centre - min(h). FCL answers at
+    the step of smallest U on a subsample first; then only steps whose L_i is below the best exact distance
+    so far are given to FCL, in increasing L_i, stopping at the first L_i above it (branch and bound: the
+    minimum is FCL's own, the work a few dozen queries). Every step with L_i <= 0 is checked for collision."""
     from ..world.fcl_scene import FclScene
-    from ..world.geometry import box_distances
+    from ..world.geometry import box_distances, box_distances_capped
 
     q = states[:, 6:10]
     w, x, y, z = q.T
@@ -215,8 +215,6 @@ def collision_metrics(states: np.ndarray, world: World, robot: Robot) -> dict:
     h = np.asarray(robot.half_extents)
     reach = np.abs(R) @ h  # (n, 3): half size of each step's axis-aligned bounding box
     P = np.ascontiguousarray(states[:, :3])
-    lower = box_distances(P, np.ascontiguousarray(reach), world.lo, world.hi)
-    upper = box_distances(P, np.zeros_like(P), world.lo, world.hi) - h.min()
     scene = FclScene(world, Robot(robot.half_extents, 0.0))
     exact = {}
 
@@ -225,12 +223,26 @@ def collision_metrics(states: np.ndarray, world: World, robot: Robot) -> dict:
             exact[i] = scene.clearance(states[i, :3], q[i])
         return exact[i]
 
-    collided_steps = [int(i) for i in np.flatnonzero(lower <= 0.0) if d(int(i)) <= 0.0]
-    clear = min(upper.min(initial=math.inf), min(exact.values(), default=math.inf))
-    for i in np.argsort(lower, kind="stable"):
-        if lower[i] >= clear:
-            break
-        clear = min(clear, d(int(i)))
+    clear = math.inf
+    if world.n_boxes:
+        order = np.argsort(world.lo[:, 0], kind="stable")
+        LO, HI = np.ascontiguousarray(world.lo[order]), np.ascontiguousarray(world.hi[order])
+        sub = np.arange(0, len(P), max(1, len(P) // 2000))
+        upper = box_distances(P[sub], np.zeros((len(sub), 3)), LO, HI) - h.min()
+        j = int(sub[int(np.argmin(upper))])
+        clear = d(j)  # an attained distance, <= the cap below
+        cap = max(float(upper.min()), clear, 0.0) + 1e-9
+        lower = box_distances_capped(P, np.ascontiguousarray(reach), LO, HI, cap)
+        for i in np.argsort(lower, kind="stable"):
+            if lower[i] >= clear:
+                break
+            clear = min(clear, d(int(i)))
+        # a penetrating step (d < 0) has an overlapping bounding box (L = 0): all of them are evaluated here,
+        # so the deepest penetration is among the exact values
+        collided_steps = [int(i) for i in np.flatnonzero(lower <= 0.0) if d(int(i)) <= 0.0]
+        clear = min(clear, *exact.values())
+    else:
+        collided_steps = []
     # leaving the map: the robot's centre further outside the bounds than its own half size (so the whole box
     # is out). map2's and map3's start and goal lie on the boundary: their box sticks half out by design and
     # tracking error there takes the centre a few cm outside, which is reported as bounds_excursion.
@@ -245,7 +257,7 @@ def collision_metrics(states: np.ndarray, world: World, robot: Robot) -> dict:
 def warm_kernels() -> None:
     """Load (or compile, once per machine) every flight kernel for the types a flight passes: both controllers,
     the collision metrics' box distances. The warm zygote calls this; a normal fly() needs no warming."""
-    from ..world.geometry import box_distances
+    from ..world.geometry import box_distances, box_distances_capped
 
     veh = load_vehicle("tello")
     P = veh.packed()
@@ -255,3 +267,4 @@ def warm_kernels() -> None:
         g = load_gains(DEFAULT_GAINS[(name, veh.name)], name)
         _run(x0, ref, P, g.array, ctl, 1e-3, 1, 1, 2, ref[1, :3], 0.0, 0.0, 0.0, 1e9, 1e9)
     box_distances(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), np.ones((1, 3)))
+    box_distances_capped(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), np.ones((1, 3)), 1.0)

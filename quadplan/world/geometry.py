@@ -343,3 +343,32 @@ def box_distances(C, H, LO, HI):
                 best = d
         out[i] = math.sqrt(best)
     return out
+
+
+@numba.njit(cache=True)
+def box_distances_capped(C, H, LO, HI, cap):
+    """min(distance, cap) from each box [C_i - H_i, C_i + H_i] to the boxes [LO_k, HI_k], which must be sorted
+    by LO[:, 0]: only boxes whose x-extent comes within cap are visited (a sweep over x), so a long flight in a
+    large world costs O(n (log m + boxes near it)) instead of O(n m). Values >= cap mean "at least cap"."""
+    n, m = C.shape[0], LO.shape[0]
+    out = np.full(n, cap)
+    if m == 0:
+        return out
+    widest = 0.0
+    for k in range(m):
+        widest = max(widest, HI[k, 0] - LO[k, 0])
+    xs = LO[:, 0]
+    for i in range(n):
+        a, b = C[i, 0] - H[i, 0], C[i, 0] + H[i, 0]
+        first = np.searchsorted(xs, a - cap - widest)
+        last = np.searchsorted(xs, b + cap, side="right")
+        best = cap * cap
+        for k in range(first, last):
+            gx = max(LO[k, 0] - b, 0.0, a - HI[k, 0])
+            gy = max(LO[k, 1] - C[i, 1] - H[i, 1], 0.0, C[i, 1] - H[i, 1] - HI[k, 1])
+            gz = max(LO[k, 2] - C[i, 2] - H[i, 2], 0.0, C[i, 2] - H[i, 2] - HI[k, 2])
+            d = gx * gx + gy * gy + gz * gz
+            if d < best:
+                best = d
+        out[i] = math.sqrt(best)
+    return out
