@@ -71,6 +71,8 @@ def overhead(specs, n: int) -> list[tuple[str, float, float, int]]:
     """(label, wall s, planning s, runs) for direct, zygote and spawn on the first n specs."""
     out = []
     sub = specs[:n]
+    n = len(sub)
+    run_spec(asdict(sub[0]))  # this process's one-off costs (kernel loads, imports) are not a run's
     t0 = time.perf_counter()
     plan = sum(run_spec(asdict(s))["plan"]["time"] for s in sub)
     out.append(("direct, in this process (no isolation)", time.perf_counter() - t0, plan, n))
@@ -119,12 +121,11 @@ def main() -> None:
             bench(cfg, Path(d) / f"{label}.db", quiet=True, **kw)
             sweeps[label] = time.perf_counter() - t0
     print(f"## Per-run overhead ({args.overhead_runs} plan-only RRTstar runs of 0.2 s on map1)\n")
-    print("| isolation | wall (s) | planning (s) | overhead per run (ms) | vs spawn |")
+    print("| isolation | wall (s) | solve time (s) | wall per run (ms) | harness overhead per run vs direct (ms) |")
     print("|---|---:|---:|---:|---:|")
-    spawn = (rows[2][1] - rows[2][2]) / rows[2][3]
+    direct = rows[0][1] / rows[0][3]
     for label, wall, plan, n in rows:
-        per = (wall - plan) / n
-        print(f"| {label} | {wall:.2f} | {plan:.2f} | {1000 * per:.0f} | {spawn / max(per, 1e-9):.0f} x lower |")
+        print(f"| {label} | {wall:.2f} | {plan:.2f} | {1000 * wall / n:.0f} | {1000 * (wall / n - direct):+.0f} |")
     work = args.runs * 0.2
     print(f"\n## A {args.runs}-run sweep of 0.2 s plans through `bench` (planning alone: {work:.0f} s)\n")
     print("| executor | wall (s) | wall / planning time | speed-up vs 1 worker |")
