@@ -53,27 +53,18 @@ def warm() -> float:
     """Import every stage and load every compiled kernel a run uses, without touching OMPL's RNG; seconds."""
     t0 = time.perf_counter()
     import cvxpy  # noqa: F401  (the modelling layer of every back end but clarabel-direct: ~1 s to import)
-    import numpy as np
 
     from .. import pipeline  # noqa: F401  (planning, trajectory, flight, world)
     from ..flight.simulate import warm_kernels
     from ..planning import ompl_plan  # noqa: F401  (imports ompl; builds nothing)
     from ..planning.registry import describe_planners
     from ..trajectory import conic, solvers  # noqa: F401
-    from ..world.geometry import make_checker
-    from ..world.model import Robot, World
+    from ..world.geometry import load_kernels
     from . import child  # noqa: F401
 
     describe_planners()  # every planner's parameter table, read in a fork: children inherit them, RNG untouched
-
-    w = World(bounds_lo=np.zeros(3), bounds_hi=np.full(3, 4.0), lo=np.array([[1.0, 1.0, 0.0]]),
-              hi=np.array([[2.0, 2.0, 4.0]]), colors=np.full((1, 3), 0.5))
-    c = make_checker(w, Robot())
-    c.points_valid(np.full((2, 3), 0.5))
-    c.point_valid(np.full(3, 0.5))
-    c.segments_valid(np.zeros((1, 3)) + 0.5, np.full((1, 3), 3.5))
-    c.segment_valid(np.full(3, 0.5), np.full(3, 3.5))
-    warm_kernels()
+    load_kernels()  # collision kernels
+    warm_kernels()  # flight kernels
     return time.perf_counter() - t0
 
 

@@ -372,3 +372,19 @@ def box_distances_capped(C, H, LO, HI, cap):
                 best = d
         out[i] = math.sqrt(best)
     return out
+
+
+def load_kernels() -> None:
+    """Load (or compile once per machine) the collision kernels for the types every check passes. Loading
+    is mostly LLVM work in C, which releases the GIL: a caller can do it in a thread beside its imports."""
+    F = np.zeros(_F_HEADER + 6)
+    F[3:6] = 1.0
+    F[9:12] = 1.0
+    I = np.array([1, 1, 1, 0, 1, 0, 0], dtype=np.int64)
+    F.setflags(write=False)  # as make_checker leaves them: read-only arrays are their own numba type
+    I.setflags(write=False)
+    p = np.full((1, 3), 0.5)
+    point_free(0.5, 0.5, 0.5, F, I)
+    segment_free(0.5, 0.5, 0.5, 0.6, 0.6, 0.6, F, I)
+    points_free(p, F, I)
+    segments_free(p, p, F, I)
