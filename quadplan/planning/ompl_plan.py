@@ -300,7 +300,7 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
     }
     # drop every OMPL object before returning (no cycles, nothing alive at exit)
     planner = pdef = obj = ptc = mv = si = sp = b = None
-    gc.collect()
+    gc.collect(1)  # the young generations hold this call's objects; a full pass costs ~50 ms in a big heap
     return out
 
 
