@@ -13,8 +13,9 @@ import lazy_loader
 __getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
     'errors': ['QuadplanError'],
     'flight': ['FlightResult', 'FlightSettings', 'fly'],
-    'pipeline': ['RunResult', 'Scenario', 'load_scenario', 'run'],
-    'planning': ['PlanResult', 'PlannerSpec', 'plan'],
+    'pipeline': ['QuerySettings', 'RunResult', 'Scenario', 'load_scenario', 'run'],
+    'schema': ['dump', 'load'],
+    'planning': ['PlanResult', 'PlannerSpec', 'PlanningSettings', 'plan'],
     'trajectory': ['QPSettings', 'Trajectory', 'TrajectoryResult', 'TrajectorySettings', 'optimise'],
     'world': ['Query', 'Robot', 'World', 'check_query', 'load_world', 'save_world'],
 })

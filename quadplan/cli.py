@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from .cli_args import MAPS_DIR, _vec3, add_world_options, query_from_args, robot_from_args  # noqa: F401
+from .cli_args import MAPS_DIR, add_world_options, join_negative_vectors, query_from_args, robot_from_args
 from .errors import ConfigError, QuadplanError
 
 
@@ -112,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `quadplan` console script."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(join_negative_vectors(sys.argv[1:] if argv is None else list(argv)))
     try:
         return int(args.func(args) or 0)
     except QuadplanError as e:

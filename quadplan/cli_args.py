@@ -1,65 +1,217 @@
-"""Command-line option helpers shared by cli.py and commands.py (the world, robot and query options), so
-neither imports the other."""
+"""The command line's options and the one mapping from them to a Scenario (quadplan.schema validates it).
+
+Every option that sets a scenario field defaults to None (or False for a switch), so only what the user typed
+overrides the scenario TOML or the schema's own defaults; FLAGS below says which field each one sets. The
+defaults quoted in the help texts are the dataclasses' (one place).
+"""
 
 from __future__ import annotations
 
 import argparse
+import re
+from importlib.resources import files
 from pathlib import Path
-
-import numpy as np
 
 from .errors import ConfigError
 
-MAPS_DIR = Path(__file__).resolve().parent.parent / "maps"
+MAPS_DIR = Path(str(files("quadplan") / "maps"))  # shipped with the package (importlib.resources)
+
+# option dest -> the scenario key it sets
+FLAGS = {
+    "clip": ("clip",), "margin": ("robot", "margin"), "goal_tolerance": ("query", "goal_tolerance"),
+    "planner": ("planning", "planner"), "time": ("planning", "time_limit"),
+    "iterations": ("planning", "iterations"), "seed": ("planning", "seed"), "space": ("planning", "space"),
+    "objective": ("planning", "objective"),
+    "preset": ("trajectory", "qp", "preset"), "order": ("trajectory", "qp", "degree"),
+    "minimize": ("trajectory", "qp", "minimize"), "continuity": ("trajectory", "qp", "continuity"),
+    "corridor": ("trajectory", "qp", "corridor"), "waypoints": ("trajectory", "qp", "waypoints"),
+    "solver": ("trajectory", "solver"), "vmax": ("trajectory", "vmax"), "amax": ("trajectory", "amax"),
+    "time_allocation": ("trajectory", "time_allocation"), "time_weight": ("trajectory", "time_weight"),
+    "max_resolves": ("trajectory", "max_resolves"), "solver_time": ("trajectory", "solver_time"),
+    "refine_times": ("trajectory", "refine_times"),
+    "vehicle": ("flight", "vehicle"), "controller": ("flight", "controller"), "gains": ("flight", "gains"),
+    "dt": ("flight", "dt"),
+}
+VECTOR_OPTIONS = ("--start", "--goal", "--robot")
+_NUMBER_LIST = re.compile(r"^-?[\d.]+(e[-+]?\d+)?([, ]+-?[\d.]+(e[-+]?\d+)?)*$", re.IGNORECASE)
 
 
-def _vec3(text: str, what: str) -> np.ndarray:
+def join_negative_vectors(argv: list[str]) -> list[str]:
+    """`--goal -0.59,6.81,0` -> `--goal=-0.59,6.81,0`: argparse takes a value that starts with '-' and is not
+    one plain number for an option, so a coordinate list with a leading minus needs joining."""
+    out, i = [], 0
+    while i < len(argv):
+        a = argv[i]
+        if a in VECTOR_OPTIONS and i + 1 < len(argv) and argv[i + 1].startswith("-") and \
+                _NUMBER_LIST.match(argv[i + 1].strip()):
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
+def _vec3(text: str, what: str) -> tuple[float, float, float]:
     parts = [p for p in text.replace(" ", ",").split(",") if p]
     try:
-        v = np.array([float(p) for p in parts])
+        v = tuple(float(p) for p in parts)
     except ValueError:
         raise ConfigError(f"{what} {text!r}: expected three numbers like 1.0,2.0,3.0") from None
-    if v.shape != (3,):
+    if len(v) != 3:
         raise ConfigError(f"{what} {text!r}: expected three numbers like 1.0,2.0,3.0, got {len(v)}")
-    if not np.all(np.isfinite(v)):
-        raise ConfigError(f"{what} {text!r}: expected three finite numbers")
     return v
 
 
 def robot_from_args(args):
-    """Robot from --robot SX,SY,SZ (full size, m) and --margin M (m)."""
+    """Robot from --robot SX,SY,SZ (full size, m) and --margin M (m), validated by the schema."""
+    from .schema import load
     from .world import Robot
 
-    size = _vec3(args.robot, "--robot") if args.robot else np.array(Robot().size)
-    if np.any(size <= 0):
-        raise ConfigError(f"--robot {args.robot!r}: sizes must be > 0 m")
-    if not np.isfinite(args.margin) or args.margin < 0:
-        raise ConfigError(f"--margin {args.margin}: must be a number >= 0 m")
-    return Robot(tuple(size / 2), args.margin)
+    over = scenario_overrides(args).get("robot", {})
+    return load(Robot, over, "command line", label=lambda path: _flag_label(("robot", *path)))
 
 
 def query_from_args(args, world):
-    """Query from --start/--goal (override the file's), else the world's own."""
+    """Query from --query FILE or --start/--goal (override the file's), else the world's own."""
     from .world import Query
 
-    if getattr(args, "query", None):
-        if args.start is not None or args.goal is not None:
+    q = scenario_overrides(args).get("query", {})
+    if q.get("start") is not None:
+        return Query(q["start"], q["goal"], q.get("goal_tolerance", 0.0))
+    return world.query
+
+
+def scenario_overrides(args) -> dict:
+    """The scenario keys the user's options set, as a nested mapping (nothing for options not given)."""
+    out: dict = {}
+
+    def put(path, value):
+        d = out
+        for k in path[:-1]:
+            d = d.setdefault(k, {})
+        d[path[-1]] = value
+
+    for dest, path in FLAGS.items():
+        v = getattr(args, dest, None)
+        if v is not None and v is not False:
+            put(path, v)
+    if getattr(args, "robot", None):
+        put(("robot", "half_extents"), tuple(x / 2 for x in _vec3(args.robot, "--robot")))
+    start, goal, qfile = getattr(args, "start", None), getattr(args, "goal", None), getattr(args, "query", None)
+    if qfile:
+        if start is not None or goal is not None:
             raise ConfigError("give --query FILE or --start/--goal, not both")
         from .world import load_query
 
-        return load_query(args.query)
-    if (args.start is None) != (args.goal is None):
+        q = load_query(qfile)
+        start, goal = ",".join(map(str, q.start)), ",".join(map(str, q.goal))
+    if (start is None) != (goal is None):
         raise ConfigError("give both --start and --goal, or neither (then the map's own are used)")
-    if args.start is not None:
-        return Query(_vec3(args.start, "--start"), _vec3(args.goal, "--goal"))
-    return world.query
+    if start is not None:
+        put(("query", "start"), _vec3(start, "--start"))
+        put(("query", "goal"), _vec3(goal, "--goal"))
+    if getattr(args, "qp_limits", False):  # the scaled allocation with the limits also inside the QP
+        from .trajectory.optimise import TrajectorySettings
+
+        d = TrajectorySettings()
+        put(("trajectory", "qp", "vmax"), args.vmax if args.vmax is not None else d.vmax)
+        put(("trajectory", "qp", "amax"), args.amax if args.amax is not None else d.amax)
+    return out
+
+
+def _flag_label(path: tuple) -> str:
+    """A scenario key path as the option that sets it (for error messages)."""
+    for dest, p in FLAGS.items():
+        if tuple(p) == tuple(path):
+            return "--" + dest.replace("_", "-")
+    return {("robot", "half_extents"): "--robot", ("query", "start"): "--start",
+            ("query", "goal"): "--goal"}.get(tuple(path), ".".join(map(str, path)))
+
+
+def scenario_from_args(args, stages: tuple[str, ...], tree: bool = True):
+    """The Scenario the options describe: a scenario TOML given as the map plus the options as overrides, or
+    the map with the options; stages to run; validated (schema + check_scenario) before any work."""
+    from .pipeline import Scenario, check_scenario, load_scenario
+    from .schema import load
+
+    over = scenario_overrides(args)
+    over["stages"] = list(stages)
+    over.setdefault("planning", {})["tree"] = tree
+    if str(args.map).endswith(".toml"):
+        return load_scenario(args.map, over)
+    s = load(Scenario, {"world": str(args.map), **over}, "command line", label=_flag_label)
+    check_scenario(s)
+    return s
 
 
 def add_world_options(p: argparse.ArgumentParser) -> None:
     """Robot, margin and query options shared by every command that takes a map."""
     p.add_argument("--robot", metavar="SX,SY,SZ", help="robot box size in m (default 0.10,0.10,0.05)")
-    p.add_argument("--margin", type=float, default=0.25, help="safety margin in m (default 0.25)")
+    p.add_argument("--margin", type=float, help="safety margin in m (default 0.25)")
     p.add_argument("--start", metavar="X,Y,Z", help="start position in m (overrides the map's)")
     p.add_argument("--goal", metavar="X,Y,Z", help="goal position in m (overrides the map's)")
     p.add_argument("--query", metavar="FILE", help="a start/goal file ('start x y z' / 'goal x y z' lines)")
+    p.add_argument("--goal-tolerance", type=float, help="how close to the goal counts as reached, m (default 0)")
     p.add_argument("--clip", action="store_true", help="clip boxes that stick out of the boundary")
+
+
+def add_plan_options(p: argparse.ArgumentParser) -> None:
+    """Options of the planning stage (shared by plan, traj, fly and run)."""
+    add_world_options(p)
+    p.add_argument("--planner", help="NAME or NAME:key=value,... (default RRTstar; see `quadplan planners`)")
+    p.add_argument("--time", type=float, help="planning time limit in s (default 1)")
+    p.add_argument("--iterations", type=int, help="planning iteration limit")
+    p.add_argument("--seed", type=int, help="random seed (> 0); with --iterations the path is reproducible")
+    p.add_argument("--space", choices=["r3", "se3"], help="state space (default r3)")
+    p.add_argument("--objective", choices=["length", "length+clearance"], help="(default length)")
+    p.add_argument("--tree", action="store_true", help="also write the planner's tree (tree.csv)")
+    p.add_argument("--out", type=Path, help="output directory")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+
+def add_traj_options(p: argparse.ArgumentParser) -> None:
+    """Options of the trajectory stage."""
+    p.add_argument("--path", type=Path, help="use this path.csv instead of planning")
+    p.add_argument("--preset", choices=["default", "report"],
+                   help="formulation preset; 'report' is the founding report's (degree 7, snap, C3, sampled bounds)")
+    p.add_argument("--order", type=int, help="polynomial degree (default 7)")
+    p.add_argument("--minimize", help="derivative to minimise: velocity, acceleration, jerk, snap (default snap)")
+    p.add_argument("--continuity", type=int, help="continuity order at interior waypoints (default 4)")
+    p.add_argument("--solver", help="QP back end (default clarabel-direct; see `quadplan solvers`)")
+    p.add_argument("--corridor", choices=["bernstein", "decomposition", "sampled", "none"],
+                   help="corridor: bernstein (boxes grown around each segment, default), decomposition (the exact "
+                        "free-space boxes the path passes through), sampled, none")
+    p.add_argument("--waypoints", choices=["fixed", "free"], help="waypoints fixed or free inside the corridor")
+    p.add_argument("--vmax", type=float, help="speed limit in m/s (default 2)")
+    p.add_argument("--amax", type=float, help="acceleration limit in m/s^2 (default 2)")
+    p.add_argument("--time-allocation", choices=["optimised", "min-time", "scaled"],
+                   help="optimised (default: durations minimise cost + weight x time, limits as cones in the QP), "
+                        "min-time (the weight driven up until the limits bind), scaled (trapezoid times, one "
+                        "uniform scaling: the first build's method)")
+    p.add_argument("--time-weight", type=float,
+                   help="price of time against the derivative cost, dimensionless (default 50)")
+    p.add_argument("--max-resolves", type=int, help="QP solves the allocation may use (default 40; 120 for min-time)")
+    p.add_argument("--solver-time", type=float, help="wall-time limit per back-end solve in s")
+    p.add_argument("--qp-limits", action="store_true",
+                   help="scaled allocation: also put the v/a limits into the QP (cones where the back end has them)")
+    p.add_argument("--refine-times", action="store_true",
+                   help="scaled allocation: redistribute segment times to lower the cost")
+    p.add_argument("--rate", type=float, default=100.0, help="samples.csv rate in Hz, 0.1..10000 (default 100)")
+
+
+def add_fly_options(p: argparse.ArgumentParser) -> None:
+    """Options of the flight stage."""
+    p.add_argument("--trajectory", type=Path, help="fly this trajectory.json instead of planning/optimising")
+    p.add_argument("--vehicle", help="vehicle preset name or TOML file (default tello; or course-starter)")
+    p.add_argument("--controller", choices=["px4-pid", "se3"], help="(default px4-pid)")
+    p.add_argument("--gains", help="gains preset name or TOML file (default: the vehicle's)")
+    p.add_argument("--dt", type=float, help="simulation step in s, 1e-5..0.05 (default 0.001)")
+
+
+def check_rate(rate: float) -> float:
+    """The samples.csv rate (Hz), refused outside 0.1..10000 (a bad value would allocate without bound)."""
+    if not (0.1 <= rate <= 10_000):
+        raise ConfigError(f"--rate {rate}: must be within 0.1..10000 Hz")
+    return rate

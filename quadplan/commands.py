@@ -1,48 +1,13 @@
-"""Stage commands of the CLI (planners, plan, traj, fly, run, ...), registered on the main parser."""
+"""The stage commands of the CLI (planners, solvers, plan, traj, fly, run, demo, bench, report, export): each
+builds its Scenario from the options (cli_args.scenario_from_args, validated by the schema), runs the
+pipeline's stages, writes through each stage's I/O module and prints one summary. Nothing else lives here."""
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
+from .cli_args import add_fly_options, add_plan_options, add_traj_options, check_rate, scenario_from_args
 from .errors import ConfigError
-from .trajectory.allocation import ALLOCATIONS, DEFAULT_TIME_WEIGHT
-from .trajectory.solvers import DEFAULT_SOLVER
-
-
-def add_plan_options(p: argparse.ArgumentParser) -> None:
-    """Options of the planning stage (shared by plan, traj, fly and run)."""
-    from .cli_args import add_world_options
-
-    add_world_options(p)
-    p.add_argument("--planner", default="RRTstar", help="NAME or NAME:key=value,... (see `quadplan planners`)")
-    p.add_argument("--time", type=float, default=1.0, help="planning time limit in s (default 1)")
-    p.add_argument("--iterations", type=int, help="planning iteration limit")
-    p.add_argument("--seed", type=int, help="random seed (> 0); with --iterations the path is reproducible")
-    p.add_argument("--space", default="r3", choices=["r3", "se3"], help="state space (default r3)")
-    p.add_argument("--objective", default="length", choices=["length", "length+clearance"])
-    p.add_argument("--tree", action="store_true", help="also write the planner's tree (tree.csv)")
-    p.add_argument("--out", type=Path, help="output directory")
-    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
-
-
-def load_stage_inputs(args):
-    """World, robot and query from the common options."""
-    from .cli_args import query_from_args, robot_from_args
-    from .world import load_world
-
-    world = load_world(args.map, clip=args.clip)
-    robot = robot_from_args(args)
-    return world, robot, query_from_args(args, world)
-
-
-def run_plan_from_args(args, world, robot, query):
-    """Plan with the CLI options."""
-    from .planning import plan
-
-    return plan(world, robot, query, args.planner, time_limit=args.time, iterations=args.iterations,
-                seed=args.seed, space=args.space, objective=args.objective, tree=args.tree)
 
 
 def _cmd_planners(args) -> int:
@@ -52,6 +17,13 @@ def _cmd_planners(args) -> int:
         print(name)
         for key, typ, default in params:
             print(f"    {key:38s} {typ:6s} default {default}")
+    return 0
+
+
+def _cmd_solvers(args) -> int:
+    from .trajectory import solver_names
+
+    print("\n".join(solver_names()))
     return 0
 
 
@@ -66,13 +38,38 @@ def _print_summary(args, text: str, data: dict) -> None:
         print(text)
 
 
-def _cmd_plan(args) -> int:
+def _inputs(args, stages: tuple[str, ...], tree: bool = True):
+    """Scenario, world and checked query of a stage command (all refused before any work)."""
+    from .world import Query, check_query, load_world
+
+    s = scenario_from_args(args, stages, tree)
+    world = load_world(s.world, clip=s.clip)
+    q = s.query
+    cq = check_query(world, s.robot, Query(q.start, q.goal, q.goal_tolerance) if q.start is not None else None)
+    return s, world, cq
+
+
+def _planned(s, world, cq, args):
+    """A plan for the later stages (written under --out); refused if it did not reach the goal."""
+    from .pipeline import plan_stage
     from .planning.files import write_plan
 
-    world, robot, query = load_stage_inputs(args)
-    res = run_plan_from_args(args, world, robot, query)
-    for note in res.notes:
-        if not args.quiet and not args.json:
+    pr = plan_stage(s, world, cq)
+    if args.out:
+        write_plan(pr, args.out, {"map": world.source})
+    if not pr.solved:
+        raise ConfigError(f"planning failed ({pr.status}); give the planner more --time or another --planner")
+    return pr
+
+
+def _cmd_plan(args) -> int:
+    from .pipeline import plan_stage
+    from .planning.files import write_plan
+
+    s, world, cq = _inputs(args, ("plan",), tree=args.tree)
+    res = plan_stage(s, world, cq)
+    if not args.quiet and not args.json:
+        for note in res.notes:
             print(f"note: {note}")
     text = (f"{res.planner} on {world.source}: {res.status}, length {res.length:.3f} m "
             f"({len(res.path)} waypoints; raw {res.raw_length:.3f} m), {res.time:.3f} s, "
@@ -84,107 +81,27 @@ def _cmd_plan(args) -> int:
     return 0 if res.status in ("exact solution", "approximate solution") else 1
 
 
-def add_traj_options(p: argparse.ArgumentParser) -> None:
-    """Options of the trajectory stage."""
-    p.add_argument("--path", type=Path, help="use this path.csv instead of planning")
-    p.add_argument("--preset", default="default", choices=["default", "report"],
-                   help="formulation preset; 'report' is the founding report's (degree 7, snap, C3, sampled bounds)")
-    p.add_argument("--order", type=int, help="polynomial degree (default 7)")
-    p.add_argument("--minimize", help="derivative to minimise: velocity, acceleration, jerk, snap (default snap)")
-    p.add_argument("--continuity", type=int, help="continuity order at interior waypoints (default 4)")
-    p.add_argument("--solver", default=DEFAULT_SOLVER,
-                   help=f"QP back end (default {DEFAULT_SOLVER}; see `quadplan solvers`)")
-    p.add_argument("--corridor", choices=["bernstein", "decomposition", "sampled", "none"],
-                   help="corridor: bernstein (boxes grown around each segment, default), decomposition (the exact "
-                        "free-space boxes the path passes through), sampled, none")
-    p.add_argument("--waypoints", choices=["fixed", "free"], help="waypoints fixed or free inside the corridor")
-    p.add_argument("--vmax", type=float, default=2.0, help="speed limit in m/s (default 2)")
-    p.add_argument("--amax", type=float, default=2.0, help="acceleration limit in m/s^2 (default 2)")
-    p.add_argument("--time-allocation", choices=list(ALLOCATIONS),
-                   help="optimised (default: durations minimise cost + weight x time, limits as cones in the QP), "
-                        "min-time (the weight driven up until the limits bind), scaled (trapezoid times, one "
-                        "uniform scaling: the first build's method)")
-    p.add_argument("--time-weight", type=float, default=DEFAULT_TIME_WEIGHT,
-                   help=f"price of time against the derivative cost, dimensionless (default {DEFAULT_TIME_WEIGHT:g})")
-    p.add_argument("--max-resolves", type=int,
-                   help="QP solves the allocation may use (default 40; 120 for min-time)")
-    p.add_argument("--solver-time", type=float, help="wall-time limit per back-end solve in s")
-    p.add_argument("--qp-limits", action="store_true",
-                   help="scaled allocation: also put the v/a limits into the QP (cones where the back end has them)")
-    p.add_argument("--refine-times", action="store_true",
-                   help="scaled allocation: redistribute segment times to lower the cost")
-    p.add_argument("--rate", type=float, default=100.0, help="samples.csv rate in Hz (default 100)")
-
-
-def traj_settings_from_args(args):
-    """TrajectorySettings from the CLI options."""
-    from .trajectory import DERIVATIVES, TrajectorySettings, preset
-
-    over = {}
-    if args.order is not None:
-        over["degree"] = args.order
-    if args.minimize is not None:
-        if args.minimize not in DERIVATIVES:
-            raise ConfigError(f"--minimize {args.minimize!r}: use one of {', '.join(DERIVATIVES)}")
-        over["minimize"] = DERIVATIVES[args.minimize]
-    if args.continuity is not None:
-        over["continuity"] = args.continuity
-    if args.corridor is not None:
-        over["corridor"] = args.corridor
-    if args.waypoints is not None:
-        over["waypoints"] = args.waypoints
-    if args.qp_limits:
-        over["vmax"], over["amax"] = args.vmax, args.amax
-    if args.rate is not None and not args.rate > 0:
-        raise ConfigError(f"--rate {args.rate}: must be > 0 Hz")
-    qp = preset(args.preset, **over)
-    from .trajectory.optimise import check_settings
-
-    settings = TrajectorySettings(qp=qp, solver=args.solver, vmax=args.vmax, amax=args.amax,
-                                  refine_times=args.refine_times, time_allocation=args.time_allocation,
-                                  time_weight=args.time_weight, max_resolves=args.max_resolves,
-                                  solver_time=args.solver_time)
-    check_settings(settings)  # refused before any planning
-    return settings
-
-
-def write_traj(res, out: Path, rate: float) -> list[Path]:
-    """trajectory.json, samples.csv, corridor.json and traj.json under out."""
-    import json
-
-    out.mkdir(parents=True, exist_ok=True)
-    files = [out / "corridor.json", out / "traj.json"]
-    files[0].write_text(json.dumps(res.corridor.to_dict()) + "\n")
-    files[1].write_text(json.dumps(res.summary(), indent=2, default=float) + "\n")
-    if res.trajectory is not None:
-        res.trajectory.save(out / "trajectory.json")
-        res.trajectory.write_samples_csv(out / "samples.csv", rate)
-        files += [out / "trajectory.json", out / "samples.csv"]
-    return files
-
-
-def path_from_args(args, world, robot, query):
-    """The path to optimise: --path FILE, or a fresh plan (written under --out); with its escape-leg counts."""
-    from .planning.files import read_path_csv, write_plan
+def _trajectory(s, world, cq, args):
+    """The trajectory stage on --path FILE or on a fresh plan."""
+    from .trajectory import optimise
 
     if args.path:
-        return read_path_csv(args.path), 0, 0
-    pr = run_plan_from_args(args, world, robot, query)
-    if not pr.solved:
-        raise ConfigError(f"planning failed ({pr.status}); give the planner more --time or another --planner")
-    if args.out:
-        write_plan(pr, args.out, {"map": world.source})
-    return pr.path, len(pr.start_escape) - 1, len(pr.goal_escape) - 1
+        from .planning.files import read_path_csv
+
+        return optimise(read_path_csv(args.path), world, s.robot, s.trajectory)
+    pr = _planned(s, world, cq, args)
+    from .pipeline import trajectory_stage
+
+    return trajectory_stage(s, world, pr)
 
 
 def _cmd_traj(args) -> int:
-    from .trajectory import optimise
+    from .trajectory.files import write_traj
 
-    world, robot, query = load_stage_inputs(args)
-    settings = traj_settings_from_args(args)
-    path, head, tail = path_from_args(args, world, robot, query)
-    res = optimise(path, world, robot, settings, head=head, tail=tail)
-    text = (f"{settings.solver} on {world.source}: {res.status}, {res.corridor.n_boxes} pieces, "
+    rate = check_rate(args.rate)
+    s, world, cq = _inputs(args, ("plan", "trajectory"), tree=args.tree)
+    res = _trajectory(s, world, cq, args)
+    text = (f"{s.trajectory.solver} on {world.source}: {res.status}, {res.corridor.n_boxes} pieces, "
             + (f"duration {res.trajectory.duration:.2f} s, cost {res.cost:.4g}, max violation "
                f"{res.max_violation_mm:.3g} mm, max speed {res.max_speed:.3f} m/s, max acc "
                f"{res.max_acceleration:.3f} m/s^2, solver {1e3 * res.solve_time:.1f} ms, modelling "
@@ -192,46 +109,10 @@ def _cmd_traj(args) -> int:
     for a in res.attempts:
         text += f"\n  {a}"
     if args.out:
-        files = write_traj(res, args.out, args.rate)
+        files = write_traj(res, args.out, rate)
         text += f"\nwrote {', '.join(str(f) for f in files)}"
     _print_summary(args, text, res.summary())
     return 0 if res.ok else 1
-
-
-def _cmd_solvers(args) -> int:
-    from .trajectory import solver_names
-
-    print("\n".join(solver_names()))
-    return 0
-
-
-def add_fly_options(p: argparse.ArgumentParser) -> None:
-    """Options of the flight stage."""
-    p.add_argument("--trajectory", type=Path, help="fly this trajectory.json instead of planning/optimising")
-    p.add_argument("--vehicle", default="tello", help="vehicle preset name or TOML file (tello, course-starter)")
-    p.add_argument("--controller", default="px4-pid", choices=["px4-pid", "se3"])
-    p.add_argument("--gains", help="gains preset name or TOML file (default: the vehicle's)")
-    p.add_argument("--dt", type=float, default=1e-3, help="simulation step in s (default 0.001)")
-
-
-def flight_settings_from_args(args):
-    """FlightSettings from the CLI options."""
-    from .flight import FlightSettings
-
-    if not args.dt > 0:
-        raise ConfigError(f"--dt {args.dt}: must be > 0 s")
-    return FlightSettings(dt=args.dt)
-
-
-def write_flight(res, out: Path) -> list[Path]:
-    """flight.csv and metrics.json under out."""
-    import json
-
-    out.mkdir(parents=True, exist_ok=True)
-    res.write_csv(out / "flight.csv")
-    meta = {**res.metrics, "vehicle": res.vehicle, "controller": res.controller, "gains": res.gains}
-    (out / "metrics.json").write_text(json.dumps(meta, indent=2, default=float) + "\n")
-    return [out / "flight.csv", out / "metrics.json"]
 
 
 def flight_summary(res) -> str:
@@ -246,91 +127,28 @@ def flight_summary(res) -> str:
 
 def _cmd_fly(args) -> int:
     from .flight import fly
+    from .flight.files import write_flight
     from .trajectory import Trajectory
+    from .trajectory.files import write_traj
 
-    world, robot, query = load_stage_inputs(args)
+    rate = check_rate(args.rate)
+    s, world, cq = _inputs(args, ("plan", "trajectory", "flight"), tree=args.tree)
     if args.trajectory:
         traj = Trajectory.load(args.trajectory)
     else:
-        from .trajectory import optimise
-
-        path, head, tail = path_from_args(args, world, robot, query)
-        tr = optimise(path, world, robot, traj_settings_from_args(args), head=head, tail=tail)
+        tr = _trajectory(s, world, cq, args)
+        if args.out:
+            write_traj(tr, args.out, rate)
         if not tr.ok:
             raise ConfigError(f"trajectory optimisation failed ({tr.status}); see `quadplan traj`")
         traj = tr.trajectory
-        if args.out:
-            write_traj(tr, args.out, args.rate)
-    res = fly(traj, args.vehicle, args.controller, args.gains, flight_settings_from_args(args), world=world,
-              robot=robot)
+    res = fly(traj, settings=s.flight, world=world, robot=s.robot)
     text = flight_summary(res)
     if args.out:
         files = write_flight(res, args.out)
         text += f"\nwrote {', '.join(str(f) for f in files)}"
     _print_summary(args, text, res.metrics)
     return 0 if res.status == "goal reached" and not res.metrics.get("collided") else 1
-
-
-def scenario_from_args(args):
-    """A Scenario from `quadplan run` options (or the TOML file given as the map)."""
-    from .pipeline import Scenario, load_scenario
-    from .planning import parse_planner
-
-    if str(args.map).endswith(".toml"):
-        return load_scenario(args.map)
-    from .cli_args import _vec3, robot_from_args
-
-    if (args.start is None) != (args.goal is None):
-        raise ConfigError("give both --start and --goal, or neither (then the map's own are used)")
-    start = tuple(_vec3(args.start, "--start")) if args.start else None
-    goal = tuple(_vec3(args.goal, "--goal")) if args.goal else None
-    if args.query:
-        from .world import load_query
-
-        q = load_query(args.query)
-        start, goal = tuple(q.start), tuple(q.goal)
-    return Scenario(world=str(args.map), robot=robot_from_args(args), start=start, goal=goal,
-                    planner=parse_planner(args.planner), time_limit=args.time, iterations=args.iterations,
-                    seed=args.seed, space=args.space, objective=args.objective, tree=True,
-                    trajectory=traj_settings_from_args(args), vehicle=args.vehicle, controller=args.controller,
-                    gains=args.gains, flight=flight_settings_from_args(args), clip=args.clip)
-
-
-def write_run(res, out: Path, rate: float = 100.0, video: bool = False, fmt: str = "png",
-              figures=None) -> list[Path]:
-    """Every stage's files, the figures and (optionally) the animation of one run under out. figures: a
-    viz.background.FigurePool started before the run (the figures are drawn there while the files are
-    written here), else they are drawn in this process."""
-    import json
-
-    from .planning.files import write_plan
-    from .viz.background import FigurePool
-
-    out.mkdir(parents=True, exist_ok=True)
-    own = figures is None
-    figures = FigurePool(workers=0) if own else figures
-    drawing = figures.submit(res, out, fmt)
-    files = []
-    if res.plan is not None:
-        files += write_plan(res.plan, out, {"map": res.world.source})
-    if res.trajectory is not None:
-        files += write_traj(res.trajectory, out, rate)
-    if res.flight is not None:
-        files += write_flight(res.flight, out)
-    (out / "run.json").write_text(json.dumps(res.summary(), indent=2, default=float) + "\n")
-    files.append(out / "run.json")
-    files += drawing.result()
-    if video and res.flight is not None:
-        from .viz import animate_flight
-
-        try:
-            f, _ = animate_flight(res.world, res.flight, out / "flight.mp4", robot_scale=max(
-                1.0, float(max(res.world.extent)) / 40.0), half_extents=res.scenario.robot.half_extents)
-        except (OSError, RuntimeError, FileNotFoundError):
-            f, _ = animate_flight(res.world, res.flight, out / "flight.gif", robot_scale=max(
-                1.0, float(max(res.world.extent)) / 40.0), half_extents=res.scenario.robot.half_extents)
-        files.append(f)
-    return files
 
 
 def run_summary_line(res) -> str:
@@ -350,14 +168,16 @@ def run_summary_line(res) -> str:
 
 def _cmd_run(args) -> int:
     from .pipeline import run
+    from .run_files import write_run
     from .viz.background import FigurePool
 
-    scen = scenario_from_args(args)
+    rate = check_rate(args.rate)
+    scen = scenario_from_args(args, ("plan", "trajectory", "flight"))  # every option refused before any work
     with FigurePool(workers=2 if args.out else 0) as figures:  # forked now, they import while we plan
         res = run(scen)
         text = "\n".join([*(f"note: {n}" for n in res.notes), run_summary_line(res)])
         if args.out:
-            files = write_run(res, args.out, args.rate, args.video, args.format, figures=figures)
+            files = write_run(res, args.out, rate, args.video, args.format, figures=figures)
             text += f"\nwrote {len(files)} files under {args.out}"
     _print_summary(args, text, res.summary())
     return 0 if res.ok else 1
@@ -369,6 +189,8 @@ def _cmd_demo(args) -> int:
 
     from .cli_args import MAPS_DIR
     from .pipeline import Scenario, run
+    from .planning.settings import PlanningSettings
+    from .run_files import write_run
     from .viz.background import FigurePool
 
     console = Console(quiet=args.quiet)
@@ -379,7 +201,7 @@ def _cmd_demo(args) -> int:
             if not path.exists():
                 path = MAPS_DIR / f"{name}.json"
             with console.status(f"{name}: plan -> trajectory -> flight"):
-                res = run(Scenario(world=str(path), seed=args.seed))
+                res = run(Scenario(world=str(path), planning=PlanningSettings(seed=args.seed)))
                 write_run(res, args.out / name, video=not args.no_video, figures=figures)
             console.print(run_summary_line(res))
             rows.append(res)

@@ -7,45 +7,75 @@ A stage that fails stops the run with its status recorded; the earlier stages' r
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Literal
 
 import tomllib
 
 from .errors import ConfigError, QuadplanError
 from .flight import FlightResult, FlightSettings, fly
-from .planning import PlannerSpec, PlanResult, parse_planner, plan
-from .trajectory import DERIVATIVES, TrajectoryResult, TrajectorySettings, optimise, preset
-from .trajectory.allocation import DEFAULT_TIME_WEIGHT
+from .planning import PlanResult, plan
+from .planning.settings import PlanningSettings
+from .schema import Bool, NonNegativeFloat, Str, Vec3, dump, no_extra
+from .trajectory import TrajectoryResult, TrajectorySettings, optimise
 from .trajectory.optimise import check_settings
-from .trajectory.solvers import DEFAULT_SOLVER, ModelCache
+from .trajectory.solvers import ModelCache
 from .world import CheckedQuery, Query, Robot, World, check_query, load_world
 
 STAGES = ("plan", "trajectory", "flight")
 
 
+@no_extra
+@dataclass(frozen=True)
+class QuerySettings:
+    """A start and a goal (m) replacing the map's own (both or neither), and the goal tolerance (m)."""
+
+    start: Vec3 | None = None
+    goal: Vec3 | None = None
+    goal_tolerance: NonNegativeFloat = 0.0
+
+    def __post_init__(self):
+        if (self.start is None) != (self.goal is None):
+            raise ConfigError("give both start and goal, or neither (then the map's own are used)")
+
+
+@no_extra
 @dataclass(frozen=True)
 class Scenario:
-    """Everything one run needs. world: a file path; start/goal override the file's (m)."""
+    """Everything one run needs, in sections named as the TOML tables: world (a map file; in a TOML file,
+    relative to it), clip (clip boxes to the bounds), robot, query, planning, trajectory, flight, and the
+    stages to run. Every field is validated by quadplan.schema.load; check_scenario() adds what needs the
+    registries (vehicle files, gains against the controller)."""
 
-    world: str
+    world: Str
+    clip: Bool = False
     robot: Robot = Robot()
-    start: tuple[float, float, float] | None = None
-    goal: tuple[float, float, float] | None = None
-    planner: PlannerSpec = PlannerSpec("RRTstar")
-    time_limit: float | None = 1.0
-    iterations: int | None = None
-    seed: int | None = None
-    space: str = "r3"
-    objective: str = "length"
-    tree: bool = True
+    query: QuerySettings = QuerySettings()
+    planning: PlanningSettings = PlanningSettings()
     trajectory: TrajectorySettings = TrajectorySettings()
-    vehicle: str = "tello"
-    controller: str = "px4-pid"
-    gains: str | None = None
     flight: FlightSettings = FlightSettings()
-    stages: tuple[str, ...] = STAGES
-    clip: bool = False
+    stages: tuple[Literal[STAGES], ...] = STAGES
+
+    def __post_init__(self):
+        if not self.stages or self.stages != tuple(s for s in STAGES if s in self.stages):
+            raise ConfigError(f"stages {list(self.stages)}: a prefix of {list(STAGES)} in that order")
+
+
+def check_scenario(s: Scenario) -> None:
+    """What the settings' types cannot say, refused before any work: the trajectory back end against the
+    formulation, the vehicle and gains files, the gains against the controller."""
+    if "trajectory" in s.stages:
+        check_settings(s.trajectory)
+    if "flight" in s.stages:
+        from .flight import load_gains, load_vehicle
+        from .flight.controllers import DEFAULT_GAINS
+
+        veh = load_vehicle(s.flight.vehicle)
+        gains = s.flight.gains or DEFAULT_GAINS.get((s.flight.controller, veh.name))
+        if gains is None:
+            raise ConfigError(f"no default gains for {s.flight.controller} on {veh.name}; give flight.gains")
+        load_gains(gains, s.flight.controller)
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,13 +108,15 @@ class RunResult:
             "traj_duration": t.trajectory.duration if t and t.ok else None,
             "rmse": f.metrics["rmse"] if f else None, "max_error": f.metrics["max_error"] if f else None,
             "collided": f.metrics.get("collided") if f else None,
+            "scenario": dump(self.scenario),
         }
 
 
 def plan_stage(s: Scenario, world: World, cq: CheckedQuery) -> PlanResult:
-    """Plan with the scenario's planner settings."""
-    return plan(world, s.robot, cq, s.planner, time_limit=s.time_limit, iterations=s.iterations, seed=s.seed,
-                space=s.space, objective=s.objective, tree=s.tree)
+    """Plan with the scenario's planning settings."""
+    p = s.planning
+    return plan(world, s.robot, cq, p.planner, time_limit=p.time_limit, iterations=p.iterations, seed=p.seed,
+                space=p.space, objective=p.objective, tree=p.tree)
 
 
 def trajectory_stage(s: Scenario, world: World, pr: PlanResult, cache: ModelCache | None = None
@@ -96,16 +128,16 @@ def trajectory_stage(s: Scenario, world: World, pr: PlanResult, cache: ModelCach
 
 def flight_stage(s: Scenario, world: World, tr: TrajectoryResult) -> FlightResult:
     """Fly the trajectory with the scenario's vehicle and controller."""
-    return fly(tr.trajectory, s.vehicle, s.controller, s.gains, s.flight, world=world, robot=s.robot)
+    return fly(tr.trajectory, settings=s.flight, world=world, robot=s.robot)
 
 
 def run(scenario: Scenario, cache: ModelCache | None = None) -> RunResult:
     """Run the scenario's stages in order; stop at the first that fails, keeping what came before."""
     s = scenario
-    if "trajectory" in s.stages:
-        check_settings(s.trajectory)  # a setting the trajectory stage cannot honour fails before planning
+    check_scenario(s)  # a setting a stage cannot honour fails before any work
     world = load_world(s.world, clip=s.clip)
-    query = Query(s.start, s.goal) if s.start is not None else None
+    q = s.query
+    query = Query(q.start, q.goal, q.goal_tolerance) if q.start is not None else None
     cq = check_query(world, s.robot, query)
     res = RunResult(s, world, cq)
     if "plan" not in s.stages:
@@ -138,54 +170,27 @@ def run(scenario: Scenario, cache: ModelCache | None = None) -> RunResult:
     return res
 
 
-_KNOWN = {f.name for f in fields(Scenario)} | {"margin", "robot_size", "minimize", "order", "continuity",
-                                              "solver", "corridor", "waypoints", "vmax", "amax", "preset",
-                                              "dt", "refine_times", "time_allocation", "time_weight",
-                                              "max_resolves", "solver_time"}
+def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
+    """A scenario from a TOML file whose tables are Scenario's sections ([robot], [query], [planning],
+    [trajectory] with [trajectory.qp], [flight]; top-level world, clip, stages), deep-merged with overrides
+    (the CLI's flags); the world path is relative to the file. Refused with the file and key on any error."""
+    from .schema import load
 
-
-def load_scenario(path: str | Path) -> Scenario:
-    """A scenario from TOML: top-level keys named as Scenario's fields (plus the trajectory options of the
-    CLI: order, minimize, continuity, solver, corridor, waypoints, vmax, amax, preset); the world path is
-    relative to the file."""
     path = Path(path)
     try:
-        d = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as e:
+        d = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise ConfigError(f"{path}: cannot read the scenario ({e})") from None
-    unknown = set(d) - _KNOWN
-    if unknown:
-        raise ConfigError(f"{path}: unknown key(s) {sorted(unknown)}; known: {sorted(_KNOWN)}")
-    if "world" not in d:
-        raise ConfigError(f"{path}: missing key 'world' (a map file)")
-    world = str((path.parent / d["world"]).resolve()) if not Path(d["world"]).is_absolute() else d["world"]
-    size = d.get("robot_size")
-    robot = Robot(tuple(v / 2 for v in size) if size else Robot().half_extents, float(d.get("margin", 0.25)))
-    over = {}
-    for key, name in (("order", "degree"), ("continuity", "continuity"), ("corridor", "corridor"),
-                      ("waypoints", "waypoints")):
-        if key in d:
-            over[name] = d[key]
-    if "minimize" in d:
-        if d["minimize"] not in DERIVATIVES:
-            raise ConfigError(f"{path}: minimize {d['minimize']!r}: use one of {', '.join(DERIVATIVES)}")
-        over["minimize"] = DERIVATIVES[d["minimize"]]
-    ts = TrajectorySettings(qp=preset(d.get("preset", "default"), **over), solver=d.get("solver", DEFAULT_SOLVER),
-                            vmax=float(d.get("vmax", 2.0)), amax=float(d.get("amax", 2.0)),
-                            refine_times=bool(d.get("refine_times", False)),
-                            time_allocation=d.get("time_allocation"),
-                            time_weight=float(d.get("time_weight", DEFAULT_TIME_WEIGHT)),
-                            max_resolves=None if d.get("max_resolves") is None else int(d["max_resolves"]),
-                            solver_time=None if d.get("solver_time") is None else float(d["solver_time"]))
-    kw = {k: d[k] for k in ("time_limit", "iterations", "seed", "space", "objective", "tree", "vehicle",
-                            "controller", "gains", "clip") if k in d}
-    if "stages" in d:
-        bad = set(d["stages"]) - set(STAGES)
-        if bad:
-            raise ConfigError(f"{path}: unknown stage(s) {sorted(bad)}; use {', '.join(STAGES)}")
-        kw["stages"] = tuple(d["stages"])
-    for key in ("start", "goal"):
-        if key in d:
-            kw[key] = tuple(float(v) for v in d[key])
-    return Scenario(world=world, robot=robot, planner=parse_planner(d.get("planner", "RRTstar")), trajectory=ts,
-                    flight=FlightSettings(dt=float(d.get("dt", 1e-3))), **kw)
+    if isinstance(d.get("world"), str) and not Path(d["world"]).is_absolute():
+        d["world"] = str((path.parent / d["world"]).resolve())
+    s = load(Scenario, merge(d, overrides or {}), str(path))
+    check_scenario(s)
+    return s
+
+
+def merge(base: dict, over: dict) -> dict:
+    """base with over's keys replacing its own, table by table."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out

@@ -91,7 +91,7 @@ def test_dry_run_and_validation(tmp_path, capsys):
     assert not (tmp_path / "x.db").exists()
     bad = tmp_path / "bad.toml"
     bad.write_text('[sweep]\nmaps = ["' + str(MAPS / "map1.txt") + '"]\ntime_limt = 1\n')
-    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['time_limt'\] in \[sweep\]"):
+    with pytest.raises(ConfigError, match=r"\[sweep\]: time_limt: unknown key; known keys here: .*time_limit"):
         load_sweep(bad)
     bad.write_text('[sweep]\nmaps = ["' + str(MAPS / "map1.txt") + '"]\n[[planners]]\nname = "RRTstr"\n')
     with pytest.raises(ConfigError, match="unknown planner 'RRTstr'; known planners"):

@@ -7,15 +7,15 @@ import pytest
 from conftest import MAPS
 
 from quadplan.pipeline import Scenario, load_scenario, run
-from quadplan.planning import PlannerSpec
+from quadplan.planning import PlannerSpec, PlanningSettings
 from quadplan.trajectory import QPSettings, TrajectorySettings
 
 
 @pytest.mark.parametrize("name", ["map1", "map4"])
 def test_pipeline_end_to_end(name, tmp_path):
-    from quadplan.commands import write_run
+    from quadplan.run_files import write_run
 
-    res = run(Scenario(world=str(MAPS / f"{name}.txt"), time_limit=0.5))
+    res = run(Scenario(world=str(MAPS / f"{name}.txt"), planning=PlanningSettings(time_limit=0.5)))
     assert res.ok, res.error
     assert res.plan.solved and res.trajectory.ok and res.flight.status == "goal reached"
     assert res.flight.metrics["rmse"] < 0.05 and not res.flight.metrics["collided"]
@@ -31,7 +31,7 @@ def test_pipeline_end_to_end(name, tmp_path):
 
 def test_failing_stage_keeps_earlier_results():
     """Degree 5 with C4 and no recovery cannot meet the corridor: the trajectory stage fails, the plan stays."""
-    s = Scenario(world=str(MAPS / "map3.txt"), time_limit=0.5,
+    s = Scenario(world=str(MAPS / "map3.txt"), planning=PlanningSettings(time_limit=0.5),
                  trajectory=TrajectorySettings(qp=QPSettings(degree=5, continuity=4), recover=False))
     res = run(s)
     assert res.failed_stage == "trajectory" and res.plan is not None and res.plan.solved
@@ -39,9 +39,10 @@ def test_failing_stage_keeps_earlier_results():
 
 
 def test_planning_failure_is_recorded(tmp_path):
-    from quadplan.commands import write_run
+    from quadplan.run_files import write_run
 
-    s = Scenario(world=str(MAPS / "window.txt"), planner=PlannerSpec("RRT"), time_limit=None, iterations=5)
+    s = Scenario(world=str(MAPS / "window.txt"),
+                 planning=PlanningSettings(planner=PlannerSpec("RRT"), time_limit=None, iterations=5))
     res = run(s)
     assert res.failed_stage == "plan" and res.trajectory is None
     write_run(res, tmp_path)  # the files of a failed run are still written (here: RRT's approximate path)
@@ -62,7 +63,7 @@ def test_figures_have_expected_axes():
 
     from quadplan.viz import plot_profiles, plot_tracking, plot_trajectory, plot_world_tree_path
 
-    res = run(Scenario(world=str(MAPS / "map4.txt"), time_limit=0.3))
+    res = run(Scenario(world=str(MAPS / "map4.txt"), planning=PlanningSettings(time_limit=0.3)))
     fig = plot_world_tree_path(res.world, res.plan)
     ax = fig.axes[0]
     assert ax.get_xlabel() == "x (m)" and ax.get_zlabel() == "z (m)"
@@ -101,14 +102,14 @@ def test_animation_frame_count(tmp_path):
 
 def test_scenario_toml(tmp_path):
     f = tmp_path / "s.toml"
-    f.write_text(f'world = "{MAPS / "map4.txt"}"\nplanner = "RRTConnect"\ntime_limit = 0.3\norder = 9\n'
-                 'stages = ["plan", "trajectory"]\n')
+    f.write_text(f'world = "{MAPS / "map4.txt"}"\nstages = ["plan", "trajectory"]\n[planning]\n'
+                 'planner = "RRTConnect"\ntime_limit = 0.3\n[trajectory.qp]\ndegree = 9\n')
     s = load_scenario(f)
-    assert s.planner.name == "RRTConnect" and s.trajectory.qp.degree == 9
+    assert s.planning.planner.name == "RRTConnect" and s.trajectory.qp.degree == 9
     res = run(s)
     assert res.ok and res.flight is None and res.trajectory.ok
-    f.write_text('world = "x.txt"\nplaner = "RRT"\n')
+    f.write_text('world = "x.txt"\n[planning]\nplaner = "RRT"\n')
     from quadplan.errors import ConfigError
 
-    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['planer'\]"):
+    with pytest.raises(ConfigError, match=r"s.toml: planning.planer: unknown key; known keys here: planner, "):
         load_scenario(f)

@@ -10,6 +10,7 @@ import os
 import signal
 import sys
 import time
+from dataclasses import replace
 
 
 def _num(v):
@@ -19,23 +20,43 @@ def _num(v):
     return v if math.isfinite(v) else None
 
 
+def variant_settings(v: dict, vmax: float, amax: float) -> dict:
+    """A trajectory variant of a sweep (config.TrajVariant as a dict) as TrajectorySettings keys."""
+    out = {"qp": {"degree": v["degree"], "minimize": v["minimize"], "corridor": v["corridor"]},
+           "solver": v["solver"], "vmax": vmax, "amax": amax}
+    if v.get("continuity") is not None:
+        out["qp"]["continuity"] = v["continuity"]
+    if v.get("time_allocation") is not None:
+        out["time_allocation"] = v["time_allocation"]
+    if v.get("time_weight") is not None:
+        out["time_weight"] = v["time_weight"]
+    return out
+
+
 def run_spec(spec: dict) -> dict:
     """Execute a RunSpec dict: plan, then every trajectory variant, then every flight of each."""
+    from ..flight import FlightSettings
     from ..pipeline import Scenario, flight_stage, plan_stage, trajectory_stage
-    from ..planning import parse_planner
-    from ..trajectory import DERIVATIVES, TrajectorySettings
-    from ..trajectory.qp import QPSettings
+    from ..schema import load
+    from ..trajectory import TrajectorySettings
     from ..trajectory.solvers import ModelCache
-    from ..world import Query, Robot, check_query, load_world
+    from ..world import check_query, load_world
 
     crash = os.environ.get("QUADPLAN_TEST_CRASH_PLANNER")  # test hook: make one planner kill its process
     if crash and spec["planner"].split(":")[0] == crash:
         os.kill(os.getpid(), signal.SIGSEGV)
-    robot = Robot(tuple(spec["half_extents"]), spec["margin"])
+    source = f"run {spec['key']}"
+    scen = load(Scenario, {"world": spec["map"], "robot": {"half_extents": spec["half_extents"],
+                                                           "margin": spec["margin"]},
+                           "query": {"start": spec["start"], "goal": spec["goal"]},
+                           "planning": {"planner": spec["planner"], "time_limit": spec["time_limit"],
+                                        "iterations": spec["iterations"], "seed": spec["seed"], "tree": False},
+                           "stages": ["plan"]}, source)
+    robot, q = scen.robot, scen.query
     world = load_world(spec["map"])
-    cq = check_query(world, robot, Query(spec["start"], spec["goal"]))
-    scen = Scenario(world=spec["map"], robot=robot, planner=parse_planner(spec["planner"]),
-                    time_limit=spec["time_limit"], iterations=spec["iterations"], seed=spec["seed"], tree=False)
+    from ..world import Query
+
+    cq = check_query(world, robot, Query(q.start, q.goal))
     pr = plan_stage(scen, world, cq)
     out = {
         "plan": {
@@ -56,11 +77,8 @@ def run_spec(spec: dict) -> dict:
         return out
     cache = ModelCache()
     for v in spec["trajectories"]:
-        qs = QPSettings(degree=v["degree"], minimize=DERIVATIVES[v["minimize"]], continuity=v["continuity"],
-                        corridor=v["corridor"])
-        ts = TrajectorySettings(qp=qs, solver=v["solver"], vmax=spec["vmax"], amax=spec["amax"],
-                                time_allocation=v.get("time_allocation"), time_weight=v.get("time_weight") or 50.0)
-        s2 = Scenario(world=spec["map"], robot=robot, trajectory=ts)
+        ts = load(TrajectorySettings, variant_settings(v, spec["vmax"], spec["amax"]), source)
+        s2 = replace(scen, trajectory=ts, stages=("plan", "trajectory"))
         try:
             tr = trajectory_stage(s2, world, pr, cache)
         except Exception as e:  # a failed variant is a row with its error, the sweep goes on
@@ -75,7 +93,7 @@ def run_spec(spec: dict) -> dict:
                "allocation_time": tr.allocation_time, "flights": []}
         if "flight" in spec["stages"] and tr.ok:
             for veh, ctl in spec["flights"]:
-                s3 = Scenario(world=spec["map"], robot=robot, vehicle=veh, controller=ctl)
+                s3 = replace(s2, flight=load(FlightSettings, {"vehicle": veh, "controller": ctl}, source))
                 t0 = time.perf_counter()
                 fr = flight_stage(s3, world, tr)
                 m = fr.metrics

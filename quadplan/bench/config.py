@@ -8,25 +8,56 @@ import glob
 import hashlib
 import itertools
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Annotated, Literal
 
 import numpy as np
 import tomllib
+from annotated_types import Ge, Le
 
 from ..errors import ConfigError, QuadplanError
 from ..planning.registry import parse_planner
+from ..schema import NonNegativeFloat, NonNegativeInt, PositiveVec3, Str, Strict, load, no_extra
 from ..trajectory.allocation import DEFAULT_TIME_WEIGHT
 from ..trajectory.optimise import TrajectorySettings, check_settings
-from ..trajectory.qp import DERIVATIVES, QPSettings
-from ..trajectory.solvers import DEFAULT_SOLVER, check_solver
+from ..trajectory.solvers import DEFAULT_SOLVER
+from .child import variant_settings
 
 _TOP = {"sweep", "planners", "trajectory", "flight"}
-_SWEEP = {"name", "maps", "margin", "robot", "queries", "runs", "seed", "time_limit", "iterations", "stages",
-          "run_timeout"}
 _TRAJ = {"orders", "minimize", "continuity", "solvers", "corridor", "vmax", "amax", "time_allocation",
          "time_weight"}
 _FLIGHT = {"vehicles", "controllers"}
+
+
+@no_extra
+@dataclass(frozen=True)
+class RandomQueries:
+    """queries = { random = N, seed = S }: N valid start/goal pairs drawn with seed S."""
+
+    random: Annotated[int, Strict, Ge(1), Le(100_000)]
+    seed: NonNegativeInt = 0
+
+
+@no_extra
+@dataclass(frozen=True)
+class SweepSection:
+    """The [sweep] table: maps (files or globs, relative to the sweep file), robot box size (m) and margin
+    (m), queries ("map": each map's own, or random ones), runs per cell, the first seed, the planning budget
+    (time_limit s and/or iterations), the stages, and each run's own timeout (s; default 3 x the time limit
+    + 120 s)."""
+
+    maps: tuple[Str, ...] | Str = ()
+    name: Str | None = None
+    robot: PositiveVec3 = (0.10, 0.10, 0.05)
+    margin: NonNegativeFloat = 0.25
+    queries: Literal["map"] | RandomQueries = "map"
+    runs: Annotated[int, Strict, Ge(1), Le(100_000)] = 1
+    seed: Annotated[int, Strict, Ge(1), Le(2**31 - 1)] = 1
+    time_limit: Annotated[float, Strict, Ge(1e-3), Le(86_400)] | None = 1.0
+    iterations: Annotated[int, Strict, Ge(1), Le(10**9)] | None = None
+    stages: tuple[Literal["plan", "trajectory", "flight"], ...] = ("plan",)
+    run_timeout: Annotated[float, Strict, Ge(1.0), Le(7 * 86_400)] | None = None
 
 
 @dataclass(frozen=True)
@@ -157,74 +188,64 @@ def load_sweep(path: str | Path) -> SweepConfig:
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{source}: invalid TOML ({e})") from None
     _check_keys(d, _TOP, "the top level", source)
-    sw = d.get("sweep", {})
-    _check_keys(sw, _SWEEP, "[sweep]", source)
+    sw = load(SweepSection, d.get("sweep", {}), f"{source} [sweep]")
     maps = []
-    for pattern in _list(sw.get("maps", [])):
+    for pattern in _list(list(sw.maps) if isinstance(sw.maps, tuple) else sw.maps):
         hits = sorted(glob.glob(str(path.parent / pattern))) or sorted(glob.glob(pattern))
         if not hits:
             raise ConfigError(f"{source}: maps entry {pattern!r} matches no file")
         maps += hits
     if not maps:
         raise ConfigError(f"{source}: [sweep] maps is empty; list map files or globs")
-    size = sw.get("robot", [0.10, 0.10, 0.05])
-    robot = Robot(tuple(float(v) / 2 for v in size), float(sw.get("margin", 0.25)))
+    robot = Robot(tuple(v / 2 for v in sw.robot), sw.margin)
     planners = [lbl for e in d.get("planners", ["RRTstar"]) for lbl in _planner_grid(e, source)]
-    time_limit = sw.get("time_limit", 1.0)
-    iterations = sw.get("iterations")
+    time_limit, iterations = sw.time_limit, sw.iterations
     if time_limit is None and iterations is None:
         raise ConfigError(f"{source}: give [sweep] time_limit and/or iterations")
-    stages = tuple(sw.get("stages", ["plan"]))
-    bad = set(stages) - {"plan", "trajectory", "flight"}
-    if bad or "plan" not in stages:
-        raise ConfigError(f"{source}: stages must include 'plan' and may add 'trajectory', 'flight'; got {stages}")
+    stages = sw.stages
+    if stages != tuple(s for s in ("plan", "trajectory", "flight") if s in stages) or "plan" not in stages:
+        raise ConfigError(f"{source}: [sweep] stages: 'plan', then optionally 'trajectory', then 'flight'; "
+                          f"got {list(stages)}")
     tr = d.get("trajectory", {})
     _check_keys(tr, _TRAJ, "[trajectory]", source)
     variants = []
     if "trajectory" in stages:
-        for mn in _list(tr.get("minimize", ["snap"])):
-            if mn not in DERIVATIVES:
-                raise ConfigError(f"{source}: minimize {mn!r}: use one of {', '.join(DERIVATIVES)}")
-        for sv in _list(tr.get("solvers", [DEFAULT_SOLVER])):
-            check_solver(sv)
         grid = itertools.product(_list(tr.get("orders", [7])), _list(tr.get("minimize", ["snap"])),
                                  _list(tr.get("continuity", [None])), _list(tr.get("solvers", [DEFAULT_SOLVER])),
                                  _list(tr.get("corridor", ["bernstein"])), _list(tr.get("time_allocation", [None])),
                                  _list(tr.get("time_weight", [DEFAULT_TIME_WEIGHT])))
         for deg, mn, cont, sv, cor, alloc, tw in grid:
-            QPSettings(degree=int(deg), minimize=DERIVATIVES[mn], continuity=cont, corridor=cor)  # validates
-            if not isinstance(tw, int | float) or isinstance(tw, bool):
-                raise ConfigError(f"{source}: [trajectory] time_weight {tw!r}: must be a number")
             # the scaled allocation has no time weight: one variant for it, whatever the weights listed
-            v = TrajVariant(int(deg), mn, cont, sv, cor, alloc, None if alloc == "scaled" else float(tw))
+            tw = None if alloc == "scaled" else tw
+            v = TrajVariant(deg, mn, cont, sv, cor, alloc, tw)
             if v in variants:
                 continue
-            try:  # what the trajectory stage would refuse, refused here (before any run)
-                check_settings(TrajectorySettings(solver=sv, time_allocation=alloc, time_weight=float(tw)))
-                if not float(tw) > 0:
-                    raise ConfigError(f"time weight {tw}: must be > 0")
+            # what the trajectory stage would refuse, refused here (before any run), by the same loader
+            ts = load(TrajectorySettings, variant_settings(asdict(v), tr.get("vmax", 2.0), tr.get("amax", 2.0)),
+                      f"{source} [trajectory]")
+            try:
+                check_settings(ts)
             except QuadplanError as e:
                 raise ConfigError(f"{source}: [trajectory] {v.label()}: {e}") from None
-            variants.append(v)
+            variants.append(replace(v, degree=ts.qp.degree, minimize=mn if isinstance(mn, str) else str(mn),
+                                    time_weight=None if tw is None else ts.time_weight))
+    limits = (ts.vmax, ts.amax) if variants else (2.0, 2.0)
     fl = d.get("flight", {})
     _check_keys(fl, _FLIGHT, "[flight]", source)
     flights = []
     if "flight" in stages:
         if "trajectory" not in stages:
             raise ConfigError(f"{source}: the flight stage needs the trajectory stage")
-        from ..flight.controllers import CONTROLLERS
-        from ..flight.vehicle import load_vehicle
+        from ..flight import FlightSettings
+        from ..pipeline import Scenario, check_scenario
 
         for veh, ctl in itertools.product(_list(fl.get("vehicles", ["tello"])), _list(fl.get("controllers",
                                                                                              ["px4-pid"]))):
-            load_vehicle(veh)
-            if ctl not in CONTROLLERS:
-                raise ConfigError(f"{source}: unknown controller {ctl!r}; known: {', '.join(CONTROLLERS)}")
+            f = load(FlightSettings, {"vehicle": veh, "controller": ctl}, f"{source} [flight]")
+            check_scenario(Scenario(world=maps[0], flight=f, stages=("plan", "trajectory", "flight")))
             flights.append((veh, ctl))
-    queries = sw.get("queries", "map")
-    n_runs = int(sw.get("runs", 1))
-    seed0 = int(sw.get("seed", 1))
-    timeout = float(sw.get("run_timeout", 3 * (time_limit or 10) + 120))
+    queries, n_runs, seed0 = sw.queries, sw.runs, sw.seed
+    timeout = sw.run_timeout or 3 * (time_limit or 10) + 120
     runs = []
     for m in maps:
         world = load_world(m)
@@ -232,10 +253,8 @@ def load_sweep(path: str | Path) -> SweepConfig:
             if world.query is None:
                 raise ConfigError(f"{source}: {m} has no start/goal; use queries = {{ random = N, seed = S }}")
             qs = [(tuple(map(float, world.query.start)), tuple(map(float, world.query.goal)))]
-        elif isinstance(queries, dict) and "random" in queries:
-            qs = random_queries(world, robot, int(queries["random"]), int(queries.get("seed", 0)))
         else:
-            raise ConfigError(f"{source}: queries must be \"map\" or {{ random = N, seed = S }}")
+            qs = random_queries(world, robot, queries.random, queries.seed)
         for qi, (s, g) in enumerate(qs):
             from ..world import Query
 
@@ -249,5 +268,5 @@ def load_sweep(path: str | Path) -> SweepConfig:
                     key = hashlib.sha1(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
                     runs.append(RunSpec(key, m, robot.half_extents, robot.margin, qi, s, g, planner, time_limit,
                                         iterations, seed, run, stages, tuple(variants), tuple(flights),
-                                        float(tr.get("vmax", 2.0)), float(tr.get("amax", 2.0)), timeout))
-    return SweepConfig(str(sw.get("name", path.stem)), source, runs)
+                                        limits[0], limits[1], timeout))
+    return SweepConfig(sw.name or path.stem, source, runs)

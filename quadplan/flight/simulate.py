@@ -12,15 +12,19 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Annotated, Literal
 
 import numba
 import numpy as np
+from annotated_types import Ge, Le
 
 from .._kernel_cache import register as _register_kernel_cache
 from ..errors import FlightError
+from ..schema import PositiveFloat, Str, Strict, finite, no_extra
 from ..trajectory.polynomial import Trajectory
 from ..world.model import Robot, World
 from .controllers import (
+    CONTROLLERS,
     DEFAULT_GAINS,
     N_STATE,
     Gains,
@@ -37,20 +41,27 @@ from .vehicle import Vehicle, load_vehicle
 _register_kernel_cache()  # compiled kernels go to the user cache, keyed by content (see _kernel_cache)
 
 STATUS = {0: "goal reached", 1: "timeout", 2: "diverged"}
+MAX_FLIGHT_BYTES = 4 * 2**30  # a flight's samples may take at most this much memory
 
 
+@no_extra
 @dataclass(frozen=True)
 class FlightSettings:
-    """dt (s) of the RK4 step; hover_time: how long to hover after the trajectory at most (s); goal tolerances
-    (m, m/s, rad/s); divergence limits (m/s, rad/s)."""
+    """The flight stage: vehicle (preset name or TOML file), controller (one of CONTROLLERS), gains (preset
+    name or TOML file; None: the vehicle's default for the controller); dt (s) of the RK4 step (1e-5..0.05);
+    hover_time: how long to hover after the trajectory at most (s); goal tolerances (m, m/s, rad/s);
+    divergence limits (m/s, rad/s)."""
 
-    dt: float = 1e-3
-    hover_time: float = 5.0
-    goal_position: float = 0.05
-    goal_speed: float = 0.05
-    goal_rate: float = 0.1
-    max_speed: float = 30.0
-    max_rate: float = 60.0
+    vehicle: Str = "tello"
+    controller: Literal[CONTROLLERS] = "px4-pid"
+    gains: Str | None = None
+    dt: Annotated[float, Strict, finite, Ge(1e-5), Le(0.05)] = 1e-3
+    hover_time: Annotated[float, Strict, finite, Ge(0), Le(600)] = 5.0
+    goal_position: PositiveFloat = 0.05
+    goal_speed: PositiveFloat = 0.05
+    goal_rate: PositiveFloat = 0.1
+    max_speed: PositiveFloat = 30.0
+    max_rate: PositiveFloat = 60.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,10 +148,16 @@ def reference_samples(traj: Trajectory, dt: float, hover_time: float) -> tuple[n
     return t, ref, n_traj
 
 
-def fly(trajectory: Trajectory, vehicle: str | Vehicle = "tello", controller: str = "px4-pid",
+def fly(trajectory: Trajectory, vehicle: str | Vehicle | None = None, controller: str | None = None,
         gains: str | Gains | None = None, settings: FlightSettings = FlightSettings(), *,
         world: World | None = None, robot: Robot = Robot(), start=None) -> FlightResult:
-    """Fly a trajectory from rest at its first point (or `start`, m): track, then hover at the end."""
+    """Fly a trajectory from rest at its first point (or `start`, m): track, then hover at the end. vehicle,
+    controller and gains given here take the place of the settings' own."""
+    vehicle = settings.vehicle if vehicle is None else vehicle
+    controller = settings.controller if controller is None else controller
+    gains = settings.gains if gains is None else gains
+    if controller not in CONTROLLERS:
+        raise FlightError(f"unknown controller {controller!r}; use one of {', '.join(CONTROLLERS)}")
     veh = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
     if gains is None:
         key = (controller, veh.name)
@@ -152,6 +169,12 @@ def fly(trajectory: Trajectory, vehicle: str | Vehicle = "tello", controller: st
         raise FlightError(f"dt {settings.dt}: must be > 0 s")
     div_pos = max(1, round(1.0 / (g.rate_position * settings.dt)))
     div_att = max(1, round(1.0 / (g.rate_attitude * settings.dt)))
+    steps = (trajectory.duration + settings.hover_time) / settings.dt
+    need = steps * (NX + 9 + 4 + 1 + 1) * 8  # states, reference, commands, saturation flags, time (bytes)
+    if need > MAX_FLIGHT_BYTES:
+        raise FlightError(f"dt {settings.dt:g} s over a {trajectory.duration:.1f} s trajectory is {steps:.3g} steps "
+                          f"and {need / 2**30:.1f} GiB of samples (limit {MAX_FLIGHT_BYTES / 2**30:.0f} GiB); "
+                          "use a larger dt")
     t, ref, n_traj = reference_samples(trajectory, settings.dt, settings.hover_time)
     x0 = hover_state(veh, ref[0, :3] if start is None else np.asarray(start, float))
     P = veh.packed()

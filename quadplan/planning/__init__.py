@@ -7,5 +7,6 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
     'plan': ['plan'],
     'registry': ['PlannerSpec', 'describe_planners', 'parse_planner', 'planner_names', 'planner_params'],
     'result': ['PlanResult', 'STATUS_CODES', 'path_length'],
+    'settings': ['PlanningSettings'],
     'simplify': ['shortcut'],
 })

@@ -20,9 +20,8 @@ from ..world.fcl_scene import FclScene
 from ..world.geometry import ExactChecker, make_checker, point_clearance, point_free, segment_free
 from ..world.model import World
 from .registry import PlannerSpec, planner_params
+from .settings import OBJECTIVES, SPACES
 
-SPACES = ("r3", "se3")
-OBJECTIVES = ("length", "length+clearance")
 THREADED = ("PRM", "PRMstar")
 SIMPLIFY_RESERVE = 0.05  # s of a time limit kept for OMPL's path simplifier (at most 10 % of the limit)
 NO_TREE = ("BITstar",)

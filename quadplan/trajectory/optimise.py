@@ -4,22 +4,26 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass, field, replace
+from typing import Annotated, Literal
 
 import numpy as np
+from annotated_types import Ge, Gt, Le
 
 from ..errors import ConfigError, TrajectoryError
+from ..schema import Bool, Parsed, PositiveFloat, Strict, no_extra
 from ..world.geometry import ExactChecker, make_checker
 from ..world.model import Robot, World
 from .allocation import ALLOCATIONS, DEFAULT_TIME_WEIGHT, Allocation, optimise_durations
 from .bernstein import difference_matrix, gram
 from .corridor import Corridor, boundary_corridor, build_corridor, decomposition_corridor
 from .polynomial import Trajectory
-from .qp import QPSettings, qp_numbers
+from .qp import QPSettings, preset_fields, qp_numbers
 from .quintic import quintic_trajectory
 from .solvers import BACKENDS, DEFAULT_SOLVER, ModelCache, check_capabilities, check_solver, solve_qp
 from .timing import dense_times, limits_ratio, scale_to_limits, slow_down_to_limits, trapezoid_times
 
 
+@no_extra
 @dataclass(frozen=True)
 class TrajectorySettings:
     """Everything the trajectory stage needs: the QP formulation, the back end, the limits (m/s, m/s^2), the
@@ -32,21 +36,21 @@ class TrajectorySettings:
     'scaled' for kkt and quintic. solver_time: a wall-time limit (s) for each back-end solve, where the back end
     has one. max_resolves: the outer loop's budget of QP re-solves (None: 40, or 120 for 'min-time')."""
 
-    qp: QPSettings = QPSettings()
-    solver: str = DEFAULT_SOLVER
-    vmax: float = 2.0
-    amax: float = 2.0
-    time_allocation: str | None = None
-    time_weight: float = DEFAULT_TIME_WEIGHT
-    max_resolves: int | None = None
-    solver_time: float | None = None
-    refine_times: bool = False
-    scale_to_limits: bool = True
-    corridor_grow: float = 2.0
-    check_samples: int = 1000
-    recover: bool = True
-    max_piece: float = 3.0
-    min_time_ratio: float = 0.2
+    qp: Annotated[QPSettings, Parsed(preset_fields)] = QPSettings()
+    solver: Annotated[str, Parsed(check_solver), Strict] = DEFAULT_SOLVER
+    vmax: PositiveFloat = 2.0
+    amax: PositiveFloat = 2.0
+    time_allocation: Literal[ALLOCATIONS] | None = None
+    time_weight: PositiveFloat = DEFAULT_TIME_WEIGHT
+    max_resolves: Annotated[int, Strict, Ge(2), Le(10_000)] | None = None
+    solver_time: PositiveFloat | None = None
+    refine_times: Bool = False
+    scale_to_limits: Bool = True
+    corridor_grow: PositiveFloat = 2.0
+    check_samples: Annotated[int, Strict, Ge(10), Le(1_000_000)] = 1000
+    recover: Bool = True
+    max_piece: PositiveFloat = 3.0
+    min_time_ratio: Annotated[float, Strict, Gt(0), Le(1)] = 0.2
 
     @property
     def resolve_budget(self) -> int:

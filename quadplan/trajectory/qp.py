@@ -28,13 +28,17 @@ norm at every t); "axis" as per-axis bounds (|v_x|, |v_y|, |v_z| <= vmax each).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Annotated, Literal
 
 import numpy as np
 import scipy.sparse as sp
+from annotated_types import Ge, Le
 
 from ..errors import ConfigError
+from ..schema import NonNegativeInt, Parsed, PositiveFloat, Strict, no_extra
 from .bernstein import basis, cost_factor, derivative_at_ends, difference_matrix, falling
 
+PRESETS_NAMES = ("default", "report")  # the named formulations of preset() below
 DERIVATIVES = {"velocity": 1, "acceleration": 2, "jerk": 3, "snap": 4, "crackle": 5}
 CORRIDOR_MODES = ("bernstein", "decomposition", "sampled", "none")  # decomposition: Bernstein containment in
 # the exact free-space decomposition's boxes (corridor.py) instead of boxes grown around each segment
@@ -42,6 +46,16 @@ WAYPOINT_MODES = ("fixed", "free")
 LIMIT_MODES = ("norm", "axis")
 
 
+def _derivative(value):
+    """'snap' -> 4 (any name of DERIVATIVES); numbers pass through."""
+    if isinstance(value, str):
+        if value not in DERIVATIVES:
+            raise ConfigError(f"minimize {value!r}: use one of {', '.join(DERIVATIVES)} (or 1..5)")
+        return DERIVATIVES[value]
+    return value
+
+
+@no_extra
 @dataclass(frozen=True)
 class QPSettings:
     """The formulation. degree n, minimised derivative r, continuity order k at interior waypoints, end
@@ -49,17 +63,17 @@ class QPSettings:
     corridor mode, samples per piece for sampled constraints, and optional limits in the QP (m/s, m/s^2) on
     the derivative control points: Euclidean-norm cones (limits "norm") or per-axis bounds ("axis")."""
 
-    degree: int = 7
-    minimize: int = 4
-    continuity: int | None = None
-    waypoints: str = "fixed"
-    corridor: str = "bernstein"
-    samples: int = 25
-    end_derivatives: int | None = None
-    vmax: float | None = None
-    amax: float | None = None
-    limits: str = "norm"
-    preset: str = "default"
+    degree: Annotated[int, Strict, Ge(1), Le(20)] = 7
+    minimize: Annotated[int, Parsed(_derivative), Strict, Ge(1), Le(5)] = 4
+    continuity: NonNegativeInt | None = None
+    waypoints: Literal[WAYPOINT_MODES] = "fixed"
+    corridor: Literal[CORRIDOR_MODES] = "bernstein"
+    samples: Annotated[int, Strict, Ge(2), Le(1000)] = 25
+    end_derivatives: NonNegativeInt | None = None
+    vmax: PositiveFloat | None = None
+    amax: PositiveFloat | None = None
+    limits: Literal[LIMIT_MODES] = "norm"
+    preset: Literal[PRESETS_NAMES] = "default"
 
     def __post_init__(self):
         if self.continuity is None:  # C4 for degree >= 7, fewer below (degree 5 with C4 has no freedom left)
@@ -117,6 +131,20 @@ PRESETS = {
     "report": {"degree": 7, "minimize": 4, "continuity": 3, "waypoints": "fixed", "corridor": "none",
                "samples": 25, "end_derivatives": 2, "preset": "report"},
 }
+
+
+def preset_fields(value):
+    """A [trajectory.qp] table with an optional `preset` key -> the preset's fields under the table's own
+    (the loader then validates them as QPSettings); instances pass through."""
+    if not isinstance(value, dict):
+        return value
+    name = value.get("preset", "default")
+    if name not in PRESETS:
+        raise ConfigError(f"unknown preset {name!r}; use one of {', '.join(PRESETS)}")
+    fields = dict(PRESETS[name])
+    if "degree" in value and "continuity" not in value and name != "default":
+        fields.pop("continuity", None)  # the report's C3 belongs to its degree 7
+    return {**fields, **value}
 
 
 def preset(name: str, **overrides) -> QPSettings:

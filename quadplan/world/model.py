@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..schema import NonNegativeFloat, no_extra
+
 
 def _frozen_array(a, shape_tail: tuple[int, ...] = (3,)) -> np.ndarray:
     arr = np.array(a, dtype=float).reshape((-1, *shape_tail)) if shape_tail else np.array(a, dtype=float)
@@ -26,6 +28,7 @@ class Query:
         object.__setattr__(self, "goal", _frozen_array(self.goal, ()).reshape(3))
 
 
+@no_extra
 @dataclass(frozen=True)
 class Robot:
     """The drone as an axis-aligned box: half extents (m, 3 values) and a safety margin (m).
@@ -33,8 +36,8 @@ class Robot:
     The default is the founding report's 100 x 100 x 50 mm box with a 0.25 m margin.
     """
 
-    half_extents: tuple[float, float, float] = (0.05, 0.05, 0.025)
-    margin: float = 0.25
+    half_extents: tuple[NonNegativeFloat, NonNegativeFloat, NonNegativeFloat] = (0.05, 0.05, 0.025)
+    margin: NonNegativeFloat = 0.25
 
     def __post_init__(self):
         h = tuple(float(v) for v in self.half_extents)

@@ -1,0 +1,51 @@
+"""The planning stage's settings (one section of a Scenario; see quadplan.schema)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Annotated, Literal
+
+from annotated_types import Ge, Le
+
+from ..errors import ConfigError
+from ..schema import Bool, Parsed, Strict, no_extra
+from .registry import PlannerSpec, parse_planner
+
+SPACES = ("r3", "se3")
+OBJECTIVES = ("length", "length+clearance")
+
+
+def _planner(value):
+    """'RRTstar', 'RRTstar:range=2' or {name = ..., params = {...}} -> a PlannerSpec checked against the
+    planner's own parameter table (an unknown name or key lists the valid ones)."""
+    if isinstance(value, dict):
+        unknown = set(value) - {"name", "params"}
+        if unknown or "name" not in value:
+            raise ConfigError(f"a planner table has 'name' and optional 'params'; got keys {sorted(value)}")
+        return parse_planner(str(value["name"]), dict(value.get("params") or {}))
+    if isinstance(value, str | PlannerSpec):
+        return parse_planner(value)
+    raise ConfigError(f"planner {value!r}: give a name such as 'RRTstar' or 'RRTstar:range=2'")
+
+
+@no_extra
+@dataclass(frozen=True)
+class PlanningSettings:
+    """planner (NAME or NAME:key=value,...; `quadplan planners`), time_limit (s, the planner's whole window)
+    and/or iterations, seed (> 0; OMPL seeds once per process), space ('r3' or 'se3'), objective, tree (keep
+    the planner's graph for figures)."""
+
+    planner: Annotated[PlannerSpec, Parsed(_planner)] = field(default_factory=lambda: PlannerSpec("RRTstar"))
+    time_limit: Annotated[float, Strict, Ge(1e-3), Le(86_400)] | None = 1.0
+    iterations: Annotated[int, Strict, Ge(1), Le(10**9)] | None = None
+    seed: Annotated[int, Strict, Ge(1), Le(2**31 - 1)] | None = None
+    space: Literal[SPACES] = "r3"
+    objective: Literal[OBJECTIVES] = "length"
+    tree: Bool = True
+
+    def __post_init__(self):
+        if self.time_limit is None and self.iterations is None:
+            raise ConfigError("give a time limit (s) or an iteration limit, or both")
+
+
+__all__ = ["OBJECTIVES", "SPACES", "PlanningSettings"]

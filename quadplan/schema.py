@@ -1,0 +1,155 @@
+"""One settings schema: the frozen dataclasses the stages take ARE the schema.
+
+Every settings dataclass (Scenario and its sections: Robot, Query, PlanningSettings, TrajectorySettings with
+QPSettings, FlightSettings) declares its fields with the constrained types below (units in its docstring), so a
+field's type, range and default are written once, where the stage reads it. `load(kind, mapping, source)` is
+the one loader: a TOML table, the CLI's flags, a sweep variant or the benchmark child's JSON all become a
+`kind` through it (pydantic validates the plain dataclasses), and anything else is refused with one line
+naming the source, the key path, the value and what is allowed. `dump(obj)` is the inverse (run.json echoes
+the scenario it ran).
+
+This module imports only annotated_types; pydantic is imported when something is loaded.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+from typing import Annotated, Any, TypeVar
+
+from annotated_types import Ge, Gt, Le, Predicate
+
+from .errors import ConfigError
+
+T = TypeVar("T")
+
+
+class _Strict:
+    """Annotated metadata: no lax coercion for this scalar (a TOML string is not a number, True is not 1).
+    Read by pydantic through its core-schema hook, so defining it costs no pydantic import."""
+
+    def __get_pydantic_core_schema__(self, source, handler):
+        schema = handler(source)
+        if schema.get("type") in ("float", "int", "bool", "str"):
+            schema["strict"] = True
+        return schema
+
+    def __repr__(self) -> str:
+        return "Strict"
+
+
+Strict = _Strict()
+
+
+class Parsed:
+    """Annotated metadata: `parse(value)` runs before the field's own validation, so a user's spelling (a
+    planner 'RRTstar:range=2', a derivative 'snap', a back end's name) becomes the typed value, and the
+    registry that owns the name refuses what it does not know (its ConfigError becomes the field's error)."""
+
+    def __init__(self, parse):
+        self.parse = parse
+
+    def __get_pydantic_core_schema__(self, source, handler):
+        from pydantic_core import core_schema
+
+        def run(value):
+            try:
+                return self.parse(value)
+            except ConfigError as e:
+                raise ValueError(str(e)) from None
+
+        return core_schema.no_info_before_validator_function(run, handler(source))
+
+    def __repr__(self) -> str:
+        return f"Parsed({getattr(self.parse, '__name__', self.parse)!r})"
+finite = Predicate(math.isfinite)
+
+Float = Annotated[float, Strict, finite]  # any finite number
+PositiveFloat = Annotated[float, Strict, finite, Gt(0)]
+NonNegativeFloat = Annotated[float, Strict, finite, Ge(0)]
+PositiveInt = Annotated[int, Strict, Ge(1)]
+NonNegativeInt = Annotated[int, Strict, Ge(0)]
+Bool = Annotated[bool, Strict]
+Str = Annotated[str, Strict]
+Vec3 = tuple[Float, Float, Float]
+PositiveVec3 = tuple[PositiveFloat, PositiveFloat, PositiveFloat]
+
+
+def between(lo: float, hi: float) -> tuple:
+    """Metadata for a closed range lo..hi."""
+    return (Ge(lo), Le(hi))
+
+
+def no_extra(cls: type[T]) -> type[T]:
+    """Class decorator: unknown keys are refused when `cls` is loaded (pydantic reads this plain dict)."""
+    cls.__pydantic_config__ = {"extra": "forbid"}
+    return cls
+
+
+@cache
+def _adapter(kind):
+    from pydantic import TypeAdapter
+
+    return TypeAdapter(kind)
+
+
+def _section(kind, path) -> type | None:
+    """The dataclass reached by following the key path from kind (None past a non-dataclass field)."""
+    import dataclasses
+    import typing
+
+    for key in path:
+        if not dataclasses.is_dataclass(kind):
+            return None
+        hints = typing.get_type_hints(kind)
+        if key not in hints:
+            return None
+        t = hints[key]
+        args = [a for a in typing.get_args(t) if dataclasses.is_dataclass(a)]  # X | None
+        kind = t if dataclasses.is_dataclass(t) else (args[0] if args else None)
+    return kind if dataclasses.is_dataclass(kind) else None
+
+
+def _describe(kind, err: dict, label=None) -> str:
+    loc = [p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-"))]
+    where = (label(tuple(loc)) if label and loc else ".".join(str(p) for p in loc)) or "the top level"
+    msg = err["msg"].removeprefix("Value error, ")
+    value = err.get("input")
+    shown = "" if isinstance(value, dict) else f" (got {value!r})"
+    if err["type"] == "unexpected_keyword_argument":
+        section = _section(kind, loc[:-1])
+        known = ", ".join(known_keys(section)) if section else "?"
+        msg, shown = "unknown key", f"; known keys here: {known}"
+    elif err["type"] == "missing_argument":
+        msg, shown = "missing (required)", ""
+    elif err["type"] == "predicate_failed":
+        msg = "must be a finite number"
+    return f"{where}: {msg}{shown}"
+
+
+def load(kind: type[T], data: Any, source: str = "<settings>", label=None) -> T:
+    """Validate `data` (a mapping, nested like `kind`) into the frozen settings dataclass `kind`; ConfigError
+    with one line 'source: key.path: what is wrong (got value)' otherwise (more errors are counted).
+    label(path) -> str names a key path the user's way (the CLI: the option that sets it)."""
+    from pydantic import ValidationError
+
+    try:
+        return _adapter(kind).validate_python(data)
+    except ValidationError as e:
+        errs = e.errors(include_url=False)
+        more = f" (and {len(errs) - 1} more)" if len(errs) > 1 else ""
+        raise ConfigError(f"{source}: {_describe(kind, errs[0], label)}{more}") from None
+    except (ConfigError, ValueError) as e:  # a section's own check (a planner's parameters, a name)
+        raise ConfigError(f"{source}: {e}") from None
+
+
+def dump(obj) -> dict:
+    """The settings as plain JSON-able data (the inverse of load)."""
+    return _adapter(type(obj)).dump_python(obj, mode="json")
+
+
+def known_keys(kind) -> list[str]:
+    """The keys a section accepts (for messages)."""
+    import dataclasses
+
+    return [f.name for f in dataclasses.fields(kind) if f.init]
