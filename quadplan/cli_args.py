@@ -129,15 +129,18 @@ def _flag_label(path: tuple) -> str:
             ("query", "goal"): "--goal"}.get(tuple(path), ".".join(map(str, path)))
 
 
-def scenario_from_args(args, stages: tuple[str, ...], tree: bool = True):
+def scenario_from_args(args, stages: tuple[str, ...] | None, tree: bool = True):
     """The Scenario the options describe: a scenario TOML given as the map plus the options as overrides, or
-    the map with the options; stages to run; validated (schema + check_scenario) before any work."""
+    the map with the options; stages to run (None: the scenario's own); validated (schema + check_scenario)
+    before any work."""
     from .pipeline import Scenario, check_scenario, load_scenario
     from .schema import load
 
     over = scenario_overrides(args)
-    over["stages"] = list(stages)
-    over.setdefault("planning", {})["tree"] = tree
+    if stages is not None:
+        over["stages"] = list(stages)
+    if not tree:
+        over.setdefault("planning", {})["tree"] = False
     if str(args.map).endswith(".toml"):
         return load_scenario(args.map, over)
     s = load(Scenario, {"world": str(args.map), **over}, "command line", label=_flag_label)

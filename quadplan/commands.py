@@ -27,6 +27,21 @@ def _cmd_solvers(args) -> int:
     return 0
 
 
+def _cmd_controllers(args) -> int:
+    from .flight.controllers import CONTROLLERS, DEFAULT_GAINS, LOOPS, load_gains
+
+    for c in CONTROLLERS:
+        print(c)
+        print(f"    loops ([rates] keys, Hz)                {', '.join(LOOPS[c])}")
+        for (ctl, veh), gains in DEFAULT_GAINS.items():
+            if ctl == c:
+                g = load_gains(gains, c)
+                rates = ", ".join(f"{k} {v:g}" for k, v in zip(LOOPS[c], (g.rate_position, g.rate_attitude,
+                                                                            g.rate_rate), strict=False))
+                print(f"    default gains on {veh:22s} {gains} ({rates} Hz)")
+    return 0
+
+
 def _print_summary(args, text: str, data: dict) -> None:
     import json
 
@@ -40,13 +55,12 @@ def _print_summary(args, text: str, data: dict) -> None:
 
 def _inputs(args, stages: tuple[str, ...], tree: bool = True):
     """Scenario, world and checked query of a stage command (all refused before any work)."""
-    from .world import Query, check_query, load_world
+    from .pipeline import scenario_query
+    from .world import check_query, load_world
 
     s = scenario_from_args(args, stages, tree)
     world = load_world(s.world, clip=s.clip)
-    q = s.query
-    cq = check_query(world, s.robot, Query(q.start, q.goal, q.goal_tolerance) if q.start is not None else None)
-    return s, world, cq
+    return s, world, check_query(world, s.robot, scenario_query(s, world))
 
 
 def _planned(s, world, cq, args):
@@ -77,8 +91,11 @@ def _cmd_plan(args) -> int:
     if args.out:
         files = write_plan(res, args.out, {"map": world.source})
         text += f"\nwrote {', '.join(str(f) for f in files)}"
+    if not res.solved:
+        text += f"\nFAILED: {res.status}" + (" (the path ends where the planner got to, short of the goal)"
+                                              if res.status == "approximate solution" else "")
     _print_summary(args, text, res.summary())
-    return 0 if res.status in ("exact solution", "approximate solution") else 1
+    return 0 if res.solved else 1
 
 
 def _trajectory(s, world, cq, args):
@@ -96,6 +113,7 @@ def _trajectory(s, world, cq, args):
 
 
 def _cmd_traj(args) -> int:
+    from .pipeline import trajectory_failure
     from .trajectory.files import write_traj
 
     rate = check_rate(args.rate)
@@ -108,11 +126,14 @@ def _cmd_traj(args) -> int:
                f"{1e3 * res.model_time:.1f} ms" if res.ok else "no trajectory"))
     for a in res.attempts:
         text += f"\n  {a}"
+    failure = trajectory_failure(res)
+    if failure:
+        text += f"\nFAILED: {failure}"
     if args.out:
         files = write_traj(res, args.out, rate)
         text += f"\nwrote {', '.join(str(f) for f in files)}"
     _print_summary(args, text, res.summary())
-    return 0 if res.ok else 1
+    return 1 if failure else 0
 
 
 def flight_summary(res) -> str:
@@ -126,8 +147,11 @@ def flight_summary(res) -> str:
 
 
 def _cmd_fly(args) -> int:
+    import sys
+
     from .flight import fly
     from .flight.files import write_flight
+    from .pipeline import flight_failure, trajectory_failure
     from .trajectory import Trajectory
     from .trajectory.files import write_traj
 
@@ -139,16 +163,18 @@ def _cmd_fly(args) -> int:
         tr = _trajectory(s, world, cq, args)
         if args.out:
             write_traj(tr, args.out, rate)
-        if not tr.ok:
-            raise ConfigError(f"trajectory optimisation failed ({tr.status}); see `quadplan traj`")
+        if trajectory_failure(tr):
+            print(f"FAILED: {trajectory_failure(tr)}", file=sys.stderr)
+            return 1
         traj = tr.trajectory
     res = fly(traj, settings=s.flight, world=world, robot=s.robot)
-    text = flight_summary(res)
+    failure = flight_failure(res)
+    text = flight_summary(res) + (f"\nFAILED: {failure}" if failure else "")
     if args.out:
         files = write_flight(res, args.out)
         text += f"\nwrote {', '.join(str(f) for f in files)}"
     _print_summary(args, text, res.metrics)
-    return 0 if res.status == "goal reached" and not res.metrics.get("collided") else 1
+    return 1 if failure else 0
 
 
 def run_summary_line(res) -> str:
@@ -172,7 +198,7 @@ def _cmd_run(args) -> int:
     from .viz.background import FigurePool
 
     rate = check_rate(args.rate)
-    scen = scenario_from_args(args, ("plan", "trajectory", "flight"))  # every option refused before any work
+    scen = scenario_from_args(args, None)  # the scenario's own stages; every option refused before any work
     with FigurePool(workers=2 if args.out else 0) as figures:  # forked now, they import while we plan
         res = run(scen)
         text = "\n".join([*(f"note: {n}" for n in res.notes), run_summary_line(res)])
@@ -262,6 +288,8 @@ def register(sub) -> None:
     p.set_defaults(func=_cmd_plan)
     p = sub.add_parser("solvers", help="list the trajectory QP back ends")
     p.set_defaults(func=_cmd_solvers)
+    p = sub.add_parser("controllers", help="list the flight controllers, their loops and default gains")
+    p.set_defaults(func=_cmd_controllers)
     p = sub.add_parser("traj", help="plan, then optimise a minimum-snap (or other) trajectory")
     p.add_argument("map", help="world file (.txt or .json)")
     add_plan_options(p)

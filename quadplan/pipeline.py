@@ -58,8 +58,19 @@ class Scenario:
     stages: tuple[Literal[STAGES], ...] = STAGES
 
     def __post_init__(self):
-        if not self.stages or self.stages != tuple(s for s in STAGES if s in self.stages):
-            raise ConfigError(f"stages {list(self.stages)}: a prefix of {list(STAGES)} in that order")
+        if not self.stages or self.stages != STAGES[:len(self.stages)]:
+            raise ConfigError(f"stages {list(self.stages)}: use {list(STAGES[:1])}, {list(STAGES[:2])} or "
+                              f"{list(STAGES)} (each stage needs the ones before it)")
+
+
+def scenario_query(s: Scenario, world: World) -> Query | None:
+    """The scenario's start/goal (or the map's own) with the scenario's goal tolerance."""
+    q = s.query
+    if q.start is not None:
+        return Query(q.start, q.goal, q.goal_tolerance)
+    if world.query is None:
+        return None
+    return Query(world.query.start, world.query.goal, q.goal_tolerance)
 
 
 def check_scenario(s: Scenario) -> None:
@@ -131,14 +142,33 @@ def flight_stage(s: Scenario, world: World, tr: TrajectoryResult) -> FlightResul
     return fly(tr.trajectory, settings=s.flight, world=world, robot=s.robot)
 
 
+def trajectory_failure(tr: TrajectoryResult) -> str | None:
+    """Why a trajectory is not a success (None if it is): none produced, or it leaves the free space."""
+    if not tr.ok:
+        return tr.status
+    if tr.collides:
+        return (f"the trajectory ({tr.status}) leaves the free space (obstacles grown by the robot and margin) "
+                f"at dense samples; it is up to {tr.max_violation_mm:.1f} mm outside its corridor")
+    return None
+
+
+def flight_failure(fr: FlightResult) -> str | None:
+    """Why a flight is not a success (None if it is): it did not reach the goal, or it hit something."""
+    m = fr.metrics
+    if m.get("collided"):
+        step = m.get("first_collision_step")
+        where = f" at t = {fr.t[step]:.2f} s, position {tuple(round(float(v), 3) for v in fr.states[step, :3])}" \
+            if step is not None else " (it left the map's bounds)"
+        return f"the flight collided{where} ({fr.status})"
+    return None if fr.status == "goal reached" else fr.status
+
+
 def run(scenario: Scenario, cache: ModelCache | None = None) -> RunResult:
     """Run the scenario's stages in order; stop at the first that fails, keeping what came before."""
     s = scenario
     check_scenario(s)  # a setting a stage cannot honour fails before any work
     world = load_world(s.world, clip=s.clip)
-    q = s.query
-    query = Query(q.start, q.goal, q.goal_tolerance) if q.start is not None else None
-    cq = check_query(world, s.robot, query)
+    cq = check_query(world, s.robot, scenario_query(s, world))
     res = RunResult(s, world, cq)
     if "plan" not in s.stages:
         return res
@@ -158,6 +188,8 @@ def run(scenario: Scenario, cache: ModelCache | None = None) -> RunResult:
     res = replace(res, trajectory=tr)
     if not tr.ok:
         return replace(res, failed_stage="trajectory", error=tr.status)
+    if tr.collides:
+        return replace(res, failed_stage="trajectory", error=trajectory_failure(tr))
     if "flight" not in s.stages:
         return res
     try:
@@ -165,8 +197,8 @@ def run(scenario: Scenario, cache: ModelCache | None = None) -> RunResult:
     except QuadplanError as e:
         return replace(res, failed_stage="flight", error=str(e))
     res = replace(res, flight=fr)
-    if fr.status != "goal reached":
-        return replace(res, failed_stage="flight", error=fr.status)
+    if fr.status != "goal reached" or fr.metrics.get("collided"):
+        return replace(res, failed_stage="flight", error=flight_failure(fr))
     return res
 
 
@@ -184,7 +216,10 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
     if isinstance(d.get("world"), str) and not Path(d["world"]).is_absolute():
         d["world"] = str((path.parent / d["world"]).resolve())
     s = load(Scenario, merge(d, overrides or {}), str(path))
-    check_scenario(s)
+    try:
+        check_scenario(s)
+    except QuadplanError as e:
+        raise ConfigError(f"{path}: {e}") from None
     return s
 
 

@@ -207,7 +207,7 @@ def test_report_preset_reproduces_the_report():
 
 
 def test_quintic_baseline_properties(planned):
-    res = run(planned, "map1", solver="quintic", scale_to_limits=False)
+    res = run(planned, "map1", solver="quintic", scale_to_limits=False, qp=QPSettings(corridor="none"))
     traj = res.trajectory
     np.testing.assert_allclose(traj.evaluate(traj.breaks), res.corridor.waypoints, atol=1e-9)
     assert res.continuity[1] < 1e-9  # velocity continuous

@@ -26,7 +26,7 @@ from .child import variant_settings
 
 _TOP = {"sweep", "planners", "trajectory", "flight"}
 _TRAJ = {"orders", "minimize", "continuity", "solvers", "corridor", "vmax", "amax", "time_allocation",
-         "time_weight"}
+         "time_weight", "skip_incompatible"}
 _FLIGHT = {"vehicles", "controllers"}
 
 
@@ -111,6 +111,7 @@ class SweepConfig:
     name: str
     source: str
     runs: list[RunSpec] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)  # trajectory combinations left out (skip_incompatible)
 
     def describe(self) -> str:
         """The expanded grid and its size (for --dry-run)."""
@@ -126,6 +127,7 @@ class SweepConfig:
                  f"  trajectory variants per run ({len(t)}): " + ", ".join(v.label() for v in t),
                  f"  flights per trajectory ({len(f)}): " + ", ".join(f"{a}/{b}" for a, b in f),
                  f"  stages: {', '.join(self.runs[0].stages) if self.runs else '-'}"]
+        lines += [f"  left out (skip_incompatible): {k}" for k in self.skipped]
         return "\n".join(lines)
 
 
@@ -202,13 +204,24 @@ def load_sweep(path: str | Path) -> SweepConfig:
     time_limit, iterations = sw.time_limit, sw.iterations
     if time_limit is None and iterations is None:
         raise ConfigError(f"{source}: give [sweep] time_limit and/or iterations")
+    from ..planning.plan import check_capabilities
+
+    for label in planners:  # what a planner cannot honour is refused here, not in a run
+        try:
+            check_capabilities(parse_planner(label).name, iterations=iterations, space="r3", objective="length",
+                               goal_tolerance=0.0)
+        except ConfigError as e:
+            raise ConfigError(f"{source}: planner {label}: {e}") from None
     stages = sw.stages
     if stages != tuple(s for s in ("plan", "trajectory", "flight") if s in stages) or "plan" not in stages:
         raise ConfigError(f"{source}: [sweep] stages: 'plan', then optionally 'trajectory', then 'flight'; "
                           f"got {list(stages)}")
     tr = d.get("trajectory", {})
     _check_keys(tr, _TRAJ, "[trajectory]", source)
-    variants = []
+    variants, skipped = [], []
+    skip_incompatible = tr.get("skip_incompatible", False)
+    if not isinstance(skip_incompatible, bool):
+        raise ConfigError(f"{source}: [trajectory] skip_incompatible = {skip_incompatible!r}: true or false")
     if "trajectory" in stages:
         grid = itertools.product(_list(tr.get("orders", [7])), _list(tr.get("minimize", ["snap"])),
                                  _list(tr.get("continuity", [None])), _list(tr.get("solvers", [DEFAULT_SOLVER])),
@@ -226,7 +239,11 @@ def load_sweep(path: str | Path) -> SweepConfig:
             try:
                 check_settings(ts)
             except QuadplanError as e:
-                raise ConfigError(f"{source}: [trajectory] {v.label()}: {e}") from None
+                if skip_incompatible:  # said in the file: such combinations are left out, and listed
+                    skipped.append(f"{v.label()}: {e}")
+                    continue
+                raise ConfigError(f"{source}: [trajectory] {v.label()}: {e} (or set [trajectory] "
+                                  "skip_incompatible = true to leave such combinations out)") from None
             variants.append(replace(v, degree=ts.qp.degree, minimize=mn if isinstance(mn, str) else str(mn),
                                     time_weight=None if tw is None else ts.time_weight))
     limits = (ts.vmax, ts.amax) if variants else (2.0, 2.0)
@@ -269,4 +286,4 @@ def load_sweep(path: str | Path) -> SweepConfig:
                     runs.append(RunSpec(key, m, robot.half_extents, robot.margin, qi, s, g, planner, time_limit,
                                         iterations, seed, run, stages, tuple(variants), tuple(flights),
                                         limits[0], limits[1], timeout))
-    return SweepConfig(sw.name or path.stem, source, runs)
+    return SweepConfig(sw.name or path.stem, source, runs, skipped)

@@ -97,9 +97,48 @@ def load_gains(name_or_path: str, controller: str = "px4-pid") -> Gains:
         s = d["se3"]
         for j, k in enumerate(("kx", "kv", "kr", "kw")):
             g[G_SE3 + 3 * j:G_SE3 + 3 * j + 3] = _vec(s, k, path)
-    rates = d.get("rates", {})
-    return Gains(str(d.get("name", path.stem)), controller, g, float(rates.get("position", 100)),
-                 float(rates.get("attitude", 250)), float(rates.get("rate", 1000)), d.get("vehicle"))
+    rates = _rates(d.get("rates", {}), controller, path)
+    return Gains(str(d.get("name", path.stem)), controller, g, *rates, d.get("vehicle"))
+
+
+LOOPS = {"px4-pid": ("position", "attitude", "rate"), "se3": ("position",)}  # each controller's loop rates
+
+
+def _rates(table: dict, controller: str, path) -> tuple[float, float, float]:
+    """[rates] (Hz) of the controller's own loops, checked: px4-pid has position <= attitude <= rate loops;
+    se3 computes force and moments in one loop, so it takes `position` only (its one loop's rate)."""
+    if not isinstance(table, dict):
+        raise FlightError(f"{path}: [rates] must be a table of loop rates in Hz")
+    loops = LOOPS[controller]
+    unknown = set(table) - set(loops)
+    if unknown:
+        raise FlightError(f"{path}: [rates] {sorted(unknown)}: {controller} has the loop(s) {', '.join(loops)} "
+                          "(se3 computes force and moments in one loop at `position`)")
+    out = []
+    for key, default in zip(("position", "attitude", "rate"), (100.0, 250.0, 1000.0), strict=True):
+        v = table.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and 0 < v <= 100_000):
+            raise FlightError(f"{path}: [rates] {key} = {v!r}: must be a number of Hz in (0, 100000]")
+        out.append(float(v))
+    if controller == "px4-pid" and not out[0] <= out[1] <= out[2]:
+        raise FlightError(f"{path}: [rates] position {out[0]:g} <= attitude {out[1]:g} <= rate {out[2]:g} Hz "
+                          "must hold (an outer loop cannot run faster than the one inside it)")
+    if controller == "se3":
+        out[1] = out[2] = out[0]
+    return out[0], out[1], out[2]
+
+
+def loop_divisors(g: Gains, dt: float) -> tuple[int, int, int]:
+    """Steps of dt between runs of the position, attitude and rate loops; every rate must be 1/(k dt) for a
+    whole k >= 1 (a rate the step cannot honour is refused, not rounded)."""
+    out = []
+    for name, rate in (("position", g.rate_position), ("attitude", g.rate_attitude), ("rate", g.rate_rate)):
+        k = 1.0 / (rate * dt)
+        if round(k) < 1 or abs(k - round(k)) > 1e-6 * k:
+            raise FlightError(f"gains {g.name}: the {name} loop at {rate:g} Hz is not the simulation rate "
+                              f"{1 / dt:g} Hz divided by a whole number; change [rates] {name} or --dt")
+        out.append(int(round(k)))
+    return out[0], out[1], out[2]
 
 
 @numba.njit(cache=True)

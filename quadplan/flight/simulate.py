@@ -29,6 +29,7 @@ from .controllers import (
     N_STATE,
     Gains,
     load_gains,
+    loop_divisors,
     mix,
     px4_attitude,
     px4_outer,
@@ -91,8 +92,8 @@ class FlightResult:
 
 
 @numba.njit(cache=True)
-def _run(x0, ref, P, G, controller, dt, div_pos, div_att, n_traj, goal, tol_p, tol_v, tol_w, vmax_div,
-         wmax_div):
+def _run(x0, ref, P, G, controller, dt, div_pos, div_att, div_rate, n_traj, goal, tol_p, tol_v, tol_w,
+         vmax_div, wmax_div):
     n = ref.shape[0]
     states = np.empty((n, NX))
     cmds = np.empty((n, 4))
@@ -111,7 +112,8 @@ def _run(x0, ref, P, G, controller, dt, div_pos, div_att, n_traj, goal, tol_p, t
                 px4_outer(x, ref[k], G, C, P, dt * div_pos, R, qd)
             if k % div_att == 0:
                 px4_attitude(x, G, C, qd)
-            px4_rate(x, G, C, P, dt)
+            if k % div_rate == 0:
+                px4_rate(x, G, C, P, dt * div_rate)
         else:
             if k % div_pos == 0:
                 se3_control(x, ref[k], G, C, P, R, qd)
@@ -167,8 +169,7 @@ def fly(trajectory: Trajectory, vehicle: str | Vehicle | None = None, controller
     g = load_gains(gains, controller) if isinstance(gains, str) else gains
     if not settings.dt > 0:
         raise FlightError(f"dt {settings.dt}: must be > 0 s")
-    div_pos = max(1, round(1.0 / (g.rate_position * settings.dt)))
-    div_att = max(1, round(1.0 / (g.rate_attitude * settings.dt)))
+    div_pos, div_att, div_rate = loop_divisors(g, settings.dt)
     steps = (trajectory.duration + settings.hover_time) / settings.dt
     need = steps * (NX + 9 + 4 + 1 + 1) * 8  # states, reference, commands, saturation flags, time (bytes)
     if need > MAX_FLIGHT_BYTES:
@@ -179,10 +180,11 @@ def fly(trajectory: Trajectory, vehicle: str | Vehicle | None = None, controller
     x0 = hover_state(veh, ref[0, :3] if start is None else np.asarray(start, float))
     P = veh.packed()
     ctl = 0 if controller == "px4-pid" else 1
-    _run(x0, ref[:2], P, g.array, ctl, settings.dt, div_pos, div_att, 2, ref[1, :3], 0.0, 0.0, 0.0, 1e9, 1e9)  # load
+    _run(x0, ref[:2], P, g.array, ctl, settings.dt, div_pos, div_att, div_rate, 2, ref[1, :3], 0.0, 0.0, 0.0,
+         1e9, 1e9)  # load
     t0 = time.perf_counter()
     states, cmds, sat, status = _run(x0, ref, P, g.array, ctl, settings.dt,
-                                     div_pos, div_att, n_traj, ref[-1, :3], settings.goal_position,
+                                     div_pos, div_att, div_rate, n_traj, ref[-1, :3], settings.goal_position,
                                      settings.goal_speed, settings.goal_rate, settings.max_speed,
                                      settings.max_rate)
     wall = time.perf_counter() - t0
@@ -288,6 +290,6 @@ def warm_kernels() -> None:
     ref = np.zeros((2, 9))
     for ctl, name in ((0, "px4-pid"), (1, "se3")):
         g = load_gains(DEFAULT_GAINS[(name, veh.name)], name)
-        _run(x0, ref, P, g.array, ctl, 1e-3, 1, 1, 2, ref[1, :3], 0.0, 0.0, 0.0, 1e9, 1e9)
+        _run(x0, ref, P, g.array, ctl, 1e-3, 1, 1, 1, 2, ref[1, :3], 0.0, 0.0, 0.0, 1e9, 1e9)
     box_distances(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), np.ones((1, 3)))
     box_distances_capped(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), np.ones((1, 3)), 1.0)

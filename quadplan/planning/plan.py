@@ -8,11 +8,28 @@ from ..errors import ConfigError
 from ..world.geometry import make_checker
 from ..world.model import Query, Robot, World
 from ..world.query import CheckedQuery, check_query
-from .ompl_plan import OBJECTIVES, SPACES, seed_ompl, solve_ompl
+from .ompl_plan import OBJECTIVES, SPACES, THREADED, seed_ompl, solve_ompl
 from .registry import BOXES, REPORT_RRTSTAR, PlannerSpec, parse_planner, planner_params
 from .report_rrtstar import solve_report_rrtstar
 from .result import PlanResult, path_length
 from .simplify import shortcut
+
+
+def check_capabilities(name: str, *, iterations, space: str, objective: str, goal_tolerance: float) -> None:
+    """Refuse, before any work, a setting the planner cannot honour (instead of ignoring it)."""
+    if name in THREADED and iterations is not None:
+        raise ConfigError(f"{name} grows its roadmap in a second thread and stops on a time limit only; drop "
+                          "--iterations (give --time)")
+    if name in (REPORT_RRTSTAR, BOXES):
+        if space != "r3":
+            raise ConfigError(f"{name} plans over r3 only")
+        if objective != "length":
+            raise ConfigError(f"{name} minimises path length only; drop objective {objective!r}")
+        if goal_tolerance:
+            raise ConfigError(f"{name} reaches the goal exactly; a goal tolerance ({goal_tolerance} m) needs an "
+                              "OMPL planner")
+    if name == BOXES and iterations is not None:
+        raise ConfigError("boxes is exact and needs no iteration budget; drop --iterations")
 
 
 def _join(*parts: np.ndarray) -> np.ndarray:
@@ -22,6 +39,18 @@ def _join(*parts: np.ndarray) -> np.ndarray:
         keep = np.concatenate([[True], np.any(np.diff(out, axis=0) != 0, axis=1)])
         out = out[keep]
     return out
+
+
+def _join_posed(head: np.ndarray, raw: np.ndarray, orient: np.ndarray, tail: np.ndarray):
+    """_join for a path with orientations (n, 4): escape-leg points take the nearest planned attitude, and a
+    point dropped as a repeat drops its orientation with it."""
+    parts = [np.hstack([np.asarray(p, float).reshape(-1, 3), np.tile(q, (len(p), 1))])
+             for p, q in ((head, orient[:1]), (tail, orient[-1:])) if len(p)]
+    posed = [np.hstack([np.asarray(raw, float).reshape(-1, 3), orient])]
+    rows = np.concatenate(([parts[0]] if len(head) else []) + posed + ([parts[-1]] if len(tail) else []))
+    keep = np.concatenate([[True], np.any(np.diff(rows[:, :3], axis=0) != 0, axis=1)])
+    rows = rows[keep]
+    return rows[:, :3], rows[:, 3:]
 
 
 def _infeasible(world: World, robot: Robot, cq: CheckedQuery, name: str, settings: dict, seed) -> PlanResult | None:
@@ -74,6 +103,9 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         raise ConfigError(f"time limit {time_limit}: must be > 0 s")
     if iterations is not None and iterations < 1:
         raise ConfigError(f"iterations {iterations}: must be >= 1")
+    q = query.query if isinstance(query, CheckedQuery) else query
+    check_capabilities(spec.name, iterations=iterations, space=space, objective=objective,
+                       goal_tolerance=q.goal_tolerance if q is not None else 0.0)
     cq = query if isinstance(query, CheckedQuery) else check_query(world, robot, query)
     checker = make_checker(world, robot)
     start, goal = cq.start.position, cq.goal.position
@@ -122,11 +154,17 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     path = out["simplified"]
     if out["status"] == "exact solution" and simplify and space == "r3":
         path = shortcut(path, checker)
-    if out["status"] in ("exact solution", "approximate solution"):
-        raw, path = _join(head, raw, tail), _join(head, path, tail)
     orient = out["orientations"]
-    if orient is not None and len(head) > 1:
-        orient = np.concatenate([np.tile(orient[:1], (len(raw) - len(orient), 1)), orient])[: len(raw)]
+    if out["status"] in ("exact solution", "approximate solution"):
+        # an approximate path ends where the planner got to: no segment from there to the goal (it would cut
+        # through whatever the planner could not get past)
+        if out["status"] != "exact solution":
+            tail = tail[:0]
+        if orient is not None:  # the escape legs fly at the planner's first / last attitude
+            raw, orient = _join_posed(head, raw, orient, tail)
+        else:
+            raw = _join(head, raw, tail)
+        path = _join(head, path, tail)
     return PlanResult(
         status=out["status"], planner=spec.name, settings=settings, space=space, path=path, raw_path=raw,
         time=out["time"], iterations=out["iterations"],

@@ -316,8 +316,14 @@ def check_settings(settings: TrajectorySettings) -> str:
             raise ConfigError(f"time allocation {mode!r} keeps the corridor and the limits as constraints, which "
                               f"solver {settings.solver!r} cannot honour; use --time-allocation scaled or a back "
                               f"end with inequalities")
-    check_capabilities(settings.solver, inequalities=False, cones=False,
-                       time_limit=settings.solver_time is not None)
+    qp = settings.qp
+    limits_in_qp = qp.vmax is not None or qp.amax is not None
+    if settings.solver == "quintic" and (qp.corridor != "none" or qp.waypoints == "free" or limits_in_qp):
+        raise ConfigError("quintic (the report's quintic per segment) solves no QP, so it keeps no corridor, free "
+                          "waypoints or limits in a QP; use corridor 'none' (its corridor violation is still "
+                          "measured)")
+    check_capabilities(settings.solver, inequalities=qp.corridor != "none" or qp.waypoints == "free" or limits_in_qp,
+                       cones=limits_in_qp and qp.limits == "norm", time_limit=settings.solver_time is not None)
     return mode
 
 

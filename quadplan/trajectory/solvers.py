@@ -93,7 +93,8 @@ def check_capabilities(name: str, *, inequalities: bool, cones: bool, time_limit
     """The back end, or a ConfigError naming what it cannot honour and the back ends that can."""
     b = BACKENDS[check_solver(name)]
     have = set(solver_names())
-    for need, attr, what in ((inequalities, "inequalities", "corridor or bound constraints"),
+    for need, attr, what in ((inequalities, "inequalities", "a corridor, free waypoints or limits in the QP (its "
+                                                           "inequality constraints)"),
                              (cones, "cones", "Euclidean-norm limits (second-order cones)"),
                              (time_limit, "time_limit", "a solver time limit")):
         if need and not getattr(b, attr):
