@@ -103,10 +103,73 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--clip", action="store_true", help="clip boxes that stick out of the boundary")
     p.set_defaults(func=_cmd_maps_convert)
 
-    from . import commands
-
-    commands.register(sub)
+    register_commands(sub)
     return parser
+
+
+def register_commands(sub) -> None:
+    """Add the listing, stage and benchmark subcommands to the `quadplan` parser."""
+    from .cli_args import add_fly_options, add_plan_options, add_traj_options
+    from .cli_bench import _cmd_bench, _cmd_export, _cmd_report
+    from .cli_demo import _cmd_demo
+    from .cli_listing import _cmd_controllers, _cmd_planners, _cmd_solvers
+    from .commands import _cmd_fly, _cmd_plan, _cmd_run, _cmd_traj
+
+    p = sub.add_parser("planners", help="list the planners and their parameters")
+    p.set_defaults(func=_cmd_planners)
+    p = sub.add_parser("plan", help="plan a path with OMPL (or report-rrtstar)")
+    p.add_argument("map", help="world file (.txt or .json)")
+    add_plan_options(p)
+    p.set_defaults(func=_cmd_plan)
+    p = sub.add_parser("solvers", help="list the trajectory QP back ends")
+    p.set_defaults(func=_cmd_solvers)
+    p = sub.add_parser("controllers", help="list the flight controllers, their loops and default gains")
+    p.set_defaults(func=_cmd_controllers)
+    p = sub.add_parser("traj", help="plan, then optimise a minimum-snap (or other) trajectory")
+    p.add_argument("map", help="world file (.txt or .json)")
+    add_plan_options(p)
+    add_traj_options(p)
+    p.set_defaults(func=_cmd_traj)
+    p = sub.add_parser("fly", help="plan, optimise and fly a trajectory in the quadrotor simulator")
+    p.add_argument("map", help="world file (.txt or .json)")
+    add_plan_options(p)
+    add_traj_options(p)
+    add_fly_options(p)
+    p.set_defaults(func=_cmd_fly)
+    p = sub.add_parser("run", help="the whole pipeline on a map or a scenario TOML, with files and figures")
+    p.add_argument("map", help="world file (.txt/.json) or scenario (.toml)")
+    add_plan_options(p)
+    add_traj_options(p)
+    add_fly_options(p)
+    p.add_argument("--video", action="store_true", help="also render the flight animation (MP4, else GIF)")
+    p.add_argument("--format", default="png", choices=["png", "svg", "pdf"], help="figure format")
+    p.set_defaults(func=_cmd_run)
+    p = sub.add_parser("demo", help="the four assignment maps end to end, with a summary table")
+    p.add_argument("--out", type=Path, default=Path("out/demo"))
+    p.add_argument("--maps", default="map1,map2,map3,map4")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--no-video", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_demo)
+    p = sub.add_parser("bench", help="run a sweep (TOML) into an SQLite database Planner Arena opens")
+    p.add_argument("config")
+    p.add_argument("--db", type=Path, default=Path("out/bench.db"))
+    p.add_argument("--workers", type=int, help="parallel runs (default: the number of cores)")
+    p.add_argument("--scheduler", help="Dask: 'local' (a LocalCluster) or tcp://HOST:PORT")
+    p.add_argument("--resume", action="store_true", help="skip the runs already stored")
+    p.add_argument("--dry-run", action="store_true", help="print the expanded grid and its size")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_bench)
+    p = sub.add_parser("report", help="HTML and Markdown comparison report of a benchmark database")
+    p.add_argument("db", type=Path)
+    p.add_argument("--out", type=Path, default=Path("out/report"))
+    p.add_argument("--baseline", default="report-rrtstar", help="planner the others are compared with")
+    p.set_defaults(func=_cmd_report)
+    p = sub.add_parser("export", help="export a benchmark database (OMPL log, tidy CSV or Parquet)")
+    p.add_argument("db", type=Path)
+    p.add_argument("--format", default="csv", choices=["ompl-log", "csv", "parquet"])
+    p.add_argument("--out", type=Path, default=Path("out/export"))
+    p.set_defaults(func=_cmd_export)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,30 @@
+"""`quadplan bench`, `report` and `export`: the benchmark harness's commands."""
+
+from __future__ import annotations
+
+
+def _cmd_bench(args) -> int:
+    from .bench.sweep import bench
+
+    c = bench(args.config, args.db, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+              quiet=args.quiet, dry_run=args.dry_run)
+    if not args.dry_run and not args.quiet:
+        print(f"{c['done']} runs stored in {args.db} ({c['skipped']} already there, {c['failed']} without a "
+              f"solution or crashed) in {c['seconds']:.1f} s")
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from .bench.report import write_report
+
+    files = write_report(args.db, args.out, baseline=args.baseline)
+    print(f"wrote {', '.join(str(f) for f in files)}")
+    return 0
+
+
+def _cmd_export(args) -> int:
+    from .bench.export import export
+
+    files = export(args.db, args.format, args.out)
+    print(f"wrote {', '.join(str(f) for f in files)}")
+    return 0

@@ -1,0 +1,47 @@
+"""`quadplan demo`: the assignment maps end to end, their files, figures and videos, and a summary table."""
+
+from __future__ import annotations
+
+from .commands import run_summary_line
+
+
+def _cmd_demo(args) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from .cli_args import MAPS_DIR
+    from .pipeline import Scenario, run
+    from .planning.settings import PlanningSettings
+    from .run_files import write_run
+    from .viz.background import FigurePool
+
+    console = Console(quiet=args.quiet)
+    rows = []
+    with FigurePool() as figures:  # forked before the spinner's thread and OMPL start
+        for name in args.maps.split(","):
+            path = MAPS_DIR / f"{name}.txt"
+            if not path.exists():
+                path = MAPS_DIR / f"{name}.json"
+            with console.status(f"{name}: plan -> trajectory -> flight"):
+                res = run(Scenario(world=str(path), planning=PlanningSettings(seed=args.seed)))
+                write_run(res, args.out / name, video=not args.no_video, figures=figures)
+            console.print(run_summary_line(res))
+            rows.append(res)
+    table = Table(title=f"quadplan demo (files, figures and videos under {args.out})")
+    for col in ("map", "plan s", "path m", "cost", "traj s", "RMSE cm", "max cm", "collided"):
+        table.add_column(col, justify="right")
+    for res in rows:
+        s = res.summary()
+
+        def f(v, fmt):
+            return "-" if v is None else format(v, fmt)
+
+        table.add_row(s["map"], f(s["plan_time"], ".2f"), f(s["path_length"], ".1f"), f(s["traj_cost"], ".3g"),
+                      f(s["traj_duration"], ".1f"), f(s["rmse"] and 100 * s["rmse"], ".2f"),
+                      f(s["max_error"] and 100 * s["max_error"], ".2f"), str(s["collided"]))
+    console.print(table)
+    import json
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "summary.json").write_text(json.dumps([r.summary() for r in rows], indent=2, default=float) + "\n")
+    return 0 if all(r.ok and not r.summary()["collided"] for r in rows) else 1

@@ -1,0 +1,35 @@
+"""`quadplan planners`, `solvers` and `controllers`: each prints its registry (names, parameters, loops)."""
+
+from __future__ import annotations
+
+
+def _cmd_planners(args) -> int:
+    from .planning import describe_planners
+
+    for name, params in describe_planners():
+        print(name)
+        for key, typ, default in params:
+            print(f"    {key:38s} {typ:6s} default {default}")
+    return 0
+
+
+def _cmd_solvers(args) -> int:
+    from .trajectory import solver_names
+
+    print("\n".join(solver_names()))
+    return 0
+
+
+def _cmd_controllers(args) -> int:
+    from .flight.controllers import CONTROLLERS, DEFAULT_GAINS, LOOPS, load_gains
+
+    for c in CONTROLLERS:
+        print(c)
+        print(f"    loops ([rates] keys, Hz)                {', '.join(LOOPS[c])}")
+        for (ctl, veh), gains in DEFAULT_GAINS.items():
+            if ctl == c:
+                g = load_gains(gains, c)
+                rates = ", ".join(f"{k} {v:g}" for k, v in zip(LOOPS[c], (g.rate_position, g.rate_attitude,
+                                                                            g.rate_rate), strict=False))
+                print(f"    default gains on {veh:22s} {gains} ({rates} Hz)")
+    return 0
