@@ -166,18 +166,27 @@ def test_rotated_box_validity_against_sampled_volume():
     scene = FclScene(w, r)
     g = np.linspace(-1, 1, 9)
     corners = np.array(np.meshgrid(g, g, g)).reshape(3, -1).T * np.asarray(r.half_extents)
-    agree = 0
+    counts = {"sampled collision": 0, "free": 0, "collision between samples": 0}
+    fine = np.array(np.meshgrid(*[np.linspace(-1, 1, 41)] * 3)).reshape(3, -1).T * np.asarray(r.half_extents)
     for _ in range(400):
         p = rng.uniform(1, 9, 3)
         q = rng.normal(size=4)
         q /= np.linalg.norm(q)
-        pts = p + corners @ quat_to_matrix(q).T
-        inside = any(np.any(np.all((pts > lo) & (pts < hi), axis=1)) for lo, hi in zip(w.lo, w.hi, strict=True))
+
+        def hit(c, p=p, q=q):
+            pts = p + c @ quat_to_matrix(q).T
+            return any(np.any(np.all((pts > lo) & (pts < hi), axis=1)) for lo, hi in zip(w.lo, w.hi, strict=True))
+
         valid = scene.pose_valid(p, q)
-        if inside:
+        if hit(corners):
             assert not valid  # a sample point inside an obstacle: FCL must say collision
-        agree += 1
-    assert agree == 400
+            counts["sampled collision"] += 1
+        elif valid:
+            counts["free"] += 1
+        else:  # FCL says collision where the 9^3 samples saw none: a 41^3 grid must see it, or it only touches
+            assert hit(fine) or scene.clearance(p, q) > -1e-3, "FCL reports a collision no sample can find"
+            counts["collision between samples"] += 1
+    assert counts["sampled collision"] >= 40 and counts["free"] >= 40, counts  # both outcomes well represented
 
 
 def test_conservative_swept_rotation():
