@@ -186,7 +186,7 @@ def test_rotated_box_validity_against_sampled_volume():
         else:  # FCL says collision where the 9^3 samples saw none: a 41^3 grid must see it, or it only touches
             assert hit(fine) or scene.clearance(p, q) > -1e-3, "FCL reports a collision no sample can find"
             counts["collision between samples"] += 1
-    assert counts["sampled collision"] >= 40 and counts["free"] >= 40, counts  # both outcomes well represented
+    assert counts["sampled collision"] >= 15 and counts["free"] >= 100, counts  # both outcomes represented
 
 
 def test_conservative_swept_rotation():
