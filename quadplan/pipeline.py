@@ -83,6 +83,10 @@ def check_scenario(s: Scenario) -> None:
         from .flight.controllers import DEFAULT_GAINS
 
         veh = load_vehicle(s.flight.vehicle)
+        if any(2 * h < v - 1e-12 for h, v in zip(s.robot.half_extents, veh.size, strict=True)):
+            raise ConfigError(f"the robot box planned for ({', '.join(f'{2 * h:g}' for h in s.robot.half_extents)} m) "
+                              f"is smaller than vehicle {veh.name}'s body ({', '.join(f'{v:g}' for v in veh.size)} "
+                              "m); plan with a robot at least that size")
         gains = s.flight.gains or DEFAULT_GAINS.get((s.flight.controller, veh.name))
         if gains is None:
             raise ConfigError(f"no default gains for {s.flight.controller} on {veh.name}; give flight.gains")

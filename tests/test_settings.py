@@ -256,3 +256,13 @@ def test_every_stage_command_writes_files_with_values(tmp_path):
     assert json.loads((tmp_path / "f" / "metrics.json").read_text())["controller"] == "se3"
     p = cli("controllers")
     assert p.returncode == 0 and "px4-pid" in p.stdout and "se3" in p.stdout and "rate" in p.stdout
+
+
+def test_a_robot_box_smaller_than_the_vehicle_is_refused():
+    from quadplan.pipeline import check_scenario
+    from quadplan.world import Robot
+
+    s = Scenario(world=str(MAPS / "map1.txt"), robot=Robot((0.02, 0.02, 0.01), 0.25))
+    with pytest.raises(ConfigError, match="smaller than vehicle tello's body"):
+        check_scenario(s)
+    check_scenario(replace(s, stages=("plan",)))  # no flight, no vehicle: planning a small box is fine

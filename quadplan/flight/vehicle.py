@@ -16,7 +16,6 @@ G = 9.81
 
 # packed parameter layout (dynamics.py reads these indices)
 P_MASS, P_J, P_A, P_QUAD, P_K, P_KM, P_WMAX, P_TAU, P_JR, P_DRAG, P_G, P_FMAX = 0, 1, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13
-P_SIZE = 14
 
 
 @dataclass(frozen=True)
@@ -25,6 +24,7 @@ class Vehicle:
 
     thrust_model 'quadratic': thrust = kf w^2 with rotor speed w <= rotor_speed_max and first-order lag;
     'linear': thrust = U thrust_max_per_rotor with the command U in [0, 1] (the course simulator).
+    size (m): the body's box; a run refuses to plan for a robot box smaller than it (pipeline.check_scenario).
     """
 
     name: str
@@ -67,7 +67,7 @@ class Vehicle:
         a = self.arm / math.sqrt(2.0)
         return np.array([self.mass, *self.inertia, a, 1.0 if self.thrust_model == "quadratic" else 0.0, self.kf,
                          self.km_over_kf, self.rotor_speed_max, self.motor_time_constant, self.rotor_inertia,
-                         self.linear_drag, G, self.thrust_max_per_rotor, *self.size], dtype=float)
+                         self.linear_drag, G, self.thrust_max_per_rotor], dtype=float)
 
 
 def _read_toml(path: Path) -> dict:
