@@ -99,10 +99,7 @@ def _fmt(v, f=".3g"):
 
 def write_report(db: str | Path, out: str | Path, baseline: str = "report-rrtstar") -> list[Path]:
     """Write report.html and report.md (with its figures as PNG files) under out."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # no matplotlib.use(): a caller's backend (a notebook's) stays as it is
 
     runs, progress, traj, flights = _load(Path(db))
     out = Path(out)
