@@ -25,13 +25,19 @@ def one_run(map_name: str, planner: str, seed: int, time_limit: float, always_va
     from quadplan.world import Robot, load_world
 
     world = load_world(ROOT / "maps" / f"{map_name}.txt")
-    if always_valid:
+    if always_valid:  # the same kernels on an empty world with unbounded free space: everything is valid
+        import numpy as np
+
+        from quadplan.world import World, make_checker
+
+        empty = World(world.bounds_lo, world.bounds_hi, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
+        free = make_checker(empty, Robot(), bounds_shrink=-1e9)
         original = ompl_plan._solve_ompl
 
-        def patched(*a, **k):
-            return original(*a, **{**k, "always_valid": True})
+        def with_free_space(*a, **k):
+            return original(*a, **{**k, "validity": free})
 
-        ompl_plan._solve_ompl = patched
+        ompl_plan._solve_ompl = with_free_space
     r = plan(world, Robot(), planner=planner, time_limit=time_limit, seed=seed)
     from quadplan.world.verify import sampled_path_free
 

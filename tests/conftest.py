@@ -23,3 +23,13 @@ def dense_path_free(path, world, robot, step=0.002):
     from quadplan.world.verify import sampled_path_free
 
     return sampled_path_free(path, world, robot, step)
+
+
+def crash_planner(monkeypatch, name: str) -> None:
+    """Make every run of planner `name` kill its own process (tests/run_hooks.py through QUADPLAN_RUN_HOOK)."""
+    import os
+
+    here = str(Path(__file__).resolve().parent)
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [here, os.environ.get("PYTHONPATH")])))
+    monkeypatch.setenv("QUADPLAN_RUN_HOOK", "run_hooks:crash")
+    monkeypatch.setenv("CRASH_PLANNER", name)

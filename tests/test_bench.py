@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import MAPS, ROOT
+from conftest import MAPS, ROOT, crash_planner
 
 from quadplan.bench import load_sweep
 from quadplan.bench.sweep import bench
@@ -143,7 +143,7 @@ def test_kill_9_then_resume_loses_nothing(tmp_path):
 
 
 def test_a_crashing_planner_becomes_a_crash_row(tmp_path, monkeypatch):
-    monkeypatch.setenv("QUADPLAN_TEST_CRASH_PLANNER", "report-rrtstar")
+    crash_planner(monkeypatch, "report-rrtstar")
     db = tmp_path / "c.db"
     c = bench(sweep_file(tmp_path, stages='["plan"]'), db, workers=2, quiet=True)
     assert c["done"] == 6

@@ -266,3 +266,15 @@ def test_a_robot_box_smaller_than_the_vehicle_is_refused():
     with pytest.raises(ConfigError, match="smaller than vehicle tello's body"):
         check_scenario(s)
     check_scenario(replace(s, stages=("plan",)))  # no flight, no vehicle: planning a small box is fine
+
+
+def test_listing_commands_and_demo_end_to_end(tmp_path):
+    p = cli("planners")
+    assert p.returncode == 0 and "RRTstar" in p.stdout and "range" in p.stdout and "boxes" in p.stdout
+    p = cli("solvers")
+    assert p.returncode == 0 and "clarabel-direct" in p.stdout.split() and "kkt" in p.stdout.split()
+    p = cli("demo", "--maps", "map4", "--no-video", "--quiet", "--out", tmp_path)
+    assert p.returncode == 0, p.stderr
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert [s["map"] for s in summary] == ["map4"] and summary[0]["ok"] and summary[0]["rmse"] < 0.05
+    assert (tmp_path / "map4" / "tracking.png").stat().st_size > 10_000

@@ -14,6 +14,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 import pytest
+from conftest import crash_planner
 
 from quadplan.bench import load_sweep
 from quadplan.bench.worker import WorkerPool, execute_spawn
@@ -74,11 +75,11 @@ def test_seeds_take_effect_in_every_forked_run_and_match_a_fresh_interpreter(tmp
 
 
 def test_a_crash_in_one_run_leaves_the_zygote_serving(tmp_path, monkeypatch):
-    monkeypatch.setenv("QUADPLAN_TEST_CRASH_PLANNER", "RRTstar")
+    crash_planner(monkeypatch, "RRTstar")
     spec = _plan_spec(tmp_path)[0]
     with WorkerPool(1) as pool:
         first = pool.execute(spec)
-        monkeypatch.delenv("QUADPLAN_TEST_CRASH_PLANNER")
+        monkeypatch.delenv("CRASH_PLANNER")
         second = pool.execute(spec)  # the zygote's environment still has the hook: it crashes again
         pid = pool._all[0].pid
         assert first["outcome"] == second["outcome"] == "crash" and "signal 11" in first["error"]

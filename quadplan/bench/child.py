@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import signal
 import sys
 import time
 from dataclasses import replace
@@ -33,6 +32,18 @@ def variant_settings(v: dict, vmax: float, amax: float) -> dict:
     return out
 
 
+def run_hook(spec: dict) -> None:
+    """QUADPLAN_RUN_HOOK=module:function: call function(spec) in the run's own process before it starts (for
+    tracing, profiling or fault injection: the harness's tests make a planner kill its process this way)."""
+    target = os.environ.get("QUADPLAN_RUN_HOOK")
+    if not target:
+        return
+    import importlib
+
+    module, _, name = target.partition(":")
+    getattr(importlib.import_module(module), name or "hook")(spec)
+
+
 def run_spec(spec: dict) -> dict:
     """Execute a RunSpec dict: plan, then every trajectory variant, then every flight of each."""
     from ..flight import FlightSettings
@@ -42,9 +53,7 @@ def run_spec(spec: dict) -> dict:
     from ..trajectory.solvers import ModelCache
     from ..world import check_query, load_world
 
-    crash = os.environ.get("QUADPLAN_TEST_CRASH_PLANNER")  # test hook: make one planner kill its process
-    if crash and spec["planner"].split(":")[0] == crash:
-        os.kill(os.getpid(), signal.SIGSEGV)
+    run_hook(spec)
     source = f"run {spec['key']}"
     scen = load(Scenario, {"world": spec["map"], "robot": {"half_extents": spec["half_extents"],
                                                            "margin": spec["margin"]},

@@ -17,8 +17,7 @@ import numpy as np
 
 from ..errors import PlanningError
 from ..world.fcl_scene import FclScene
-from ..world.geometry import ExactChecker, make_checker, point_clearance, point_free, segment_free
-from ..world.model import World
+from ..world.geometry import ExactChecker, point_clearance, point_free, segment_free
 from .registry import PlannerSpec, planner_params
 from .settings import OBJECTIVES, SPACES
 
@@ -146,9 +145,10 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
                time_limit: float | None, iterations: int | None, seed: int | None, space: str = "r3",
                objective: str = "length", clearance_weight: float = 0.5, goal_tolerance: float = 0.0,
                want_tree: bool = False, simplify: bool = True, log_level: str = "warn",
-               always_valid: bool = False, deadline: float | None = None) -> dict:
-    """The OMPL run itself (see solve_ompl). always_valid: every state and motion is valid (a benchmark
-    baseline measuring the planner alone, with the same Python call overhead).
+               validity: ExactChecker | None = None, deadline: float | None = None) -> dict:
+    """The OMPL run itself (see solve_ompl). validity: the checker whose compiled kernels decide state and
+    motion validity (default: `checker`, which also gives the state space's bounds); a benchmark passes an
+    empty world's to time the planner alone with the same call overhead.
 
     deadline (time.perf_counter() s): when the time limit ends, counted from the caller's start (plan() starts
     it before checking the query and building the checker), default now + time_limit. The solve stops
@@ -178,11 +178,7 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
         b.setHigh(k, max(hi, lo))
     sp.setBounds(b)
     si = ob.SpaceInformation(sp)
-    F, I = checker.F, checker.I
-    if always_valid:  # the same kernels on an empty world with unbounded free space: everything is valid
-        empty = World(world.bounds_lo, world.bounds_hi, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
-        free = make_checker(empty, checker.robot, bounds_shrink=-1e9)
-        F, I = free.F, free.I
+    F, I = (validity or checker).F, (validity or checker).I
     if space == "r3":
         si.setStateValidityChecker(_r3_state_checker(F, I, counters))
         mv = _make_r3_motion_validator(ob, si, F, I, counters)
