@@ -157,6 +157,8 @@ def register_commands(sub) -> None:
     p.add_argument("--workers", type=int, help="parallel runs (default: the number of cores)")
     p.add_argument("--scheduler", help="Dask: 'local' (a LocalCluster) or tcp://HOST:PORT")
     p.add_argument("--resume", action="store_true", help="skip the runs already stored")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="with --resume: run the crashed and timed-out runs again (their rows are replaced)")
     p.add_argument("--dry-run", action="store_true", help="print the expanded grid and its size")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_bench)

@@ -7,10 +7,11 @@ def _cmd_bench(args) -> int:
     from .bench.sweep import bench
 
     c = bench(args.config, args.db, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-              quiet=args.quiet, dry_run=args.dry_run)
+              retry_failed=args.retry_failed, quiet=args.quiet, dry_run=args.dry_run)
     if not args.dry_run and not args.quiet:
         print(f"{c['done']} runs stored in {args.db} ({c['skipped']} already there, {c['failed']} without a "
-              f"solution or crashed) in {c['seconds']:.1f} s")
+              f"solution or crashed" + (f", {c['elsewhere']} done by another sweep on this database"
+                                        if c.get("elsewhere") else "") + f") in {c['seconds']:.1f} s")
     return 0
 
 

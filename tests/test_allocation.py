@@ -286,7 +286,7 @@ def test_old_database_gains_the_allocation_columns(tmp_path):
     cols = {r[1] for r in c.execute("PRAGMA table_info(trajectories)")}
     assert {n for n, _ in TRAJ_COLUMNS} <= cols
     assert c.execute("SELECT degree, time_allocation FROM trajectories").fetchall() == [(7, None)]
-    assert c.execute("SELECT value FROM quadplan_meta WHERE key = 'schema_version'").fetchone() == ("2",)
+    assert c.execute("SELECT value FROM quadplan_meta WHERE key = 'schema_version'").fetchone() == ("3",)
     c.close()
 
 

@@ -70,7 +70,9 @@ def test_small_sweep_end_to_end_and_planner_arena_opens_it(tmp_path):
     assert len(d["problem_names"]) == 2
     assert d["parameters"] == ["map", "margin", "robot size"]
     assert {"time", "best cost", "solved", "status"} <= set(d["attributes"])
-    assert set(d["runs"]["planner"].cast(str).unique().to_list()) == {"RRTstar", "report-rrtstar"}
+    # the grid's two configurations are two rows: the default range and range = 4
+    assert set(d["runs"]["planner"].cast(str).unique().to_list()) == {"RRTstar", "RRTstar[range=4]",
+                                                                        "report-rrtstar"}
     assert len(d["runs"]) == 6 and d["runs"]["solved"].sum() == 6
     r = rows(db)
     assert all(row[5] is not None and row[6] is not None and row[6] < 0.05 for row in r)

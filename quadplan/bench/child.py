@@ -32,6 +32,21 @@ def variant_settings(v: dict, vmax: float, amax: float) -> dict:
     return out
 
 
+STAGE_MARK = "quadplan-stage "
+
+
+def _stage(name: str) -> None:
+    """Say on stderr which stage starts, so a run that crashes or hangs is reported with its stage."""
+    sys.stderr.write(f"{STAGE_MARK}{name}\n")
+    sys.stderr.flush()
+
+
+def last_stage(log: str) -> str | None:
+    """The stage a run's log last entered (None before planning started)."""
+    marks = [ln[len(STAGE_MARK):].strip() for ln in log.splitlines() if ln.startswith(STAGE_MARK)]
+    return marks[-1] if marks else None
+
+
 def run_hook(spec: dict) -> None:
     """QUADPLAN_RUN_HOOK=module:function: call function(spec) in the run's own process before it starts (for
     tracing, profiling or fault injection: the harness's tests make a planner kill its process this way)."""
@@ -66,6 +81,7 @@ def run_spec(spec: dict) -> dict:
     from ..world import Query
 
     cq = check_query(world, robot, Query(q.start, q.goal))
+    _stage("plan")
     pr = plan_stage(scen, world, cq)
     out = {
         "plan": {
@@ -88,6 +104,7 @@ def run_spec(spec: dict) -> dict:
     for v in spec["trajectories"]:
         ts = load(TrajectorySettings, variant_settings(v, spec["vmax"], spec["amax"]), source)
         s2 = replace(scen, trajectory=ts, stages=("plan", "trajectory"))
+        _stage("trajectory")
         try:
             tr = trajectory_stage(s2, world, pr, cache)
         except Exception as e:  # a failed variant is a row with its error, the sweep goes on
@@ -103,6 +120,7 @@ def run_spec(spec: dict) -> dict:
         if "flight" in spec["stages"] and tr.ok:
             for veh, ctl in spec["flights"]:
                 s3 = replace(s2, flight=load(FlightSettings, {"vehicle": veh, "controller": ctl}, source))
+                _stage("flight")
                 t0 = time.perf_counter()
                 fr = flight_stage(s3, world, tr)
                 m = fr.metrics

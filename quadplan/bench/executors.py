@@ -12,20 +12,32 @@ from .worker import WorkerPool, isolation_mode
 
 
 def run_local(specs: list[RunSpec], workers: int, on_result: Callable[[RunSpec, dict], None],
-              mode: str | None = None) -> str:
-    """Run specs `workers` at a time, each isolated; on_result is called in this thread. Returns the mode."""
+              mode: str | None = None, claim: Callable[[RunSpec], bool] | None = None) -> str:
+    """Run specs `workers` at a time, each isolated; on_result is called in this thread. claim(spec) -> False
+    skips a run another sweep has (outcome 'elsewhere'). Ctrl-C stops the runs in flight at once (their zygotes
+    are killed; nothing of them is stored) and re-raises. Returns the isolation mode."""
     by_key = {s.key: s for s in specs}
-    with WorkerPool(workers, mode) as pool, ThreadPoolExecutor(max_workers=max(1, workers)) as ex:
-        futures = [ex.submit(pool.execute, s) for s in specs]
-        try:
-            for f in as_completed(futures):
-                out = f.result()
+    pool = WorkerPool(workers, mode)
+    ex = ThreadPoolExecutor(max_workers=max(1, workers))
+
+    def job(s: RunSpec) -> dict:
+        if claim is not None and not claim(s):
+            return {"key": s.key, "outcome": "elsewhere", "result": None}
+        return pool.execute(s)
+
+    try:
+        futures = [ex.submit(job, s) for s in specs]
+        for f in as_completed(futures):
+            out = f.result()
+            if out["outcome"] != "stopped":
                 on_result(by_key[out["key"]], out)
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
-        return pool.mode
+    except BaseException:
+        pool.close()  # first: the runs in flight end now, so the threads return
+        ex.shutdown(wait=True, cancel_futures=True)
+        raise
+    ex.shutdown(wait=True)
+    pool.close()
+    return pool.mode
 
 
 def _execute_on_dask_worker(spec: RunSpec) -> dict:

@@ -12,7 +12,9 @@ from pathlib import Path
 from .. import __version__
 from ..planning.result import STATUS_CODES
 
-SCHEMA_VERSION = 2  # 2: trajectories.time_allocation, time_weight, resolves, allocation_time
+SCHEMA_VERSION = 3  # 2: trajectories.time_allocation, time_weight, resolves, allocation_time; 3: experiments keyed
+# by their problem (experiments.setup), quadplan_runs.stage, quadplan_claims
+ADDED_COLUMNS = {"quadplan_runs": [("stage", "TEXT")]}
 RUN_ATTRIBUTES = [  # (name, type) after id, experimentid, plannerid; Planner Arena plots runs.columns[3:]
     ("time", "REAL"), ("memory", "REAL"), ("status", "INTEGER"), ("solved", "INTEGER"),
     ("approximate_solution", "INTEGER"), ("solution_length", "REAL"), ("solution_segments", "INTEGER"),
@@ -52,8 +54,9 @@ CREATE TABLE IF NOT EXISTS flights (id INTEGER PRIMARY KEY AUTOINCREMENT, runid 
   {", ".join(f"{n} {t}" for n, t in FLIGHT_COLUMNS)}, FOREIGN KEY(runid) REFERENCES runs(id) ON DELETE CASCADE,
   FOREIGN KEY(trajectoryid) REFERENCES trajectories(id) ON DELETE CASCADE);
 CREATE TABLE IF NOT EXISTS quadplan_runs (runid INTEGER PRIMARY KEY, sweep TEXT, key TEXT UNIQUE, outcome TEXT,
-  error TEXT, FOREIGN KEY(runid) REFERENCES runs(id) ON DELETE CASCADE);
+  error TEXT, stage TEXT, FOREIGN KEY(runid) REFERENCES runs(id) ON DELETE CASCADE);
 CREATE TABLE IF NOT EXISTS quadplan_meta (key TEXT PRIMARY KEY, value TEXT);
+CREATE TABLE IF NOT EXISTS quadplan_claims (key TEXT PRIMARY KEY, owner TEXT, claimed REAL);
 CREATE VIEW IF NOT EXISTS bestPlannerConfigsPerExperiment AS SELECT plannerid, experimentid,
   MIN(avg_solved) AS avg_solved, avg_time FROM (SELECT plannerConfigs.name AS plannerName, plannerid, experimentid,
   AVG(solved) AS avg_solved, AVG(time) AS avg_time FROM plannerConfigs INNER JOIN runs
@@ -66,24 +69,27 @@ CREATE VIEW IF NOT EXISTS bestPlannerConfigs AS SELECT plannerid, MIN(avg_solved
 """
 
 
-def connect(path: str | Path) -> sqlite3.Connection:
-    """Open (creating it and its folder if needed) a benchmark database in WAL mode."""
+def connect(path: str | Path, any_thread: bool = False) -> sqlite3.Connection:
+    """Open (creating it and its folder if needed) a benchmark database in WAL mode; any_thread: the connection
+    may be used from other threads (the caller serialises its use)."""
     from ..errors import QuadplanError
 
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        conn = sqlite3.connect(str(path), timeout=60, isolation_level=None)
+        conn = sqlite3.connect(str(path), timeout=60, isolation_level=None, check_same_thread=not any_thread)
         conn.execute("PRAGMA journal_mode=WAL")
     except (OSError, sqlite3.DatabaseError) as e:
         raise QuadplanError(f"{path}: cannot open the database ({e}); give another --db") from None
     conn.execute("PRAGMA foreign_keys=ON")
     try:
         conn.executescript(_SCHEMA)
-        have = {r[1] for r in conn.execute("PRAGMA table_info(trajectories)")}
-        for name, kind in TRAJ_COLUMNS:  # a version-1 database gains the new columns (NULL for its old rows)
-            if name not in have:
-                conn.execute(f"ALTER TABLE trajectories ADD COLUMN {name} {kind}")
+        # an older database gains the new columns (NULL for its old rows)
+        for table, cols in {"trajectories": TRAJ_COLUMNS, **ADDED_COLUMNS}.items():
+            have = {r[1] for r in conn.execute(f"PRAGMA table_info({table})")}
+            for name, kind in cols:
+                if name not in have:
+                    conn.execute(f"ALTER TABLE {table} ADD COLUMN {name} {kind}")
         conn.execute("INSERT OR REPLACE INTO quadplan_meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
     except sqlite3.DatabaseError as e:
         conn.close()
@@ -94,29 +100,52 @@ def connect(path: str | Path) -> sqlite3.Connection:
     return conn
 
 
-def done_keys(conn: sqlite3.Connection) -> set[str]:
-    """Keys of the runs already stored (what --resume skips)."""
+def done_keys(conn: sqlite3.Connection, retry_failed: bool = False) -> set[str]:
+    """Keys of the runs already stored (what --resume skips); with retry_failed, crashed and timed-out runs
+    are not counted as done (they run again and their rows are replaced)."""
+    if retry_failed:
+        return {r[0] for r in conn.execute("SELECT key FROM quadplan_runs WHERE outcome = 'ok'")}
     return {r[0] for r in conn.execute("SELECT key FROM quadplan_runs")}
 
 
+def config_name(label: str) -> str:
+    """The plannerConfigs name of a planner label: 'geometric_' + planning.registry.config_name, e.g.
+    'RRTstar:range=1' -> 'geometric_RRTstar[range=1]' (Planner Arena and the report show them apart)."""
+    from ..planning.registry import config_name as name_of
+
+    return "geometric_" + name_of(label)
+
+
+def problem_identity(spec) -> dict:
+    """Everything that changes the problem a run solves: an experiment is one of these."""
+    return {"map": str(Path(spec.map).resolve()), "robot": list(spec.half_extents), "margin": spec.margin,
+            "start": list(spec.start), "goal": list(spec.goal), "time_limit": spec.time_limit,
+            "iterations": spec.iterations, "stages": list(spec.stages)}
+
+
 def _experiment(conn, spec, timelimit) -> int:
-    size = ",".join(f"{2 * h:g}" for h in spec.half_extents)
-    name = f"{Path(spec.map).stem} robot {size} margin {spec.margin:g}"
-    row = conn.execute("SELECT id FROM experiments WHERE name = ? AND version = ?",
-                       (name, f"quadplan {__version__}")).fetchone()
+    """The experiment of the run's problem (problem_identity, kept as JSON in experiments.setup): runs of the
+    same problem share it, whichever sweep stored them; any change of map, robot, query, budget or stages
+    makes another."""
+    setup = json.dumps(problem_identity(spec), sort_keys=True)
+    row = conn.execute("SELECT id FROM experiments WHERE setup = ?", (setup,)).fetchone()
     if row:
         return row[0]
+    size = ",".join(f"{2 * h:g}" for h in spec.half_extents)
+    budget = " ".join(filter(None, [f"{spec.time_limit:g} s" if spec.time_limit else "",
+                                    f"{spec.iterations} it" if spec.iterations else ""]))
+    stages = "" if tuple(spec.stages) == ("plan",) else " " + "+".join(spec.stages)
+    name = f"{Path(spec.map).stem} q{spec.query_index} robot {size} margin {spec.margin:g} {budget}{stages}"
     cur = conn.execute(
         "INSERT INTO experiments (name, totaltime, timelimit, memorylimit, runcount, version, hostname, cpuinfo, "
         "date, seed, setup, map, margin, robot_size) VALUES (?, 0, ?, 0, 0, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
         (name, timelimit, f"quadplan {__version__}", platform.node(), platform.processor() or platform.machine(),
-         time.strftime("%Y-%m-%d %H:%M:%S"), str(spec.seed), json.dumps({"map": spec.map}), Path(spec.map).name,
-         spec.margin, size))
+         time.strftime("%Y-%m-%d %H:%M:%S"), str(spec.seed), setup, Path(spec.map).name, spec.margin, size))
     return cur.lastrowid
 
 
 def _planner(conn, label: str, settings: dict | None) -> int:
-    name = "geometric_" + label.split(":")[0]
+    name = config_name(label)
     text = json.dumps(settings or {"label": label}, sort_keys=True, default=str)
     row = conn.execute("SELECT id FROM plannerConfigs WHERE name = ? AND settings = ?", (name, text)).fetchone()
     if row:
@@ -124,11 +153,61 @@ def _planner(conn, label: str, settings: dict | None) -> int:
     return conn.execute("INSERT INTO plannerConfigs (name, settings) VALUES (?, ?)", (name, text)).lastrowid
 
 
+def claim(conn: sqlite3.Connection, key: str, owner: str) -> bool:
+    """Claim a run for this sweep process (a lease row); False if it is stored already or claimed by a sweep
+    process that is still alive, so two sweeps on one database never do a run twice."""
+    conn.execute("BEGIN IMMEDIATE")
+    try:
+        if conn.execute("SELECT 1 FROM quadplan_runs WHERE key = ? AND outcome = 'ok'", (key,)).fetchone():
+            conn.execute("ROLLBACK")
+            return False
+        row = conn.execute("SELECT owner FROM quadplan_claims WHERE key = ?", (key,)).fetchone()
+        if row and row[0] != owner and _alive(row[0]):
+            conn.execute("ROLLBACK")
+            return False
+        conn.execute("INSERT OR REPLACE INTO quadplan_claims VALUES (?, ?, ?)", (key, owner, time.time()))
+        conn.execute("COMMIT")
+        return True
+    except BaseException:
+        conn.execute("ROLLBACK")
+        raise
+
+
+def owner_id() -> str:
+    """host:pid of this sweep process (what a claim records)."""
+    import os
+
+    return f"{platform.node()}:{os.getpid()}"
+
+
+def _alive(owner: str) -> bool:
+    """Whether the sweep process that made a claim still runs (a claim from another host counts as alive)."""
+    import os
+
+    host, _, pid = owner.rpartition(":")
+    if host != platform.node():
+        return True
+    try:
+        os.kill(int(pid), 0)
+    except (ProcessLookupError, ValueError):
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
 def write_run(conn: sqlite3.Connection, sweep: str, spec, outcome: dict) -> int:
     """Store one run (all its stages) in a single transaction; returns runs.id."""
     res = outcome.get("result")
     conn.execute("BEGIN IMMEDIATE")
     try:
+        old = conn.execute("SELECT runid, outcome FROM quadplan_runs WHERE key = ?", (spec.key,)).fetchone()
+        if old and old[1] == "ok":  # stored by another sweep in the meantime: keep the first
+            conn.execute("ROLLBACK")
+            return old[0]
+        if old:  # --retry-failed: the new attempt replaces the crashed or timed-out one
+            conn.execute("DELETE FROM runs WHERE id = ?", (old[0],))
+            conn.execute("DELETE FROM quadplan_runs WHERE runid = ?", (old[0],))
         exp = _experiment(conn, spec, spec.time_limit or 0.0)
         if res is None:
             status = STATUS_CODES["timeout"] if outcome["outcome"] == "timeout" else STATUS_CODES["crash"]
@@ -162,8 +241,9 @@ def write_run(conn: sqlite3.Connection, sweep: str, spec, outcome: dict) -> int:
                     conn.execute(f"INSERT INTO flights (runid, trajectoryid, {fcols}) VALUES (?, ?, "
                                  + ", ".join("?" for _ in FLIGHT_COLUMNS) + ")",
                                  (runid, tid, *[fl.get(n) for n, _ in FLIGHT_COLUMNS]))
-        conn.execute("INSERT INTO quadplan_runs VALUES (?, ?, ?, ?, ?)",
-                     (runid, sweep, spec.key, outcome["outcome"], outcome.get("error")))
+        conn.execute("INSERT INTO quadplan_runs (runid, sweep, key, outcome, error, stage) VALUES (?, ?, ?, ?, ?, ?)",
+                     (runid, sweep, spec.key, outcome["outcome"], outcome.get("error"), outcome.get("stage")))
+        conn.execute("DELETE FROM quadplan_claims WHERE key = ?", (spec.key,))
         conn.execute("UPDATE experiments SET runcount = runcount + 1, totaltime = totaltime + ? WHERE id = ?",
                      (outcome.get("wall") or 0.0, exp))
         conn.execute("COMMIT")

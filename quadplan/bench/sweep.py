@@ -3,19 +3,23 @@
 from __future__ import annotations
 
 import os
+import threading
 import time
 from pathlib import Path
 
 from ..errors import ConfigError
 from .config import load_sweep
 from .executors import pending, run_dask, run_local
-from .store import connect, done_keys, write_run
+from .store import claim, connect, done_keys, owner_id, write_run
 from .worker import isolation_mode
 
 
 def bench(config: str | Path, db: str | Path, *, workers: int | None = None, scheduler: str | None = None,
-          resume: bool = False, quiet: bool = False, dry_run: bool = False) -> dict:
-    """Run (or with dry_run only describe) a sweep; returns counts {total, skipped, done, failed, seconds}."""
+          resume: bool = False, quiet: bool = False, dry_run: bool = False, retry_failed: bool = False) -> dict:
+    """Run (or with dry_run only describe) a sweep; returns counts {total, skipped, done, failed, elsewhere,
+    seconds}. retry_failed (with resume): crashed and timed-out runs run again. Another sweep on the same
+    database shares the work: each run is claimed first (store.claim), so none is done twice. Ctrl-C stops
+    within a second or two, keeps every finished run, and says how to resume."""
     from rich.console import Console
     from rich.progress import (
         BarColumn,
@@ -34,14 +38,24 @@ def bench(config: str | Path, db: str | Path, *, workers: int | None = None, sch
     workers = workers or os.cpu_count() or 1
     if workers < 1:
         raise ConfigError(f"--workers {workers}: must be >= 1")
+    if retry_failed and not resume:
+        raise ConfigError("--retry-failed reruns the failed runs of a stored sweep: give it with --resume")
     conn = connect(db)
-    stored = done_keys(conn)
+    stored = done_keys(conn, retry_failed)
     todo = pending(sweep.runs, stored)
     already = len(sweep.runs) - len(todo)
     if already and not resume:
         raise ConfigError(f"{db}: {already} of the {len(sweep.runs)} runs of this sweep are stored already; "
                           "use --resume to complete it (or another --db)")
-    counts = {"total": len(sweep.runs), "skipped": already, "done": 0, "failed": 0}
+    counts = {"total": len(sweep.runs), "skipped": already, "done": 0, "failed": 0, "elsewhere": 0}
+    owner = owner_id()
+    claims = connect(db, any_thread=True)  # used by the executor's threads, one at a time (claims_lock)
+    claims_lock = threading.Lock()
+
+    def claim_run(spec) -> bool:
+        with claims_lock:
+            return claim(claims, spec.key, owner)
+
     t0 = time.perf_counter()
     progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                         TextColumn("failures {task.fields[failures]}"), TimeElapsedColumn(), TextColumn("ETA"),
@@ -50,6 +64,10 @@ def bench(config: str | Path, db: str | Path, *, workers: int | None = None, sch
         task = progress.add_task(sweep.name, total=len(todo), failures=0)
 
         def on_result(spec, out):
+            if out["outcome"] == "elsewhere":  # another sweep on this database has it
+                counts["elsewhere"] += 1
+                progress.update(task, advance=1)
+                return
             write_run(conn, sweep.name, spec, out)
             counts["done"] += 1
             if out["outcome"] != "ok" or not out["result"]["plan"]["solved"]:
@@ -60,10 +78,21 @@ def bench(config: str | Path, db: str | Path, *, workers: int | None = None, sch
         if mode == "spawn":
             console.print("note: os.fork is unavailable here (or QUADPLAN_NO_ZYGOTE is set): every run starts "
                           "a fresh interpreter (~1 s of start-up per run)")
-        if scheduler:
-            counts["isolation"] = run_dask(todo, scheduler, workers, on_result)
-        else:
-            counts["isolation"] = run_local(todo, workers, on_result)
+        try:
+            if scheduler:
+                counts["isolation"] = run_dask([s for s in todo if claim_run(s)], scheduler, workers, on_result)
+            else:
+                counts["isolation"] = run_local(todo, workers, on_result, claim=claim_run)
+        except KeyboardInterrupt:
+            progress.stop()
+            claims.execute("DELETE FROM quadplan_claims WHERE owner = ?", (owner,))
+            conn.close()
+            console.print(f"stopped: {counts['done']} runs of this session stored in {db} "
+                          f"({already + counts['done']} of {len(sweep.runs)} in all); "
+                          f"`quadplan bench {config} --db {db} --resume` finishes the sweep", style="bold")
+            raise
+    claims.execute("DELETE FROM quadplan_claims WHERE owner = ?", (owner,))
+    claims.close()
     conn.close()
     counts["seconds"] = time.perf_counter() - t0
     return counts

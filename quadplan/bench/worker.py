@@ -12,6 +12,7 @@ import sys
 import time
 from dataclasses import asdict
 
+from .child import STAGE_MARK, last_stage
 from .config import RunSpec
 from .zygote import Zygote, fork_available
 
@@ -24,18 +25,22 @@ def execute_spawn(spec: RunSpec) -> dict:
     try:
         p = subprocess.run([sys.executable, "-m", "quadplan.bench.child"], input=payload, capture_output=True,
                            text=True, timeout=spec.timeout)
-    except subprocess.TimeoutExpired:
+    except subprocess.TimeoutExpired as e:
+        err = e.stderr.decode(errors="replace") if isinstance(e.stderr, bytes) else (e.stderr or "")
+        stage = last_stage(err)
         return {"key": spec.key, "outcome": "timeout", "result": None, "wall": time.perf_counter() - t0,
-                "error": f"no result after {spec.timeout:g} s; the process was killed", "memory_mb": None}
+                "error": f"no result after {spec.timeout:g} s (in the {stage or 'set-up'} stage); the process was "
+                         "killed", "memory_mb": None, "stage": stage}
     wall = time.perf_counter() - t0
     lines = [ln for ln in p.stdout.splitlines() if ln.startswith("{")]
     if p.returncode == 0 and lines:
         return {"key": spec.key, "outcome": "ok", "result": json.loads(lines[-1]), "wall": wall, "error": None,
-                "memory_mb": None}
-    err = (p.stderr.strip().splitlines() or [""])[-1][:300]
+                "memory_mb": None, "stage": None}
+    stage = last_stage(p.stderr)
+    err = ([ln for ln in p.stderr.strip().splitlines() if not ln.startswith(STAGE_MARK)] or [""])[-1][:300]
     how = f"killed by signal {-p.returncode}" if p.returncode < 0 else f"exit status {p.returncode}"
-    return {"key": spec.key, "outcome": "crash", "result": None, "wall": wall, "error": f"{how}: {err}",
-            "memory_mb": None}
+    return {"key": spec.key, "outcome": "crash", "result": None, "wall": wall, "stage": stage,
+            "error": f"{how} in the {stage or 'set-up'} stage: {err}", "memory_mb": None}
 
 
 def isolation_mode(mode: str | None = None) -> str:

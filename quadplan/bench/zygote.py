@@ -134,21 +134,26 @@ def run_forked(spec: dict, timeout: float, stdin_fd: int | None = None, target=N
     _, status, usage = os.wait4(pid, 0)
     wall = time.perf_counter() - t0
     memory = usage.ru_maxrss / 1024.0  # kB on Linux: the child's peak resident set (inherited pages included)
-    if outcome == "timeout":
-        return {"outcome": "timeout", "result": None, "wall": wall, "memory_mb": memory,
-                "error": f"no result after {timeout:g} s; the process was killed"}
-    if os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0 and chunks:
+    if os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0 and chunks and outcome != "timeout":
         return {"outcome": "ok", "result": json.loads(b"".join(chunks)), "wall": wall, "memory_mb": memory,
-                "error": None}
+                "error": None, "stage": None}
+    from .child import STAGE_MARK, last_stage
+
     log.seek(0)
-    tail = [ln for ln in log.read().decode(errors="replace").splitlines() if ln.strip()]
+    text = log.read().decode(errors="replace")
+    stage = last_stage(text)
+    if outcome == "timeout":
+        return {"outcome": "timeout", "result": None, "wall": wall, "memory_mb": memory, "stage": stage,
+                "error": f"no result after {timeout:g} s (in the {stage or 'set-up'} stage); the process was killed"}
+    tail = [ln for ln in text.splitlines() if ln.strip() and not ln.startswith(STAGE_MARK)]
     how = (f"killed by signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status)
            else f"exit status {os.WEXITSTATUS(status)}")
     if os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGALRM:
-        return {"outcome": "timeout", "result": None, "wall": wall, "memory_mb": memory,
-                "error": f"no result after {timeout:g} s; the run's own alarm killed it"}
-    return {"outcome": "crash", "result": None, "wall": wall, "memory_mb": memory,
-            "error": f"{how}: {(tail or [''])[-1][:300]}"}
+        return {"outcome": "timeout", "result": None, "wall": wall, "memory_mb": memory, "stage": stage,
+                "error": f"no result after {timeout:g} s (in the {stage or 'set-up'} stage); the run's own alarm "
+                         "killed it"}
+    return {"outcome": "crash", "result": None, "wall": wall, "memory_mb": memory, "stage": stage,
+            "error": f"{how} in the {stage or 'set-up'} stage: {(tail or [''])[-1][:300]}"}
 
 
 def _kill(pid: int) -> None:
@@ -189,7 +194,7 @@ class Zygote:
         self.log = tempfile.TemporaryFile()
         self.proc = subprocess.Popen([sys.executable, "-m", "quadplan.bench.zygote"], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, stderr=self.log, start_new_session=True)
-        self.warm_seconds, self.pid = None, None
+        self.warm_seconds, self.pid, self.closed = None, None, False
         if wait:
             self.wait_ready()
 
@@ -215,14 +220,18 @@ class Zygote:
         except (BrokenPipeError, OSError):
             line = b""
         if not line:
+            if self.closed:  # stopped by the sweep (Ctrl-C): the run was cut short, not crashed
+                return {"outcome": "stopped", "result": None, "wall": None, "memory_mb": None, "stage": None,
+                        "error": "the sweep was stopped during this run"}
             self.close()
             self.__init__()
-            return {"outcome": "crash", "result": None, "wall": None, "memory_mb": None,
+            return {"outcome": "crash", "result": None, "wall": None, "memory_mb": None, "stage": None,
                     "error": "the worker's zygote process died during the run"}
         return json.loads(line)
 
     def close(self) -> None:
         """Stop the zygote (its running child dies with it)."""
+        self.closed = True
         if self.proc.poll() is None:
             try:
                 os.killpg(self.proc.pid, signal.SIGKILL)

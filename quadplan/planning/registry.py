@@ -211,6 +211,20 @@ def parse_planner(text: str | PlannerSpec, extra: dict | None = None) -> Planner
     return PlannerSpec(name, params)
 
 
+def config_name(planner: str | PlannerSpec) -> str:
+    """A planner configuration's name, OMPL's way: the planner with its non-default parameters, so two
+    configurations never share a name: 'RRTstar:range=1' -> 'RRTstar[range=1]', 'RRTstar:range=0' (the
+    default) -> 'RRTstar'."""
+    spec = parse_planner(planner)
+    table = planner_params(spec.name)
+
+    def text(v):
+        return f"{v:g}" if isinstance(v, float) else str(v).lower() if isinstance(v, bool) else str(v)
+
+    changed = [f"{k}={text(v)}" for k, v in sorted(spec.params.items()) if v != table[k].default]
+    return spec.name + (f"[{','.join(changed)}]" if changed else "")
+
+
 def describe_planners() -> list[tuple[str, list[tuple[str, str, object]]]]:
     """(name, [(key, type name, default)]) for every planner, for `quadplan planners`."""
     special = (REPORT_RRTSTAR, BOXES, "AORRTC")
