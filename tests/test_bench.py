@@ -189,6 +189,20 @@ def test_export_formats_read_back(tmp_path):
     assert conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == 6
     original = sorted(r[0] for r in sqlite3.connect(db).execute("SELECT best_cost FROM runs"))
     assert sorted(r[0] for r in conn.execute("SELECT best_cost FROM runs")) == pytest.approx(original)
+    # the progress (cost over time) survives the round trip through OMPL's own reader
+    n_progress = sqlite3.connect(db).execute("SELECT COUNT(*) FROM progress").fetchone()[0]
+    assert n_progress > 0 and conn.execute("SELECT COUNT(*) FROM progress").fetchone()[0] == n_progress
+
+
+def test_export_file_names_cannot_leave_out(tmp_path):
+    from quadplan.bench.export import export
+
+    db = tmp_path / "e.db"
+    bench(sweep_file(tmp_path, stages='["plan"]'), db, workers=2, quiet=True)
+    sqlite3.connect(db).execute("UPDATE experiments SET name = '../../evil/../x y'").connection.commit()
+    logs = export(db, "ompl-log", tmp_path / "log")
+    assert logs and all(f.parent == tmp_path / "log" for f in logs)
+    assert not (tmp_path / "evil").exists()
 
 
 @pytest.mark.parametrize("name", ["planners-vs-maps", "orders-vs-solvers", "controllers", "small"])

@@ -3,6 +3,7 @@ tidy CSV / Parquet tables through pandas."""
 
 from __future__ import annotations
 
+import re
 import sqlite3
 from pathlib import Path
 
@@ -46,6 +47,13 @@ def export(db: str | Path, fmt: str, out: str | Path) -> list[Path]:
     return files
 
 
+def safe_name(text: str) -> str:
+    """A file name from text stored in a database: letters, digits, '.', '-', '_' only, never a path or a
+    hidden file (a crafted experiment name cannot write outside --out)."""
+    name = re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("._") or "experiment"
+    return name[:120]
+
+
 def _ompl_logs(conn, out: Path) -> list[Path]:
     """One OMPL text log per experiment (the format of ompl::tools::Benchmark::saveResultsToFile)."""
     files = []
@@ -71,12 +79,18 @@ def _ompl_logs(conn, out: Path) -> list[Path]:
         for pid, pname, settings in planners:
             lines += [pname, "1 common properties", f"settings = {settings}", f"{len(attrs)} properties for each run"]
             lines += [f"{n.replace('_', ' ')} {t}" for n, t in attrs]
-            rows = conn.execute(f"SELECT {', '.join(n for n, _ in attrs)} FROM runs WHERE experimentid = ? AND "
-                                "plannerid = ?", (eid, pid)).fetchall()
+            rows = conn.execute(f"SELECT id, {', '.join(n for n, _ in attrs)} FROM runs WHERE experimentid = ? "
+                                "AND plannerid = ? ORDER BY id", (eid, pid)).fetchall()
             lines.append(f"{len(rows)} runs")
-            lines += ["; ".join("" if v is None else str(v) for v in r) + "; " for r in rows]
+            lines += ["; ".join("" if v is None else str(v) for v in r[1:]) + "; " for r in rows]
+            # the cost-over-time progress, as Benchmark::saveResultsToFile writes it (properties in name order)
+            prog = [conn.execute("SELECT best_cost, time FROM progress WHERE runid = ? ORDER BY time",
+                                 (r[0],)).fetchall() for r in rows]
+            if any(prog):
+                lines += ["2 progress properties for each run", "best cost REAL", "time REAL", f"{len(prog)} runs"]
+                lines += ["".join(f"{'' if c is None else c},{t},;" for c, t in pr) for pr in prog]
             lines.append(".")
-        path = out / f"{name.replace(' ', '_')}.log"
+        path = out / f"{eid:04d}_{safe_name(name)}.log"
         path.write_text("\n".join(lines) + "\n")
         files.append(path)
     return files
