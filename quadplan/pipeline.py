@@ -215,7 +215,11 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
     path = Path(path)
     try:
         d = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory, not a scenario file") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {e.start}); save it as UTF-8") from None
+    except (OSError, tomllib.TOMLDecodeError) as e:
         raise ConfigError(f"{path}: cannot read the scenario ({e})") from None
     if isinstance(d.get("world"), str) and not Path(d["world"]).is_absolute():
         d["world"] = str((path.parent / d["world"]).resolve())

@@ -55,15 +55,27 @@ class Gains:
     vehicle: str | None = None
 
 
+def _is_number(v) -> bool:
+    return not isinstance(v, bool) and isinstance(v, int | float) and math.isfinite(v)
+
+
 def _vec(d: dict, key: str, path, n=3):
     try:
         v = d[key]
     except KeyError:
         raise FlightError(f"{path}: missing gain {key!r}") from None
-    arr = np.array(v if isinstance(v, list) else [v] * n, dtype=float)
-    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
-        raise FlightError(f"{path}: gain {key!r} must be {n} finite numbers (or one)")
-    return arr
+    items = v if isinstance(v, list) else [v] * n
+    if len(items) != n or not all(_is_number(x) for x in items):
+        raise FlightError(f"{path}: gain {key!r} = {v!r}: must be {n} finite numbers (or one)")
+    return np.array(items, dtype=float)
+
+
+def _scalar(d: dict, key: str, default: float, path) -> float:
+    """An optional numeric gain (a string, a boolean or a non-finite value is refused)."""
+    v = d.get(key, default)
+    if not _is_number(v):
+        raise FlightError(f"{path}: {key} = {v!r}: must be a finite number")
+    return float(v)
 
 
 def load_gains(name_or_path: str, controller: str = "px4-pid") -> Gains:
@@ -77,16 +89,18 @@ def load_gains(name_or_path: str, controller: str = "px4-pid") -> Gains:
         for sec in ("position", "velocity", "attitude", "rate"):
             if sec not in d:
                 raise FlightError(f"{path}: missing section [{sec}] (px4-pid gains)")
+            if not isinstance(d[sec], dict):
+                raise FlightError(f"{path}: [{sec}] must be a table of gains, got {d[sec]!r}")
         p, v, a, r = d["position"], d["velocity"], d["attitude"], d["rate"]
         g[G_PKP:G_PKP + 3], g[G_PKI:G_PKI + 3], g[G_PKD:G_PKD + 3] = (_vec(p, k, path) for k in ("kp", "ki", "kd"))
-        g[G_POUT] = float(p.get("out_max", 10.0))
+        g[G_POUT] = _scalar(p, "out_max", 10.0, path)
         g[G_VKP:G_VKP + 3], g[G_VKI:G_VKI + 3], g[G_VKD:G_VKD + 3] = (_vec(v, k, path) for k in ("kp", "ki", "kd"))
-        g[G_VOUT] = float(v.get("out_max", 5.0))
+        g[G_VOUT] = _scalar(v, "out_max", 5.0, path)
         g[G_AKP:G_AKP + 3] = _vec(a, "kp", path)
-        g[G_AMAX] = float(a.get("max_rate", 3.0))
-        g[G_TILT] = math.radians(float(a.get("tilt_max_deg", 45.0)))
+        g[G_AMAX] = _scalar(a, "max_rate", 3.0, path)
+        g[G_TILT] = math.radians(_scalar(a, "tilt_max_deg", 45.0, path))
         g[G_RKP:G_RKP + 3], g[G_RKI:G_RKI + 3], g[G_RKD:G_RKD + 3] = (_vec(r, k, path) for k in ("kp", "ki", "kd"))
-        g[G_RMAX] = float(r.get("max_act", 1.0))
+        g[G_RMAX] = _scalar(r, "max_act", 1.0, path)
         mode = r.get("output", "normalized")
         if mode not in ("normalized", "acceleration"):
             raise FlightError(f"{path}: [rate] output must be 'normalized' or 'acceleration', got {mode!r}")
@@ -94,6 +108,8 @@ def load_gains(name_or_path: str, controller: str = "px4-pid") -> Gains:
     else:
         if "se3" not in d:
             raise FlightError(f"{path}: missing section [se3] (se3 gains)")
+        if not isinstance(d["se3"], dict):
+            raise FlightError(f"{path}: [se3] must be a table of gains, got {d['se3']!r}")
         s = d["se3"]
         for j, k in enumerate(("kx", "kv", "kr", "kw")):
             g[G_SE3 + 3 * j:G_SE3 + 3 * j + 3] = _vec(s, k, path)

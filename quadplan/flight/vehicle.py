@@ -5,11 +5,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import tomllib
 
 from ..errors import FlightError
+from ..schema import NonNegativeFloat, PositiveFloat, PositiveVec3, Str, no_extra
 
 PRESETS = Path(__file__).resolve().parent / "presets"
 G = 9.81
@@ -18,6 +20,7 @@ G = 9.81
 P_MASS, P_J, P_A, P_QUAD, P_K, P_KM, P_WMAX, P_TAU, P_JR, P_DRAG, P_G, P_FMAX = 0, 1, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13
 
 
+@no_extra
 @dataclass(frozen=True)
 class Vehicle:
     """A quadrotor in X configuration. SI units: kg, kg m^2 (diagonal inertia), m, rad/s, s, N.
@@ -27,18 +30,18 @@ class Vehicle:
     size (m): the body's box; a run refuses to plan for a robot box smaller than it (pipeline.check_scenario).
     """
 
-    name: str
-    mass: float
-    inertia: tuple[float, float, float]
-    arm: float
-    thrust_model: str
-    kf: float
-    km_over_kf: float
-    rotor_speed_max: float
-    motor_time_constant: float
-    rotor_inertia: float = 0.0
-    linear_drag: float = 0.0
-    size: tuple[float, float, float] = (0.1, 0.1, 0.05)
+    name: Str
+    mass: PositiveFloat
+    inertia: PositiveVec3
+    arm: PositiveFloat
+    thrust_model: Literal["quadratic", "linear"]
+    kf: PositiveFloat
+    km_over_kf: PositiveFloat
+    rotor_speed_max: PositiveFloat
+    motor_time_constant: NonNegativeFloat  # s; 0: no motor lag (the course simulator)
+    rotor_inertia: NonNegativeFloat = 0.0
+    linear_drag: NonNegativeFloat = 0.0
+    size: PositiveVec3 = (0.1, 0.1, 0.05)
 
     @property
     def thrust_max_per_rotor(self) -> float:
@@ -72,9 +75,15 @@ class Vehicle:
 
 def _read_toml(path: Path) -> dict:
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise FlightError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise FlightError(f"{path}: is a directory, not a TOML file") from None
+    except UnicodeDecodeError as e:
+        raise FlightError(f"{path}: not UTF-8 text (byte {e.start}); save it as UTF-8") from None
+    except OSError as e:
+        raise FlightError(f"{path}: cannot be read ({e.strerror})") from None
     except tomllib.TOMLDecodeError as e:
         raise FlightError(f"{path}: invalid TOML ({e})") from None
 
@@ -92,39 +101,18 @@ def preset_path(name_or_path: str, kind: str) -> Path:
     raise FlightError(f"unknown {kind} {name_or_path!r}; known: {', '.join(known)} (or a path to a .toml file)")
 
 
-_FIELDS = {"name": str, "mass": float, "inertia": list, "arm": float, "thrust_model": str, "km_over_kf": float,
-           "rotor_speed_max": float, "motor_time_constant": float, "rotor_inertia": float, "linear_drag": float,
-           "size": list}
-
 
 def load_vehicle(name_or_path: str = "tello") -> Vehicle:
-    """Read a vehicle preset; every missing or bad value is named."""
+    """Read a vehicle preset or file through the settings schema (quadplan.schema): every missing, unknown,
+    non-numeric, non-finite or out-of-range value is named with the file and the key."""
+    from ..schema import load
+
     path = preset_path(name_or_path, "vehicle")
-    d = _read_toml(path)
-    model = d.get("thrust_model")
-    if model not in ("quadratic", "linear"):
-        raise FlightError(f"{path}: thrust_model must be 'quadratic' or 'linear', got {model!r}")
-    k_key = "kf" if model == "quadratic" else "thrust_max_per_rotor"
-    for key in ("mass", "inertia", "arm", "km_over_kf", "rotor_speed_max", "motor_time_constant", k_key):
-        if key not in d:
-            raise FlightError(f"{path}: missing key {key!r}")
-    unknown = set(d) - set(_FIELDS) - {"kf", "thrust_max_per_rotor"}
-    if unknown:
-        raise FlightError(f"{path}: unknown key(s) {sorted(unknown)}")
-    try:
-        inertia = tuple(float(v) for v in d["inertia"])
-        size = tuple(float(v) for v in d.get("size", (0.1, 0.1, 0.05)))
-        vals = {k: float(d[k]) for k in ("mass", "arm", "km_over_kf", "rotor_speed_max", "motor_time_constant")}
-        kf = float(d[k_key])
-    except (TypeError, ValueError) as e:
-        raise FlightError(f"{path}: a value is not a number ({e})") from None
-    if len(inertia) != 3 or len(size) != 3:
-        raise FlightError(f"{path}: inertia and size take 3 values each")
-    if vals["mass"] <= 0 or min(inertia) <= 0 or kf <= 0 or vals["arm"] <= 0 or vals["rotor_speed_max"] <= 0:
-        raise FlightError(f"{path}: mass, inertia, arm, thrust constant and rotor speed must be > 0")
-    v = Vehicle(str(d.get("name", path.stem)), vals["mass"], inertia, vals["arm"], model, kf, vals["km_over_kf"],
-                vals["rotor_speed_max"], vals["motor_time_constant"], float(d.get("rotor_inertia", 0.0)),
-                float(d.get("linear_drag", 0.0)), size)
+    d = dict(_read_toml(path))
+    d.setdefault("name", path.stem)
+    if d.get("thrust_model") == "linear" and "thrust_max_per_rotor" in d:  # the linear model's constant
+        d["kf"] = d.pop("thrust_max_per_rotor")
+    v = load(Vehicle, d, str(path))
     if v.hover_command >= 1.0:
         raise FlightError(f"{path}: the rotors cannot lift the mass (hover needs {v.hover_command:.2f} of full "
                           "thrust)")

@@ -194,8 +194,13 @@ def _json_extents(value, source: str, what: str) -> tuple[np.ndarray, np.ndarray
 
 
 def _json_number(x, source: str, what: str) -> float:
-    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-        raise WorldFormatError(source, None, f"{what}: {json.dumps(x)} is not a finite number")
+    try:
+        ok = not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x) and abs(x) < 1e15
+    except OverflowError:  # an integer too large for a float
+        ok = False
+    if not ok:
+        shown = json.dumps(x)[:40] if not isinstance(x, int) else f"{str(x)[:20]}... ({len(str(x))} digits)"
+        raise WorldFormatError(source, None, f"{what}: {shown} is not a finite number below 1e15 m")
     return float(x)
 
 
@@ -211,6 +216,10 @@ def parse_json_world(text: str, source: str = "<json>") -> World:
         data = json.loads(text)
     except json.JSONDecodeError as e:
         raise WorldFormatError(source, e.lineno, f"invalid JSON: {e.msg} (column {e.colno})") from None
+    except RecursionError:
+        raise WorldFormatError(source, None, "invalid JSON: nested too deeply for a world file") from None
+    except ValueError as e:  # e.g. an integer literal longer than Python converts
+        raise WorldFormatError(source, None, f"invalid JSON: {e}") from None
     if not isinstance(data, dict):
         raise WorldFormatError(source, None, "the top level must be an object with 'bounds' and 'blocks'")
     unknown = set(data) - {"bounds", "blocks"} - _JSON_OPTIONAL_KEYS
