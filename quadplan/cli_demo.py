@@ -10,11 +10,13 @@ def _cmd_demo(args) -> int:
     from rich.table import Table
 
     from .cli_args import MAPS_DIR
+    from .outputs import check_out
     from .pipeline import Scenario, run
     from .planning.settings import PlanningSettings
     from .run_files import write_run
     from .viz.background import FigurePool
 
+    check_out(args.out)
     console = Console(quiet=args.quiet)
     rows = []
     with FigurePool() as figures:  # forked before the spinner's thread and OMPL start

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from .cli_args import check_rate, scenario_from_args
 from .errors import ConfigError
+from .outputs import check_out
 
 
 def _print_summary(args, text: str, data: dict) -> None:
@@ -24,6 +25,7 @@ def _inputs(args, stages: tuple[str, ...], tree: bool = True):
     from .pipeline import scenario_query
     from .world import check_query, load_world
 
+    check_out(getattr(args, "out", None))
     s = scenario_from_args(args, stages, tree)
     world = load_world(s.world, clip=s.clip)
     return s, world, check_query(world, s.robot, scenario_query(s, world))
@@ -164,6 +166,7 @@ def _cmd_run(args) -> int:
     from .viz.background import FigurePool
 
     rate = check_rate(args.rate)
+    check_out(args.out)
     scen = scenario_from_args(args, None)  # the scenario's own stages; every option refused before any work
     with FigurePool(workers=2 if args.out else 0) as figures:  # forked now, they import while we plan
         res = run(scen)

@@ -120,7 +120,7 @@ def _describe(kind, err: dict, label=None) -> str:
         section = _section(kind, loc[:-1])
         known = ", ".join(known_keys(section)) if section else "?"
         msg, shown = "unknown key", f"; known keys here: {known}"
-    elif err["type"] == "missing_argument":
+    elif err["type"] in ("missing_argument", "missing"):
         msg, shown = "missing (required)", ""
     elif err["type"] == "predicate_failed":
         msg = "must be a finite number"

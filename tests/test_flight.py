@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from conftest import ASSIGNMENT, MAPS
 
-from quadplan.errors import FlightError
+from quadplan.errors import ConfigError, FlightError
 from quadplan.flight import fly, load_gains, load_vehicle
 from quadplan.flight.dynamics import NX, derivative_py, hover_state, simulate_open_loop
 from quadplan.planning import plan
@@ -132,14 +132,14 @@ def test_bad_presets(tmp_path):
         load_vehicle("nope")
     bad = tmp_path / "v.toml"
     bad.write_text('thrust_model = "quadratic"\nmass = 0.08\n')
-    with pytest.raises(FlightError, match="missing key 'inertia'"):
+    with pytest.raises(ConfigError, match=r"v.toml: inertia: missing \(required\)"):
         load_vehicle(str(bad))
     g = tmp_path / "g.toml"
     g.write_text("[position]\nkp = [1, 1]\n")
     with pytest.raises(FlightError, match="missing section"):
         load_gains(str(g))
     g.write_text("[position]\nkp = [1, 1]\nki=0\nkd=0\n[velocity]\n[attitude]\n[rate]\n")
-    with pytest.raises(FlightError, match="gain 'kp' must be 3 finite numbers"):
+    with pytest.raises(FlightError, match=r"gain 'kp' = \[1, 1\]: must be 3 finite numbers"):
         load_gains(str(g))
 
 

@@ -9,9 +9,11 @@ from .simulate import FlightResult
 
 
 def write_flight(res: FlightResult, out: Path) -> list[Path]:
-    """flight.csv and metrics.json under out; returns the files written."""
-    out.mkdir(parents=True, exist_ok=True)
-    res.write_csv(out / "flight.csv")
-    meta = {**res.metrics, "vehicle": res.vehicle, "controller": res.controller, "gains": res.gains}
-    (out / "metrics.json").write_text(json.dumps(meta, indent=2, default=float) + "\n")
-    return [out / "flight.csv", out / "metrics.json"]
+    """flight.csv and metrics.json under out, both or neither; returns the files written."""
+    from ..outputs import final, staged
+
+    with staged(out) as tmp:
+        res.write_csv(tmp / "flight.csv")
+        meta = {**res.metrics, "vehicle": res.vehicle, "controller": res.controller, "gains": res.gains}
+        (tmp / "metrics.json").write_text(json.dumps(meta, indent=2, default=float) + "\n")
+    return final([out / "flight.csv", out / "metrics.json"], out)

@@ -18,22 +18,24 @@ def write_points_csv(path: Path, points: np.ndarray, header: str = "x,y,z") -> N
 
 
 def write_plan(result: PlanResult, out: Path, extra: dict | None = None) -> list[Path]:
-    """Write a PlanResult under `out`; returns the files written."""
-    out.mkdir(parents=True, exist_ok=True)
-    files = [out / "path.csv", out / "raw_path.csv", out / "plan.json"]
-    write_points_csv(files[0], result.path)
-    if result.orientations is not None:
-        write_points_csv(files[1], np.hstack([result.raw_path, result.orientations]), "x,y,z,qw,qx,qy,qz")
-    else:
-        write_points_csv(files[1], result.raw_path)
-    summary = {**result.summary(), **(extra or {})}
-    files[2].write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
-    if result.tree_vertices is not None:
-        v, e = result.tree_vertices, result.tree_edges
-        rows = np.hstack([v[e[:, 0]], v[e[:, 1]]]) if len(e) else np.zeros((0, 6))
-        write_points_csv(out / "tree.csv", rows, "x0,y0,z0,x1,y1,z1")
-        files.append(out / "tree.csv")
-    return files
+    """Write a PlanResult under `out`, all files or none (outputs.staged); returns the files written."""
+    from ..outputs import final, staged
+
+    with staged(out) as tmp:
+        files = [tmp / "path.csv", tmp / "raw_path.csv", tmp / "plan.json"]
+        write_points_csv(files[0], result.path)
+        if result.orientations is not None:
+            write_points_csv(files[1], np.hstack([result.raw_path, result.orientations]), "x,y,z,qw,qx,qy,qz")
+        else:
+            write_points_csv(files[1], result.raw_path)
+        summary = {**result.summary(), **(extra or {})}
+        files[2].write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
+        if result.tree_vertices is not None:
+            v, e = result.tree_vertices, result.tree_edges
+            rows = np.hstack([v[e[:, 0]], v[e[:, 1]]]) if len(e) else np.zeros((0, 6))
+            write_points_csv(tmp / "tree.csv", rows, "x0,y0,z0,x1,y1,z1")
+            files.append(tmp / "tree.csv")
+    return final(files, out)
 
 
 def read_path_csv(path: Path) -> np.ndarray:
