@@ -82,9 +82,17 @@ def _cmd_maps_convert(args) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the toolkit's error style: one line on stderr naming the option, exit status 2."""
+
+    def error(self, message: str):
+        sys.stderr.write(f"quadplan: error: {message} (see `{self.prog} --help`)\n")
+        sys.exit(2)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the `quadplan` command."""
-    parser = argparse.ArgumentParser(prog="quadplan", description=__doc__)
+    parser = _Parser(prog="quadplan", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
     maps = sub.add_parser("maps", help="list, check and convert world files")

@@ -97,7 +97,10 @@ def scenario_overrides(args) -> dict:
         if v is not None and v is not False:
             put(path, v)
     if getattr(args, "robot", None):
-        put(("robot", "half_extents"), tuple(x / 2 for x in _vec3(args.robot, "--robot")))
+        size = _vec3(args.robot, "--robot")
+        if min(size) <= 0:
+            raise ConfigError(f"--robot {args.robot!r}: sizes must be > 0 m")
+        put(("robot", "half_extents"), tuple(x / 2 for x in size))
     start, goal, qfile = getattr(args, "start", None), getattr(args, "goal", None), getattr(args, "query", None)
     if qfile:
         if start is not None or goal is not None:

@@ -9,15 +9,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import tomllib
+from annotated_types import Ge, Le
 
 from .errors import ConfigError, QuadplanError
 from .flight import FlightResult, FlightSettings, fly
 from .planning import PlanResult, plan
 from .planning.settings import PlanningSettings
-from .schema import Bool, NonNegativeFloat, Str, Vec3, dump, no_extra
+from .schema import Bool, Str, Strict, Vec3, dump, finite, no_extra
 from .trajectory import TrajectoryResult, TrajectorySettings, optimise
 from .trajectory.optimise import check_settings
 from .trajectory.solvers import ModelCache
@@ -33,7 +34,7 @@ class QuerySettings:
 
     start: Vec3 | None = None
     goal: Vec3 | None = None
-    goal_tolerance: NonNegativeFloat = 0.0
+    goal_tolerance: Annotated[float, Strict, finite, Ge(0), Le(1000)] = 0.0
 
     def __post_init__(self):
         if (self.start is None) != (self.goal is None):
@@ -76,6 +77,11 @@ def scenario_query(s: Scenario, world: World) -> Query | None:
 def check_scenario(s: Scenario) -> None:
     """What the settings' types cannot say, refused before any work: the trajectory back end against the
     formulation, the vehicle and gains files, the gains against the controller."""
+    from .planning.plan import check_capabilities
+
+    p = s.planning
+    check_capabilities(p.planner.name, iterations=p.iterations, space=p.space, objective=p.objective,
+                       goal_tolerance=s.query.goal_tolerance)
     if "trajectory" in s.stages:
         check_settings(s.trajectory)
     if "flight" in s.stages:
@@ -90,7 +96,9 @@ def check_scenario(s: Scenario) -> None:
         gains = s.flight.gains or DEFAULT_GAINS.get((s.flight.controller, veh.name))
         if gains is None:
             raise ConfigError(f"no default gains for {s.flight.controller} on {veh.name}; give flight.gains")
-        load_gains(gains, s.flight.controller)
+        from .flight.controllers import loop_divisors
+
+        loop_divisors(load_gains(gains, s.flight.controller), s.flight.dt)  # the rates against the step
 
 
 @dataclass(frozen=True, eq=False)
@@ -219,8 +227,10 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
         raise ConfigError(f"{path}: is a directory, not a scenario file") from None
     except UnicodeDecodeError as e:
         raise ConfigError(f"{path}: not UTF-8 text (byte {e.start}); save it as UTF-8") from None
-    except (OSError, tomllib.TOMLDecodeError) as e:
-        raise ConfigError(f"{path}: cannot read the scenario ({e})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: invalid TOML ({e})") from None
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read the scenario ({e.strerror})") from None
     if isinstance(d.get("world"), str) and not Path(d["world"]).is_absolute():
         d["world"] = str((path.parent / d["world"]).resolve())
     s = load(Scenario, merge(d, overrides or {}), str(path))

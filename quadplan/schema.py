@@ -111,7 +111,8 @@ def _section(kind, path) -> type | None:
 
 
 def _describe(kind, err: dict, label=None) -> str:
-    loc = [p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-"))]
+    loc = [p for p in err["loc"] if not (isinstance(p, str) and (p.startswith(("function-", "literal[")) or
+                                                                  p[:1].isupper()))]  # union tags: not keys
     where = (label(tuple(loc)) if label and loc else ".".join(str(p) for p in loc)) or "the top level"
     msg = err["msg"].removeprefix("Value error, ")
     value = err.get("input")
@@ -136,7 +137,8 @@ def load(kind: type[T], data: Any, source: str = "<settings>", label=None) -> T:
     try:
         return _adapter(kind).validate_python(data)
     except ValidationError as e:
-        errs = e.errors(include_url=False)
+        # the most specific first: of a union's branches, the one that got furthest into the value
+        errs = sorted(e.errors(include_url=False), key=lambda err: -len(err["loc"]))
         more = f" (and {len(errs) - 1} more)" if len(errs) > 1 else ""
         raise ConfigError(f"{source}: {_describe(kind, errs[0], label)}{more}") from None
     except (ConfigError, ValueError) as e:  # a section's own check (a planner's parameters, a name)

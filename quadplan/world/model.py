@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Annotated
 
 import numpy as np
+from annotated_types import Ge, Le
 
-from ..schema import NonNegativeFloat, no_extra
+from ..schema import NonNegativeFloat, Strict, finite, no_extra
 
 
 def _frozen_array(a, shape_tail: tuple[int, ...] = (3,)) -> np.ndarray:
@@ -37,7 +39,7 @@ class Robot:
     """
 
     half_extents: tuple[NonNegativeFloat, NonNegativeFloat, NonNegativeFloat] = (0.05, 0.05, 0.025)
-    margin: NonNegativeFloat = 0.25
+    margin: Annotated[float, Strict, finite, Ge(0), Le(1000)] = 0.25
 
     def __post_init__(self):
         h = tuple(float(v) for v in self.half_extents)

@@ -1,0 +1,284 @@
+"""The bad-input audit, one representative case per kind: every one is refused with exit 2 and one stderr line
+that names the file / key / option and the value, no traceback, and nothing written.
+
+Cases run `quadplan.cli.main` in this process (a traceback would fail the test), each with a fresh --out that
+must not exist afterwards."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+from conftest import MAPS
+
+from quadplan.cli import main
+
+MAP1 = str(MAPS / "map1.txt")
+
+# ---- the scenario file: every section's numbers, names and keys --------------------------------------------
+NUMERIC = {  # section.key -> a valid value (the bad ones are derived)
+    "robot.margin": 0.25, "query.goal_tolerance": 0.0,
+    "planning.time_limit": 1.0, "planning.iterations": 100, "planning.seed": 3,
+    "trajectory.vmax": 2.0, "trajectory.amax": 2.0, "trajectory.time_weight": 50.0,
+    "trajectory.max_resolves": 40, "trajectory.solver_time": 1.0, "trajectory.corridor_grow": 2.0,
+    "trajectory.check_samples": 1000, "trajectory.max_piece": 3.0, "trajectory.min_time_ratio": 0.2,
+    "trajectory.qp.degree": 7, "trajectory.qp.continuity": 3, "trajectory.qp.samples": 25,
+    "trajectory.qp.end_derivatives": 2, "trajectory.qp.vmax": 2.0, "trajectory.qp.amax": 2.0,
+    "flight.dt": 0.001, "flight.hover_time": 5.0, "flight.goal_position": 0.05, "flight.goal_speed": 0.05,
+    "flight.goal_rate": 0.1, "flight.max_speed": 30.0, "flight.max_rate": 60.0,
+}
+BAD_NUMBERS = {"a string": '"1.5"', "NaN": "nan", "inf": "inf", "negative": "-1", "a boolean": "true",
+               "a list": "[1, 2]", "huge": "1e300"}
+ENUMS = ["planning.space", "planning.objective", "trajectory.time_allocation", "trajectory.qp.corridor",
+         "trajectory.qp.waypoints", "trajectory.qp.limits", "trajectory.qp.preset", "trajectory.qp.minimize",
+         "trajectory.solver", "flight.controller", "planning.planner"]
+NUMBERS_ALLOWED = ("trajectory.qp.minimize",)  # 1..5 is a derivative order as well as a name
+SECTIONS = ["robot", "query", "planning", "trajectory", "trajectory.qp", "flight"]
+
+
+def _toml(key: str, value: str) -> str:
+    *section, name = key.split(".")
+    head = f"[{'.'.join(section)}]\n" if section else ""
+    return f'world = "{MAP1}"\n{head}{name} = {value}\n'
+
+
+def _scenario_cases():
+    for key in NUMERIC:
+        for what, value in BAD_NUMBERS.items():
+            if what == "huge" and key in ("planning.seed", "planning.iterations", "trajectory.max_resolves"):
+                value = "99999999999999999999"
+            if what == "negative" and key == "query.goal_tolerance":
+                value = "-0.5"
+            # a huge float is a fine speed limit or hover time; a huge float where a whole number goes is not
+            if what == "huge" and key in ("trajectory.vmax", "trajectory.amax", "trajectory.time_weight",
+                                          "trajectory.qp.vmax", "trajectory.qp.amax", "trajectory.corridor_grow",
+                                          "trajectory.max_piece", "trajectory.solver_time",
+                                          "flight.goal_position", "flight.goal_speed", "flight.goal_rate",
+                                          "flight.max_speed", "flight.max_rate"):
+                continue
+            yield pytest.param(_toml(key, value), key.split(".")[-1], id=f"scenario {key} {what}")
+    for key in ENUMS:
+        yield pytest.param(_toml(key, '"no-such-thing"'), key.split(".")[-1], id=f"scenario {key} unknown name")
+        if key not in NUMBERS_ALLOWED:
+            yield pytest.param(_toml(key, "3"), key.split(".")[-1], id=f"scenario {key} a number")
+    for section in SECTIONS:
+        yield pytest.param(_toml(f"{section}.colour", "1"), "colour", id=f"scenario [{section}] unknown key")
+        yield pytest.param(f'world = "{MAP1}"\n{section.split(".")[0]} = 3\n', section.split(".")[0],
+                           id=f"scenario [{section}] not a table")
+    yield pytest.param(f'world = "{MAP1}"\nstages = ["flight"]\n', "stages", id="scenario stages not a prefix")
+    yield pytest.param(f'world = "{MAP1}"\nstages = "plan"\n', "stages", id="scenario stages a string")
+    yield pytest.param('clip = true\n', "world", id="scenario world missing")
+    yield pytest.param('world = 3\n', "world", id="scenario world a number")
+    yield pytest.param(f'world = "{MAP1}"\n[query]\nstart = [1, 2, 3]\n', "start and goal",
+                       id="scenario start without goal")
+    yield pytest.param(f'world = "{MAP1}"\n[query]\nstart = [1, 2]\ngoal = [1, 2, 3]\n', "start",
+                       id="scenario start two numbers")
+    yield pytest.param(f'world = "{MAP1}"\n[robot]\nhalf_extents = [0.1, "a", 0.1]\n', "half_extents",
+                       id="scenario robot size a string")
+    yield pytest.param(f'world = "{MAP1}"\n[planning]\nplanner = "RRTstar:range=-1"\n', "range",
+                       id="scenario planner parameter negative")
+    yield pytest.param(f'world = "{MAP1}"\n[planning]\nplanner = {{ name = "RRTstar", foo = 1 }}\n', "planner",
+                       id="scenario planner table with an unknown key")
+    yield pytest.param(f'world = "{MAP1}"\n[planning]\ntime_limit = 1\n[planning.x]\ny = 1\n', "x",
+                       id="scenario planning sub-table")
+    yield pytest.param(f'world = "{MAP1}"\n[flight]\nvehicle = "drone-x"\n', "drone-x",
+                       id="scenario unknown vehicle")
+    yield pytest.param(f'world = "{MAP1}"\n[flight]\ngains = "nope"\n', "nope", id="scenario unknown gains")
+    yield pytest.param(f'world = "{MAP1}"\n[flight]\ncontroller = "se3"\ngains = "tello-gains"\n', "se3",
+                       id="scenario px4 gains for se3")
+    yield pytest.param(f'world = "{MAP1}"\n[trajectory]\nsolver = "kkt"\n', "kkt", id="scenario kkt corridor")
+    yield pytest.param(f'world = "{MAP1}"\n[trajectory]\nsolver = "quintic"\n', "quintic",
+                       id="scenario quintic corridor")
+    yield pytest.param(f'world = "{MAP1}"\n[trajectory]\nrefine_times = true\n', "refine",
+                       id="scenario refine without scaled")
+    yield pytest.param(f'world = "{MAP1}"\n[trajectory.qp]\ndegree = 3\n', "degree",
+                       id="scenario degree below the minimised derivative")
+    yield pytest.param(f'world = "{MAP1}"\n[planning]\ntime_limit = 1\nplanner = "PRMstar"\niterations = 5\n',
+                       "PRMstar", id="scenario PRM iterations")
+    yield pytest.param(f'world = "{MAP1}"\n[planning\n', "invalid TOML", id="scenario broken TOML")
+    yield pytest.param(f'world = "{MAP1}"\n[robot]\nhalf_extents = [0.01, 0.01, 0.01]\n', "smaller than",
+                       id="scenario robot smaller than the vehicle")
+
+
+@pytest.mark.parametrize("body, needle", list(_scenario_cases()))
+def test_scenario_file(tmp_path, capsys, body, needle):
+    f = tmp_path / "bad.toml"
+    f.write_text(body)
+    _refused(tmp_path, capsys, ["run", str(f)], [str(f), needle])
+
+
+# ---- command-line options ---------------------------------------------------------------------------------
+FLAG_CASES = [
+    (["--margin", "-1"], "--margin"), (["--margin", "nan"], "--margin"), (["--margin", "x"], "--margin"),
+    (["--time", "0"], "--time"), (["--time", "inf"], "--time"), (["--time", "-2"], "--time"),
+    (["--iterations", "0"], "--iterations"), (["--iterations", "1.5"], "--iterations"),
+    (["--seed", "0"], "--seed"), (["--seed", "-4"], "--seed"), (["--vmax", "0"], "--vmax"),
+    (["--vmax", "inf"], "--vmax"), (["--amax", "nan"], "--amax"), (["--dt", "1e-9"], "--dt"),
+    (["--dt", "1"], "--dt"), (["--rate", "1e9"], "--rate"), (["--rate", "0"], "--rate"),
+    (["--time-weight", "-1"], "--time-weight"), (["--max-resolves", "1"], "--max-resolves"),
+    (["--solver-time", "0"], "--solver-time"), (["--order", "0"], "--order"), (["--order", "99"], "--order"),
+    (["--continuity", "-1"], "--continuity"), (["--goal-tolerance", "-1"], "--goal-tolerance"),
+    (["--minimize", "crackl"], "crackl"), (["--solver", "gurobi"], "gurobi"), (["--planner", "RRT*"], "RRT*"),
+    (["--planner", "RRTstar:range"], "key=value"), (["--planner", "RRTstar:goal_bias=x"], "goal_bias"),
+    (["--controller", "lqr"], "--controller"), (["--vehicle", "nope"], "nope"), (["--gains", "nope"], "nope"),
+    (["--robot", "0.1,0.1"], "--robot"), (["--robot", "0,0.1,0.1"], "--robot"), (["--start", "1,2"], "--start"),
+    (["--start", "1,2,3"], "both --start and --goal"), (["--start", "a,b,c", "--goal", "1,1,1"], "--start"),
+    (["--start", "-50,2,1", "--goal", "1,1,1"], "outside the bounds"), (["--space", "r4"], "--space"),
+    (["--objective", "fast"], "--objective"), (["--corridor", "tube"], "--corridor"),
+    (["--time-allocation", "fast"], "--time-allocation"), (["--solver", "kkt"], "kkt"),
+    (["--refine-times"], "refine"), (["--query", "/nonexistent/q.txt"], "q.txt"), (["--format", "gif"], "--format"),
+]
+
+
+@pytest.mark.parametrize("flags, needle", FLAG_CASES, ids=[" ".join(f) for f, _ in FLAG_CASES])
+def test_run_option(tmp_path, capsys, flags, needle):
+    _refused(tmp_path, capsys, ["run", MAP1, *flags], [needle])
+
+
+# ---- world files ------------------------------------------------------------------------------------------
+WORLD_CASES = [
+    ("w.txt", "boundary 0 0 0 10 10\n", "w.txt:1"), ("w.txt", "boundary 0 0 0 10 10 x\n", "w.txt:1"),
+    ("w.txt", "boundary 0 0 0 -1 10 10\n", "w.txt:1"), ("w.txt", "block 0 0 0 1 1 1\n", "boundary"),
+    ("w.txt", "boundary 0 0 0 10 10 10\nblock 1 1 1 0 2 2\n", "w.txt:2"),
+    ("w.txt", "boundary 0 0 0 10 10 10\nblock 1 1 1 2 2 2 300 0 0\n", "w.txt:2"),
+    ("w.txt", "boundary 0 0 0 10 10 10\nteleport 1 2 3\n", "w.txt:2"),
+    ("w.txt", "boundary 0 0 0 10 10 10\nblock 1 1 1 2 2 nan\n", "w.txt:2"),
+    ("w.txt", "boundary 0 0 0 10 10 10\nstart 1 1\n", "w.txt:2"),
+    ("w.json", "{", "w.json"), ("w.json", "[]", "top level"), ("w.json", '{"blocks": []}', "bounds"),
+    ("w.json", '{"bounds": {"extents": [0, 10, 0, 10, 0]}, "blocks": []}', "extents"),
+    ("w.json", '{"bounds": {"extents": [0, 10, 0, 10, 0, "10"]}, "blocks": []}', "extents"),
+    ("w.json", '{"bounds": {"extents": [0, 10, 0, 10, 0, 10]}, "blocks": [{"extents": [1, 2]}]}', "blocks[0]"),
+    ("w.json", '{"bounds": {"extents": [0, 10, 0, 10, 0, 10]}, "blocks": [], "colour": 1}', "unknown key"),
+    ("w.json", '{"bounds": {"extents": [0, 1' + "0" * 40 + ', 0, 10, 0, 10]}, "blocks": []}', "digits"),
+    ("w.json", "[" * 50_000 + "]" * 50_000, "nested too deeply"),
+]
+
+
+@pytest.mark.parametrize("name, text, needle", WORLD_CASES, ids=[f"{n} {t[:30]!r}" for n, t, _ in WORLD_CASES])
+def test_world_file(tmp_path, capsys, name, text, needle):
+    f = tmp_path / name
+    f.write_text(text)
+    _refused(tmp_path, capsys, ["plan", str(f)], [needle])
+
+
+@pytest.mark.parametrize("kind", ["missing", "directory", "not UTF-8"])
+def test_world_path(tmp_path, capsys, kind):
+    f = tmp_path / "w.txt"
+    if kind == "directory":
+        f.mkdir()
+    elif kind == "not UTF-8":
+        f.write_bytes(b"boundary 0 0 0 10 10 10\n\xff\xfe block\n")
+    _refused(tmp_path, capsys, ["plan", str(f)], [str(f)])
+
+
+# ---- vehicle and gains files ------------------------------------------------------------------------------
+VEHICLE = ('name = "v"\nmass = 0.08\ninertia = [1e-4, 1e-4, 2e-4]\narm = 0.06\nthrust_model = "quadratic"\n'
+           'kf = 1e-7\nkm_over_kf = 0.01\nrotor_speed_max = 2500\nmotor_time_constant = 0.02\n')
+VEHICLE_CASES = [("mass", '"0.08"'), ("mass", "nan"), ("mass", "-1"), ("inertia", "[1e-4, 1e-4]"),
+                 ("arm", "0"), ("kf", "inf"), ("thrust_model", '"cubic"'), ("rotor_speed_max", "true"),
+                 ("size", '[0.1, "x", 0.1]'), ("colour", '"red"')]
+
+
+@pytest.mark.parametrize("key, value", VEHICLE_CASES, ids=[f"vehicle {k} = {v}" for k, v in VEHICLE_CASES])
+def test_vehicle_file(tmp_path, capsys, key, value):
+    f = tmp_path / "v.toml"
+    lines = [ln for ln in VEHICLE.splitlines() if not ln.startswith(key + " ")]
+    f.write_text("\n".join(lines + [f"{key} = {value}"]) + "\n")
+    _refused(tmp_path, capsys, ["run", MAP1, "--vehicle", str(f)], [str(f), key])
+
+
+GAINS = (MAPS.parent / "quadplan" / "flight" / "presets" / "tello-gains.toml").read_text()
+GAINS_CASES = [("position = 100", "position = 0", "position"), ("rate = 1000", "rate = \"fast\"", "rate"),
+               ("position = 100", "position = 300", "position"), ("[rates]", "[rates]\nspin = 5", "spin"),
+               ("[position]", "[positon]", "position"), ("rate = 1000", "rate = 700", "not the simulation rate")]
+
+
+@pytest.mark.parametrize("old, new, needle", GAINS_CASES, ids=[f"gains {n}" for _, n, _ in GAINS_CASES])
+def test_gains_file(tmp_path, capsys, old, new, needle):
+    f = tmp_path / "g.toml"
+    assert old in GAINS
+    f.write_text(GAINS.replace(old, new, 1))
+    _refused(tmp_path, capsys, ["run", MAP1, "--gains", str(f)], [needle])
+
+
+# ---- sweep files ------------------------------------------------------------------------------------------
+SWEEP_CASES = [
+    ("[sweep]\nmaps = []\n", "maps"), ("[sweep]\nmaps = ['nope/*.txt']\n", "matches no file"),
+    ("[sweep]\nruns = -1\n", "runs"), ("[sweep]\nruns = 0\n", "runs"), ("[sweep]\nruns = 1.7\n", "runs"),
+    ("[sweep]\ntime_limit = 0\n", "time_limit"), ("[sweep]\ntime_limit = -1\n", "time_limit"),
+    ("[sweep]\niterations = -5\n", "iterations"), ("[sweep]\nrun_timeout = -1\n", "run_timeout"),
+    ("[sweep]\nseed = 0\n", "seed"), ("[sweep]\nmargin = 'wide'\n", "margin"), ("[sweep]\nrobot = [1, 2]\n", "robot"),
+    ("[sweep]\nqueries = 'all'\n", "queries"), ("[sweep]\nqueries = { random = 0 }\n", "random"),
+    ("[sweep]\nstages = ['trajectory']\n", "stages"), ("[sweep]\ntime_limt = 1\n", "time_limt"),
+    ("[trajectory]\nvmax = -1\n", "vmax"), ("[trajectory]\nsolvers = ['gurobi']\n", "gurobi"),
+    ("[trajectory]\norders = ['seven']\n", "degree"), ("[trajectory]\nminimize = ['snapp']\n", "snapp"),
+    ("[trajectory]\ntime_weight = ['x']\n", "time_weight"), ("[trajectory]\ncorridor = ['tube']\n", "corridor"),
+    ("[flight]\ncontrollers = ['lqr']\n", "lqr"), ("[flight]\nvehicles = ['nope']\n", "nope"),
+    ("planners = ['RRT*']\n", "RRT*"), ("planners = [{ name = 'RRTstar', grid = { rnge = [1] } }]\n", "rnge"),
+    ("planners = ['PRMstar']\n[sweep]\niterations = 10\n", "PRMstar"), ("[swep]\n", "swep"),
+]
+
+
+@pytest.mark.parametrize("body, needle", SWEEP_CASES, ids=[b.replace("\n", " ")[:50] for b, _ in SWEEP_CASES])
+def test_sweep_file(tmp_path, capsys, body, needle):
+    f = tmp_path / "s.toml"
+    base = {"sweep": f"maps = ['{MAP1}']\ntime_limit = 0.2\nstages = ['plan', 'trajectory', 'flight']\n"}
+    text = body
+    if body.startswith("[sweep]"):
+        key = body.split("\n")[1].split("=")[0].strip()
+        kept = "\n".join(ln for ln in base["sweep"].splitlines() if not ln.startswith(key))
+        text = "[sweep]\n" + kept + "\n" + "\n".join(body.splitlines()[1:]) + "\n"
+    elif not body.startswith("planners"):
+        text = "[sweep]\n" + base["sweep"] + body
+    else:
+        lines = body.splitlines()
+        top = [ln for ln in lines if not ln.startswith("[") and "=" in ln and lines.index(ln) == 0]
+        rest = lines[len(top):]
+        sweep_extra = "\n".join(ln for ln in rest if not ln.startswith("[sweep]"))
+        text = "\n".join(top) + "\n[sweep]\n" + base["sweep"] + sweep_extra + "\n"
+    f.write_text(text)
+    db = tmp_path / "out" / "s.db"
+    _refused(tmp_path, capsys, ["bench", str(f), "--db", str(db), "--quiet"], [needle], out=False)
+    assert not db.exists()
+
+
+# ---- the database -----------------------------------------------------------------------------------------
+def test_a_corrupted_database(tmp_path, capsys):
+    db = tmp_path / "c.db"
+    db.write_bytes(b"this is not sqlite" * 100)
+    f = tmp_path / "s.toml"
+    f.write_text(f"[sweep]\nmaps = ['{MAP1}']\ntime_limit = 0.2\n")
+    _refused(tmp_path, capsys, ["bench", str(f), "--db", str(db), "--quiet"], [str(db)], out=False)
+    assert db.read_bytes() == b"this is not sqlite" * 100  # nothing already stored is touched
+
+
+def test_an_output_that_is_a_file(tmp_path, capsys):
+    f = tmp_path / "taken"
+    f.write_text("keep me")
+    assert main(["run", MAP1, "--out", str(f)]) == 2
+    assert "is a file" in capsys.readouterr().err and f.read_text() == "keep me"
+
+
+def _refused(tmp_path: Path, capsys, argv: list[str], needles: list[str], out: bool = True) -> None:
+    outdir = tmp_path / "out"
+    args = argv + (["--out", str(outdir)] if out else [])
+    try:
+        rc = main(args)
+    except SystemExit as e:  # argparse's own refusals
+        rc = e.code
+    err = capsys.readouterr().err.strip()
+    lines = err.splitlines()
+    assert rc == 2, f"exit {rc}: {err}"
+    assert len(lines) == 1 and lines[0].startswith("quadplan: error:"), err
+    assert "Traceback" not in err
+    for n in needles:
+        assert n in lines[0], f"{n!r} not named in: {lines[0]}"
+    if out:
+        assert not outdir.exists(), "something was written before the refusal"
+
+
+def test_the_audit_is_large_enough():
+    n = (len(list(_scenario_cases())) + len(FLAG_CASES) + len(WORLD_CASES) + 3 + len(VEHICLE_CASES)
+         + len(GAINS_CASES) + len(SWEEP_CASES) + 2)
+    assert n >= 150 and math.isfinite(n)
