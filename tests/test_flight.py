@@ -167,3 +167,15 @@ def test_collision_metrics_match_python_fcl_at_every_step(seed):
     hits = np.flatnonzero(dense <= 0.0)
     assert got["first_collision_step"] == (int(hits[0]) if len(hits) else None)
     assert got["clearance_queries"] < n / 2  # the bound prunes, it does not query everything
+
+
+def test_collision_metrics_of_a_diverged_flight_use_its_finite_part():
+    from quadplan.flight.simulate import collision_metrics
+    from quadplan.world import Robot, load_world
+
+    w = load_world(MAPS / "map1.txt")
+    st = np.zeros((100, 17))
+    st[:, :3], st[:, 6] = [5.0, 17.5, 2.0], 1.0
+    st[50:] = np.nan  # the simulation diverged at step 50
+    m = collision_metrics(st, w, Robot())
+    assert np.isfinite(m["min_clearance"]) and not m["collided"]

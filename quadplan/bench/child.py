@@ -122,14 +122,19 @@ def run_spec(spec: dict) -> dict:
                 s3 = replace(s2, flight=load(FlightSettings, {"vehicle": veh, "controller": ctl}, source))
                 _stage("flight")
                 t0 = time.perf_counter()
-                fr = flight_stage(s3, world, tr)
+                try:
+                    fr = flight_stage(s3, world, tr)
+                except Exception as e:  # a failed flight is a flight row with its error, not a planner crash
+                    row["flights"].append({"vehicle": veh, "controller": ctl, "status": f"error: {e}"[:200],
+                                           "wall_time": time.perf_counter() - t0})
+                    continue
                 m = fr.metrics
-                row["flights"].append({"vehicle": veh, "controller": ctl, "status": fr.status, "rmse": m["rmse"],
-                                       "max_error": m["max_error"], "final_error": m["final_error"],
-                                       "time_to_goal": m["time_to_goal"], "collided": int(m["collided"]),
-                                       "min_clearance": _num(m["min_clearance"]),
+                row["flights"].append({"vehicle": veh, "controller": ctl, "status": fr.status,
+                                       "rmse": _num(m["rmse"]), "max_error": _num(m["max_error"]),
+                                       "final_error": _num(m["final_error"]), "time_to_goal": m["time_to_goal"],
+                                       "collided": int(m["collided"]), "min_clearance": _num(m["min_clearance"]),
                                        "saturation_time": m["saturation_time"],
-                                       "control_effort": m["control_effort"],
+                                       "control_effort": _num(m["control_effort"]),
                                        "wall_time": time.perf_counter() - t0})
         out["trajectories"].append(row)
     return out

@@ -232,6 +232,12 @@ def collision_metrics(states: np.ndarray, world: World, robot: Robot) -> dict:
     from ..world.fcl_scene import FclScene
     from ..world.geometry import box_distances, box_distances_capped
 
+    finite = np.all(np.isfinite(states[:, :10]), axis=1)
+    if not np.all(finite):  # a diverged flight: the metrics of its finite part (the status says it diverged)
+        states = states[: int(np.argmin(finite))] if finite[0] else states[:0]
+    if len(states) == 0:
+        return {"collided": False, "left_bounds": False, "bounds_excursion": 0.0, "first_collision_step": None,
+                "min_clearance": math.nan, "clearance_queries": 0}
     q = states[:, 6:10]
     w, x, y, z = q.T
     R = np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
