@@ -55,13 +55,18 @@ def warm() -> float:
     import cvxpy  # noqa: F401  (the modelling layer of every back end but clarabel-direct: ~1 s to import)
 
     from .. import pipeline  # noqa: F401  (planning, trajectory, flight, world)
+    from ..flight import FlightSettings
     from ..flight.simulate import warm_kernels
+    from ..pipeline import Scenario
     from ..planning import ompl_plan  # noqa: F401  (imports ompl; builds nothing)
     from ..planning.registry import describe_planners
-    from ..trajectory import conic, solvers  # noqa: F401
+    from ..schema import _adapter
+    from ..trajectory import TrajectorySettings, conic, solvers  # noqa: F401
     from ..world.geometry import load_kernels
     from . import child  # noqa: F401
 
+    for kind in (Scenario, TrajectorySettings, FlightSettings):  # the settings loaders a run builds
+        _adapter(kind)
     describe_planners()  # every planner's parameter table, read in a fork: children inherit them, RNG untouched
     load_kernels()  # collision kernels
     warm_kernels()  # flight kernels
