@@ -11,7 +11,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Annotated, Literal
 
-import tomllib
 from annotated_types import Ge, Le
 
 from .errors import ConfigError, QuadplanError
@@ -19,6 +18,7 @@ from .flight import FlightResult, FlightSettings, fly
 from .planning import PlanResult, plan
 from .planning.settings import PlanningSettings
 from .schema import Bool, Str, Strict, Vec3, dump, finite, no_extra
+from .tomlfile import read_toml
 from .trajectory import TrajectoryResult, TrajectorySettings, optimise
 from .trajectory.optimise import check_settings
 from .trajectory.solvers import ModelCache
@@ -221,16 +221,7 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
     from .schema import load
 
     path = Path(path)
-    try:
-        d = tomllib.loads(path.read_text(encoding="utf-8"))
-    except IsADirectoryError:
-        raise ConfigError(f"{path}: is a directory, not a scenario file") from None
-    except UnicodeDecodeError as e:
-        raise ConfigError(f"{path}: not UTF-8 text (byte {e.start}); save it as UTF-8") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{path}: invalid TOML ({e})") from None
-    except OSError as e:
-        raise ConfigError(f"{path}: cannot read the scenario ({e.strerror})") from None
+    d = read_toml(path, "scenario file")
     if isinstance(d.get("world"), str) and not Path(d["world"]).is_absolute():
         d["world"] = str((path.parent / d["world"]).resolve())
     s = load(Scenario, merge(d, overrides or {}), str(path))

@@ -13,12 +13,12 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-import tomllib
 from annotated_types import Ge, Le
 
 from ..errors import ConfigError, QuadplanError
 from ..planning.registry import parse_planner
 from ..schema import NonNegativeFloat, NonNegativeInt, PositiveVec3, Str, Strict, load, no_extra
+from ..tomlfile import read_toml
 from ..trajectory.allocation import DEFAULT_TIME_WEIGHT
 from ..trajectory.optimise import TrajectorySettings, check_settings
 from ..trajectory.solvers import DEFAULT_SOLVER
@@ -183,18 +183,7 @@ def load_sweep(path: str | Path) -> SweepConfig:
 
     path = Path(path)
     source = str(path)
-    try:
-        d = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{source}: no such file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{source}: is a directory, not a sweep file") from None
-    except UnicodeDecodeError as e:
-        raise ConfigError(f"{source}: not UTF-8 text (byte {e.start}); save it as UTF-8") from None
-    except OSError as e:
-        raise ConfigError(f"{source}: cannot be read ({e.strerror})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{source}: invalid TOML ({e})") from None
+    d = read_toml(path, "sweep file")
     _check_keys(d, _TOP, "the top level", source)
     sw = load(SweepSection, d.get("sweep", {}), f"{source} [sweep]")
     maps = []

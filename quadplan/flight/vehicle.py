@@ -8,10 +8,10 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-import tomllib
 
 from ..errors import FlightError
 from ..schema import NonNegativeFloat, PositiveFloat, PositiveVec3, Str, no_extra
+from ..tomlfile import read_toml
 
 PRESETS = Path(__file__).resolve().parent / "presets"
 G = 9.81
@@ -74,18 +74,7 @@ class Vehicle:
 
 
 def _read_toml(path: Path) -> dict:
-    try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise FlightError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise FlightError(f"{path}: is a directory, not a TOML file") from None
-    except UnicodeDecodeError as e:
-        raise FlightError(f"{path}: not UTF-8 text (byte {e.start}); save it as UTF-8") from None
-    except OSError as e:
-        raise FlightError(f"{path}: cannot be read ({e.strerror})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise FlightError(f"{path}: invalid TOML ({e})") from None
+    return read_toml(path, "TOML file", FlightError)
 
 
 def preset_path(name_or_path: str, kind: str) -> Path:
