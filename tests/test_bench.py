@@ -83,6 +83,7 @@ def test_small_sweep_end_to_end_and_planner_arena_opens_it(tmp_path):
     assert "Compared with report-rrtstar" in text and "data:image/png;base64," in text
     md = files[1].read_text()
     assert "| RRTstar" in md and "Trajectories" in md and "Flights" in md
+    assert "| RRTstar[range=4] |" in md and "| RRTstar |" in md  # the grid's configurations are separate rows
 
 
 def test_dry_run_and_validation(tmp_path, capsys):
@@ -119,7 +120,8 @@ def test_kill_9_then_resume_loses_nothing(tmp_path):
     f = sweep_file(tmp_path, runs=3, stages='["plan"]')
     db = tmp_path / "k.db"
     cmd = [sys.executable, "-m", "quadplan.cli", "bench", str(f), "--db", str(db), "--workers", "1", "--quiet"]
-    p = subprocess.Popen(cmd, start_new_session=True, cwd=ROOT)
+    tag = f"kill-test-{os.getpid()}-{time.time()}"
+    p = subprocess.Popen(cmd, start_new_session=True, cwd=ROOT, env={**os.environ, "QUADPLAN_TEST_TAG": tag})
     deadline = time.time() + 120
     n = 0
     while time.time() < deadline:
@@ -133,6 +135,10 @@ def test_kill_9_then_resume_loses_nothing(tmp_path):
                 break
     os.killpg(p.pid, signal.SIGKILL)
     p.wait()
+    t0 = time.time()  # its zygotes and their runs die with it (a death signal each), within 3 s
+    while time.time() - t0 < 3.0 and _tagged_processes(tag):
+        time.sleep(0.1)
+    assert not _tagged_processes(tag), "a worker outlived the killed sweep by 3 s"
     stored = sqlite3.connect(db).execute("SELECT COUNT(*) FROM runs").fetchone()[0]
     assert 3 <= stored < 18
     with pytest.raises(ConfigError, match="use --resume"):
@@ -142,6 +148,22 @@ def test_kill_9_then_resume_loses_nothing(tmp_path):
     keys = [r[0] for r in rows(db)]
     assert len(keys) == 18 and len(set(keys)) == 18
     assert {r.key for r in load_sweep(f).runs} == set(keys)
+
+
+def _tagged_processes(tag: str) -> list[int]:
+    """Live processes whose environment carries QUADPLAN_TEST_TAG=tag (the sweep's zygotes and runs)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            if f"QUADPLAN_TEST_TAG={tag}".encode() in (d / "environ").read_bytes():
+                state = (d / "stat").read_text().split(")")[-1].split()[0]
+                if state != "Z":
+                    out.append(int(d.name))
+        except OSError:
+            continue
+    return out
 
 
 def test_a_crashing_planner_becomes_a_crash_row(tmp_path, monkeypatch):

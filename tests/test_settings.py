@@ -278,3 +278,19 @@ def test_listing_commands_and_demo_end_to_end(tmp_path):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert [s["map"] for s in summary] == ["map4"] and summary[0]["ok"] and summary[0]["rmse"] < 0.05
     assert (tmp_path / "map4" / "tracking.png").stat().st_size > 10_000
+
+
+def test_an_approximate_plan_fails_and_ends_where_the_planner_got_to(tmp_path):
+    from quadplan.world import Robot, load_world, make_checker
+
+    p = cli("plan", MAPS / "window.txt", "--planner", "RRT", "--iterations", "5", "--time", "30", "--seed", "1",
+            "--out", tmp_path)
+    plan = json.loads((tmp_path / "plan.json").read_text())
+    if plan["status"] != "approximate solution":
+        pytest.skip(f"RRT ended {plan['status']} in 5 iterations")
+    assert p.returncode == 1 and "FAILED: approximate solution" in p.stdout
+    path = np.loadtxt(tmp_path / "path.csv", delimiter=",", skiprows=1, ndmin=2)
+    w = load_world(MAPS / "window.txt")
+    assert not np.allclose(path[-1], w.query.goal)  # no joining segment to the goal
+    c = make_checker(w, Robot(Robot().half_extents, 0.0))  # the bare robot: nothing cuts through a wall
+    assert all(c.segment_valid(a, b) for a, b in zip(path[:-1], path[1:], strict=True))

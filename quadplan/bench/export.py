@@ -12,7 +12,15 @@ from .store import RUN_ATTRIBUTES
 
 
 def export(db: str | Path, fmt: str, out: str | Path) -> list[Path]:
-    """Write the database in `fmt` (ompl-log, csv, parquet) under out; returns the files."""
+    """Write the database in `fmt` (ompl-log, csv, parquet) under out, all files or none; returns the files."""
+    from ..outputs import final, staged
+
+    with staged(Path(out)) as tmp:
+        files = _export(db, fmt, tmp)
+    return final(files, Path(out))
+
+
+def _export(db: str | Path, fmt: str, out: Path) -> list[Path]:
     import pandas as pd
 
     db, out = Path(db), Path(out)

@@ -98,7 +98,15 @@ def _fmt(v, f=".3g"):
 
 
 def write_report(db: str | Path, out: str | Path, baseline: str = "report-rrtstar") -> list[Path]:
-    """Write report.html and report.md (with its figures as PNG files) under out."""
+    """Write report.html and report.md (with its figures as PNG files) under out, all or none."""
+    from ..outputs import final, staged
+
+    with staged(Path(out)) as tmp:
+        files = _write_report(db, tmp, baseline)
+    return final(files, Path(out))
+
+
+def _write_report(db: str | Path, out: Path, baseline: str) -> list[Path]:
     import matplotlib.pyplot as plt  # no matplotlib.use(): a caller's backend (a notebook's) stays as it is
 
     runs, progress, traj, flights = _load(Path(db))

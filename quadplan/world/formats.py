@@ -311,6 +311,10 @@ def world_to_json(world: World) -> str:
 
 def save_world(world: World, path: str | Path) -> None:
     """Write a world, in JSON when the path ends in .json, else in the text format."""
+    import os
+
     path = Path(path)
     text = world_to_json(world) if path.suffix.lower() == ".json" else world_to_text(world)
-    path.write_text(text)
+    tmp = path.with_name(f".{path.name}.partial")
+    tmp.write_text(text)
+    os.replace(tmp, path)  # a complete file or the old one, never half of the new
