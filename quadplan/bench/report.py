@@ -20,25 +20,20 @@ from ..errors import QuadplanError
 
 
 def clopper_pearson(k: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
-    """Exact binomial confidence interval for k successes in n trials."""
+    """Exact binomial confidence interval for k successes in n trials (scipy.stats.binomtest)."""
     if n == 0:
         return (float("nan"), float("nan"))
-    lo = stats.beta.ppf(alpha / 2, k, n - k + 1) if k > 0 else 0.0
-    hi = stats.beta.ppf(1 - alpha / 2, k + 1, n - k) if k < n else 1.0
-    return float(lo), float(hi)
+    ci = stats.binomtest(k, n).proportion_ci(confidence_level=1 - alpha, method="exact")
+    return float(ci.low), float(ci.high)
 
 
 def holm(pvalues: list[float]) -> list[float]:
-    """Holm-Bonferroni adjusted p-values (same order as given)."""
-    p = np.asarray(pvalues, float)
-    m = len(p)
-    order = np.argsort(p)
-    adj = np.empty(m)
-    running = 0.0
-    for rank, i in enumerate(order):
-        running = max(running, min(1.0, (m - rank) * p[i]))
-        adj[i] = running
-    return adj.tolist()
+    """Holm-Bonferroni adjusted p-values, same order as given (statsmodels' multipletests)."""
+    if not len(pvalues):
+        return []
+    from statsmodels.stats.multitest import multipletests
+
+    return multipletests(np.asarray(pvalues, float), method="holm")[1].tolist()
 
 
 def median_band(values: np.ndarray, alpha: float = 0.05) -> tuple[float, float, float]:

@@ -1,0 +1,166 @@
+"""A benchmark database as tidy pandas DataFrames, and the questions people ask of it.
+
+    res = quadplan.results.load("out/bench.db")
+    quadplan.results.summary(res)            # per configuration and problem: runs, success with its CI, times, cost
+    quadplan.results.success_rate(res.runs)  # exact (Clopper-Pearson) intervals, scipy.stats.binomtest
+    quadplan.results.compare(res, "report-rrtstar")  # Mann-Whitney U per planner, Holm-corrected (statsmodels)
+
+Tables (units in the column names where there are any; joined on run_id):
+
+- runs: one row per run. run_id, experiment (the problem: map, query, robot, budget), map, query, planner (the
+  configuration's name, `RRTstar[range=4]`), settings (JSON), seed, run_index, status (text), solved (bool),
+  approximate (bool), outcome (ok / crash / timeout), stage (where a crash or timeout happened), error,
+  time_s (the solve; NaN for crashes), simplification_time_s, wall_time_s (the isolated run), memory_mb,
+  best_cost, solution_length_m, simplified_solution_length_m, iterations, state_checks, edge_checks,
+  time_limit_s, sweep, key.
+- progress: run_id, time_s, best_cost (the planner's best cost over time).
+- trajectories: trajectory_id, run_id, degree, minimize, continuity, solver, corridor, status, cost,
+  solve_time_s, model_time_s, duration_s, max_violation_mm, collides, max_speed_mps, max_acceleration_mps2,
+  segments, time_allocation, time_weight, resolves, allocation_time_s, plus the run's experiment and planner.
+- flights: flight_id, run_id, trajectory_id, vehicle, controller, status, rmse_m, max_error_m, final_error_m,
+  time_to_goal_s, collided, min_clearance_m, saturation_time_s, control_effort, wall_time_s, plus the run's
+  experiment and planner.
+"""
+
+from __future__ import annotations
+
+import sqlite3
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import QuadplanError
+
+_RUN_RENAME = {"id": "run_id", "time": "time_s", "simplification_time": "simplification_time_s",
+               "wall_time": "wall_time_s", "memory": "memory_mb", "solution_length": "solution_length_m",
+               "simplified_solution_length": "simplified_solution_length_m",
+               "approximate_solution": "approximate", "timelimit": "time_limit_s"}
+_TRAJ_RENAME = {"id": "trajectory_id", "runid": "run_id", "solve_time": "solve_time_s", "model_time": "model_time_s",
+                "duration": "duration_s", "max_speed": "max_speed_mps", "max_acceleration": "max_acceleration_mps2",
+                "allocation_time": "allocation_time_s"}
+_FLIGHT_RENAME = {"id": "flight_id", "runid": "run_id", "trajectoryid": "trajectory_id", "rmse": "rmse_m",
+                  "max_error": "max_error_m", "final_error": "final_error_m", "time_to_goal": "time_to_goal_s",
+                  "min_clearance": "min_clearance_m", "saturation_time": "saturation_time_s",
+                  "wall_time": "wall_time_s"}
+
+
+@dataclass(frozen=True, eq=False)
+class Results:
+    """The four tables of a benchmark database (see the module docstring)."""
+
+    runs: object
+    progress: object
+    trajectories: object
+    flights: object
+
+
+def load(db: str | Path) -> Results:
+    """Read a quadplan benchmark database into DataFrames (QuadplanError if it is not one)."""
+    import pandas as pd
+
+    db = Path(db)
+    if not db.is_file():
+        raise QuadplanError(f"{db}: no such database")
+    conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
+    try:
+        runs = pd.read_sql(
+            "SELECT runs.*, plannerConfigs.name AS planner, plannerConfigs.settings AS settings, experiments.name "
+            "AS experiment, experiments.map AS map, experiments.timelimit AS timelimit, q.outcome AS outcome, "
+            "q.stage AS stage, q.error AS error, q.sweep AS sweep, q.key AS key, enums.description AS status_text "
+            "FROM runs JOIN plannerConfigs ON runs.plannerid = plannerConfigs.id JOIN experiments ON "
+            "runs.experimentid = experiments.id LEFT JOIN quadplan_runs q ON q.runid = runs.id LEFT JOIN enums ON "
+            "enums.name = 'status' AND enums.value = runs.status", conn)
+        progress = pd.read_sql("SELECT runid AS run_id, time AS time_s, best_cost FROM progress ORDER BY runid, time",
+                               conn)
+        traj = pd.read_sql("SELECT * FROM trajectories", conn)
+        flights = pd.read_sql("SELECT * FROM flights", conn)
+    except (sqlite3.DatabaseError, pd.errors.DatabaseError) as e:
+        raise QuadplanError(f"{db}: not a quadplan benchmark database ({e})") from None
+    finally:
+        conn.close()
+    runs["planner"] = runs["planner"].str.replace("geometric_", "", regex=False)
+    runs = runs.drop(columns=["status"]).rename(columns={"status_text": "status", **_RUN_RENAME})
+    runs["status"] = runs["status"].str.lower()
+    for col in ("solved", "approximate"):
+        runs[col] = runs[col].fillna(0).astype(bool)
+    runs = runs.drop(columns=[c for c in ("experimentid", "plannerid") if c in runs])
+    who = runs[["run_id", "experiment", "planner"]]
+    traj = traj.rename(columns=_TRAJ_RENAME).merge(who, on="run_id", how="left")
+    flights = flights.rename(columns=_FLIGHT_RENAME).merge(who, on="run_id", how="left")
+    return Results(runs, progress, traj, flights)
+
+
+def success_rate(runs, by=("experiment", "planner"), alpha: float = 0.05):
+    """Per group: runs, solved, rate and its exact (Clopper-Pearson) 1 - alpha interval
+    (scipy.stats.binomtest(...).proportion_ci(method='exact'))."""
+    import pandas as pd
+    from scipy.stats import binomtest
+
+    rows = []
+    for key, g in runs.groupby(list(by), sort=True):
+        n, k = len(g), int(g["solved"].sum())
+        ci = binomtest(k, n).proportion_ci(confidence_level=1 - alpha, method="exact")
+        rows.append({**dict(zip(by, key if isinstance(key, tuple) else (key,), strict=True)), "runs": n,
+                     "solved": k, "rate": k / n, "ci_low": ci.low, "ci_high": ci.high})
+    return pd.DataFrame(rows)
+
+
+def time_to_first_solution(res: Results):
+    """Per run: the time (s) of its first finite cost in the progress, else its solve time if it solved, else
+    NaN (column first_solution_s, indexed like res.runs)."""
+    import numpy as np
+
+    first = res.progress[np.isfinite(res.progress["best_cost"])].groupby("run_id")["time_s"].min()
+    out = res.runs[["run_id", "experiment", "planner", "solved", "time_s"]].copy()
+    out["first_solution_s"] = out["run_id"].map(first)
+    out.loc[out["first_solution_s"].isna() & out["solved"], "first_solution_s"] = out["time_s"]
+    return out.drop(columns=["time_s"])
+
+
+def normalised_cost(res: Results):
+    """Per solved run: best_cost divided by the best cost any run found for the same problem (experiment),
+    so problems with different optimal costs can be pooled (column cost_ratio >= 1)."""
+    runs = res.runs[res.runs["solved"]].copy()
+    best = runs.groupby("experiment")["best_cost"].transform("min")
+    runs["cost_ratio"] = runs["best_cost"] / best
+    return runs[["run_id", "experiment", "planner", "best_cost", "cost_ratio"]]
+
+
+def summary(res: Results, alpha: float = 0.05):
+    """Per problem and configuration: runs, success rate with its interval, median solve time, median time to
+    the first solution, median best cost and median cost ratio (normalised_cost), crashes and timeouts."""
+    rates = success_rate(res.runs, alpha=alpha)
+    first = time_to_first_solution(res).groupby(["experiment", "planner"])["first_solution_s"].median()
+    ratio = normalised_cost(res).groupby(["experiment", "planner"])["cost_ratio"].median()
+    g = res.runs.groupby(["experiment", "planner"])
+    extra = g.agg(median_time_s=("time_s", "median"), median_best_cost=("best_cost", "median"),
+                  crashes=("outcome", lambda s: int((s == "crash").sum())),
+                  timeouts=("outcome", lambda s: int((s == "timeout").sum())))
+    extra["median_first_solution_s"] = first
+    extra["median_cost_ratio"] = ratio
+    return rates.merge(extra.reset_index(), on=["experiment", "planner"])
+
+
+def compare(res: Results, baseline: str, metric: str = "best_cost", alpha: float = 0.05):
+    """Each planner against the baseline on `metric`, per problem: two-sided Mann-Whitney U, Holm-corrected
+    over all comparisons (statsmodels.stats.multitest.multipletests), with the rank-biserial effect size
+    (positive: the planner's values tend to be larger)."""
+    import pandas as pd
+    from scipy.stats import mannwhitneyu
+    from statsmodels.stats.multitest import multipletests
+
+    rows = []
+    for exp, g in res.runs.groupby("experiment"):
+        base = g.loc[g["planner"] == baseline, metric].dropna()
+        for planner, h in g.groupby("planner"):
+            x = h[metric].dropna()
+            if planner == baseline or len(x) == 0 or len(base) == 0:
+                continue
+            u, p = mannwhitneyu(x, base, alternative="two-sided")
+            rows.append({"experiment": exp, "planner": planner, "baseline": baseline, "n": len(x),
+                         "n_baseline": len(base), "median": x.median(), "median_baseline": base.median(),
+                         "u": u, "p": p, "rank_biserial": 2 * u / (len(x) * len(base)) - 1})
+    out = pd.DataFrame(rows)
+    if len(out):
+        reject, adjusted, _, _ = multipletests(out["p"], alpha=alpha, method="holm")
+        out["p_holm"], out["significant"] = adjusted, reject
+    return out

@@ -1,0 +1,92 @@
+"""quadplan.results: tidy DataFrames of a benchmark database and the helpers, against closed forms."""
+
+from __future__ import annotations
+
+import textwrap
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import MAPS
+from scipy import stats
+
+from quadplan import results as R
+from quadplan.bench.sweep import bench
+
+
+def _res(rows, progress=()):
+    runs = pd.DataFrame(rows)
+    runs["run_id"] = range(1, len(runs) + 1)
+    runs["outcome"] = runs.get("outcome", "ok")
+    return R.Results(runs, pd.DataFrame(list(progress), columns=["run_id", "time_s", "best_cost"]), pd.DataFrame(),
+                     pd.DataFrame())
+
+
+@pytest.mark.parametrize("k, n", [(0, 5), (3, 10), (10, 10), (1, 1), (17, 40)])
+def test_success_intervals_are_clopper_pearson(k, n):
+    res = _res([{"experiment": "e", "planner": "p", "solved": i < k, "time_s": 1.0, "best_cost": 1.0}
+                for i in range(n)])
+    row = R.success_rate(res.runs).iloc[0]
+    lo = stats.beta.ppf(0.025, k, n - k + 1) if k > 0 else 0.0  # the closed form of the exact interval
+    hi = stats.beta.ppf(0.975, k + 1, n - k) if k < n else 1.0
+    assert row.runs == n and row.solved == k and row.rate == pytest.approx(k / n)
+    assert row.ci_low == pytest.approx(lo, abs=1e-9) and row.ci_high == pytest.approx(hi, abs=1e-9)
+
+
+def test_compare_is_mann_whitney_with_holm_and_rank_biserial():
+    rng = np.random.default_rng(3)
+    rows = []
+    for exp in ("a", "b", "c"):
+        for planner, shift in (("base", 0.0), ("x", 0.5), ("y", 2.0)):
+            rows += [{"experiment": exp, "planner": planner, "solved": True, "time_s": 1.0,
+                      "best_cost": 10 + shift + v} for v in rng.normal(size=12)]
+    out = R.compare(_res(rows), "base")
+    assert len(out) == 6
+    p = out["p"].to_numpy()
+    order = np.argsort(p)
+    holm = np.empty_like(p)
+    running = 0.0
+    for rank, i in enumerate(order):  # Holm's step-down by hand
+        running = max(running, min(1.0, (len(p) - rank) * p[i]))
+        holm[i] = running
+    np.testing.assert_allclose(out["p_holm"], holm)
+    r = out.iloc[0]
+    g = pd.DataFrame(rows)
+    x = g[(g.experiment == r.experiment) & (g.planner == r.planner)].best_cost.to_numpy()
+    b = g[(g.experiment == r.experiment) & (g.planner == "base")].best_cost.to_numpy()
+    wins = sum((xi > bi) + 0.5 * (xi == bi) for xi in x for bi in b)  # U by counting pairs
+    assert r.u == pytest.approx(wins) and r.rank_biserial == pytest.approx(2 * wins / (len(x) * len(b)) - 1)
+    assert out[out.planner == "y"]["significant"].all()
+
+
+def test_normalised_cost_and_first_solution():
+    rows = [{"experiment": e, "planner": p, "solved": True, "time_s": 0.5, "best_cost": c}
+            for e, p, c in (("q0", "a", 10.0), ("q0", "b", 12.0), ("q1", "a", 40.0), ("q1", "b", 30.0))]
+    rows.append({"experiment": "q1", "planner": "b", "solved": False, "time_s": 0.5, "best_cost": np.nan})
+    res = _res(rows, progress=[(1, 0.1, np.inf), (1, 0.2, 11.0), (1, 0.4, 10.0)])
+    ratio = R.normalised_cost(res).set_index("run_id")["cost_ratio"]
+    assert ratio.to_dict() == pytest.approx({1: 1.0, 2: 1.2, 3: 40 / 30, 4: 1.0})
+    first = R.time_to_first_solution(res).set_index("run_id")["first_solution_s"]
+    assert first[1] == 0.2 and first[2] == 0.5 and np.isnan(first[5])
+
+
+def test_load_a_sweep_database(tmp_path):
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(textwrap.dedent(f"""
+        planners = ["RRTstar", "RRTstar:range=4"]
+        [sweep]
+        maps = ["{MAPS / 'map4.txt'}"]
+        runs = 2
+        time_limit = 0.2
+        stages = ["plan", "trajectory", "flight"]
+    """))
+    bench(cfg, tmp_path / "b.db", workers=2, quiet=True)
+    res = R.load(tmp_path / "b.db")
+    assert len(res.runs) == 4 and set(res.runs.planner) == {"RRTstar", "RRTstar[range=4]"}
+    assert {"time_s", "wall_time_s", "memory_mb", "best_cost", "status", "outcome"} <= set(res.runs.columns)
+    assert res.runs.solved.all() and (res.runs.status == "exact solution").all()
+    assert len(res.trajectories) == 4 and len(res.flights) == 4 and res.flights.rmse_m.max() < 0.05
+    s = R.summary(res)
+    assert len(s) == 2 and (s.rate == 1.0).all() and (s.median_cost_ratio >= 1.0).all()
+    with pytest.raises(Exception, match="no such database"):
+        R.load(tmp_path / "none.db")
