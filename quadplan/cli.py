@@ -150,6 +150,10 @@ def register_commands(sub) -> None:
     add_traj_options(p)
     add_fly_options(p)
     p.add_argument("--video", action="store_true", help="also render the flight animation (MP4, else GIF)")
+    p.add_argument("--speed", type=float, default=10.0, help="animation speed-up, 1 = real time (default 10)")
+    p.add_argument("--follow", type=float, help="animation: a follow camera of this size in m (default: whole map)")
+    p.add_argument("--body-scale", type=float,
+                   help="animation: draw the quadrotor this many times its real size (default: visible at map scale)")
     p.add_argument("--format", default="png", choices=["png", "svg", "pdf"], help="figure format")
     p.set_defaults(func=_cmd_run)
     p = sub.add_parser("demo", help="the four assignment maps end to end, with a summary table")

@@ -10,7 +10,8 @@ from .pipeline import RunResult
 
 
 def write_run(res: RunResult, out: Path, rate: float = 100.0, video: bool = False, fmt: str = "png",
-              figures=None) -> list[Path]:
+              figures=None, speed: float = 10.0, follow: float | None = None,
+              body_scale: float | None = None) -> list[Path]:
     """Every stage's files, run.json, the figures and (optionally) the animation of one run under out.
     figures: a viz.background.FigurePool started before the run, else they are drawn in this process."""
     from .flight.files import write_flight
@@ -34,12 +35,12 @@ def write_run(res: RunResult, out: Path, rate: float = 100.0, video: bool = Fals
         if video and res.flight is not None:
             from .viz import animate_flight
 
-            scale = max(1.0, float(max(res.world.extent)) / 40.0)
+            # the body at the vehicle's size times body_scale (default: visible at the map's scale)
+            scale = body_scale or (1.0 if follow else max(1.0, float(max(res.world.extent)) / 40.0))
+            kw = dict(robot_scale=scale, speedup=speed, follow=follow)
             try:
-                f, _ = animate_flight(res.world, res.flight, tmp / "flight.mp4", robot_scale=scale,
-                                      half_extents=res.scenario.robot.half_extents)
+                f, _ = animate_flight(res.world, res.flight, tmp / "flight.mp4", **kw)
             except (OSError, RuntimeError, FileNotFoundError):
-                f, _ = animate_flight(res.world, res.flight, tmp / "flight.gif", robot_scale=scale,
-                                      half_extents=res.scenario.robot.half_extents)
+                f, _ = animate_flight(res.world, res.flight, tmp / "flight.gif", **kw)
             files.append(f)
     return final(files, out)

@@ -113,3 +113,34 @@ def test_scenario_toml(tmp_path):
 
     with pytest.raises(ConfigError, match=r"s.toml: planning.planer: unknown key; known keys here: planner, "):
         load_scenario(f)
+
+
+def test_animation_frames_show_the_body_turning(tmp_path):
+    """Two frames, same position, different attitude: the pixels differ, and only near the drone."""
+    from dataclasses import replace as dc_replace
+
+    from quadplan.flight import fly
+    from quadplan.trajectory.quintic import quintic_trajectory
+    from quadplan.viz.animation import FlightAnimator, quad_segments
+    from quadplan.world import load_world
+
+    traj = quintic_trajectory(np.array([[2.0, 2, 1], [2.5, 2.2, 1.2]]), np.array([2.0]))
+    f = fly(traj, "tello")
+    states = f.states.copy()
+    states[1] = states[0]
+    c, s = np.cos(np.radians(20)), np.sin(np.radians(20))
+    states[1, 6:10] = [c, s, 0.0, 0.0]  # 40 degrees of roll at the same place
+    f = dc_replace(f, states=states)
+    w = load_world(MAPS / "map4.txt")
+    a = FlightAnimator(w, f, robot_scale=15.0, follow=2.0)
+    a.frame(0)
+    level = a.image()
+    a.frame(1)
+    rolled = a.image()
+    a.close()
+    diff = np.any(level != rolled, axis=2)
+    assert diff.sum() > 50  # the body was redrawn differently
+    ys, xs = np.nonzero(diff)
+    assert (ys.max() - ys.min()) < 0.8 * diff.shape[0] and (xs.max() - xs.min()) < 0.8 * diff.shape[1]
+    seg = quad_segments(np.zeros(3), (1.0, 0.0, 0.0, 0.0), arm=0.1)
+    assert np.isclose(np.abs(seg[:2, :, :2]).max(), 0.1 / np.sqrt(2))  # rotor tips at the real arm length

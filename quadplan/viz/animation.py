@@ -1,4 +1,6 @@
-"""Flight animation rendered after simulation: the world, the drone box at its attitude, trail and reference.
+"""Flight animation rendered after simulation: the world, the quadrotor's body (X-configuration arms and rotor
+discs at the vehicle's real arm length, optionally scaled up for visibility) at its attitude from the flight,
+the reference as a faint ghost at the same instant, the flown trail, and a fixed or a follow camera.
 MP4 through the ffmpeg of the imageio-ffmpeg wheel, or GIF (Pillow)."""
 
 from __future__ import annotations
@@ -10,52 +12,107 @@ import numpy as np
 from .figures import STYLE, draw_world
 
 
-def _box_edges(p, q, h):
+def _rotation(q) -> np.ndarray:
     w, x, y, z = q
-    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                  [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                  [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-    s = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
-    c = p + s @ R.T
-    pairs = [(0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7), (0, 4), (1, 5), (2, 6), (3, 7)]
-    return np.array([[c[a], c[b]] for a, b in pairs])
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def quad_segments(p, q, arm: float, scale: float = 1.0, rotor_points: int = 16) -> np.ndarray:
+    """Line segments (k, 2, 3) m of a quadrotor at position p with attitude q (w, x, y, z): two arms of length
+    `arm` from the centre to each rotor (X configuration), a rotor disc of radius 0.45 arm at each tip, and a
+    short nose along body x; all `scale` times the real size."""
+    R = _rotation(q)
+    a = arm * scale
+    tips = np.array([[1, 1, 0], [-1, -1, 0], [1, -1, 0], [-1, 1, 0]]) * (a / np.sqrt(2))
+    segs = [[tips[0], tips[1]], [tips[2], tips[3]], [[0, 0, 0], [0.6 * a, 0, 0]]]
+    ang = np.linspace(0, 2 * np.pi, rotor_points + 1)
+    ring = 0.45 * a * np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], axis=1)
+    for tip in tips:
+        c = tip + ring
+        segs += [[c[i], c[i + 1]] for i in range(rotor_points)]
+    S = np.asarray(segs, float)
+    return p + S @ R.T
+
+
+class FlightAnimator:
+    """The animation's figure and its per-frame update (shared by animate_flight and tests): frame(k) draws
+    the flight's step k; image() returns the rendered RGBA pixels."""
+
+    def __init__(self, world, flight, *, arm: float | None = None, robot_scale: float = 1.0,
+                 follow: float | None = None, speedup: float = 10.0, dpi: int = 90):
+        import matplotlib.pyplot as plt
+        from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+        if arm is None:
+            from ..flight import load_vehicle
+
+            arm = load_vehicle(flight.vehicle or "tello").arm
+        self.flight, self.arm, self.scale, self.follow, self.speedup = flight, arm, robot_scale, follow, speedup
+        self.fig = plt.figure(figsize=(8, 6), dpi=dpi)
+        ax = self.ax = self.fig.add_subplot(projection="3d")
+        draw_world(ax, world, alpha=0.25)
+        ax.plot(*flight.reference[:, :3].T, color=STYLE["ref"], lw=1, ls="--", label="reference")
+        (self.trail,) = ax.plot([], [], [], color=STYLE["flown"], lw=1.5, label="flown")
+        level = np.array([1.0, 0.0, 0.0, 0.0])
+        self.ghost = Line3DCollection(quad_segments(flight.reference[0, :3], level, arm, robot_scale),
+                                      colors=STYLE["ref"], linewidths=1.0, alpha=0.35, label="reference (ghost)")
+        self.body = Line3DCollection(quad_segments(flight.states[0, :3], flight.states[0, 6:10], arm, robot_scale),
+                                     colors="k", linewidths=1.6, label="quadrotor")
+        ax.add_collection3d(self.ghost)
+        ax.add_collection3d(self.body)
+        self.label = ax.text2D(0.02, 0.95, "", transform=ax.transAxes)
+        ax.legend(loc="upper right", fontsize=8)
+        self.fig.subplots_adjust(0.0, 0.02, 1.0, 0.98)
+
+    def frame(self, k: int):
+        f = self.flight
+        s = f.states[: k + 1]
+        p = f.states[k, :3]
+        self.trail.set_data(s[:, 0], s[:, 1])
+        self.trail.set_3d_properties(s[:, 2])
+        self.body.set_segments(quad_segments(p, f.states[k, 6:10], self.arm, self.scale))
+        self.ghost.set_segments(quad_segments(f.reference[k, :3], (1.0, 0.0, 0.0, 0.0), self.arm, self.scale))
+        if self.follow:  # a cube of side `follow` m around the drone, equal axes
+            r = self.follow / 2
+            self.ax.set_xlim(p[0] - r, p[0] + r)
+            self.ax.set_ylim(p[1] - r, p[1] + r)
+            self.ax.set_zlim(p[2] - r, p[2] + r)
+            self.ax.set_box_aspect((1, 1, 1))
+        self.label.set_text(f"t = {f.t[k]:5.1f} s ({self.speedup:g} x)")
+        return self.trail, self.body, self.ghost, self.label
+
+    def image(self) -> np.ndarray:
+        self.fig.canvas.draw()
+        return np.asarray(self.fig.canvas.buffer_rgba()).copy()
+
+    def close(self) -> None:
+        import matplotlib.pyplot as plt
+
+        plt.close(self.fig)
 
 
 def animate_flight(world, flight, path: Path, *, speedup: float = 10.0, fps: int = 20, robot_scale: float = 1.0,
-                   half_extents=(0.05, 0.05, 0.025), dpi: int = 90) -> tuple[Path, int]:
-    """Write an animation of the flight at `speedup` x real time; returns (file, frame count).
+                   half_extents=(0.05, 0.05, 0.025), dpi: int = 90, follow: float | None = None,
+                   arm: float | None = None) -> tuple[Path, int]:
+    """Write an animation of the flight at `speedup` x real time (1: real time); returns (file, frame count).
 
-    The drone is drawn `robot_scale` times its size (it is tiny at map scale). .mp4 or .gif by extension."""
-    import matplotlib.pyplot as plt
+    The quadrotor is drawn at the vehicle's arm length (`arm`, default from the flight's vehicle preset) times
+    `robot_scale` (it is tiny at map scale). follow (m): a follow camera of that size instead of the whole map.
+    half_extents is accepted for callers of the box-drawing version and unused. .mp4 or .gif by extension."""
     from matplotlib import animation
-    from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
     path = Path(path)
     t = flight.t
-    frame_dt = speedup / fps
-    times = np.arange(0.0, t[-1] + 1e-9, frame_dt)
+    if not speedup > 0:
+        raise ValueError(f"speed-up {speedup}: must be > 0")
+    times = np.arange(0.0, t[-1] + 1e-9, speedup / fps)
     idx = np.minimum(np.searchsorted(t, times), len(t) - 1)
-    fig = plt.figure(figsize=(8, 6))
-    ax = fig.add_subplot(projection="3d")
-    draw_world(ax, world, alpha=0.25)
-    ax.plot(*flight.reference[:, :3].T, color=STYLE["ref"], lw=1, ls="--", label="reference")
-    (trail,) = ax.plot([], [], [], color=STYLE["flown"], lw=1.5, label="flown")
-    h = np.asarray(half_extents) * robot_scale
-    body = Line3DCollection(_box_edges(flight.states[0, :3], flight.states[0, 6:10], h), colors="k", linewidths=1.5)
-    ax.add_collection3d(body)
-    label = ax.text2D(0.02, 0.95, "", transform=ax.transAxes)
-    ax.legend(loc="upper right", fontsize=8)
-
-    def update(i):
-        k = idx[i]
-        s = flight.states[: k + 1]
-        trail.set_data(s[:, 0], s[:, 1])
-        trail.set_3d_properties(s[:, 2])
-        body.set_segments(_box_edges(flight.states[k, :3], flight.states[k, 6:10], h))
-        label.set_text(f"t = {t[k]:5.1f} s ({speedup:g} x)")
-        return trail, body, label
-
-    anim = animation.FuncAnimation(fig, update, frames=len(idx), interval=1000 / fps, blit=False)
+    anim_state = FlightAnimator(world, flight, arm=arm, robot_scale=robot_scale, follow=follow, speedup=speedup,
+                                dpi=dpi)
+    anim = animation.FuncAnimation(anim_state.fig, lambda i: anim_state.frame(int(idx[i])), frames=len(idx),
+                                   interval=1000 / fps, blit=False)
     if path.suffix.lower() == ".mp4":
         import imageio_ffmpeg
         import matplotlib
@@ -65,5 +122,5 @@ def animate_flight(world, flight, path: Path, *, speedup: float = 10.0, fps: int
     else:
         writer = animation.PillowWriter(fps=fps)
     anim.save(path, writer=writer, dpi=dpi)
-    plt.close(fig)
+    anim_state.close()
     return path, len(idx)
