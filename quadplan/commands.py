@@ -171,13 +171,18 @@ def _cmd_run(args) -> int:
         v = getattr(args, name)
         if v is not None and not (0 < v < 1e6):
             raise ConfigError(f"--{name.replace('_', '-')} {v}: must be a number > 0")
+    if args.html:
+        from importlib.util import find_spec
+
+        if find_spec("plotly") is None:
+            raise ConfigError("--html needs plotly: pip install 'quadplan[viz]' (or plotly)")
     scen = scenario_from_args(args, None)  # the scenario's own stages; every option refused before any work
     with FigurePool(workers=2 if args.out else 0) as figures:  # forked now, they import while we plan
         res = run(scen)
         text = "\n".join([*(f"note: {n}" for n in res.notes), run_summary_line(res)])
         if args.out:
             files = write_run(res, args.out, rate, args.video, args.format, figures=figures, speed=args.speed,
-                              follow=args.follow, body_scale=args.body_scale)
+                              follow=args.follow, body_scale=args.body_scale, html=args.html)
             text += f"\nwrote {len(files)} files under {args.out}"
     _print_summary(args, text, res.summary())
     return 0 if res.ok else 1

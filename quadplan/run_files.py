@@ -11,7 +11,7 @@ from .pipeline import RunResult
 
 def write_run(res: RunResult, out: Path, rate: float = 100.0, video: bool = False, fmt: str = "png",
               figures=None, speed: float = 10.0, follow: float | None = None,
-              body_scale: float | None = None) -> list[Path]:
+              body_scale: float | None = None, html: bool = False) -> list[Path]:
     """Every stage's files, run.json, the figures and (optionally) the animation of one run under out.
     figures: a viz.background.FigurePool started before the run, else they are drawn in this process."""
     from .flight.files import write_flight
@@ -31,6 +31,10 @@ def write_run(res: RunResult, out: Path, rate: float = 100.0, video: bool = Fals
             files += write_flight(res.flight, tmp)
         (tmp / "run.json").write_text(json.dumps(res.summary(), indent=2, default=float) + "\n")
         files.append(tmp / "run.json")
+        if html:  # interactive 3-D, one self-contained file (the [viz] extra: plotly)
+            from .viz.interactive import run_figure, save_html
+
+            files.append(save_html(run_figure(res), tmp / "run.html"))
         files += drawing.result()
         if video and res.flight is not None:
             from .viz import animate_flight

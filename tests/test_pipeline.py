@@ -144,3 +144,37 @@ def test_animation_frames_show_the_body_turning(tmp_path):
     assert (ys.max() - ys.min()) < 0.8 * diff.shape[0] and (xs.max() - xs.min()) < 0.8 * diff.shape[1]
     seg = quad_segments(np.zeros(3), (1.0, 0.0, 0.0, 0.0), arm=0.1)
     assert np.isclose(np.abs(seg[:2, :, :2]).max(), 0.1 / np.sqrt(2))  # rotor tips at the real arm length
+
+
+def _html_parts(path):
+    import base64
+    import gzip
+    import re
+
+    text = path.read_text()
+    packed = re.search(r'const packed = "([^"]+)"', text).group(1)
+    js = gzip.decompress(base64.b64decode(packed)).decode()
+    fig = json.loads(re.search(r"const fig = (\{.*\});\n", text, re.S).group(1))
+    return js, fig
+
+
+def test_run_html_is_one_self_contained_interactive_file(tmp_path):
+    import subprocess
+    import sys
+
+    city = tmp_path / "city.toml"
+    city.write_text(f'world = "{MAPS / "city.json"}"\nstages = ["plan"]\n[planning]\nplanner = "boxes"\n')
+    p = subprocess.run([sys.executable, "-m", "quadplan.cli", "run", str(city), "--html", "--out", tmp_path / "c"],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    html = tmp_path / "c" / "run.html"
+    assert html.stat().st_size < 5e6  # the 1,156-building city, plotly.js inside
+    js, fig = _html_parts(html)
+    assert js.startswith("/**") and "plotly.js" in js[:200]  # the whole library, offline
+    mesh = [t for t in fig["data"] if t["type"] == "mesh3d"]
+    assert len(mesh) == 1  # one mesh for all boxes, not a trace per box
+    p = subprocess.run([sys.executable, "-m", "quadplan.cli", "run", str(MAPS / "map4.txt"), "--time", "0.3",
+                        "--html", "--out", tmp_path / "m"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    names = [t["name"] for t in _html_parts(tmp_path / "m" / "run.html")[1]["data"]]
+    assert any(n.startswith("trajectory") for n in names) and "flown" in names and any("path" in n for n in names)
