@@ -10,13 +10,12 @@ from __future__ import annotations
 import base64
 import html
 import io
-import sqlite3
 from pathlib import Path
 
 import numpy as np
 from scipy import stats
 
-from ..errors import QuadplanError
+from ..results import load as load_results
 
 
 def clopper_pearson(k: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
@@ -56,30 +55,6 @@ def _png(fig) -> str:
     return base64.b64encode(buf.getvalue()).decode()
 
 
-def _load(db: Path):
-    import pandas as pd
-
-    if not Path(db).exists():
-        raise QuadplanError(f"{db}: no such database")
-    conn = sqlite3.connect(str(db))
-    try:
-        runs = pd.read_sql("SELECT runs.*, plannerConfigs.name AS planner, experiments.name AS experiment, "
-                           "quadplan_runs.outcome AS outcome FROM runs JOIN plannerConfigs ON runs.plannerid = "
-                           "plannerConfigs.id JOIN experiments ON runs.experimentid = experiments.id LEFT JOIN "
-                           "quadplan_runs ON quadplan_runs.runid = runs.id", conn)
-        progress = pd.read_sql("SELECT * FROM progress", conn)
-        traj = pd.read_sql("SELECT trajectories.*, runs.experimentid FROM trajectories JOIN runs ON runs.id = "
-                           "trajectories.runid", conn)
-        flights = pd.read_sql("SELECT flights.*, runs.experimentid FROM flights JOIN runs ON runs.id = "
-                              "flights.runid", conn)
-    except (sqlite3.DatabaseError, pd.errors.DatabaseError) as e:
-        raise QuadplanError(f"{db}: not a quadplan benchmark database ({e})") from None
-    finally:
-        conn.close()
-    runs["planner"] = runs["planner"].str.replace("geometric_", "", regex=False)
-    return runs, progress, traj, flights
-
-
 def _table(headers, rows) -> tuple[str, str]:
     h = "<table><tr>" + "".join(f"<th>{html.escape(str(c))}</th>" for c in headers) + "</tr>" + "".join(
         "<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r) + "</tr>" for r in rows) + "</table>"
@@ -104,7 +79,8 @@ def write_report(db: str | Path, out: str | Path, baseline: str = "report-rrtsta
 def _write_report(db: str | Path, out: Path, baseline: str) -> list[Path]:
     import matplotlib.pyplot as plt  # no matplotlib.use(): a caller's backend (a notebook's) stays as it is
 
-    runs, progress, traj, flights = _load(Path(db))
+    res = load_results(db)
+    runs, progress, traj, flights = res.runs, res.progress, res.trajectories, res.flights
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     H = ["<html><head><meta charset='utf-8'><title>quadplan benchmark report</title><style>body{font-family:"
@@ -126,8 +102,8 @@ def _write_report(db: str | Path, out: Path, baseline: str) -> list[Path]:
                  "</figcaption></figure>")
         M.append(f"![{caption}]({name})\n")
 
-    for exp_id, er in runs.groupby("experimentid", sort=True):
-        name = er["experiment"].iloc[0]
+    for exp_id, er in runs.groupby("experiment", sort=True):
+        name = exp_id
         H.append(f"<h2>{html.escape(name)}</h2>")
         M.append(f"\n## {name}\n")
         planners = sorted(er["planner"].unique())
@@ -136,7 +112,7 @@ def _write_report(db: str | Path, out: Path, baseline: str) -> list[Path]:
             r = er[er["planner"] == p]
             n, k = len(r), int(r["solved"].fillna(0).sum())
             lo, hi = clopper_pearson(k, n)
-            t = r["time"].to_numpy(float)
+            t = r["time_s"].to_numpy(float)
             c = r.loc[r["solved"] == 1, "best_cost"].to_numpy(float)
             crashed = int((r["outcome"] == "crash").sum())
             hung = int((r["outcome"] == "timeout").sum())
@@ -149,8 +125,8 @@ def _write_report(db: str | Path, out: Path, baseline: str) -> list[Path]:
         H.append("<h3>Planning</h3>" + h)
         M.append("### Planning\n\n" + m)
         fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
-        for ax, col, label in ((axes[0], "time", "time (s)"), (axes[1], "best_cost", "best cost (m)")):
-            data = [er.loc[(er["planner"] == p) & ((er["solved"] == 1) | (col == "time")), col].dropna()
+        for ax, col, label in ((axes[0], "time_s", "time (s)"), (axes[1], "best_cost", "best cost (m)")):
+            data = [er.loc[(er["planner"] == p) & ((er["solved"] == 1) | (col == "time_s")), col].dropna()
                     .to_numpy(float) for p in planners]
             ax.boxplot([d if len(d) else [np.nan] for d in data],
                        tick_labels=[f"{p} ({len(d)})" for p, d in zip(planners, data, strict=True)])
@@ -161,21 +137,21 @@ def _write_report(db: str | Path, out: Path, baseline: str) -> list[Path]:
             ax.grid(alpha=0.3, axis="y")
         fig.tight_layout()
         figure(fig, f"{name}: time and best-cost distributions (box plots; in brackets: runs with a value)")
-        pr = progress[progress["runid"].isin(er["id"])]
+        pr = progress[progress["run_id"].isin(er["run_id"])]
         if len(pr):
             fig, ax = plt.subplots(figsize=(8, 4))
-            tmax = float(er["time"].max())
+            tmax = float(er["time_s"].max())
             grid = np.linspace(0, tmax, 100)
             colors = plt.get_cmap("tab20")(np.linspace(0, 1, max(len(planners), 2)))[: len(planners)]
             for p, color in zip(planners, colors, strict=True):
-                ids = er.loc[er["planner"] == p, "id"]
+                ids = er.loc[er["planner"] == p, "run_id"]
                 curves = []
                 for rid in ids:
-                    g = pr[pr["runid"] == rid].sort_values("time")
+                    g = pr[pr["run_id"] == rid].sort_values("time_s")
                     if len(g) == 0:
                         curves.append(np.full(len(grid), np.nan))
                         continue
-                    idx = np.searchsorted(g["time"].to_numpy(), grid, side="right") - 1
+                    idx = np.searchsorted(g["time_s"].to_numpy(), grid, side="right") - 1
                     vals = np.where(idx >= 0, g["best_cost"].to_numpy()[np.maximum(idx, 0)], np.nan)
                     curves.append(vals)
                 C = np.array(curves)
@@ -198,7 +174,7 @@ def _write_report(db: str | Path, out: Path, baseline: str) -> list[Path]:
                 if p == baseline:
                     continue
                 other = er[er["planner"] == p]
-                for col in ("time", "best_cost"):
+                for col in ("time_s", "best_cost"):
                     a = other.loc[other["solved"] == 1, col].dropna().to_numpy(float)
                     b = base.loc[base["solved"] == 1, col].dropna().to_numpy(float)
                     if len(a) and len(b):
@@ -218,28 +194,28 @@ def _write_report(db: str | Path, out: Path, baseline: str) -> list[Path]:
                            "rank-biserial r (negative: lower than baseline)", "p", "p (Holm)"], table)
             H.append(f"<h3>Compared with {html.escape(baseline)}</h3>" + h)
             M.append(f"### Compared with {baseline}\n\n" + m)
-        t = traj[traj["experimentid"] == exp_id]
+        t = traj[traj["experiment"] == exp_id]
         if len(t):
             rows = []
             t = t.assign(time_allocation=t["time_allocation"].fillna("scaled (v1 row)"))
             for key, g in t.groupby(["degree", "minimize", "solver", "corridor", "time_allocation", "time_weight"],
                                     dropna=False):
                 ok = g["status"].astype(str).str.startswith("optimal")
-                rows.append([*key[:5], _fmt(key[5]), len(g), int(ok.sum()), _fmt(g["duration"].median()),
-                             _fmt(g["resolves"].median()), _fmt(1e3 * g["solve_time"].median()),
-                             _fmt(1e3 * g["model_time"].median()), _fmt(g["cost"].median()),
+                rows.append([*key[:5], _fmt(key[5]), len(g), int(ok.sum()), _fmt(g["duration_s"].median()),
+                             _fmt(g["resolves"].median()), _fmt(1e3 * g["solve_time_s"].median()),
+                             _fmt(1e3 * g["model_time_s"].median()), _fmt(g["cost"].median()),
                              _fmt(g["max_violation_mm"].max()), int(g["collides"].fillna(0).sum())])
             h, m = _table(["degree", "minimise", "solver", "corridor", "time allocation", "time weight", "runs",
                            "solved", "median duration (s)", "median QP solves", "median solver (ms)",
                            "median modelling (ms)", "median cost", "max violation (mm)", "collisions"], rows)
             H.append("<h3>Trajectories</h3>" + h)
             M.append("### Trajectories\n\n" + m)
-        f = flights[flights["experimentid"] == exp_id]
+        f = flights[flights["experiment"] == exp_id]
         if len(f):
             rows = []
             for key, g in f.groupby(["vehicle", "controller"]):
-                rows.append([*key, len(g), _fmt(100 * g["rmse"].median()), _fmt(100 * g["rmse"].max()),
-                             _fmt(100 * g["max_error"].max()), int(g["collided"].sum()),
+                rows.append([*key, len(g), _fmt(100 * g["rmse_m"].median()), _fmt(100 * g["rmse_m"].max()),
+                             _fmt(100 * g["max_error_m"].max()), int(g["collided"].sum()),
                              int((g["status"] != "goal reached").sum())])
             h, m = _table(["vehicle", "controller", "flights", "median RMSE (cm)", "worst RMSE (cm)",
                            "worst max error (cm)", "collisions", "goal not reached"], rows)
