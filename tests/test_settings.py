@@ -286,8 +286,7 @@ def test_an_approximate_plan_fails_and_ends_where_the_planner_got_to(tmp_path):
     p = cli("plan", MAPS / "window.txt", "--planner", "RRT", "--iterations", "5", "--time", "30", "--seed", "1",
             "--out", tmp_path)
     plan = json.loads((tmp_path / "plan.json").read_text())
-    if plan["status"] != "approximate solution":
-        pytest.skip(f"RRT ended {plan['status']} in 5 iterations")
+    assert plan["status"] == "approximate solution"  # seeded: RRT in 5 iterations never reaches the goal
     assert p.returncode == 1 and "FAILED: approximate solution" in p.stdout
     path = np.loadtxt(tmp_path / "path.csv", delimiter=",", skiprows=1, ndmin=2)
     w = load_world(MAPS / "window.txt")

@@ -230,7 +230,7 @@ def collision_metrics(states: np.ndarray, world: World, robot: Robot) -> dict:
     so far are given to FCL, in increasing L_i, stopping at the first L_i above it (branch and bound: the
     minimum is FCL's own, the work a few dozen queries). Every step with L_i <= 0 is checked for collision."""
     from ..world.fcl_scene import FclScene
-    from ..world.geometry import box_distances, box_distances_capped
+    from ..world.geometry import box_distances_capped
 
     finite = np.all(np.isfinite(states[:, :10]), axis=1)
     if not np.all(finite):  # a diverged flight: the metrics of its finite part (the status says it diverged)
@@ -259,7 +259,7 @@ def collision_metrics(states: np.ndarray, world: World, robot: Robot) -> dict:
         order = np.argsort(world.lo[:, 0], kind="stable")
         LO, HI = np.ascontiguousarray(world.lo[order]), np.ascontiguousarray(world.hi[order])
         sub = np.arange(0, len(P), max(1, len(P) // 2000))
-        upper = box_distances(P[sub], np.zeros((len(sub), 3)), LO, HI) - h.min()
+        upper = box_distances_capped(P[sub], np.zeros((len(sub), 3)), LO, HI, np.inf) - h.min()
         j = int(sub[int(np.argmin(upper))])
         clear = d(j)  # an attained distance, <= the cap below
         cap = max(float(upper.min()), clear, 0.0) + 1e-9
@@ -288,7 +288,7 @@ def collision_metrics(states: np.ndarray, world: World, robot: Robot) -> dict:
 def warm_kernels() -> None:
     """Load (or compile, once per machine) every flight kernel for the types a flight passes: both controllers,
     the collision metrics' box distances. The warm zygote calls this; a normal fly() needs no warming."""
-    from ..world.geometry import box_distances, box_distances_capped
+    from ..world.geometry import box_distances_capped
 
     veh = load_vehicle("tello")
     P = veh.packed()
@@ -297,5 +297,4 @@ def warm_kernels() -> None:
     for ctl, name in ((0, "px4-pid"), (1, "se3")):
         g = load_gains(DEFAULT_GAINS[(name, veh.name)], name)
         _run(x0, ref, P, g.array, ctl, 1e-3, 1, 1, 1, 2, ref[1, :3], 0.0, 0.0, 0.0, 1e9, 1e9)
-    box_distances(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), np.ones((1, 3)))
     box_distances_capped(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), np.ones((1, 3)), 1.0)

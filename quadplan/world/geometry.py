@@ -327,29 +327,11 @@ def point_clearance(x, y, z, F, I):
 
 
 @numba.njit(cache=True)
-def box_distances(C, H, LO, HI):
-    """Euclidean distance (m) from each box [C_i - H_i, C_i + H_i] (C, H (n, 3)) to the nearest of the boxes
-    [LO_k, HI_k] (m, 3); 0 where they touch or overlap, inf for m = 0. Brute force, O(n m)."""
-    n, m = C.shape[0], LO.shape[0]
-    out = np.full(n, np.inf)
-    for i in range(n):
-        best = np.inf
-        for k in range(m):
-            gx = max(LO[k, 0] - C[i, 0] - H[i, 0], 0.0, C[i, 0] - H[i, 0] - HI[k, 0])
-            gy = max(LO[k, 1] - C[i, 1] - H[i, 1], 0.0, C[i, 1] - H[i, 1] - HI[k, 1])
-            gz = max(LO[k, 2] - C[i, 2] - H[i, 2], 0.0, C[i, 2] - H[i, 2] - HI[k, 2])
-            d = gx * gx + gy * gy + gz * gz
-            if d < best:
-                best = d
-        out[i] = math.sqrt(best)
-    return out
-
-
-@numba.njit(cache=True)
 def box_distances_capped(C, H, LO, HI, cap):
-    """min(distance, cap) from each box [C_i - H_i, C_i + H_i] to the boxes [LO_k, HI_k], which must be sorted
-    by LO[:, 0]: only boxes whose x-extent comes within cap are visited (a sweep over x), so a long flight in a
-    large world costs O(n (log m + boxes near it)) instead of O(n m). Values >= cap mean "at least cap"."""
+    """min(distance, cap) (m) from each box [C_i - H_i, C_i + H_i] (C, H (n, 3)) to the boxes [LO_k, HI_k]
+    (m, 3), which must be sorted by LO[:, 0]; 0 where they touch or overlap. Only boxes whose x-extent comes
+    within cap are visited (a sweep over x), so a long flight in a large world costs O(n (log m + boxes near
+    it)) instead of O(n m); cap = inf visits all. Values >= cap mean "at least cap"."""
     n, m = C.shape[0], LO.shape[0]
     out = np.full(n, cap)
     if m == 0:
