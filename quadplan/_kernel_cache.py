@@ -25,7 +25,7 @@ from functools import lru_cache
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent
-KERNEL_FILES = ("world/geometry.py", "flight/dynamics.py", "flight/controllers.py", "flight/vehicle.py",
+KERNEL_FILES = ("world/geometry.py", "world/obb.py", "flight/dynamics.py", "flight/controllers.py", "flight/vehicle.py",
                 "flight/simulate.py")
 
 

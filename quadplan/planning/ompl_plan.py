@@ -16,8 +16,8 @@ import time
 import numpy as np
 
 from ..errors import PlanningError
-from ..world.fcl_scene import FclScene
 from ..world.geometry import ExactChecker, point_clearance, point_free, segment_free
+from ..world.obb import ObbChecker
 from .registry import PlannerSpec, planner_params
 from .settings import OBJECTIVES, SPACES
 
@@ -67,7 +67,7 @@ def _se3_pose(s):
     return (s.getX(), s.getY(), s.getZ()), (r.w, r.x, r.y, r.z)
 
 
-def _se3_state_checker(scene: FclScene, counters: _Counters):
+def _se3_state_checker(scene: ObbChecker, counters: _Counters):
     def valid(s) -> bool:
         counters.states += 1
         try:
@@ -80,9 +80,10 @@ def _se3_state_checker(scene: FclScene, counters: _Counters):
     return valid
 
 
-def _make_se3_motion_validator(ob, si, scene: FclScene, counters: _Counters):
+def _make_se3_motion_validator(ob, si, scene: ObbChecker, counters: _Counters):
     class SweptMotionValidator(ob.MotionValidator):
-        """Conservative swept check of a translating and rotating box (FclScene.motion_valid)."""
+        """Conservative swept check of a translating and rotating box (world.obb.motion_free, compiled; the
+        same answers as FclScene.motion_valid)."""
 
         def checkMotion(self, a, b):  # noqa: N802
             counters.edges += 1
@@ -183,7 +184,9 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
         si.setStateValidityChecker(_r3_state_checker(F, I, counters))
         mv = _make_r3_motion_validator(ob, si, F, I, counters)
     else:
-        scene = FclScene(world, checker.robot)
+        scene = ObbChecker(world, checker.robot)  # compiled separating axes; python-fcl is the tests' reference
+        scene.pose_valid(start, (1.0, 0.0, 0.0, 0.0))  # load the kernels before the clock matters
+        scene.motion_valid(start, (1.0, 0.0, 0.0, 0.0), start, (1.0, 0.0, 0.0, 0.0))
         si.setStateValidityChecker(_se3_state_checker(scene, counters))
         mv = _make_se3_motion_validator(ob, si, scene, counters)
     si.setMotionValidator(mv)
