@@ -48,6 +48,40 @@ def one_run(map_name: str, planner: str, seed: int, time_limit: float, always_va
             "always_valid": always_valid, "seeded": r.seeded, "verified": verified}
 
 
+def se3_run(map_file: str, space: str, checker: str, time_limit: float) -> dict:
+    """RRTstar iterations per second over r3 or se3 in this (fresh) process; checker 'compiled' (world/obb.py)
+    or 'python-fcl' (the FclScene reference through Python, the first build's SE3 checker)."""
+    from quadplan.planning import ompl_plan, plan
+    from quadplan.world import Robot, load_world
+
+    if checker == "python-fcl":
+        from quadplan.world.fcl_scene import FclScene
+
+        ompl_plan.ObbChecker = FclScene  # the same pose_valid / motion_valid interface
+    w = load_world(ROOT / "maps" / map_file)
+    plan(w, Robot(), planner="RRTConnect", space=space, time_limit=0.2, tree=False)  # kernels loaded
+    r = plan(w, Robot(), planner="RRTstar", space=space, time_limit=time_limit, tree=False)
+    return {"map": map_file, "space": space, "checker": checker, "solved": r.solved,
+            "iters_per_s": r.iterations / max(r.time, 1e-9), "edges_per_s": r.edge_checks / max(r.time, 1e-9)}
+
+
+def se3_table(time_limit: float = 1.0) -> None:
+    """SE3 beside R3: RRTstar iterations per second, the compiled oriented-box checker against python-fcl."""
+    cases = [(m, sp, ck) for m in ("map1.txt", "city.json") for sp, ck in
+             (("r3", "compiled"), ("se3", "compiled"), ("se3", "python-fcl"))]
+    with ProcessPoolExecutor(1, max_tasks_per_child=1) as ex:
+        rows = [ex.submit(se3_run, m, sp, ck, time_limit).result() for m, sp, ck in cases]
+    print(f"\nRRTstar, {time_limit:g} s, one fresh process each\n")
+    print("| map | space | checker | solved | iterations/s | edge checks/s | SE3 compiled vs python-fcl |")
+    print("|---|---|---|---|---:|---:|---:|")
+    for r in rows:
+        ref = [x for x in rows if x["map"] == r["map"] and x["space"] == "se3" and x["checker"] == "python-fcl"]
+        ratio = r["iters_per_s"] / ref[0]["iters_per_s"] if r["space"] == "se3" and r["checker"] == "compiled" \
+            else float("nan")
+        print(f"| {r['map']} | {r['space']} | {r['checker']} | {r['solved']} | {r['iters_per_s']:,.0f} | "
+              f"{r['edges_per_s']:,.0f} | {'-' if ratio != ratio else f'{ratio:.0f} x'} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=20)
@@ -55,7 +89,11 @@ def main() -> None:
     ap.add_argument("--planners", default="RRTstar,InformedRRTstar,BITstar,AORRTC,RRTConnect,report-rrtstar")
     ap.add_argument("--maps", default="map1,map2,map3,map4")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--se3-only", action="store_true", help="only the SE3-beside-R3 table")
     args = ap.parse_args()
+    if args.se3_only:
+        se3_table(args.time)
+        return
     maps = args.maps.split(",")
     planners = args.planners.split(",")
     jobs = [(m, p, s, args.time, False) for m in maps for p in planners for s in range(1, args.seeds + 1)]
@@ -88,6 +126,7 @@ def main() -> None:
             ver = sum(1 for r in ok if r.get("verified"))
             print(f"| {m} | {p} | {len(ok)}/{len(rs)} | {ver}/{len(ok)} | {first:.3f} | {cost:.3f} | {ips:,.0f} | "
                   f"{ips_av:,.0f} | {ips / ips_av if ips_av == ips_av else math.nan:.2f} |")
+    se3_table(args.time)
 
 
 if __name__ == "__main__":
