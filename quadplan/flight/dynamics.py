@@ -15,6 +15,7 @@ import numba
 import numpy as np
 
 from .._kernel_cache import register as _register_kernel_cache
+from ..world.obb import quat_to_rot  # one kernel for body -> world rotations
 from .vehicle import P_A, P_DRAG, P_FMAX, P_G, P_J, P_JR, P_K, P_KM, P_MASS, P_QUAD, P_TAU, P_WMAX
 
 _register_kernel_cache()  # compiled kernels go to the user cache, keyed by content (see _kernel_cache)
@@ -24,20 +25,6 @@ RY = np.array([-1.0, 1.0, 1.0, -1.0])
 SPIN = np.array([1.0, 1.0, -1.0, -1.0])
 MIX = np.array([[1.0, -1.0, 1.0, 1.0], [1.0, 1.0, -1.0, 1.0], [1.0, 1.0, 1.0, -1.0], [1.0, -1.0, -1.0, -1.0]])
 NX = 17
-
-
-@numba.njit(cache=True)
-def quat_to_rot(q0, q1, q2, q3, R):
-    """Rotation matrix (body -> world) of a unit quaternion into R (3, 3)."""
-    R[0, 0] = 1 - 2 * (q2 * q2 + q3 * q3)
-    R[0, 1] = 2 * (q1 * q2 - q0 * q3)
-    R[0, 2] = 2 * (q1 * q3 + q0 * q2)
-    R[1, 0] = 2 * (q1 * q2 + q0 * q3)
-    R[1, 1] = 1 - 2 * (q1 * q1 + q3 * q3)
-    R[1, 2] = 2 * (q2 * q3 - q0 * q1)
-    R[2, 0] = 2 * (q1 * q3 - q0 * q2)
-    R[2, 1] = 2 * (q2 * q3 + q0 * q1)
-    R[2, 2] = 1 - 2 * (q1 * q1 + q2 * q2)
 
 
 @numba.njit(cache=True)

@@ -9,21 +9,15 @@ from pathlib import Path
 
 import numpy as np
 
+from ..world.fcl_scene import quat_to_matrix
 from .figures import STYLE, draw_world
-
-
-def _rotation(q) -> np.ndarray:
-    w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def quad_segments(p, q, arm: float, scale: float = 1.0, rotor_points: int = 16) -> np.ndarray:
     """Line segments (k, 2, 3) m of a quadrotor at position p with attitude q (w, x, y, z): two arms of length
     `arm` from the centre to each rotor (X configuration), a rotor disc of radius 0.45 arm at each tip, and a
     short nose along body x; all `scale` times the real size."""
-    R = _rotation(q)
+    R = quat_to_matrix(q)
     a = arm * scale
     tips = np.array([[1, 1, 0], [-1, -1, 0], [1, -1, 0], [-1, 1, 0]]) * (a / np.sqrt(2))
     segs = [[tips[0], tips[1]], [tips[2], tips[3]], [[0, 0, 0], [0.6 * a, 0, 0]]]

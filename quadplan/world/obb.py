@@ -25,7 +25,9 @@ _EPS = 1e-12
 
 
 @numba.njit(cache=True)
-def _rot(qw, qx, qy, qz, R):
+def quat_to_rot(qw, qx, qy, qz, R):
+    """Rotation matrix (body -> world) of a unit quaternion (w, x, y, z) into R (3, 3); the flight dynamics
+    and controllers use this kernel too."""
     R[0, 0] = 1 - 2 * (qy * qy + qz * qz)
     R[0, 1] = 2 * (qx * qy - qw * qz)
     R[0, 2] = 2 * (qx * qz + qw * qy)
@@ -83,7 +85,7 @@ def pose_free(p, q, h, LO, HI, widest, blo, bhi):
 @numba.njit(cache=True)
 def _pose_free(p, q, h, LO, HI, widest, blo, bhi, R, A, reach, e):
     """pose_free with its scratch arrays given (a motion check reuses them for every piece)."""
-    _rot(q[0], q[1], q[2], q[3], R)
+    quat_to_rot(q[0], q[1], q[2], q[3], R)
     for i in range(3):
         for j in range(3):
             A[i, j] = abs(R[i, j]) + _EPS
@@ -176,7 +178,7 @@ def motion_free(p0, q0, p1, q1, h, LO, HI, widest, blo, bhi, tolerance):
             p[k] = p0[k] + s * (p1[k] - p0[k])
         if s >= 1.0 or move == 0.0:
             return _pose_free(p, q, h, LO, HI, widest, blo, bhi, R, A, reach, e)
-        _rot(q[0], q[1], q[2], q[3], R)
+        quat_to_rot(q[0], q[1], q[2], q[3], R)
         for i in range(3):
             reach[i] = abs(R[i, 0]) * h[0] + abs(R[i, 1]) * h[1] + abs(R[i, 2]) * h[2]
         left = (1.0 - s) * move
