@@ -111,3 +111,66 @@ def test_ctrl_c_stops_within_2_s_keeps_what_finished_and_says_how_to_resume(tmp_
     assert 2 <= stored < 40
     outcomes = {r[0] for r in sqlite3.connect(db).execute("SELECT outcome FROM quadplan_runs")}
     assert outcomes == {"ok"}  # the runs cut short are not stored as crashes
+
+
+def _open_and_close(path, out):
+    from quadplan.bench.store import connect
+
+    try:
+        connect(path).close()
+        out.put("ok")
+    except Exception as e:  # noqa: BLE001 - the message is the result
+        out.put(str(e))
+
+
+def test_sweeps_opening_a_new_database_at_once_all_get_it(tmp_path):
+    # CI failure of stop 18: two sweeps starting together on a new database, one refused with "database is
+    # locked" (SQLite answers a lock upgrade that would deadlock at once, without the busy handler; here
+    # 1 connect in 600 failed). Four processes open each of 40 new databases together.
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    failures = []
+    for i in range(40):
+        out = ctx.Queue()
+        procs = [ctx.Process(target=_open_and_close, args=(tmp_path / f"{i}.db", out)) for _ in range(4)]
+        for p in procs:
+            p.start()
+        for p in procs:
+            p.join(60)
+        failures += [r for r in (out.get(timeout=10) for _ in procs) if r != "ok"]
+    assert failures == []
+
+
+def test_connect_retries_a_locked_database_and_names_it_when_it_gives_up(tmp_path, monkeypatch):
+    from quadplan.bench import store
+    from quadplan.errors import QuadplanError
+
+    real, calls = store._open, []
+
+    def flaky(path, any_thread):
+        calls.append(path)
+        if len(calls) < 3:
+            raise sqlite3.OperationalError("database is locked")
+        return real(path, any_thread)
+
+    monkeypatch.setattr(store, "_open", flaky)
+    store.connect(tmp_path / "a.db").close()
+    assert len(calls) == 3
+    monkeypatch.setattr(store, "_open", lambda p, a: (_ for _ in ()).throw(sqlite3.OperationalError("disk I/O error")))
+    with pytest.raises(QuadplanError, match="a.db: cannot open the database"):
+        store.connect(tmp_path / "a.db")
+
+
+def test_a_read_only_database_is_called_read_only(tmp_path, monkeypatch):
+    # as root a chmod does not make a file read-only, so the connection is opened read-only (mode=ro)
+    from quadplan.bench import store
+    from quadplan.errors import QuadplanError
+
+    db = tmp_path / "ro.db"
+    store.connect(db).close()
+    sqlite3.connect(db).execute("PRAGMA journal_mode=DELETE").close()
+    real = sqlite3.connect
+    monkeypatch.setattr(store.sqlite3, "connect", lambda p, **kw: real(f"file:{p}?mode=ro", uri=True, **kw))
+    with pytest.raises(QuadplanError, match=r"ro.db: the database is read-only .*make it writable"):
+        store.connect(db)

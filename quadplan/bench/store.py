@@ -71,19 +71,51 @@ CREATE VIEW IF NOT EXISTS bestPlannerConfigs AS SELECT plannerid, MIN(avg_solved
 
 def connect(path: str | Path, any_thread: bool = False) -> sqlite3.Connection:
     """Open (creating it and its folder if needed) a benchmark database in WAL mode; any_thread: the connection
-    may be used from other threads (the caller serialises its use)."""
+    may be used from other threads (the caller serialises its use).
+
+    Several sweeps may open one database at once: switching it to WAL and creating the schema are retried for
+    up to 60 s while another process holds the lock (SQLite returns "database is locked" at once, without its
+    busy handler, when two connections would otherwise deadlock on a lock upgrade)."""
     from ..errors import QuadplanError
 
     path = Path(path)
+    deadline, pause = time.monotonic() + 60.0, 0.005
+    while True:
+        try:
+            return _open(path, any_thread)
+        except sqlite3.OperationalError as e:
+            text = str(e)
+            if "readonly" in text or "read-only" in text:
+                raise QuadplanError(f"{path}: the database is read-only ({text}); make it writable or give "
+                                    "another --db") from None
+            if ("locked" not in text and "busy" not in text) or time.monotonic() > deadline:
+                raise QuadplanError(f"{path}: cannot open the database ({text}); give another --db") from None
+        time.sleep(pause)
+        pause = min(2 * pause, 0.25)
+
+
+def _open(path: Path, any_thread: bool) -> sqlite3.Connection:
+    """One attempt of connect: sqlite3.OperationalError "database is locked" means try again."""
+    from ..errors import QuadplanError
+
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         conn = sqlite3.connect(str(path), timeout=60, isolation_level=None, check_same_thread=not any_thread)
-        conn.execute("PRAGMA journal_mode=WAL")
     except (OSError, sqlite3.DatabaseError) as e:
         raise QuadplanError(f"{path}: cannot open the database ({e}); give another --db") from None
-    conn.execute("PRAGMA foreign_keys=ON")
     try:
-        conn.executescript(_SCHEMA)
+        conn.execute("PRAGMA journal_mode=WAL")
+        conn.execute("PRAGMA foreign_keys=ON")
+    except sqlite3.OperationalError:
+        conn.close()
+        raise
+    except sqlite3.DatabaseError as e:
+        conn.close()
+        raise QuadplanError(f"{path}: cannot open the database ({e}); give another --db") from None
+    try:
+        # one write transaction for the whole set-up (executescript commits what is pending first, so the
+        # BEGIN is part of the script)
+        conn.executescript("BEGIN IMMEDIATE;\n" + _SCHEMA)
         # an older database gains the new columns (NULL for its old rows)
         for table, cols in {"trajectories": TRAJ_COLUMNS, **ADDED_COLUMNS}.items():
             have = {r[1] for r in conn.execute(f"PRAGMA table_info({table})")}
@@ -91,12 +123,21 @@ def connect(path: str | Path, any_thread: bool = False) -> sqlite3.Connection:
                 if name not in have:
                     conn.execute(f"ALTER TABLE {table} ADD COLUMN {name} {kind}")
         conn.execute("INSERT OR REPLACE INTO quadplan_meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
+        conn.executemany("INSERT OR IGNORE INTO enums VALUES ('status', ?, ?)",
+                         [(v, k[0].upper() + k[1:]) for k, v in STATUS_CODES.items()])
+        conn.execute("COMMIT")
+    except sqlite3.OperationalError as e:
+        if conn.in_transaction:
+            conn.execute("ROLLBACK")
+        conn.close()
+        if any(word in str(e) for word in ("locked", "busy", "readonly", "read-only")):
+            raise
+        raise QuadplanError(f"{path}: not a quadplan benchmark database ({e}); give another --db") from None
     except sqlite3.DatabaseError as e:
+        if conn.in_transaction:
+            conn.execute("ROLLBACK")
         conn.close()
         raise QuadplanError(f"{path}: not a quadplan benchmark database ({e}); give another --db") from None
-    conn.execute("INSERT OR IGNORE INTO quadplan_meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
-    conn.executemany("INSERT OR IGNORE INTO enums VALUES ('status', ?, ?)",
-                     [(v, k[0].upper() + k[1:]) for k, v in STATUS_CODES.items()])
     return conn
 
 
