@@ -6,7 +6,11 @@ Per world: decomposition time and box count; `boxes` success, wall time per run 
 path length; RRT* and RRTConnect success over seeds at 1 s, each run in its own process (OMPL seeds once per
 process), and their best length; the time `maps check` / `plan` take to say infeasible. On the city, the
 boxes path against the best RRT* path of --city-time seconds (default 10) over 3 seeds.
-Run: .venv/bin/python benchmarks/boxes.py [--seeds 10] [--city-time 10]
+
+Then `sampler=boxes` (samples drawn from the decomposition, planning/samplers.py) against each planner's own
+uniform sampling, for the planners that can take it (PRM, PRM*, the report's RRT*; OMPL 2.0.1's Python
+bindings offer no hook for the others): success over seeds at 1 s and the median length, two runs at a time.
+Run: .venv/bin/python benchmarks/boxes.py [--seeds 10] [--city-time 10] [--sampler-only]
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import json
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -38,11 +43,36 @@ def ompl_run(world: Path, planner: str, time_limit: float, margin: float, seed: 
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+SAMPLER_PLANNERS = ("PRMstar", "PRM", "report-rrtstar")
+
+
+def sampler_table(seeds: int) -> None:
+    """sampler=boxes beside uniform sampling on the narrow-passage maps, every run its own process."""
+    cases = [(name, f"{p}:sampler={smp}", seed) for name in ("window.txt", "two-windows.txt")
+             for p in SAMPLER_PLANNERS for smp in ("uniform", "boxes") for seed in range(1, seeds + 1)]
+    with ThreadPoolExecutor(2) as ex:  # two child processes at a time (the machine has 2 cores)
+        res = list(ex.map(lambda c: ompl_run(MAPS / c[0], c[1], 1.0, 0.25, c[2]), cases))
+    print(f"\nsampler=boxes against uniform sampling, 1 s, {seeds} seeds, margin 0.25 m\n")
+    print("| world | planner | sampler | solved | median length (m) |")
+    print("|---|---|---|---:|---:|")
+    for name in ("window.txt", "two-windows.txt"):
+        for p in SAMPLER_PLANNERS:
+            for smp in ("uniform", "boxes"):
+                rs = [r for c, r in zip(cases, res, strict=True) if c[0] == name and c[1] == f"{p}:sampler={smp}"]
+                ok = [r["length"] for r in rs if r["status"] == "exact solution"]
+                print(f"| {name} | {p} | {smp} | {len(ok)}/{len(rs)} | "
+                      f"{np.median(ok) if ok else float('nan'):.3f} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--city-time", type=float, default=10.0)
+    ap.add_argument("--sampler-only", action="store_true", help="only the sampler=boxes table")
     args = ap.parse_args()
+    if args.sampler_only:
+        sampler_table(args.seeds)
+        return
     from quadplan import Robot, load_world, plan
     from quadplan.world.freespace import _cached, free_space
 
@@ -93,6 +123,7 @@ def main() -> None:
           f" best RRTstar {args.city_time:g} s of 3 seeds (m) | boxes / RRTstar |")
     print("|---|---:|---:|---:|---:|---:|---:|")
     print(f"| city.json | {fs.n_boxes} | {dec:.3f} | {tb:.3f} | {p.length:.2f} | {best:.2f} | {p.length / best:.4f} |")
+    sampler_table(args.seeds)
 
 
 if __name__ == "__main__":

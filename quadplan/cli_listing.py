@@ -10,6 +10,11 @@ def _cmd_planners(args) -> int:
         print(name)
         for key, typ, default in params:
             print(f"    {key:38s} {typ:6s} default {default}")
+    from .planning.registry import BOX_SAMPLING
+
+    print(f"\nsampler=boxes (draw from the exact free-space boxes) works with {', '.join(BOX_SAMPLING)}; the\n"
+          "other OMPL planners draw from the state space's sampler, which OMPL 2.0.1's Python bindings cannot "
+          "replace.")
     return 0
 
 

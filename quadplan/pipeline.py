@@ -80,7 +80,7 @@ def check_scenario(s: Scenario) -> None:
     from .planning.plan import check_capabilities
 
     p = s.planning
-    check_capabilities(p.planner.name, iterations=p.iterations, space=p.space, objective=p.objective,
+    check_capabilities(p.planner, iterations=p.iterations, space=p.space, objective=p.objective,
                        goal_tolerance=s.query.goal_tolerance)
     if "trajectory" in s.stages:
         check_settings(s.trajectory)

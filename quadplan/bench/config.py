@@ -203,7 +203,7 @@ def load_sweep(path: str | Path) -> SweepConfig:
 
     for label in planners:  # what a planner cannot honour is refused here, not in a run
         try:
-            check_capabilities(parse_planner(label).name, iterations=iterations, space="r3", objective="length",
+            check_capabilities(parse_planner(label), iterations=iterations, space="r3", objective="length",
                                goal_tolerance=0.0)
         except ConfigError as e:
             raise ConfigError(f"{source}: planner {label}: {e}") from None

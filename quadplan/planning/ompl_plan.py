@@ -19,6 +19,7 @@ from ..errors import PlanningError
 from ..world.geometry import ExactChecker, point_clearance, point_free, segment_free
 from ..world.obb import ObbChecker
 from .registry import PlannerSpec, planner_params
+from .samplers import BoxSampling, ompl_box_sampler_allocator
 from .settings import OBJECTIVES, SPACES
 
 THREADED = ("PRM", "PRMstar")
@@ -27,11 +28,12 @@ NO_TREE = ("BITstar",)
 
 
 class _Counters:
-    __slots__ = ("states", "edges", "error")
+    __slots__ = ("states", "edges", "samples", "error")
 
     def __init__(self):
         self.states = 0
         self.edges = 0
+        self.samples = 0
         self.error: str | None = None
 
 
@@ -146,10 +148,12 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
                time_limit: float | None, iterations: int | None, seed: int | None, space: str = "r3",
                objective: str = "length", clearance_weight: float = 0.5, goal_tolerance: float = 0.0,
                want_tree: bool = False, simplify: bool = True, log_level: str = "warn",
-               validity: ExactChecker | None = None, deadline: float | None = None) -> dict:
+               validity: ExactChecker | None = None, deadline: float | None = None,
+               box_draws: BoxSampling | None = None) -> dict:
     """The OMPL run itself (see solve_ompl). validity: the checker whose compiled kernels decide state and
     motion validity (default: `checker`, which also gives the state space's bounds); a benchmark passes an
-    empty world's to time the planner alone with the same call overhead.
+    empty world's to time the planner alone with the same call overhead. box_draws: the free-space
+    decomposition's draw tables when spec says sampler=boxes (r3, PRM and PRM* only: samplers.py).
 
     deadline (time.perf_counter() s): when the time limit ends, counted from the caller's start (plan() starts
     it before checking the query and building the checker), default now + time_limit. The solve stops
@@ -190,6 +194,11 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
         si.setStateValidityChecker(_se3_state_checker(scene, counters))
         mv = _make_se3_motion_validator(ob, si, scene, counters)
     si.setMotionValidator(mv)
+    if spec.params.get("sampler", "uniform") == "boxes":
+        if space != "r3" or box_draws is None:
+            raise PlanningError("sampler=boxes needs the r3 space and the free-space decomposition's boxes")
+        si.setValidStateSamplerAllocator(
+            ompl_box_sampler_allocator(ob, ou, box_draws, _r3_state_checker(F, I, counters), counters))
     si.setup()
 
     def to_state(p):
@@ -213,7 +222,8 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
     planner = getattr(og, spec.name)(si)
     table = planner_params(spec.name)
     for key, value in spec.params.items():
-        getattr(planner, table[key].setter)(value)
+        if table[key].setter:  # '' = ours (sampler), not an OMPL setter
+            getattr(planner, table[key].setter)(value)
     planner.setProblemDefinition(pdef)
     planner.setup()
     has_best = hasattr(planner, "bestCost")
@@ -293,7 +303,7 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
         "status": status_text, "raw": raw, "simplified": simplified, "orientations": orient,
         "time": elapsed, "iterations": max(state["it"] - 1, 0), "cost": cost,
         "history": np.array(history, dtype=float).reshape(-1, 2), "state_checks": counters.states,
-        "edge_checks": counters.edges, "seeded": seeded, "simplify_time": simplify_time,
+        "edge_checks": counters.edges, "samples": counters.samples, "seeded": seeded, "simplify_time": simplify_time,
         "tree_vertices": tree_v, "tree_edges": tree_e, "notes": notes,
     }
     # drop every OMPL object before returning (no cycles, nothing alive at exit)

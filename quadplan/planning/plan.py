@@ -9,14 +9,21 @@ from ..world.geometry import make_checker
 from ..world.model import Query, Robot, World
 from ..world.query import CheckedQuery, check_query
 from .ompl_plan import OBJECTIVES, SPACES, THREADED, seed_ompl, solve_ompl
-from .registry import BOXES, REPORT_RRTSTAR, PlannerSpec, parse_planner, planner_params
+from .registry import BOXES, REPORT_RRTSTAR, PlannerSpec, parse_planner, planner_params, resolve_planner
 from .report_rrtstar import solve_report_rrtstar
 from .result import PlanResult, path_length
 from .simplify import shortcut
 
 
-def check_capabilities(name: str, *, iterations, space: str, objective: str, goal_tolerance: float) -> None:
-    """Refuse, before any work, a setting the planner cannot honour (instead of ignoring it)."""
+def check_capabilities(planner: str | PlannerSpec, *, iterations, space: str, objective: str,
+                       goal_tolerance: float) -> None:
+    """Refuse, before any work, a setting the planner cannot honour (instead of ignoring it). planner: a name
+    or a parsed PlannerSpec (whose parameters are checked too)."""
+    spec = planner if isinstance(planner, PlannerSpec) else PlannerSpec(resolve_planner(planner))
+    name = spec.name
+    if spec.params.get("sampler") == "boxes" and space != "r3":
+        raise ConfigError(f"{name}: sampler=boxes draws from the free-space boxes of the axis-aligned robot, "
+                          "which are exact over r3 only; drop sampler=boxes or plan over r3")
     if name in THREADED and iterations is not None:
         raise ConfigError(f"{name} grows its roadmap in a second thread and stops on a time limit only; drop "
                           "--iterations (give --time)")
@@ -104,7 +111,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     if iterations is not None and iterations < 1:
         raise ConfigError(f"iterations {iterations}: must be >= 1")
     q = query.query if isinstance(query, CheckedQuery) else query
-    check_capabilities(spec.name, iterations=iterations, space=space, objective=objective,
+    check_capabilities(spec, iterations=iterations, space=space, objective=objective,
                        goal_tolerance=q.goal_tolerance if q is not None else 0.0)
     cq = query if isinstance(query, CheckedQuery) else check_query(world, robot, query)
     checker = make_checker(world, robot)
@@ -127,6 +134,14 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     # the time limit counts from here: the planner's set-up, solve and simplification (not the exact
     # infeasibility check above, reported as its own time, nor loading the compiled kernels once per process)
     t_begin = time.perf_counter()
+    box_draws = None
+    if settings.get("sampler") == "boxes":  # the decomposition was made (and cached) by the check above
+        from ..world.freespace import free_space
+        from .samplers import box_sampling
+
+        box_draws = box_sampling(free_space(world, robot))
+        if box_draws is None:
+            raise ConfigError("sampler=boxes: the free space has no volume to draw from; use sampler=uniform")
     if spec.name == BOXES:
         if space != "r3":
             raise ConfigError("boxes plans over r3 only (the decomposition is for the axis-aligned box)")
@@ -139,14 +154,16 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         if space != "r3":
             raise ConfigError("report-rrtstar plans over r3 only")
         out = solve_report_rrtstar(checker, start, goal, settings, time_limit=time_limit,
-                                   iterations=iterations, seed=seed, want_tree=tree)
+                                   iterations=iterations, seed=seed, want_tree=tree, box_draws=box_draws)
     else:
         out = solve_ompl(checker, start, goal, spec, time_limit=time_limit, iterations=iterations, seed=seed,
                          space=space, objective=objective, goal_tolerance=cq.query.goal_tolerance,
-                         want_tree=tree, simplify=simplify,
+                         want_tree=tree, simplify=simplify, box_draws=box_draws,
                          deadline=None if time_limit is None else t_begin + float(time_limit))
     head, tail = cq.start.escape, cq.goal.escape[::-1]
     notes = tuple(e.describe() for e in (cq.start, cq.goal) if e.repaired) + tuple(out.get("notes", ()))
+    if box_draws is not None:
+        notes += (f"sampler=boxes: {out.get('samples', 0)} samples drawn from {len(box_draws.lo)} free boxes",)
     if seed is not None and not out["seeded"]:
         notes += ("OMPL's RNG was already in use in this process, so the seed had no effect; run each "
                   "seeded plan in its own process (the CLI and the benchmark harness do)",)

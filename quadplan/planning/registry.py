@@ -24,6 +24,12 @@ BOXES_DEFAULTS = {"rounds": 3}
 _SKIP = {"ProblemDefinition", "Name", "ProjectionEvaluator", "DefaultConnectionStrategy", "IntermediateStates",
          "DelayRewiringUntilInitialSolution", "StrictQueueOrdering", "PlannerInputStates"}
 REPORT_DEFAULTS = {"step_size": 1.0, "goal_bias": 0.1, "radius": 2.5, "goal_radius": 1.0}
+# where samples come from (planning/samplers.py); 'boxes' only where the planner's samples can be replaced:
+# OMPL 2.0.1's Python bindings let a Python sampler in through SpaceInformation's valid-state sampler, which
+# only PRM and PRM* draw from (every other planner uses the state space's own sampler, whose allocator hook,
+# StateSpace.setStateSamplerAllocator, is not bound), and the report's RRT* is our own code
+SAMPLERS = ("uniform", "boxes")
+BOX_SAMPLING = ("PRM", "PRMstar", REPORT_RRTSTAR)
 
 
 def _snake(name: str) -> str:
@@ -32,12 +38,14 @@ def _snake(name: str) -> str:
 
 @dataclass(frozen=True)
 class Param:
-    """One planner parameter: key (snake_case), OMPL setter name, type and default."""
+    """One planner parameter: key (snake_case), OMPL setter name ('' when it is ours, not OMPL's), type,
+    default and, for a text parameter, its choices."""
 
     key: str
     setter: str
     type: type
     default: object
+    choices: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -61,15 +69,19 @@ def planner_names() -> tuple[str, ...]:
 
 @cache
 def planner_params(name: str) -> dict[str, Param]:
-    """The settable parameters of a planner with their defaults (read from OMPL's setters/getters)."""
-    if name == REPORT_RRTSTAR:
-        return {k: Param(k, k, float, v) for k, v in REPORT_DEFAULTS.items()}
+    """The settable parameters of a planner with their defaults (read from OMPL's setters/getters), and
+    `sampler` for every sampling planner."""
     if name == BOXES:
-        return {k: Param(k, k, int, v) for k, v in BOXES_DEFAULTS.items()}
-    if name == "AORRTC":
+        return {k: Param(k, "", int, v) for k, v in BOXES_DEFAULTS.items()}
+    if name == REPORT_RRTSTAR:
+        table = {k: Param(k, "", float, v) for k, v in REPORT_DEFAULTS.items()}
+    elif name == "AORRTC":
         # 2.0.1: destroying an AORRTC that was never set up segfaults, so its one setter is listed by hand
-        return {"range": Param("range", "setRange", float, 0.0)}
-    return _ompl_tables((name,))[name]
+        table = {"range": Param("range", "setRange", float, 0.0)}
+    else:
+        table = dict(_ompl_tables((name,))[name])
+    choices = SAMPLERS if name in BOX_SAMPLING else SAMPLERS[:1]
+    return {**table, "sampler": Param("sampler", "", str, "uniform", choices)}
 
 
 def _ompl_tables(names: tuple[str, ...]) -> dict[str, dict[str, Param]]:
@@ -155,6 +167,17 @@ def _always_valid(_state) -> bool:
 
 
 def _coerce(value: str | float | int | bool, p: Param, planner: str):
+    if p.type is str:
+        text = str(value).strip().lower()
+        if p.key == "sampler" and text in SAMPLERS and text not in p.choices:
+            raise ConfigError(
+                f"planner {planner}: sampler={text} cannot be honoured: {planner} draws its samples from the "
+                "state space's own sampler, which OMPL 2.0.1's Python bindings cannot replace "
+                "(StateSpace.setStateSamplerAllocator is not bound); sampler=boxes works with "
+                f"{', '.join(BOX_SAMPLING)}, or plan with the boxes planner")
+        if text not in p.choices:
+            raise ConfigError(f"planner {planner}: {p.key}={value!r}; choose one of {', '.join(p.choices)}")
+        return text
     if p.type is bool:
         if isinstance(value, bool):
             return value
@@ -228,6 +251,6 @@ def config_name(planner: str | PlannerSpec) -> str:
 def describe_planners() -> list[tuple[str, list[tuple[str, str, object]]]]:
     """(name, [(key, type name, default)]) for every planner, for `quadplan planners`."""
     special = (REPORT_RRTSTAR, BOXES, "AORRTC")
-    tables = _ompl_tables(tuple(n for n in planner_names() if n not in special))  # one fork for all
-    return [(n, [(p.key, p.type.__name__, p.default) for p in (tables.get(n) or planner_params(n)).values()])
-            for n in planner_names()]
+    _ompl_tables(tuple(n for n in planner_names() if n not in special))  # read in one fork for all
+    return [(n, [(p.key, "|".join(p.choices) if len(p.choices) > 1 else p.type.__name__, p.default)
+                 for p in planner_params(n).values()]) for n in planner_names()]

@@ -18,8 +18,10 @@ from ..world.geometry import ExactChecker, segment_free
 
 def solve_report_rrtstar(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, params: dict, *,
                          time_limit: float | None, iterations: int | None, seed: int | None,
-                         want_tree: bool = False) -> dict:
-    """Run the report's RRT* from start to goal (m); same result dictionary as solve_ompl."""
+                         want_tree: bool = False, box_draws=None) -> dict:
+    """Run the report's RRT* from start to goal (m); same result dictionary as solve_ompl. box_draws (a
+    samplers.BoxSampling, for sampler=boxes): samples come from the free-space boxes instead of uniformly
+    from the bounds."""
     step = float(params["step_size"])
     bias = float(params["goal_bias"])
     radius = float(params["radius"])
@@ -36,6 +38,7 @@ def solve_report_rrtstar(checker: ExactChecker, start: np.ndarray, goal: np.ndar
     goal_parent, best = -1, math.inf
     history: list[tuple[float, float]] = []
     edges = 0
+    draws = 0
     it = 0
     limit_t = math.inf if time_limit is None else float(time_limit)
     limit_i = math.inf if iterations is None else int(iterations)
@@ -48,7 +51,14 @@ def solve_report_rrtstar(checker: ExactChecker, start: np.ndarray, goal: np.ndar
 
     while it < limit_i and time.perf_counter() - t0 < limit_t:
         it += 1
-        x = goal if rng.random() < bias else rng.uniform(lo, hi)
+        if rng.random() < bias:
+            x = goal
+        elif box_draws is not None:
+            draws += 1
+            u = rng.random(5)
+            x = np.array(box_draws.draw(u[0], u[1], (u[2], u[3], u[4])))
+        else:
+            x = rng.uniform(lo, hi)
         d = np.linalg.norm(V[:n] - x, axis=1)
         near_i = int(np.argmin(d))
         if d[near_i] == 0.0:
@@ -117,7 +127,7 @@ def solve_report_rrtstar(checker: ExactChecker, start: np.ndarray, goal: np.ndar
     return {
         "status": status, "raw": raw, "simplified": raw, "orientations": None, "time": elapsed,
         "iterations": it, "cost": best, "history": np.array(history, dtype=float).reshape(-1, 2),
-        "state_checks": 0, "edge_checks": edges, "seeded": seed is not None, "simplify_time": 0.0,
+        "state_checks": 0, "edge_checks": edges, "samples": draws, "seeded": seed is not None, "simplify_time": 0.0,
         "tree_vertices": tree_v, "tree_edges": tree_e,
     }
 
