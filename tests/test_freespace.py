@@ -159,3 +159,17 @@ def test_decomposition_corridor_is_free_and_holds_the_trajectory():
     for i in range(traj.n_segments):
         P = traj.evaluate(traj.breaks[i] + s * traj.durations[i])
         assert np.all(P >= cor.lo[i] - 1e-9) and np.all(P <= cor.hi[i] + 1e-9), i
+
+
+def test_boxes_city_path_is_within_2_percent_of_the_straight_line_and_rounds_never_lengthen_it():
+    # the straight start-goal distance is a lower bound on any path; RRT*'s best 10 s path on the city is 578.6 m
+    # (benchmarks/boxes.py), 0.3 % above it. Centre-weighted face graphs gave 591.4 m (2.5 % above the bound).
+    w = load_world(MAPS / "city.json")
+    res = plan(w, Robot(), planner="boxes:rounds=6", time_limit=1.0)
+    bound = float(np.linalg.norm(res.path[-1] - res.path[0]))
+    assert res.solved and res.length <= 1.02 * bound
+    costs = res.cost_history[:, 1]
+    assert np.all(np.diff(costs) <= 1e-9)
+    chk = make_checker(w, Robot())
+    mp = res.margin_part()
+    assert all(chk.segment_valid(a, b) for a, b in zip(mp[:-1], mp[1:], strict=True))

@@ -1,20 +1,24 @@
 """The `boxes` planner: shortest paths through the exact free-space decomposition (quadplan.world.freespace).
 
 In the spirit of Marcucci et al., "Fast Path Planning Through Large Collections of Safe Boxes" (the
-fastpathplanning package): (1) a graph whose nodes are the faces shared by adjacent free boxes (plus start and
-goal), two nodes joined when they bound the same box, weighted by the distance between the faces' centres (the
-distance between the faces themselves, a lower bound, let Dijkstra wander through touching faces at no cost:
-12 % longer paths on maps/city.json);
-Dijkstra gives a sequence of boxes; (2) a small convex program (an SOCP for Clarabel) places one point on each
-shared face so that the polyline start -> faces -> goal is as short as possible, each segment inside one box
-(a box is convex, so the segment is free); (3) `rounds` times, the graph's weights become the lengths the
-convex program found and (1)-(2) repeat while the path shortens. It is complete for the decomposition: it
-returns a path whenever the free space connects start and goal and says 'infeasible' otherwise.
+fastpathplanning package): (1) a graph of points on the faces shared by adjacent free boxes (each face's
+centre and its point nearest the straight start-goal segment, plus start and goal), two points joined when
+their faces bound a common box, weighted by their distance: the segment lies in that box (closed and convex),
+so every graph path is a free polyline of exactly its graph length. Dijkstra (scipy) gives a sequence of
+faces; (2) a small convex program (an SOCP for Clarabel) places one point on each face of the sequence so
+that the polyline start -> faces -> goal is as short as possible, each segment inside one box; (3) up to
+`rounds` times, the placed points join the graph and (1)-(2) repeat while the path shortens (the graph then
+holds the last path, so a round never makes it longer). It is complete for the decomposition: it returns a
+path whenever the free space connects start and goal and says 'infeasible' otherwise.
+
+Why these points: with face centres alone routes are biased towards the middles of big boxes (on
+maps/city.json the sequence placed at 598 m where RRT*'s own box sequence places at 578 m, and a distance
+between the faces themselves, a lower bound, lets Dijkstra wander through touching faces at no cost: 12 %
+longer); the points nearest the start-goal segment let the straight-ish routes over low buildings be seen.
 """
 
 from __future__ import annotations
 
-import heapq
 import time
 
 import numpy as np
@@ -29,56 +33,88 @@ def _faces(fs: FreeSpace) -> tuple[np.ndarray, np.ndarray]:
     return np.maximum(fs.lo[i], fs.lo[j]), np.minimum(fs.hi[i], fs.hi[j])
 
 
-def _dijkstra(n: int, adj: list[list[tuple[int, float]]], s: int, t: int) -> list[int] | None:
-    dist = np.full(n, np.inf)
-    prev = np.full(n, -1)
-    dist[s] = 0.0
-    heap = [(0.0, s)]
-    while heap:
-        d, u = heapq.heappop(heap)
-        if u == t:
-            break
-        if d > dist[u]:
-            continue
-        for v, w in adj[u]:
-            if d + w < dist[v]:
-                dist[v] = d + w
-                prev[v] = u
-                heapq.heappush(heap, (d + w, v))
-    if not np.isfinite(dist[t]):
-        return None
-    out = [t]
-    while out[-1] != s:
-        out.append(int(prev[out[-1]]))
-    return out[::-1]
 
-
-def _graph(fs: FreeSpace, start, goal, ia: int, ib: int, weights: dict | None):
-    """Face graph: node k < m is face k; m is the start, m+1 the goal. Edge weights: centre distances, or the
-    lengths of the last convex program where known (weights)."""
-    flo, fhi = _faces(fs)
-    nlo, nhi = np.vstack([flo, start, goal]), np.vstack([fhi, start, goal])
-    m = len(flo)
-    by_box: list[list[int]] = [[] for _ in range(fs.n_boxes)]
+def _faces_by_box(fs: FreeSpace, ia: int, ib: int, m: int) -> list[list[int]]:
+    """The faces bounding each box (m = the start in box ia, m + 1 = the goal in box ib)."""
+    out: list[list[int]] = [[] for _ in range(fs.n_boxes)]
     for k, (i, j) in enumerate(fs.edges):
-        by_box[i].append(k)
-        by_box[j].append(k)
-    by_box[ia].append(m)
-    by_box[ib].append(m + 1)
-    adj: list[list[tuple[int, float]]] = [[] for _ in range(m + 2)]
-    box_of_pair: dict[tuple[int, int], int] = {}
-    for b, nodes in enumerate(by_box):
-        for x in nodes:
-            for y in nodes:
-                if x < y:
-                    w = weights.get((x, y)) if weights else None
-                    if w is None:  # the distance between the faces' centres
-                        c = (nlo[x] + nhi[x] - nlo[y] - nhi[y]) / 2
-                        w = float(np.sqrt(c @ c))
-                    adj[x].append((y, w))
-                    adj[y].append((x, w))
-                    box_of_pair[(x, y)] = b
-    return flo, fhi, adj, box_of_pair, m
+        out[i].append(k)
+        out[j].append(k)
+    out[ia].append(m)
+    out[ib].append(m + 1)
+    return out
+
+
+def _nearest_on_faces(flo: np.ndarray, fhi: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The point of each face (box lo, hi (m, 3)) nearest the segment a-b: (m, 3). dist(a + t (b - a), box) is
+    convex in t, so a ternary search over t (all faces at once) finds it."""
+    lo_t, hi_t = np.zeros(len(flo)), np.ones(len(flo))
+
+    def dist(t):
+        x = a[None] + t[:, None] * (b - a)[None]
+        return np.linalg.norm(np.clip(x, flo, fhi) - x, axis=1)
+
+    for _ in range(60):  # (2/3)^60 ~ 3e-11 of the segment
+        t1, t2 = lo_t + (hi_t - lo_t) / 3, hi_t - (hi_t - lo_t) / 3
+        left = dist(t1) <= dist(t2)
+        hi_t = np.where(left, t2, hi_t)
+        lo_t = np.where(left, lo_t, t1)
+    x = a[None] + ((lo_t + hi_t) / 2)[:, None] * (b - a)[None]
+    return np.clip(x, flo, fhi)
+
+
+class _PointGraph:
+    """Points on the shared faces (node 0 the start, node 1 the goal), joined within each box. Points can be
+    added; each is joined to every point already on a face of its boxes."""
+
+    def __init__(self, fs: FreeSpace, flo, fhi, start, goal, ia: int, ib: int):
+        self.m = m = len(flo)
+        self.boxes_of = [(int(i), int(j)) for i, j in fs.edges] + [(ia, ia), (ib, ib)]  # face -> its two boxes
+        self.members: list[list[int]] = [[] for _ in range(fs.n_boxes)]  # box -> the points on its faces
+        self.pts = np.zeros((0, 3))
+        self.face = np.zeros(0, int)
+        self.rows: list[np.ndarray] = []
+        self.cols: list[np.ndarray] = []
+        self.wts: list[np.ndarray] = []
+        self.add(np.vstack([start, goal]), np.array([m, m + 1]))
+        self.add(np.vstack([(flo + fhi) / 2, _nearest_on_faces(flo, fhi, start, goal)]), np.tile(np.arange(m), 2))
+
+    def add(self, points: np.ndarray, faces: np.ndarray) -> None:
+        """Add points (k, 3) m lying on faces (k,) (m = start, m + 1 = goal)."""
+        base = len(self.pts)
+        self.pts = np.vstack([self.pts, points])
+        self.face = np.concatenate([self.face, faces])
+        for n, f in enumerate(faces.tolist(), start=base):
+            i, j = self.boxes_of[f]
+            old = self.members[i] if i == j else self.members[i] + self.members[j]
+            if old:
+                idx = np.asarray(old)
+                self.rows.append(np.full(len(idx), n))
+                self.cols.append(idx)
+                # a floor on the weight: the sparse graph reads a 0 as no edge (the placed length is recomputed)
+                self.wts.append(np.linalg.norm(self.pts[idx] - self.pts[n], axis=1) + 1e-9)
+            self.members[i].append(n)
+            if j != i:
+                self.members[j].append(n)
+
+    def shortest(self) -> list[int] | None:
+        """The faces (m = start, m + 1 = goal) along the shortest start-goal path, or None when none exists."""
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import dijkstra
+
+        n = len(self.pts)
+        if not self.rows:
+            return None
+        g = coo_matrix((np.concatenate(self.wts), (np.concatenate(self.rows), np.concatenate(self.cols))),
+                       shape=(n, n)).tocsr()
+        dist, pred = dijkstra(g, directed=False, indices=0, return_predecessors=True)
+        if not np.isfinite(dist[1]):
+            return None
+        nodes = [1]
+        while nodes[-1] != 0:
+            nodes.append(int(pred[nodes[-1]]))
+        faces = [int(self.face[k]) for k in nodes[::-1]]
+        return [f for k, f in enumerate(faces) if k == 0 or f != faces[k - 1]]
 
 
 def _place(start, goal, flo, fhi, nodes: list[int], m: int) -> tuple[np.ndarray, float]:
@@ -161,13 +197,14 @@ def solve_boxes(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, params: dict
         L = float(np.linalg.norm(goal - start))
         return {**base, "status": "exact solution", "raw": P, "simplified": P, "time": time.perf_counter() - t0,
                 "iterations": 1, "cost": L, "history": np.array([[time.perf_counter() - t0, L]])}
-    weights: dict = {}
+    flo, fhi = _faces(fs)
+    m = len(flo)
+    graph = _PointGraph(fs, flo, fhi, start, goal, int(ia), int(ib))
     best, best_P, history = np.inf, None, []
     rounds = max(1, int(params.get("rounds", BOXES_DEFAULTS["rounds"])))
     it = 0
     for it in range(1, rounds + 1):
-        flo, fhi, adj, _, m = _graph(fs, start, goal, int(ia), int(ib), weights)
-        nodes = _dijkstra(m + 2, adj, m, m + 1)
+        nodes = graph.shortest()
         if nodes is None:
             return {**base, "status": "infeasible", "raw": empty, "simplified": empty,
                     "time": time.perf_counter() - t0, "iterations": it, "cost": float("nan"),
@@ -178,13 +215,12 @@ def solve_boxes(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, params: dict
             best, best_P = L, P
         else:
             break
-        seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
-        for (x, y), w in zip(zip(nodes[:-1], nodes[1:], strict=True), seg, strict=True):
-            weights[(min(x, y), max(x, y))] = float(w)
-    if want_tree:
+        graph.add(P[1:-1], np.array([k for k in nodes if k < m], int))  # the placed points join the graph
+    if want_tree:  # the face graph at the faces' centres: faces joined when they bound a common box
         centres = np.vstack([(flo + fhi) / 2, start, goal])
-        pairs = np.array([(x, y) for x in range(len(adj)) for y, _ in adj[x] if x < y], int).reshape(-1, 2)
-        base = {**base, "tree_vertices": centres, "tree_edges": pairs}
+        pairs = [(x, y) for faces in _faces_by_box(fs, int(ia), int(ib), m) for a, x in enumerate(faces)
+                 for y in faces[a + 1:]]
+        base = {**base, "tree_vertices": centres, "tree_edges": np.array(pairs, int).reshape(-1, 2)}
     return {**base, "status": "exact solution", "raw": best_P, "simplified": best_P,
             "time": time.perf_counter() - t0, "iterations": it, "cost": best,
             "history": np.array(history, float).reshape(-1, 2)}
