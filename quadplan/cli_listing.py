@@ -34,7 +34,6 @@ def _cmd_controllers(args) -> int:
         for (ctl, veh), gains in DEFAULT_GAINS.items():
             if ctl == c:
                 g = load_gains(gains, c)
-                rates = ", ".join(f"{k} {v:g}" for k, v in zip(LOOPS[c], (g.rate_position, g.rate_attitude,
-                                                                            g.rate_rate), strict=False))
+                rates = ", ".join(f"{k} {v:g}" for k, v in g.rates.items())
                 print(f"    default gains on {veh:22s} {gains} ({rates} Hz)")
     return 0

@@ -96,9 +96,11 @@ def check_scenario(s: Scenario) -> None:
         gains = s.flight.gains or DEFAULT_GAINS.get((s.flight.controller, veh.name))
         if gains is None:
             raise ConfigError(f"no default gains for {s.flight.controller} on {veh.name}; give flight.gains")
-        from .flight.controllers import loop_divisors
+        from .flight.controllers import check_gains, loop_divisors
 
-        loop_divisors(load_gains(gains, s.flight.controller), s.flight.dt)  # the rates against the step
+        g = load_gains(gains, s.flight.controller)
+        check_gains(g, s.flight.controller, veh.name)  # the type against the controller, the file's vehicles
+        loop_divisors(g, s.flight.dt)  # the rates against the step
 
 
 @dataclass(frozen=True, eq=False)

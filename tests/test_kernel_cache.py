@@ -32,14 +32,15 @@ def test_the_cache_key_follows_the_kernel_sources(monkeypatch, tmp_path):
     key = _kernel_cache.sources_hash()
     copy = tmp_path / "quadplan"
     (copy / "world").mkdir(parents=True)
-    (copy / "flight").mkdir()
+    (copy / "flight" / "controllers").mkdir(parents=True)
     for rel in _kernel_cache.KERNEL_FILES:
         (copy / rel).write_bytes((PACKAGE / rel).read_bytes())
     monkeypatch.setattr(_kernel_cache, "PACKAGE", copy)
     _kernel_cache.sources_hash.cache_clear()
     try:
         assert _kernel_cache.sources_hash() == key  # another checkout, same sources: the same compilation
-        (copy / "flight" / "controllers.py").write_text((PACKAGE / "flight/controllers.py").read_text() + "\n# x\n")
+        rel = "flight/controllers/px4_pid.py"
+        (copy / rel).write_text((PACKAGE / rel).read_text() + "\n# x\n")
         _kernel_cache.sources_hash.cache_clear()
         assert _kernel_cache.sources_hash() != key  # an edited kernel file: a new cache directory
     finally:

@@ -211,8 +211,8 @@ def test_rates_take_effect_and_are_checked(tmp_path):
         load_gains(str(se3), "se3")
     with pytest.raises(FlightError, match="not the simulation rate"):
         fly(traj, "tello", "px4-pid", settings=FlightSettings(dt=0.003))
-    with pytest.raises(FlightError, match="missing section"):  # se3 gains handed to px4-pid
-        load_gains("se3-tello", "px4-pid")
+    with pytest.raises(FlightError, match=r"se3: not read by px4-pid, whose gains file has \[position\]"):
+        load_gains("se3-tello", "px4-pid")  # se3 gains handed to px4-pid
 
 
 def test_flight_settings_carry_the_vehicle_and_controller():
@@ -293,3 +293,45 @@ def test_an_approximate_plan_fails_and_ends_where_the_planner_got_to(tmp_path):
     assert not np.allclose(path[-1], w.query.goal)  # no joining segment to the goal
     c = make_checker(w, Robot(Robot().half_extents, 0.0))  # the bare robot: nothing cuts through a wall
     assert all(c.segment_valid(a, b) for a, b in zip(path[:-1], path[1:], strict=True))
+
+
+def test_each_controller_has_its_own_gains_type_and_refuses_what_it_does_not_read(tmp_path):
+    from quadplan.flight.controllers import REGISTRY, PX4Gains, SE3Gains, check_gains, load_gains
+
+    g, s = load_gains("tello-gains", "px4-pid"), load_gains("se3-tello", "se3")
+    assert isinstance(g, PX4Gains) and isinstance(s, SE3Gains)
+    assert g.velocity_kp == (6.0, 6.0, 6.0) and s.kx == (6.0, 6.0, 8.0) and s.rates == {"position": 500.0}
+    assert set(REGISTRY) == {"px4-pid", "se3"} and REGISTRY["se3"].loops == ("position",)
+    # the packed array the compiled loop reads holds exactly the typed fields (and nothing of the other's)
+    from quadplan.flight.controllers.common import G_SE3, G_VKP
+
+    assert tuple(g.packed()[G_VKP:G_VKP + 3]) == g.velocity_kp and not g.packed()[G_SE3:].any()
+    assert tuple(s.packed()[G_SE3:G_SE3 + 3]) == s.kx and not s.packed()[:G_SE3].any()
+    base = (MAPS.parent / "quadplan" / "flight" / "presets" / "tello-gains.toml").read_text()
+    typo = tmp_path / "typo.toml"
+    typo.write_text(base.replace("[velocity]\nkp", "[velocity]\nkq = 1.0\nkp", 1))
+    with pytest.raises(FlightError, match=r"typo.toml: \[velocity\] kq: not a px4-pid gain"):
+        load_gains(str(typo))  # a misspelt gain used to be ignored
+    extra = tmp_path / "extra.toml"
+    extra.write_text(base + "\n[se3]\nkx = 1\n")
+    with pytest.raises(FlightError, match="se3: not read by px4-pid"):
+        load_gains(str(extra))
+    with pytest.raises(FlightError, match="are px4-pid gains; se3 takes SE3Gains"):
+        check_gains(g, "se3", "tello")
+
+
+def test_gains_tuned_for_another_vehicle_are_refused_before_any_work(tmp_path):
+    from quadplan.flight.controllers import check_gains, load_gains
+
+    g = load_gains("report-gains")  # vehicle = "course-starter"
+    assert g.vehicles == ("course-starter",)
+    with pytest.raises(FlightError, match="report-gains were tuned for course-starter, not tello"):
+        check_gains(g, "px4-pid", "tello")
+    check_gains(g, "px4-pid", "course-starter")
+    anyv = tmp_path / "any.toml"  # no vehicle named: any vehicle
+    anyv.write_text("\n".join(ln for ln in (MAPS.parent / "quadplan/flight/presets/report-gains.toml").read_text()
+                              .splitlines() if not ln.startswith("vehicle")) + "\n")
+    check_gains(load_gains(str(anyv)), "px4-pid", "tello")
+    p = cli("run", MAPS / "map1.txt", "--gains", "report-gains", "--out", tmp_path / "o")
+    assert p.returncode == 2 and "tuned for course-starter, not tello" in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / "o").exists()

@@ -28,6 +28,7 @@ from .controllers import (
     DEFAULT_GAINS,
     N_STATE,
     Gains,
+    check_gains,
     load_gains,
     loop_divisors,
     mix,
@@ -36,6 +37,7 @@ from .controllers import (
     px4_rate,
     se3_control,
 )
+from .controllers import controller as registered_controller
 from .dynamics import NX, hover_state, rk4_step, scratch
 from .vehicle import Vehicle, load_vehicle
 
@@ -167,6 +169,7 @@ def fly(trajectory: Trajectory, vehicle: str | Vehicle | None = None, controller
             raise FlightError(f"no default gains for {controller} on {veh.name}; pass --gains FILE")
         gains = DEFAULT_GAINS[key]
     g = load_gains(gains, controller) if isinstance(gains, str) else gains
+    check_gains(g, controller, veh.name)
     if not settings.dt > 0:
         raise FlightError(f"dt {settings.dt}: must be > 0 s")
     div_pos, div_att, div_rate = loop_divisors(g, settings.dt)
@@ -179,11 +182,12 @@ def fly(trajectory: Trajectory, vehicle: str | Vehicle | None = None, controller
     t, ref, n_traj = reference_samples(trajectory, settings.dt, settings.hover_time)
     x0 = hover_state(veh, ref[0, :3] if start is None else np.asarray(start, float))
     P = veh.packed()
-    ctl = 0 if controller == "px4-pid" else 1
-    _run(x0, ref[:2], P, g.array, ctl, settings.dt, div_pos, div_att, div_rate, 2, ref[1, :3], 0.0, 0.0, 0.0,
+    ctl = registered_controller(controller).code
+    G = g.packed()
+    _run(x0, ref[:2], P, G, ctl, settings.dt, div_pos, div_att, div_rate, 2, ref[1, :3], 0.0, 0.0, 0.0,
          1e9, 1e9)  # load
     t0 = time.perf_counter()
-    states, cmds, sat, status = _run(x0, ref, P, g.array, ctl, settings.dt,
+    states, cmds, sat, status = _run(x0, ref, P, G, ctl, settings.dt,
                                      div_pos, div_att, div_rate, n_traj, ref[-1, :3], settings.goal_position,
                                      settings.goal_speed, settings.goal_rate, settings.max_speed,
                                      settings.max_rate)
@@ -294,7 +298,8 @@ def warm_kernels() -> None:
     P = veh.packed()
     x0 = hover_state(veh, np.zeros(3))
     ref = np.zeros((2, 9))
-    for ctl, name in ((0, "px4-pid"), (1, "se3")):
+    for name in CONTROLLERS:
         g = load_gains(DEFAULT_GAINS[(name, veh.name)], name)
-        _run(x0, ref, P, g.array, ctl, 1e-3, 1, 1, 1, 2, ref[1, :3], 0.0, 0.0, 0.0, 1e9, 1e9)
+        _run(x0, ref, P, g.packed(), registered_controller(name).code, 1e-3, 1, 1, 1, 2, ref[1, :3], 0.0, 0.0,
+             0.0, 1e9, 1e9)
     box_distances_capped(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), np.ones((1, 3)), 1.0)
