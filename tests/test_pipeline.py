@@ -146,6 +146,36 @@ def test_animation_frames_show_the_body_turning(tmp_path):
     assert np.isclose(np.abs(seg[:2, :, :2]).max(), 0.1 / np.sqrt(2))  # rotor tips at the real arm length
 
 
+
+def test_the_follow_camera_draws_only_what_is_inside_its_window():
+    """matplotlib's 3-D axes draw artists past their limits: a box far outside the follow window must leave
+    the image unchanged, a box across it must show (cut to the window)."""
+    from quadplan.flight import fly
+    from quadplan.trajectory.quintic import quintic_trajectory
+    from quadplan.viz.animation import FlightAnimator
+    from quadplan.world import World
+
+    traj = quintic_trajectory(np.array([[2.0, 2, 1], [2.5, 2.2, 1.2]]), np.array([2.0]))
+    f = fly(traj, "tello")
+
+    def image(lo, hi):
+        w = World([0, 0, 0], [20, 20, 6], np.array(lo, float).reshape(-1, 3), np.array(hi, float).reshape(-1, 3),
+                  np.full((len(lo), 3), 0.5))
+        a = FlightAnimator(w, f, robot_scale=5.0, follow=2.0)
+        a.frame(0)
+        img = a.image()
+        a.close()
+        return img
+
+    # the window is the 2 m cube around (2, 2, 1); these boxes are beside it, behind it and above it (each one
+    # changed 800-83,000 pixels before the boxes were cut)
+    empty = image([], [])
+    for lo, hi in (([0, 4, 0], [4, 8, 3]), ([4, 0, 0], [8, 4, 3]), ([1.5, 1.5, 3], [2.5, 2.5, 6])):
+        assert np.array_equal(empty, image([lo], [hi])), (lo, hi)
+    assert np.any(empty != image([[2.5, 0, 0]], [[3.0, 20, 6]]))  # a wall through the window shows
+    assert np.any(empty != image([[0, 0, 0]], [[1.2, 1.2, 0.3]]))  # and a box reaching into its corner
+
+
 def _html_parts(path):
     import base64
     import gzip

@@ -46,9 +46,16 @@ class FlightAnimator:
         self.flight, self.arm, self.scale, self.follow, self.speedup = flight, arm, robot_scale, follow, speedup
         self.fig = plt.figure(figsize=(8, 6), dpi=dpi)
         ax = self.ax = self.fig.add_subplot(projection="3d")
-        draw_world(ax, world, alpha=0.25)
-        ax.plot(*flight.reference[:, :3].T, color=STYLE["ref"], lw=1, ls="--", label="reference")
-        (self.trail,) = ax.plot([], [], [], color=STYLE["flown"], lw=1.5, label="flown")
+        draw_world(ax, world, alpha=0.25, boxes=not follow)
+        self.world, self.walls = world, None
+        if follow:  # matplotlib's 3-D axes draw past their limits: the boxes are cut to the window every frame
+            from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+            self.walls = Poly3DCollection([], edgecolors=(0, 0, 0, 0.15), linewidths=0.3)
+            ax.add_collection3d(self.walls)
+        clip = {"axlim_clip": True} if follow else {}  # lines: points outside the window are not drawn
+        ax.plot(*flight.reference[:, :3].T, color=STYLE["ref"], lw=1, ls="--", label="reference", **clip)
+        (self.trail,) = ax.plot([], [], [], color=STYLE["flown"], lw=1.5, label="flown", **clip)
         level = np.array([1.0, 0.0, 0.0, 0.0])
         self.ghost = Line3DCollection(quad_segments(flight.reference[0, :3], level, arm, robot_scale),
                                       colors=STYLE["ref"], linewidths=1.0, alpha=0.35, label="reference (ghost)")
@@ -74,8 +81,21 @@ class FlightAnimator:
             self.ax.set_ylim(p[1] - r, p[1] + r)
             self.ax.set_zlim(p[2] - r, p[2] + r)
             self.ax.set_box_aspect((1, 1, 1))
+            self._cut_walls(p - r, p + r)
         self.label.set_text(f"t = {f.t[k]:5.1f} s ({self.speedup:g} x)")
         return self.trail, self.body, self.ghost, self.label
+
+    def _cut_walls(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        """Draw each box's part inside the window lo..hi (a box cut by a box is a box; empty parts dropped)."""
+        from .figures import box_faces
+
+        w = self.world
+        a = np.maximum(np.maximum(w.lo, w.bounds_lo), lo)
+        b = np.minimum(np.minimum(w.hi, w.bounds_hi), hi)
+        keep = np.all(b > a, axis=1)
+        faces, colors = box_faces(a[keep], b[keep], w.colors[keep], 0.25)
+        self.walls.set_verts(faces)
+        self.walls.set_facecolor(colors if colors else (0, 0, 0, 0))
 
     def image(self) -> np.ndarray:
         self.fig.canvas.draw()

@@ -29,14 +29,21 @@ def _box_faces(lo, hi):
     return [v[i] for i in idx]
 
 
-def draw_world(ax, world, alpha: float = 0.35):
-    """Obstacle boxes in the map's colours and the bounds, equal axis scaling."""
-    faces, colors = [], []
-    for lo, hi, c in zip(world.lo, world.hi, world.colors, strict=True):
-        f = _box_faces(np.maximum(lo, world.bounds_lo), np.minimum(hi, world.bounds_hi))
+def box_faces(lo: np.ndarray, hi: np.ndarray, colors: np.ndarray, alpha: float) -> tuple[list, list]:
+    """The six faces (4 vertices each) of every box lo, hi (n, 3) and their RGBA colours (colors (n, 3))."""
+    faces, rgba = [], []
+    for a, b, c in zip(lo, hi, colors, strict=True):
+        f = _box_faces(a, b)
         faces += f
-        colors += [(*c, alpha)] * len(f)
-    if faces:
+        rgba += [(*c, alpha)] * len(f)
+    return faces, rgba
+
+
+def draw_world(ax, world, alpha: float = 0.35, boxes: bool = True):
+    """Obstacle boxes in the map's colours (boxes=False: the axes only) and the bounds, equal axis scaling."""
+    if boxes and len(world.lo):
+        faces, colors = box_faces(np.maximum(world.lo, world.bounds_lo), np.minimum(world.hi, world.bounds_hi),
+                                  world.colors, alpha)
         ax.add_collection3d(Poly3DCollection(faces, facecolors=colors, edgecolors=(0, 0, 0, 0.15), linewidths=0.3))
     lo, hi = world.bounds_lo, world.bounds_hi
     ax.set_xlim(lo[0], hi[0])
