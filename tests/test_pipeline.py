@@ -203,6 +203,14 @@ def test_run_html_is_one_self_contained_interactive_file(tmp_path):
     assert js.startswith("/**") and "plotly.js" in js[:200]  # the whole library, offline
     mesh = [t for t in fig["data"] if t["type"] == "mesh3d"]
     assert len(mesh) == 1  # one mesh for all boxes, not a trace per box
+    # every box's 8 vertices in the box's own colour, and no colour scale: plotly.js draws nothing when a scale
+    # has more than 256 stops (the city's 322 colours once gave an empty scene in Chromium)
+    from quadplan.world import load_world
+
+    w = load_world(MAPS / "city.json")
+    want = [f"rgb({r},{g},{b})" for r, g, b in np.round(255 * np.clip(w.colors, 0, 1)).astype(int)]
+    assert mesh[0]["vertexcolor"] == [c for c in want for _ in range(8)]
+    assert "colorscale" not in mesh[0] and "intensity" not in mesh[0]
     p = subprocess.run([sys.executable, "-m", "quadplan.cli", "run", str(MAPS / "map4.txt"), "--time", "0.3",
                         "--html", "--out", tmp_path / "m"], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr

@@ -34,16 +34,14 @@ def boxes_mesh(lo: np.ndarray, hi: np.ndarray, colors: np.ndarray | None = None,
     V = _corners(np.asarray(lo, float), np.asarray(hi, float)).reshape(-1, 3).astype(np.float32)
     T = (_TRIANGLES[None] + 8 * np.arange(n)[:, None, None]).reshape(-1, 3).astype(np.int32)
     c = np.full((n, 3), 0.6) if colors is None else np.asarray(colors, float)
-    # the boxes' colours as a per-vertex intensity on a colour scale of the distinct colours (compact)
-    uniq, which = np.unique(np.round(np.clip(c, 0, 1), 3), axis=0, return_inverse=True)
-    scale = [[k / max(len(uniq) - 1, 1), f"rgb({int(255 * r)},{int(255 * g)},{int(255 * b)})"]
-             for k, (r, g, b) in enumerate(uniq)]
-    if len(scale) == 1:
-        scale = [[0.0, scale[0][1]], [1.0, scale[0][1]]]
-    intensity = np.repeat(which.astype(np.float32), 8) / max(len(uniq) - 1, 1)
+    # one colour per vertex (a box's 8 vertices share it). Not an intensity on a colour scale of the distinct
+    # colours: plotly.js builds a scale of at most 256 shades and draws nothing when there are more stops
+    # (maps/city.json has 322 colours: "map requires nshades to be at least size 323")
+    rgb = np.round(255 * np.clip(c, 0, 1)).astype(int)
+    names = [f"rgb({r},{g},{b})" for r, g, b in rgb]
     return go.Mesh3d(x=V[:, 0], y=V[:, 1], z=V[:, 2], i=T[:, 0], j=T[:, 1], k=T[:, 2], name=name,
-                     intensity=intensity, colorscale=scale, cmin=0, cmax=1, showscale=False, opacity=opacity,
-                     flatshading=True, showlegend=True, hoverinfo="skip")
+                     vertexcolor=[v for v in names for _ in range(8)], opacity=opacity, flatshading=True,
+                     showlegend=True, hoverinfo="skip")
 
 
 def _segments_trace(A: np.ndarray, B: np.ndarray, name: str, color: str, width: float = 1.0, opacity=1.0):
@@ -100,7 +98,8 @@ def run_figure(run_result, max_points: int = 3000, max_edges: int = 5000):
     fig.update_layout(scene=dict(xaxis=dict(range=[lo[0], hi[0]], title="x (m)"),
                                  yaxis=dict(range=[lo[1], hi[1]], title="y (m)"),
                                  zaxis=dict(range=[lo[2], hi[2]], title="z (m)"),
-                                 aspectmode="manual", aspectratio=dict(x=1, y=ext[1] / ext[0], z=ext[2] / ext[0])),
+                                 aspectmode="manual",  # true proportions, the longest side 1: the scene fits
+                                 aspectratio=dict(x=ext[0] / ext.max(), y=ext[1] / ext.max(), z=ext[2] / ext.max())),
                       title=f"{Path(w.source).name}: {run_result.summary().get('map')}",
                       margin=dict(l=0, r=0, t=40, b=0), legend=dict(x=0, y=1))
     return fig
