@@ -89,6 +89,11 @@ def test_unknown_sampler_and_se3_box_samples_are_refused():
         parse_planner("PRMstar:sampler=gauss")
     with pytest.raises(ConfigError, match="exact over r3 only"):
         plan(load_world(MAPS / "map1.txt"), Robot(), planner="PRMstar:sampler=boxes", space="se3")
+    from quadplan.planning.plan import check_capabilities
+
+    with pytest.raises(ConfigError, match="exact over r3 only"):  # a label with parameters, as a sweep gives it
+        check_capabilities("PRMstar:sampler=boxes", iterations=None, space="se3", objective="length",
+                           goal_tolerance=0.0)
     with pytest.raises(ConfigError, match="no parameter 'sampler'"):
         parse_planner("boxes:sampler=boxes")
 

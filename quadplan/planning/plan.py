@@ -9,7 +9,7 @@ from ..world.geometry import make_checker
 from ..world.model import Query, Robot, World
 from ..world.query import CheckedQuery, check_query
 from .ompl_plan import OBJECTIVES, SPACES, THREADED, seed_ompl, solve_ompl
-from .registry import BOXES, REPORT_RRTSTAR, PlannerSpec, parse_planner, planner_params, resolve_planner
+from .registry import BOXES, REPORT_RRTSTAR, PlannerSpec, parse_planner, planner_params
 from .report_rrtstar import solve_report_rrtstar
 from .result import PlanResult, path_length
 from .simplify import shortcut
@@ -19,7 +19,7 @@ def check_capabilities(planner: str | PlannerSpec, *, iterations, space: str, ob
                        goal_tolerance: float) -> None:
     """Refuse, before any work, a setting the planner cannot honour (instead of ignoring it). planner: a name
     or a parsed PlannerSpec (whose parameters are checked too)."""
-    spec = planner if isinstance(planner, PlannerSpec) else PlannerSpec(resolve_planner(planner))
+    spec = planner if isinstance(planner, PlannerSpec) else parse_planner(planner)
     name = spec.name
     if spec.params.get("sampler") == "boxes" and space != "r3":
         raise ConfigError(f"{name}: sampler=boxes draws from the free-space boxes of the axis-aligned robot, "
