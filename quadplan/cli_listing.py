@@ -26,14 +26,15 @@ def _cmd_solvers(args) -> int:
 
 
 def _cmd_controllers(args) -> int:
-    from .flight.controllers import CONTROLLERS, DEFAULT_GAINS, LOOPS, load_gains
+    from .flight.controllers import REGISTRY, load_gains
 
-    for c in CONTROLLERS:
-        print(c)
-        print(f"    loops ([rates] keys, Hz)                {', '.join(LOOPS[c])}")
-        for (ctl, veh), gains in DEFAULT_GAINS.items():
-            if ctl == c:
-                g = load_gains(gains, c)
-                rates = ", ".join(f"{k} {v:g}" for k, v in g.rates.items())
-                print(f"    default gains on {veh:22s} {gains} ({rates} Hz)")
+    for name, c in REGISTRY.items():
+        print(name)
+        print(f"    loops ([rates] keys, Hz)                {', '.join(c.loops)}")
+        print(f"    gains                                   {c.gains_type.__name__}: "
+              f"{' '.join(f'[{s}]' for s in c.sections)} [rates]")
+        for veh, gains in c.default_gains.items():
+            g = load_gains(gains, name)
+            rates = ", ".join(f"{k} {v:g}" for k, v in g.rates.items())
+            print(f"    default gains on {veh:22s} {gains} ({rates} Hz)")
     return 0

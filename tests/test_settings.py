@@ -256,6 +256,7 @@ def test_every_stage_command_writes_files_with_values(tmp_path):
     assert json.loads((tmp_path / "f" / "metrics.json").read_text())["controller"] == "se3"
     p = cli("controllers")
     assert p.returncode == 0 and "px4-pid" in p.stdout and "se3" in p.stdout and "rate" in p.stdout
+    assert "PX4Gains: [position] [velocity] [attitude] [rate]" in p.stdout and "SE3Gains: [se3]" in p.stdout
 
 
 def test_a_robot_box_smaller_than_the_vehicle_is_refused():
