@@ -68,7 +68,7 @@ class _PointGraph:
     added; each is joined to every point already on a face of its boxes."""
 
     def __init__(self, fs: FreeSpace, flo, fhi, start, goal, ia: int, ib: int):
-        self.m = m = len(flo)
+        m = len(flo)
         self.boxes_of = [(int(i), int(j)) for i, j in fs.edges] + [(ia, ia), (ib, ib)]  # face -> its two boxes
         self.members: list[list[int]] = [[] for _ in range(fs.n_boxes)]  # box -> the points on its faces
         self.pts = np.zeros((0, 3))

@@ -39,13 +39,14 @@ def _snake(name: str) -> str:
 @dataclass(frozen=True)
 class Param:
     """One planner parameter: key (snake_case), OMPL setter name ('' when it is ours, not OMPL's), type,
-    default and, for a text parameter, its choices."""
+    default and, for a text parameter, its choices and the values this planner cannot honour (value, why)."""
 
     key: str
     setter: str
     type: type
     default: object
     choices: tuple[str, ...] = ()
+    unavailable: tuple[tuple[str, str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -80,8 +81,14 @@ def planner_params(name: str) -> dict[str, Param]:
         table = {"range": Param("range", "setRange", float, 0.0)}
     else:
         table = dict(_ompl_tables((name,))[name])
-    choices = SAMPLERS if name in BOX_SAMPLING else SAMPLERS[:1]
-    return {**table, "sampler": Param("sampler", "", str, "uniform", choices)}
+    if name in BOX_SAMPLING:
+        sampler = Param("sampler", "", str, "uniform", SAMPLERS)
+    else:
+        why = (f"{name} draws its samples from the state space's own sampler, which OMPL 2.0.1's Python bindings "
+               "cannot replace (StateSpace.setStateSamplerAllocator is not bound); sampler=boxes works with "
+               f"{', '.join(BOX_SAMPLING)}, or plan with the boxes planner")
+        sampler = Param("sampler", "", str, "uniform", ("uniform",), (("boxes", why),))
+    return {**table, "sampler": sampler}
 
 
 def _ompl_tables(names: tuple[str, ...]) -> dict[str, dict[str, Param]]:
@@ -169,12 +176,9 @@ def _always_valid(_state) -> bool:
 def _coerce(value: str | float | int | bool, p: Param, planner: str):
     if p.type is str:
         text = str(value).strip().lower()
-        if p.key == "sampler" and text in SAMPLERS and text not in p.choices:
-            raise ConfigError(
-                f"planner {planner}: sampler={text} cannot be honoured: {planner} draws its samples from the "
-                "state space's own sampler, which OMPL 2.0.1's Python bindings cannot replace "
-                "(StateSpace.setStateSamplerAllocator is not bound); sampler=boxes works with "
-                f"{', '.join(BOX_SAMPLING)}, or plan with the boxes planner")
+        why = dict(p.unavailable).get(text)
+        if why:
+            raise ConfigError(f"planner {planner}: {p.key}={text} cannot be honoured: {why}")
         if text not in p.choices:
             raise ConfigError(f"planner {planner}: {p.key}={value!r}; choose one of {', '.join(p.choices)}")
         return text
