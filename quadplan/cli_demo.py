@@ -25,7 +25,7 @@ def _cmd_demo(args) -> int:
             if not path.exists():
                 path = MAPS_DIR / f"{name}.json"
             with console.status(f"{name}: plan -> trajectory -> flight"):
-                res = run(Scenario(world=str(path), planning=PlanningSettings(seed=args.seed)))
+                res = run(Scenario(world=str(path), planning=PlanningSettings(seed=args.seed)), isolate=True)
                 write_run(res, args.out / name, video=not args.no_video, figures=figures)
             console.print(run_summary_line(res))
             rows.append(res)

@@ -36,7 +36,7 @@ def _planned(s, world, cq, args):
     from .pipeline import plan_stage
     from .planning.files import write_plan
 
-    pr = plan_stage(s, world, cq)
+    pr = plan_stage(s, world, cq, isolate=True)
     if args.out:
         write_plan(pr, args.out, {"map": world.source})
     if not pr.solved:
@@ -49,7 +49,7 @@ def _cmd_plan(args) -> int:
     from .planning.files import write_plan
 
     s, world, cq = _inputs(args, ("plan",), tree=args.tree)
-    res = plan_stage(s, world, cq)
+    res = plan_stage(s, world, cq, isolate=True)
     if not args.quiet and not args.json:
         for note in res.notes:
             print(f"note: {note}")
@@ -178,7 +178,7 @@ def _cmd_run(args) -> int:
             raise ConfigError("--html needs plotly: pip install 'quadplan[viz]' (or plotly)")
     scen = scenario_from_args(args, None)  # the scenario's own stages; every option refused before any work
     with FigurePool(workers=2 if args.out else 0) as figures:  # forked now, they import while we plan
-        res = run(scen)
+        res = run(scen, isolate=True)
         text = "\n".join([*(f"note: {n}" for n in res.notes), run_summary_line(res)])
         if args.out:
             files = write_run(res, args.out, rate, args.video, args.format, figures=figures, speed=args.speed,

@@ -137,11 +137,11 @@ class RunResult:
         }
 
 
-def plan_stage(s: Scenario, world: World, cq: CheckedQuery) -> PlanResult:
-    """Plan with the scenario's planning settings."""
+def plan_stage(s: Scenario, world: World, cq: CheckedQuery, isolate: bool = False) -> PlanResult:
+    """Plan with the scenario's planning settings (isolate: a native planner's crash is status 'crash')."""
     p = s.planning
     return plan(world, s.robot, cq, p.planner, time_limit=p.time_limit, iterations=p.iterations, seed=p.seed,
-                space=p.space, objective=p.objective, tree=p.tree)
+                space=p.space, objective=p.objective, tree=p.tree, isolate=isolate)
 
 
 def trajectory_stage(s: Scenario, world: World, pr: PlanResult, cache: ModelCache | None = None
@@ -177,8 +177,9 @@ def flight_failure(fr: FlightResult) -> str | None:
     return None if fr.status == "goal reached" else fr.status
 
 
-def run(scenario: Scenario, cache: ModelCache | None = None) -> RunResult:
-    """Run the scenario's stages in order; stop at the first that fails, keeping what came before."""
+def run(scenario: Scenario, cache: ModelCache | None = None, isolate: bool = False) -> RunResult:
+    """Run the scenario's stages in order; stop at the first that fails, keeping what came before. isolate:
+    the planner's native solve runs in a fork, so its crash is the plan's status 'crash' (the CLI's choice)."""
     s = scenario
     check_scenario(s)  # a setting a stage cannot honour fails before any work
     world = load_world(s.world, clip=s.clip)
@@ -187,7 +188,7 @@ def run(scenario: Scenario, cache: ModelCache | None = None) -> RunResult:
     if "plan" not in s.stages:
         return res
     try:
-        pr = plan_stage(s, world, cq)
+        pr = plan_stage(s, world, cq, isolate)
     except QuadplanError as e:
         return replace(res, failed_stage="plan", error=str(e))
     res = replace(res, plan=pr, notes=pr.notes)

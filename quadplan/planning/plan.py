@@ -82,17 +82,29 @@ def _infeasible(world: World, robot: Robot, cq: CheckedQuery, name: str, setting
                       start_escape=cq.start.escape, goal_escape=cq.goal.escape[::-1])
 
 
+def _crashed(note: str, elapsed: float) -> dict:
+    """The result dictionary of a solve that crashed (no path, no counts: the child took them with it)."""
+    empty = np.zeros((0, 3))
+    return {"status": "crash", "raw": empty, "simplified": empty, "orientations": None, "time": elapsed,
+            "iterations": 0, "cost": float("nan"), "history": np.zeros((0, 2)), "state_checks": 0,
+            "edge_checks": 0, "samples": 0, "seeded": False, "simplify_time": 0.0, "tree_vertices": None,
+            "tree_edges": None, "notes": [note]}
+
+
 def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | None = None,
          planner: str | PlannerSpec = "RRTstar", *, time_limit: float | None = 1.0,
          iterations: int | None = None, seed: int | None = None, space: str = "r3",
-         objective: str = "length", tree: bool = False, simplify: bool = True) -> PlanResult:
+         objective: str = "length", tree: bool = False, simplify: bool = True,
+         isolate: bool = False) -> PlanResult:
     """Plan a collision-free path for the robot box (plus margin) from the query's start to its goal. Over r3 the
     exact free-space decomposition (quadplan.world.freespace) is asked first: when it does not connect start and
     goal the result is 'infeasible' at once, with the largest margin that would connect them; no planner runs.
 
     time_limit (s) and/or iterations bound the solve; seed (> 0) makes runs with an iteration bound
-    reproducible when each runs in a fresh process (OMPL seeds once per process). Returns a PlanResult
-    whose path (n, 3) m starts and ends at the original start/goal, escape segments included.
+    reproducible when each runs in a fresh process (OMPL seeds once per process). isolate: run an OMPL
+    planner's native solve in a forked child (planning/isolate.py), so a planner that crashes gives status
+    'crash' instead of killing this process (the CLI does; a fork also seeds afresh every time). Returns a
+    PlanResult whose path (n, 3) m starts and ends at the original start/goal, escape segments included.
     """
     import time
 
@@ -127,6 +139,12 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     # load (or compile) the numba kernels now, so the planner's time budget is not spent on it
     checker.point_valid(start)
     checker.segment_valid(start, goal)
+    if space == "se3":  # the oriented-box kernels too (so an isolated solve's fork inherits them loaded)
+        from ..world.obb import ObbChecker
+
+        obb, identity = ObbChecker(world, robot), (1.0, 0.0, 0.0, 0.0)
+        obb.pose_valid(start, identity)
+        obb.motion_valid(start, identity, start, identity)
     if objective == "length+clearance":
         from ..world.geometry import point_clearance
 
@@ -156,15 +174,26 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         out = solve_report_rrtstar(checker, start, goal, settings, time_limit=time_limit,
                                    iterations=iterations, seed=seed, want_tree=tree, box_draws=box_draws)
     else:
-        out = solve_ompl(checker, start, goal, spec, time_limit=time_limit, iterations=iterations, seed=seed,
-                         space=space, objective=objective, goal_tolerance=cq.query.goal_tolerance,
-                         want_tree=tree, simplify=simplify, box_draws=box_draws,
-                         deadline=None if time_limit is None else t_begin + float(time_limit))
+        kwargs = dict(time_limit=time_limit, iterations=iterations, seed=seed, space=space, objective=objective,
+                      goal_tolerance=cq.query.goal_tolerance, want_tree=tree, simplify=simplify,
+                      box_draws=box_draws, deadline=None if time_limit is None else t_begin + float(time_limit))
+        if isolate:
+            from .isolate import NativeCrash, call_isolated, crash_note
+
+            try:
+                out = call_isolated(solve_ompl, checker, start, goal, spec, **kwargs)
+            except NativeCrash as e:
+                out = _crashed(crash_note(spec.name, e.signal_name), time.perf_counter() - t_begin)
+        else:
+            out = solve_ompl(checker, start, goal, spec, **kwargs)
     head, tail = cq.start.escape, cq.goal.escape[::-1]
     notes = tuple(e.describe() for e in (cq.start, cq.goal) if e.repaired) + tuple(out.get("notes", ()))
     if box_draws is not None:
         notes += (f"sampler=boxes: {out.get('samples', 0)} samples drawn from {len(box_draws.lo)} free boxes",)
-    if seed is not None and not out["seeded"]:
+    if seed is not None and spec.name == BOXES:
+        notes += ("boxes is deterministic and draws no random numbers: the same world and query give the same "
+                  "path with any seed (the seed is recorded, it changes nothing)",)
+    elif seed is not None and not out["seeded"] and out["status"] != "crash":
         notes += ("OMPL's RNG was already in use in this process, so the seed had no effect; run each "
                   "seeded plan in its own process (the CLI and the benchmark harness do)",)
     raw = out["raw"]

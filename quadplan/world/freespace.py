@@ -10,7 +10,8 @@ point is in some box, no box meets an obstacle's open interior). Neighbouring fr
 section are then merged, axis by axis, until none is left to merge. Two boxes are adjacent when they share a
 face of positive area; the graph's connected components answer "is the goal reachable" exactly.
 
-Touching is allowed (python-fcl's convention and ExactChecker's): boxes are closed, obstacles open.
+Touching is allowed (ExactChecker's and ObbChecker's convention; python-fcl calls exact face contact a collision,
+so tests compare against it with a box 1 nm smaller): boxes are closed, obstacles open.
 """
 
 from __future__ import annotations
