@@ -191,3 +191,82 @@ def test_cli_plan_writes_files(tmp_path):
     assert (tmp_path / "tree.csv").read_text().startswith("x0,y0,z0,x1,y1,z1")
     path = np.loadtxt(tmp_path / "path.csv", delimiter=",", skiprows=1)
     assert path.shape[1] == 3 and len(path) >= 2
+
+
+def _segfault(*args, **kwargs):
+    import os
+    import signal
+
+    os.kill(os.getpid(), signal.SIGSEGV)
+
+
+def test_a_planner_crash_is_a_status_not_the_end_of_the_cli(monkeypatch, tmp_path, capsys):
+    """The CLI runs OMPL's native solve in a fork: a solve that dies of SIGSEGV gives status 'crash', plan.json
+    and exit 1, in plan and run alike (the injected crash stands in for OMPL 2.0.1's AORRTC on the city)."""
+    import json
+
+    import importlib
+
+    plan_module = importlib.import_module("quadplan.planning.plan")  # the module (the package exports plan())
+    from quadplan.cli import main
+
+    monkeypatch.setattr(plan_module, "solve_ompl", _segfault)
+    out = tmp_path / "p"
+    assert main(["plan", str(MAPS / "map1.txt"), "--planner", "RRTConnect", "--time", "0.5", "--out", str(out)]) == 1
+    d = json.loads((out / "plan.json").read_text())
+    assert d["status"] == "crash" and not d["solved"]
+    assert "SIGSEGV" in d["notes"][-1] and "this process went on" in d["notes"][-1]
+    assert "FAILED: crash" in capsys.readouterr().out
+    run = tmp_path / "r"
+    assert main(["run", str(MAPS / "map1.txt"), "--planner", "RRTConnect", "--time", "0.5", "--out", str(run)]) == 1
+    r = json.loads((run / "run.json").read_text())
+    assert r["ok"] is False and r["failed_stage"] == "plan"
+
+
+def test_the_api_keeps_crashes_out_of_the_caller_when_asked(monkeypatch):
+    import importlib
+
+    plan_module = importlib.import_module("quadplan.planning.plan")  # the module (the package exports plan())
+
+    monkeypatch.setattr(plan_module, "solve_ompl", _segfault)
+    p = plan(load_world(MAPS / "map1.txt"), Robot(), planner="RRT", time_limit=0.5, isolate=True)
+    assert p.status == "crash" and len(p.path) == 0 and not p.solved
+
+
+def test_aorrtc_on_the_city_never_kills_the_cli(tmp_path):
+    """The real case: OMPL 2.0.1's AORRTC segfaults on the shipped city; the command reports it and exits 1
+    (or 0 should a run get through), never with a signal."""
+    from pathlib import Path
+
+    r = subprocess.run([str(Path(sys.executable).parent / "quadplan"), "plan", str(MAPS / "city.json"), "--planner", "AORRTC",
+                        "--time", "1", "--seed", "1", "--out", str(tmp_path / "a")], capture_output=True, text=True)
+    assert r.returncode in (0, 1), r.stderr[-2000:]
+    assert (tmp_path / "a" / "plan.json").exists()
+    if r.returncode == 1:
+        assert "crash" in r.stdout or "FAILED" in r.stdout
+
+
+def test_seeded_boxes_says_it_is_deterministic():
+    p = plan(load_world(MAPS / "map1.txt"), Robot(), planner="boxes", seed=5)
+    assert p.solved
+    assert any("deterministic" in n for n in p.notes)
+    assert not any("RNG was already in use" in n for n in p.notes)
+
+
+def test_planners_lists_only_what_a_planner_can_take(capsys):
+    from quadplan.cli import main
+
+    assert main(["planners"]) == 0
+    out = capsys.readouterr().out
+    listing, current = {}, None
+    for line in out.split("\n\n")[0].splitlines():
+        if line and not line.startswith(" "):
+            current = line.strip()
+            listing[current] = []
+        elif current and line.strip():
+            listing[current].append(line.split()[0])
+    assert len(listing) == len(planner_names())
+    from quadplan.planning.registry import BOX_SAMPLING
+
+    for name, keys in listing.items():
+        assert ("sampler" in keys) == (name in BOX_SAMPLING), name

@@ -8,7 +8,6 @@ setters, with their defaults from the matching getters.
 
 from __future__ import annotations
 
-import os
 import re
 from dataclasses import astuple, dataclass, field
 from functools import cache
@@ -108,33 +107,17 @@ _TABLES: dict[str, dict[str, Param]] = {}
 
 
 def _read_tables(names: tuple[str, ...]) -> dict[str, dict[str, Param]]:
-    if not hasattr(os, "fork"):
-        return {n: _read_ompl_params(n) for n in names}
-    import pickle
+    from .isolate import NativeCrash, call_isolated
 
-    rfd, wfd = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the child: read, send, leave without running any teardown
-        os.close(rfd)
-        code = 0
-        try:
-            data = pickle.dumps({n: [astuple(p) for p in _read_ompl_params(n).values()] for n in names})
-            view = memoryview(data)
-            while view:
-                view = view[os.write(wfd, view):]
-        except BaseException:  # noqa: BLE001
-            code = 1
-        os._exit(code)
-    os.close(wfd)
-    chunks = []
-    while b := os.read(rfd, 1 << 16):
-        chunks.append(b)
-    os.close(rfd)
-    _, status = os.waitpid(pid, 0)
-    if status != 0 or not chunks:
+    try:
+        raw = call_isolated(_table_rows, names)  # in a fork where there is one (see _ompl_tables)
+    except NativeCrash:
         return {n: _read_ompl_params(n) for n in names}  # the child failed: read here (costs the seed)
-    raw = pickle.loads(b"".join(chunks))
     return {n: {p[0]: Param(*p) for p in rows} for n, rows in raw.items()}
+
+
+def _table_rows(names: tuple[str, ...]) -> dict[str, list[tuple]]:
+    return {n: [astuple(p) for p in _read_ompl_params(n).values()] for n in names}
 
 
 def _read_ompl_params(name: str) -> dict[str, Param]:
@@ -256,5 +239,7 @@ def describe_planners() -> list[tuple[str, list[tuple[str, str, object]]]]:
     """(name, [(key, type name, default)]) for every planner, for `quadplan planners`."""
     special = (REPORT_RRTSTAR, BOXES, "AORRTC")
     _ompl_tables(tuple(n for n in planner_names() if n not in special))  # read in one fork for all
+    # a parameter with a single choice is not a choice: a planner that can only draw uniform samples does not
+    # list `sampler` (it still refuses sampler=boxes with the reason, Param.unavailable)
     return [(n, [(p.key, "|".join(p.choices) if len(p.choices) > 1 else p.type.__name__, p.default)
-                 for p in planner_params(n).values()]) for n in planner_names()]
+                 for p in planner_params(n).values() if len(p.choices) != 1]) for n in planner_names()]
