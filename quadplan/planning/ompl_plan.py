@@ -23,6 +23,7 @@ from .samplers import BoxSampling, ompl_box_sampler_allocator
 from .settings import OBJECTIVES, SPACES
 
 THREADED = ("PRM", "PRMstar")
+_ABANDONED: list = []  # OMPL objects of solves with teardown=False (only ever filled in a child about to exit)
 SIMPLIFY_RESERVE = 0.05  # s of a time limit kept for OMPL's path simplifier (at most 10 % of the limit)
 NO_TREE = ("BITstar",)
 
@@ -149,7 +150,7 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
                objective: str = "length", clearance_weight: float = 0.5, goal_tolerance: float = 0.0,
                want_tree: bool = False, simplify: bool = True, log_level: str = "warn",
                validity: ExactChecker | None = None, deadline: float | None = None,
-               box_draws: BoxSampling | None = None) -> dict:
+               box_draws: BoxSampling | None = None, teardown: bool = True) -> dict:
     """The OMPL run itself (see solve_ompl). validity: the checker whose compiled kernels decide state and
     motion validity (default: `checker`, which also gives the state space's bounds); a benchmark passes an
     empty world's to time the planner alone with the same call overhead. box_draws: the free-space
@@ -158,7 +159,10 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
     deadline (time.perf_counter() s): when the time limit ends, counted from the caller's start (plan() starts
     it before checking the query and building the checker), default now + time_limit. The solve stops
     SIMPLIFY_RESERVE before it, and OMPL's simplifier gets what is left (a time-bounded simplify, not
-    simplifyMax), so the whole planning stage ends within a few ms of the limit."""
+    simplifyMax), so the whole planning stage ends within a few ms of the limit.
+
+    teardown=False (a forked child that exits right after, planning/isolate.py): OMPL's objects are kept
+    alive instead of destroyed, since freeing a large planner's structures can take 0.1-0.3 s."""
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
@@ -306,6 +310,9 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
         "edge_checks": counters.edges, "samples": counters.samples, "seeded": seeded, "simplify_time": simplify_time,
         "tree_vertices": tree_v, "tree_edges": tree_e, "notes": notes,
     }
+    if not teardown:  # the process ends with os._exit: nothing to free, and no time spent freeing it
+        _ABANDONED.append((planner, pdef, obj, ptc, mv, si, sp, b))
+        return out
     # drop every OMPL object before returning (no cycles, nothing alive at exit)
     planner = pdef = obj = ptc = mv = si = sp = b = None
     gc.collect(1)  # the young generations hold this call's objects; a full pass costs ~50 ms in a big heap

@@ -108,6 +108,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     """
     import time
 
+    t_call = time.perf_counter()  # a time limit bounds the whole call (less loading compiled kernels, below)
     if seed is not None and not isinstance(planner, PlannerSpec) and \
             not str(planner).startswith((REPORT_RRTSTAR, BOXES)):
         seed_ompl(seed)  # before anything touches OMPL's RNG (building a planner to read its defaults does)
@@ -136,7 +137,8 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         decomposition_time = time.perf_counter() - t0
         if infeasible is not None:
             return infeasible
-    # load (or compile) the numba kernels now, so the planner's time budget is not spent on it
+    # load (or compile) the numba kernels now; the time this takes (once per process) is given back to the budget
+    t_kernels = time.perf_counter()
     checker.point_valid(start)
     checker.segment_valid(start, goal)
     if space == "se3":  # the oriented-box kernels too (so an isolated solve's fork inherits them loaded)
@@ -149,9 +151,11 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         from ..world.geometry import point_clearance
 
         point_clearance(*map(float, start), checker.F, checker.I)
-    # the time limit counts from here: the planner's set-up, solve and simplification (not the exact
-    # infeasibility check above, reported as its own time, nor loading the compiled kernels once per process)
+    # the time limit counts from the call: the query check, the exact infeasibility check above (also reported
+    # as its own time), the planner's set-up, solve and simplification; not loading the compiled kernels
     t_begin = time.perf_counter()
+    t_call += t_begin - t_kernels
+    deadline = None if time_limit is None else t_call + float(time_limit)
     box_draws = None
     if settings.get("sampler") == "boxes":  # the decomposition was made (and cached) by the check above
         from ..world.freespace import free_space
@@ -171,17 +175,18 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     elif spec.name == REPORT_RRTSTAR:
         if space != "r3":
             raise ConfigError("report-rrtstar plans over r3 only")
-        out = solve_report_rrtstar(checker, start, goal, settings, time_limit=time_limit,
+        left = None if deadline is None else max(deadline - time.perf_counter(), 1e-3)
+        out = solve_report_rrtstar(checker, start, goal, settings, time_limit=left,
                                    iterations=iterations, seed=seed, want_tree=tree, box_draws=box_draws)
     else:
         kwargs = dict(time_limit=time_limit, iterations=iterations, seed=seed, space=space, objective=objective,
                       goal_tolerance=cq.query.goal_tolerance, want_tree=tree, simplify=simplify,
-                      box_draws=box_draws, deadline=None if time_limit is None else t_begin + float(time_limit))
+                      box_draws=box_draws, deadline=deadline)
         if isolate:
             from .isolate import NativeCrash, call_isolated, crash_note
 
-            try:
-                out = call_isolated(solve_ompl, checker, start, goal, spec, **kwargs)
+            try:  # the child leaves without destroying OMPL's structures (up to 0.3 s for KPIECE's)
+                out = call_isolated(solve_ompl, checker, start, goal, spec, teardown=False, **kwargs)
             except NativeCrash as e:
                 out = _crashed(crash_note(spec.name, e.signal_name), time.perf_counter() - t_begin)
         else:
@@ -218,7 +223,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         state_checks=out["state_checks"], edge_checks=out["edge_checks"], seed=seed, seeded=out["seeded"],
         simplify_time=out["simplify_time"], orientations=orient, tree_vertices=out["tree_vertices"],
         tree_edges=out["tree_edges"], notes=notes, start_escape=head, goal_escape=tail,
-        wall_time=time.perf_counter() - t_begin, check_time=decomposition_time,
+        wall_time=time.perf_counter() - t_call, check_time=decomposition_time,
     )
 
 

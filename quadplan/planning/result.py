@@ -26,9 +26,10 @@ class PlanResult:
     path: (n, 3) m, the simplified path including the start/goal escape segments; raw_path: the planner's
     own path (with escapes). orientations: (n, 4) quaternions (w, x, y, z) of the raw path for SE3, else None.
     cost_history: (k, 2) [time s, best cost]. tree_vertices (v, 3), tree_edges (e, 2) when asked.
-    time: the solve (s); simplify_time: OMPL's simplifier (s); wall_time: the planner's whole window (set-up,
-    solve, simplification, shortcutting, tree), which a time limit bounds; check_time: the exact
-    infeasibility check before it (free-space decomposition, s), not counted in the limit.
+    time: the solve (s); simplify_time: OMPL's simplifier (s); wall_time: the whole plan() call (query check,
+    exact infeasibility check, set-up, solve, simplification, shortcutting, tree; less loading compiled kernels
+    once per process), which a time limit bounds; check_time: the exact infeasibility check's share of it
+    (free-space decomposition, s).
     """
 
     status: str
