@@ -53,15 +53,12 @@ def _cmd_maps_check(args) -> int:
             t0 = time.perf_counter()
             r = reachability(w, robot, cq.start.position, cq.goal.position)
             rep.update(free_boxes=r.boxes, connected=r.connected, connecting_margin=r.connecting_margin,
-                       decomposition_time=time.perf_counter() - t0)
+                       pinch=r.pinch, decomposition_time=time.perf_counter() - t0)
             if r.connected:
-                lines.append(f"  free space: {r.boxes} boxes; start and goal are connected")
+                lines.append(f"  {r.describe()}")
             else:
                 infeasible += 1
-                lines.append(f"  INFEASIBLE: the free space ({r.boxes} boxes) does not connect start and goal at "
-                             f"margin {robot.margin:g} m; " + (
-                                 f"they connect with a margin up to {r.connecting_margin:.4f} m"
-                                 if r.connecting_margin is not None else "not even with margin 0"))
+                lines.append(f"  INFEASIBLE: {r.describe()}")
         reports.append(rep)
         if not args.json:
             print("\n".join(lines))

@@ -173,3 +173,33 @@ def test_boxes_city_path_is_within_2_percent_of_the_straight_line_and_rounds_nev
     chk = make_checker(w, Robot())
     mp = res.margin_part()
     assert all(chk.segment_valid(a, b) for a, b in zip(mp[:-1], mp[1:], strict=True))
+
+
+def test_a_pinch_exactly_as_wide_as_the_grown_robot_is_a_passage_everywhere(tmp_path):
+    """Closed contact, one convention: the window is exactly 2 x (0.05 + 0.25) m wide in y, so the free set in it
+    is a plane; the exact segment checker accepts the touching path through it, and so do maps check, plan's
+    infeasibility verdict and the boxes planner (its path checked by dense brute-force sampling). 1 mm
+    narrower, all say infeasible."""
+    from conftest import DATA, dense_path_free
+
+    from quadplan.world import make_checker
+
+    src = DATA / "pinch" / "window-exact.txt"
+    w, r = load_world(src), Robot()
+    assert make_checker(w, r).segment_valid((1, 1.8, 1.5), (9, 1.8, 1.5))  # touching both sides
+    reach = reachability(w, r, (1, 2, 1.5), (9, 2, 1.5))
+    assert reach.connected and reach.pinch
+    p = plan(w, r, planner="boxes")
+    assert p.solved and dense_path_free(p.path, w, r)[0]
+    assert abs(p.length - 8.0) < 0.05
+    assert plan(w, r, planner="RRTConnect", time_limit=None, iterations=2000, seed=1).status != "infeasible"
+    out = subprocess.run([sys.executable, "-m", "quadplan.cli", "maps", "check", str(src), "--json"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    rep = json.loads(out.stdout)[0]
+    assert rep["connected"] is True and rep["pinch"] is True
+    narrow = tmp_path / "narrow.txt"
+    narrow.write_text(src.read_text().replace("block 4 2.1 0 4.2 4 3", "block 4 2.099 0 4.2 4 3"))
+    wn = load_world(narrow)
+    assert not reachability(wn, r, (1, 2, 1.5), (9, 2, 1.5)).connected
+    assert plan(wn, r, planner="boxes").status == "infeasible"

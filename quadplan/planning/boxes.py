@@ -224,3 +224,39 @@ def solve_boxes(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, params: dict
     return {**base, "status": "exact solution", "raw": best_P, "simplified": best_P,
             "time": time.perf_counter() - t0, "iterations": it, "cost": best,
             "history": np.array(history, float).reshape(-1, 2)}
+
+
+def _snap_to_faces(P: np.ndarray, world, robot, tol: float) -> np.ndarray:
+    """Each coordinate within tol m of a grown obstacle face or a shrunk bound (on its axis) moved onto it."""
+    infl = robot.inflation
+    out = np.array(P, float)
+    for a in range(3):
+        faces = np.unique(np.concatenate([world.lo[:, a] - infl[a], world.hi[:, a] + infl[a],
+                                          [world.bounds_lo[a] + infl[a], world.bounds_hi[a] - infl[a]]]))
+        k = np.clip(np.searchsorted(faces, out[:, a]), 1, len(faces) - 1)
+        near = np.where(np.abs(faces[k - 1] - out[:, a]) <= np.abs(faces[k] - out[:, a]), faces[k - 1], faces[k])
+        out[:, a] = np.where(np.abs(near - out[:, a]) <= tol, near, out[:, a])
+    return out
+
+
+def solve_boxes_through_pinch(world, robot, checker, start, goal, params: dict, want_tree: bool = False) -> dict:
+    """solve_boxes where start and goal connect only through closed contact (a passage exactly as wide as the
+    grown robot, freespace.Reachability.pinch): planned on the decomposition PINCH_TOL wider, its waypoints
+    snapped onto the grown faces they are within a few PINCH_TOL of, and every segment then checked by the
+    exact checker at the true margin; status 'abort' (with a note) if that check fails."""
+    from ..world.freespace import PINCH_TOL, free_space
+
+    out = solve_boxes(free_space(world, robot, relax=PINCH_TOL), start, goal, params, want_tree)
+    if out["status"] != "exact solution":
+        return out
+    P = _snap_to_faces(out["raw"], world, robot, 4 * PINCH_TOL)
+    P[0], P[-1] = start, goal
+    if all(checker.point_valid(p) for p in P) and all(checker.segment_valid(a, b) for a, b in zip(P[:-1], P[1:])):
+        L = float(np.sum(np.linalg.norm(np.diff(P, axis=0), axis=1)))
+        return {**out, "raw": P, "simplified": P, "cost": L,
+                "notes": [f"the path touches the grown obstacles on both sides of the passage (its waypoints "
+                          f"snapped onto the faces, within {4 * PINCH_TOL:g} m; every segment checked exactly)"]}
+    empty = np.zeros((0, 3))
+    return {**out, "status": "abort", "raw": empty, "simplified": empty, "cost": float("nan"),
+            "notes": ["the path through the passage exactly as wide as the grown robot did not pass the exact "
+                      "check at the true margin after snapping onto the faces"]}

@@ -60,8 +60,9 @@ def _join_posed(head: np.ndarray, raw: np.ndarray, orient: np.ndarray, tail: np.
     return rows[:, :3], rows[:, 3:]
 
 
-def _infeasible(world: World, robot: Robot, cq: CheckedQuery, name: str, settings: dict, seed) -> PlanResult | None:
-    """A PlanResult with status 'infeasible' when the free space does not connect start and goal, else None."""
+def _reach(world: World, robot: Robot, cq: CheckedQuery, name: str, settings: dict, seed):
+    """The exact reachability verdict, and a PlanResult with status 'infeasible' when the free space does not
+    connect start and goal (else None)."""
     import time
 
     from ..world.freespace import reachability
@@ -69,17 +70,14 @@ def _infeasible(world: World, robot: Robot, cq: CheckedQuery, name: str, setting
     t0 = time.perf_counter()
     r = reachability(world, robot, cq.start.position, cq.goal.position)
     if r.connected:
-        return None
+        return r, None
     size = " x ".join(f"{2 * h:g}" for h in robot.half_extents)
-    why = (f"infeasible: the free space of the {size} m box with margin "
-           f"{robot.margin:g} m does not connect start and goal ({r.boxes} free boxes); "
-           + (f"they connect with a margin up to {r.connecting_margin:.4f} m" if r.connecting_margin is not None
-              else "not even the bare box (margin 0) gets through"))
+    why = f"infeasible: for the {size} m box with margin {robot.margin:g} m, {r.describe()}"
     empty = np.zeros((0, 3))
-    return PlanResult(status="infeasible", planner=name, settings=settings, space="r3", path=empty, raw_path=empty,
-                      time=time.perf_counter() - t0, iterations=0, cost=float("nan"), cost_history=np.zeros((0, 2)),
-                      state_checks=0, edge_checks=0, seed=seed, seeded=False, notes=(why,),
-                      start_escape=cq.start.escape, goal_escape=cq.goal.escape[::-1])
+    return r, PlanResult(status="infeasible", planner=name, settings=settings, space="r3", path=empty,
+                         raw_path=empty, time=time.perf_counter() - t0, iterations=0, cost=float("nan"),
+                         cost_history=np.zeros((0, 2)), state_checks=0, edge_checks=0, seed=seed, seeded=False,
+                         notes=(why,), start_escape=cq.start.escape, goal_escape=cq.goal.escape[::-1])
 
 
 def _crashed(note: str, elapsed: float) -> dict:
@@ -130,10 +128,10 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     checker = make_checker(world, robot)
     start, goal = cq.start.position, cq.goal.position
     settings = {**{k: p.default for k, p in planner_params(spec.name).items()}, **spec.params}
-    decomposition_time = 0.0
+    decomposition_time, reach = 0.0, None
     if space == "r3":  # exact for the axis-aligned box: no sampling planner can prove this
         t0 = time.perf_counter()
-        infeasible = _infeasible(world, robot, cq, spec.name, settings, seed)
+        reach, infeasible = _reach(world, robot, cq, spec.name, settings, seed)
         decomposition_time = time.perf_counter() - t0
         if infeasible is not None:
             return infeasible
@@ -170,7 +168,12 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         from ..world.freespace import free_space
         from .boxes import solve_boxes
 
-        out = solve_boxes(free_space(world, robot), start, goal, settings, want_tree=tree)
+        if reach is not None and reach.pinch:  # through the closed contact: boxes PINCH_TOL wider, then exact
+            from .boxes import solve_boxes_through_pinch
+
+            out = solve_boxes_through_pinch(world, robot, checker, start, goal, settings, want_tree=tree)
+        else:
+            out = solve_boxes(free_space(world, robot), start, goal, settings, want_tree=tree)
         out["time"] += decomposition_time  # the decomposition is this planner's work (made by the check above)
     elif spec.name == REPORT_RRTSTAR:
         if space != "r3":
@@ -193,6 +196,8 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
             out = solve_ompl(checker, start, goal, spec, **kwargs)
     head, tail = cq.start.escape, cq.goal.escape[::-1]
     notes = tuple(e.describe() for e in (cq.start, cq.goal) if e.repaired) + tuple(out.get("notes", ()))
+    if reach is not None and reach.pinch:
+        notes += (reach.describe(),)
     if box_draws is not None:
         notes += (f"sampler=boxes: {out.get('samples', 0)} samples drawn from {len(box_draws.lo)} free boxes",)
     if seed is not None and spec.name == BOXES:

@@ -160,15 +160,15 @@ def _cached(flo: bytes, fhi: bytes, olo: bytes, ohi: bytes, n: int, half: tuple,
     return FreeSpace(lo, hi, edges, areas, half, margin)
 
 
-def free_space(world: World, robot: Robot) -> FreeSpace:
+def free_space(world: World, robot: Robot, relax: float = 0.0) -> FreeSpace:
     """The free space of the robot centre in world as free boxes and their adjacency (cached per world, robot
-    and margin)."""
-    infl = robot.inflation
+    and margin); relax (m): obstacles and bounds grown by that much less (PINCH_TOL: closed contact)."""
+    infl = robot.inflation - float(relax)
     flo, fhi = world.bounds_lo + infl, world.bounds_hi - infl
     olo = np.ascontiguousarray(world.lo - infl, float)
     ohi = np.ascontiguousarray(world.hi + infl, float)
     return _cached(flo.astype(float).tobytes(), fhi.astype(float).tobytes(), olo.tobytes(), ohi.tobytes(),
-                   len(olo), tuple(float(v) for v in robot.half_extents), float(robot.margin))
+                   len(olo), tuple(float(v) for v in robot.half_extents), float(robot.margin) - float(relax))
 
 
 @dataclass(frozen=True)
@@ -181,14 +181,38 @@ class Reachability:
     margin: float
     boxes: int
     connecting_margin: float | None = None
+    pinch: bool = False  # connected only through closed contact: a passage exactly as wide as the grown robot
+
+    def describe(self) -> str:
+        """One line for `maps check` and plan notes."""
+        if self.connected and self.pinch:
+            return (f"start and goal connect only through a passage exactly as wide as the grown robot (touching "
+                    f"on both sides, allowed: closed contact, to {PINCH_TOL:g} m; {self.boxes} free boxes of "
+                    "positive width do not connect them); a sampling planner finds such a passage with "
+                    "probability 0")
+        if self.connected:
+            return f"free space: {self.boxes} boxes; start and goal are connected"
+        return (f"the free space ({self.boxes} boxes) does not connect start and goal at margin {self.margin:g} m; "
+                + (f"they connect with a margin up to {self.connecting_margin:.4f} m"
+                   if self.connecting_margin is not None else "not even the bare box (margin 0) gets through"))
+
+
+# Touching is allowed (closed contact), so a passage exactly as wide as the grown robot is a passage; its free
+# set has no volume, so no box of the decomposition holds it. It is found as the limit from below: start and
+# goal are connected in the closed free space at margin m iff they are at m - PINCH_TOL (the nested compact
+# free sets' intersection is the closed free space at m), exact up to PINCH_TOL m.
+PINCH_TOL = 1e-9
 
 
 def reachability(world: World, robot: Robot, start, goal, tol: float = 1e-4) -> Reachability:
-    """Exact connectivity of start and goal in the free space; when they are not connected, bisection on the
-    margin (each step an exact decomposition) finds the largest margin that connects them, to tol m."""
+    """Exact connectivity of start and goal in the free space (closed contact: a passage exactly as wide as the
+    grown robot connects, `pinch`); when they are not connected, bisection on the margin (each step an exact
+    decomposition) finds the largest margin that connects them, to tol m."""
     fs = free_space(world, robot)
     if fs.connected(start, goal):
         return Reachability(True, robot.margin, fs.n_boxes)
+    if free_space(world, robot, relax=PINCH_TOL).connected(start, goal):
+        return Reachability(True, robot.margin, fs.n_boxes, robot.margin, pinch=True)
 
     def ok(m: float) -> bool:
         return free_space(world, Robot(robot.half_extents, m)).connected(start, goal)
