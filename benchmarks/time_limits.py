@@ -27,7 +27,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     a = ap.parse_args()
     tl = a.limit
-    print(f"| map | planner | limit (s) | whole call (s) | ratio | planner window (s) | solve (s) | status |")
+    print("| map | planner | limit (s) | whole call (s) | ratio | planner window (s) | solve (s) | status |")
     print("|---|---|---:|---:|---:|---:|---:|---|")
     worst = (0.0, "")
     for m in a.maps.split(","):

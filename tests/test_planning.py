@@ -203,9 +203,8 @@ def _segfault(*args, **kwargs):
 def test_a_planner_crash_is_a_status_not_the_end_of_the_cli(monkeypatch, tmp_path, capsys):
     """The CLI runs OMPL's native solve in a fork: a solve that dies of SIGSEGV gives status 'crash', plan.json
     and exit 1, in plan and run alike (the injected crash stands in for OMPL 2.0.1's AORRTC on the city)."""
-    import json
-
     import importlib
+    import json
 
     plan_module = importlib.import_module("quadplan.planning.plan")  # the module (the package exports plan())
     from quadplan.cli import main
@@ -238,8 +237,9 @@ def test_aorrtc_on_the_city_never_kills_the_cli(tmp_path):
     (or 0 should a run get through), never with a signal."""
     from pathlib import Path
 
-    r = subprocess.run([str(Path(sys.executable).parent / "quadplan"), "plan", str(MAPS / "city.json"), "--planner", "AORRTC",
-                        "--time", "1", "--seed", "1", "--out", str(tmp_path / "a")], capture_output=True, text=True)
+    exe = str(Path(sys.executable).parent / "quadplan")
+    r = subprocess.run([exe, "plan", str(MAPS / "city.json"), "--planner", "AORRTC", "--time", "1", "--seed", "1",
+                        "--out", str(tmp_path / "a")], capture_output=True, text=True)
     assert r.returncode in (0, 1), r.stderr[-2000:]
     assert (tmp_path / "a" / "plan.json").exists()
     if r.returncode == 1:

@@ -251,7 +251,8 @@ def solve_boxes_through_pinch(world, robot, checker, start, goal, params: dict, 
         return out
     P = _snap_to_faces(out["raw"], world, robot, 4 * PINCH_TOL)
     P[0], P[-1] = start, goal
-    if all(checker.point_valid(p) for p in P) and all(checker.segment_valid(a, b) for a, b in zip(P[:-1], P[1:])):
+    segments = zip(P[:-1], P[1:], strict=True)
+    if all(checker.point_valid(p) for p in P) and all(checker.segment_valid(a, b) for a, b in segments):
         L = float(np.sum(np.linalg.norm(np.diff(P, axis=0), axis=1)))
         return {**out, "raw": P, "simplified": P, "cost": L,
                 "notes": [f"the path touches the grown obstacles on both sides of the passage (its waypoints "
