@@ -156,11 +156,15 @@ def register_commands(sub) -> None:
     p.add_argument("--format", default="png", choices=["png", "svg", "pdf"], help="figure format")
     p.set_defaults(func=_cmd_run)
     p = sub.add_parser("demo", help="the four assignment maps end to end, with a summary table")
-    p.add_argument("--out", type=Path, default=Path("out/demo"))
-    p.add_argument("--maps", default="map1,map2,map3,map4")
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--no-video", action="store_true")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--out", type=Path, default=Path("out/demo"), help="output directory (default: out/demo)")
+    p.add_argument("--maps", default="map1,map2,map3,map4",
+                   help="shipped maps by name, comma-separated (default: map1,map2,map3,map4)")
+    p.add_argument("--seed", type=int, default=1, help="OMPL's seed (> 0; default 1)")
+    p.add_argument("--iterations", type=int, default=3000,
+                   help="RRT*'s iteration budget (default 3000): with the seed, the same numbers on every run and "
+                        "machine")
+    p.add_argument("--no-video", action="store_true", help="skip the MP4s")
+    p.add_argument("--quiet", action="store_true", help="print nothing")
     p.set_defaults(func=_cmd_demo)
     p = sub.add_parser("bench", help="run a sweep (TOML) into an SQLite database Planner Arena opens")
     p.add_argument("config")

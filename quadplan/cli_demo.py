@@ -25,12 +25,15 @@ def _cmd_demo(args) -> int:
             if not path.exists():
                 path = MAPS_DIR / f"{name}.json"
             with console.status(f"{name}: plan -> trajectory -> flight"):
-                res = run(Scenario(world=str(path), planning=PlanningSettings(seed=args.seed)), isolate=True)
+                # seeded and bounded by iterations, in a fresh fork each: the same numbers on every run and machine
+                planning = PlanningSettings(seed=args.seed, iterations=args.iterations, time_limit=None)
+                res = run(Scenario(world=str(path), planning=planning), isolate=True)
                 write_run(res, args.out / name, video=not args.no_video, figures=figures)
-            console.print(run_summary_line(res))
+            console.print(run_summary_line(res, timings=False))
             rows.append(res)
-    table = Table(title=f"quadplan demo (files, figures and videos under {args.out})")
-    for col in ("map", "plan s", "path m", "cost", "traj s", "RMSE cm", "max cm", "collided"):
+    table = Table(title=f"quadplan demo (files, figures and videos under {args.out}; RRT* seed {args.seed}, "
+                        f"{args.iterations} iterations: reproducible; compute times are in summary.json)")
+    for col in ("map", "iterations", "path m", "cost (m²/s⁷)", "traj s", "RMSE cm", "max cm", "collided"):
         table.add_column(col, justify="right")
     for res in rows:
         s = res.summary()
@@ -38,7 +41,8 @@ def _cmd_demo(args) -> int:
         def f(v, fmt):
             return "-" if v is None else format(v, fmt)
 
-        table.add_row(s["map"], f(s["plan_time"], ".2f"), f(s["path_length"], ".1f"), f(s["traj_cost"], ".3g"),
+        table.add_row(s["map"], f(res.plan and res.plan.iterations, "d"), f(s["path_length"], ".1f"),
+                      f(s["traj_cost"], ".3g"),
                       f(s["traj_duration"], ".1f"), f(s["rmse"] and 100 * s["rmse"], ".2f"),
                       f(s["max_error"] and 100 * s["max_error"], ".2f"), str(s["collided"]))
     console.print(table)

@@ -145,12 +145,13 @@ def _cmd_fly(args) -> int:
     return 1 if failure else 0
 
 
-def run_summary_line(res) -> str:
-    """One line per run for the terminal."""
+def run_summary_line(res, timings: bool = True) -> str:
+    """One line per run for the terminal (timings=False: only what a seeded, iteration-bounded run repeats)."""
     s = res.summary()
     parts = []
     if res.plan is not None:
-        parts.append(f"plan {s['plan_time']:.2f} s, path {s['path_length']:.1f} m")
+        parts.append((f"plan {s['plan_time']:.2f} s, " if timings else f"plan {res.plan.iterations} iterations, ")
+                     + f"path {s['path_length']:.1f} m")
     if res.trajectory is not None and res.trajectory.ok:
         parts.append(f"trajectory {s['traj_duration']:.1f} s, cost {s['traj_cost']:.3g}")
     if res.flight is not None:

@@ -4,16 +4,20 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import tomllib
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10: the same parser, as the tomli package
+    import tomli as tomllib
 
 from .errors import ConfigError, QuadplanError
+from .files_in import read_regular_text
 
 
 def read_toml(path: str | Path, what: str = "TOML file", error: type[QuadplanError] = ConfigError) -> dict:
     """The file's table; `error` naming the file for a missing file, a directory, non-UTF-8 text or bad TOML."""
     path = Path(path)
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
+        return tomllib.loads(read_regular_text(path, what, error))
     except FileNotFoundError:
         raise error(f"{path}: no such file") from None
     except IsADirectoryError:

@@ -243,6 +243,42 @@ def test_sweep_file(tmp_path, capsys, body, needle):
     assert not db.exists()
 
 
+# ---- inputs that are not regular files: FIFOs would block, devices never end ------------------------------
+def _special(tmp_path: Path, kind: str) -> Path:
+    import os
+
+    if kind == "fifo":
+        p = tmp_path / "special.in"
+        os.mkfifo(p)
+        return p
+    link = tmp_path / "special.in"
+    link.symlink_to({"zero": "/dev/zero", "null": "/dev/null", "dir": str(tmp_path)}[kind])
+    return link
+
+
+SPECIAL_READERS = {  # argv with {f} for the special file; what the message calls it
+    "world": (["maps", "check", "{f}"], "world file"),
+    "plan world": (["plan", "{f}", "--time", "0.2"], "world file"),
+    "scenario": (["run", "{f}"], "scenario file"),
+    "sweep": (["bench", "{f}", "--quiet"], "sweep"),
+    "query": (["plan", MAP1, "--query", "{f}", "--time", "0.2"], "start/goal file"),
+    "path": (["traj", MAP1, "--path", "{f}"], "path CSV"),
+    "trajectory": (["fly", MAP1, "--trajectory", "{f}"], "trajectory.json"),
+}
+
+
+@pytest.mark.parametrize("kind", ["fifo", "zero", "null"])
+@pytest.mark.parametrize("reader", sorted(SPECIAL_READERS))
+def test_an_input_that_is_not_a_regular_file(tmp_path, capsys, reader, kind):
+    argv, what = SPECIAL_READERS[reader]
+    f = _special(tmp_path, kind)
+    out = reader not in ("world", "sweep")
+    args = [a.replace("{f}", str(f)) for a in argv]
+    if reader == "sweep":
+        args += ["--db", str(tmp_path / "out" / "s.db")]
+    _refused(tmp_path, capsys, args, [str(f), "regular file" if kind != "dir" else "directory"], out=out)
+
+
 # ---- the database -----------------------------------------------------------------------------------------
 def test_a_corrupted_database(tmp_path, capsys):
     db = tmp_path / "c.db"

@@ -40,10 +40,14 @@ def write_plan(result: PlanResult, out: Path, extra: dict | None = None) -> list
 
 def read_path_csv(path: Path) -> np.ndarray:
     """A path.csv (header x,y,z) -> (n, 3) m."""
-    from ..errors import QuadplanError
+    import io
 
+    from ..errors import QuadplanError
+    from ..files_in import read_regular_bytes
+
+    raw = read_regular_bytes(path, "path CSV (x,y,z)", QuadplanError)
     try:
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        data = np.loadtxt(io.BytesIO(raw), delimiter=",", skiprows=1, ndmin=2)
     except (OSError, ValueError) as e:
         raise QuadplanError(f"{path}: cannot read a path ({e}); expected a CSV with header x,y,z") from None
     if data.shape[1] < 3 or len(data) < 2 or not np.all(np.isfinite(data[:, :3])):

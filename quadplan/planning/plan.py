@@ -80,6 +80,18 @@ def _reach(world: World, robot: Robot, cq: CheckedQuery, name: str, settings: di
                          notes=(why,), start_escape=cq.start.escape, goal_escape=cq.goal.escape[::-1])
 
 
+def _load_modules() -> None:
+    """Import and load what a plan needs (OMPL's modules, the decomposition's graph code, the compiled collision
+    kernels) so that the first plan of a process is not charged for it, and an isolated solve's fork inherits
+    them (fast after the first call: modules and loaded kernels are kept)."""
+    import scipy.sparse.csgraph  # noqa: F401
+    from ompl import base, geometric, util  # noqa: F401
+
+    from ..world.geometry import load_kernels
+
+    load_kernels()  # the collision kernels (the query check uses them before the checker is built)
+
+
 def _crashed(note: str, elapsed: float) -> dict:
     """The result dictionary of a solve that crashed (no path, no counts: the child took them with it)."""
     empty = np.zeros((0, 3))
@@ -106,6 +118,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     """
     import time
 
+    _load_modules()  # once per process, not charged to the time limit
     t_call = time.perf_counter()  # a time limit bounds the whole call (less loading compiled kernels, below)
     if seed is not None and not isinstance(planner, PlannerSpec) and \
             not str(planner).startswith((REPORT_RRTSTAR, BOXES)):

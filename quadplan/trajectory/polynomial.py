@@ -176,9 +176,12 @@ class Trajectory:
     @classmethod
     def load(cls, path: Path) -> Trajectory:
         """Read trajectory.json."""
+        from ..files_in import read_regular_bytes
+
+        raw = read_regular_bytes(path, "trajectory.json", QuadplanError)
         try:
-            data = json.loads(Path(path).read_text())
-        except (OSError, json.JSONDecodeError) as e:
+            data = json.loads(raw)
+        except (UnicodeDecodeError, json.JSONDecodeError) as e:
             raise QuadplanError(f"{path}: cannot read a trajectory ({e})") from None
         return cls.from_dict(data, str(path))
 

@@ -30,6 +30,17 @@ _SEPARATORS = re.compile(r"[\s,()\[\]]+")
 _JSON_OPTIONAL_KEYS = {"start", "goal", "resolution", "margin", "expected_path_length", "name"}
 
 
+def _read(path: Path, what: str) -> bytes:
+    """The file's bytes (a regular file of bounded size) or a WorldFormatError naming it."""
+    from ..files_in import read_regular_bytes
+
+    def error(message: str) -> WorldFormatError:
+        prefix = f"{path}: "
+        return WorldFormatError(str(path), None, message.removeprefix(prefix))
+
+    return read_regular_bytes(path, what, error)
+
+
 def load_world(path: str | Path, *, clip: bool = False) -> World:
     """Read a world file (.txt course format or .json flightsim format) into a World.
 
@@ -37,15 +48,7 @@ def load_world(path: str | Path, *, clip: bool = False) -> World:
     """
     path = Path(path)
     source = str(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise WorldFormatError(source, None, "no such file; check the path") from None
-    except IsADirectoryError:
-        raise WorldFormatError(source, None, "is a directory, not a world file") from None
-    except OSError as e:
-        raise WorldFormatError(source, None, f"cannot be read ({e.strerror})") from None
-    text = _decode(raw, source)
+    text = _decode(_read(path, "world file"), source)
     if path.suffix.lower() == ".json":
         world = parse_json_world(text, source)
     else:
@@ -57,10 +60,7 @@ def load_query(path: str | Path) -> Query:
     """Read a start/goal file: ``start x y z`` and ``goal x y z`` lines (``start: (x,y,z)`` works too)."""
     path = Path(path)
     source = str(path)
-    try:
-        text = _decode(path.read_bytes(), source)
-    except OSError as e:
-        raise WorldFormatError(source, None, f"cannot be read ({e.strerror})") from None
+    text = _decode(_read(path, "start/goal file"), source)
     found: dict[str, tuple[np.ndarray, int]] = {}
     for lineno, tokens in _lines(text):
         key = tokens[0].lower()
