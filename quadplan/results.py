@@ -62,13 +62,18 @@ def load(db: str | Path) -> Results:
         raise QuadplanError(f"{db}: no such database")
     conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
     try:
+        # schema 4 keeps the map in quadplan_experiments; a version 3 file (opened read-only, not migrated) in
+        # experiments itself
+        v4 = conn.execute("SELECT 1 FROM sqlite_master WHERE name = 'quadplan_experiments'").fetchone()
+        map_col, join = (("qe.map", "LEFT JOIN quadplan_experiments qe ON qe.experimentid = experiments.id ")
+                         if v4 else ("experiments.map", ""))
         runs = pd.read_sql(
             "SELECT runs.*, plannerConfigs.name AS planner, plannerConfigs.settings AS settings, experiments.name "
-            "AS experiment, experiments.map AS map, experiments.timelimit AS timelimit, q.outcome AS outcome, "
+            f"AS experiment, {map_col} AS map, experiments.timelimit AS timelimit, q.outcome AS outcome, "
             "q.stage AS stage, q.error AS error, q.sweep AS sweep, q.key AS key, enums.description AS status_text "
             "FROM runs JOIN plannerConfigs ON runs.plannerid = plannerConfigs.id JOIN experiments ON "
-            "runs.experimentid = experiments.id LEFT JOIN quadplan_runs q ON q.runid = runs.id LEFT JOIN enums ON "
-            "enums.name = 'status' AND enums.value = runs.status", conn)
+            f"runs.experimentid = experiments.id {join}LEFT JOIN quadplan_runs q ON q.runid = runs.id LEFT JOIN "
+            "enums ON enums.name = 'status' AND enums.value = runs.status", conn)
         progress = pd.read_sql("SELECT runid AS run_id, time AS time_s, best_cost FROM progress ORDER BY runid, time",
                                conn)
         traj = pd.read_sql("SELECT * FROM trajectories", conn)

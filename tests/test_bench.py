@@ -68,7 +68,7 @@ def test_small_sweep_end_to_end_and_planner_arena_opens_it(tmp_path):
     assert c["done"] == 6 and c["total"] == 6
     d = load_database(db)
     assert len(d["problem_names"]) == 2
-    assert d["parameters"] == ["map", "margin", "robot size"]
+    assert d["parameters"] == []  # no experiment parameter columns: they break the Progress tab (schema 4)
     assert {"time", "best cost", "solved", "status"} <= set(d["attributes"])
     # the grid's two configurations are two rows: the default range and range = 4
     assert set(d["runs"]["planner"].cast(str).unique().to_list()) == {"RRTstar", "RRTstar[range=4]",
@@ -214,6 +214,21 @@ def test_export_formats_read_back(tmp_path):
     # the progress (cost over time) survives the round trip through OMPL's own reader
     n_progress = sqlite3.connect(db).execute("SELECT COUNT(*) FROM progress").fetchone()[0]
     assert n_progress > 0 and conn.execute("SELECT COUNT(*) FROM progress").fetchone()[0] == n_progress
+    # the experiments as OMPL reads them: names as stored, runs per planner, the seed, the setup naming the
+    # world, query, robot, margin and limits, and the problem's properties
+    ours = {r[0]: r[1:] for r in sqlite3.connect(db).execute(
+        "SELECT e.name, e.runcount, e.seed, e.timelimit, e.version, e.hostname, e.cpuinfo, q.map, q.margin, "
+        "q.robot_size FROM experiments e JOIN quadplan_experiments q ON q.experimentid = e.id")}
+    cols = [r[1] for r in conn.execute("PRAGMA table_info(experiments)")]
+    for row in conn.execute("SELECT * FROM experiments"):
+        e = dict(zip(cols, row, strict=True))
+        runcount, seed, tl, version, host, cpu, mp, margin, size = ours[e["name"]]
+        assert e["runcount"] == runcount == 1  # 1 run per planner configuration (3 of them) per experiment
+        assert int(e["seed"]) == int(seed) and e["timelimit"] == pytest.approx(tl)
+        assert e["hostname"] == host and e["cpuinfo"].strip() == cpu and version.split()[-1] in e["version"]
+        assert (e["map"], float(e["margin"]), e["robot_size"]) == (mp, margin, size)
+        for needle in ("map = ", "start = ", "goal = ", "robot = ", "margin = ", "time_limit = ", "iterations = "):
+            assert needle in e["setup"], needle
 
 
 def test_export_file_names_cannot_leave_out(tmp_path):
@@ -243,3 +258,72 @@ def test_bad_database_paths(tmp_path):
 
     with pytest.raises(QuadplanError, match="junk.db: cannot open the database"):
         bench(sweep_file(tmp_path), junk, quiet=True)
+
+
+def _planner_arena_tabs(db):
+    """Every tab's data path as Planner Arena builds it (its own loader, widget helpers and plots): overall
+    performance (runs of the experiment, filtered by parameters, an ECDF and a box plot), progress (progress rows
+    joined with the runs, filtered by the same parameters, its loess plot) and regression (runs by version)."""
+    import plotnine as p9
+    import polars as pl
+    from plannerarena.database import load_database
+    from plannerarena.performance import boxplot, ecdf_plot
+    from plannerarena.widgets import problem_parameter_filter
+
+    d = load_database(db)
+    for problem in d["problem_names"]:
+        exp = d["runs"].filter(pl.col("experiment") == problem)
+        version = exp["version"].unique().to_list()[0]
+        planners = exp["planner"].unique().to_list()
+        # the parameter widgets hold each parameter's value when the experiment has one (as the app sets them)
+        experiments = d["experiments"].filter(pl.col("experiment") == problem)
+        params = {p: str(experiments[p].drop_nulls().to_list()[0]) for p in d["parameters"]
+                  if experiments[p].drop_nulls().len()}
+        perf = problem_parameter_filter(exp.filter((pl.col("version") == version)
+                                                   & (pl.col("planner").is_in(planners))), params)
+        assert len(perf) == len(exp)
+        ecdf_plot(perf, "time", None).draw()
+        boxplot(perf, "time", None, "o", False).draw()
+        prog = problem_parameter_filter(d["progress"].join(
+            exp.filter((pl.col("version") == version) & (pl.col("planner").is_in(planners)))
+            .select(["id", "planner"]), left_on="runid", right_on="id"), params)
+        assert len(prog) > 0 and "best cost" in d["progress"].columns[2:]
+        (p9.ggplot(prog, p9.aes(x="time", y="best cost", color="planner", fill="planner"))
+         + p9.geom_point()).draw()
+        reg = problem_parameter_filter(exp.filter(pl.col("version").is_in([version])
+                                                  & pl.col("planner").is_in(planners)), params)
+        assert len(reg) == len(exp)
+    return d
+
+
+def test_every_planner_arena_tab_loads_a_fresh_sweep_and_a_migrated_one(tmp_path):
+    db = tmp_path / "b.db"
+    c = bench(sweep_file(tmp_path, runs=2, stages='["plan"]'), db, workers=2, quiet=True)
+    assert c["done"] == 12
+    d = _planner_arena_tabs(db)
+    assert d["parameters"] == []
+    conn = sqlite3.connect(db)
+    # OMPL's meanings: runcount is runs per planner (2), the seed the experiment's own (its smallest run seed)
+    for runcount, seed, eid in conn.execute("SELECT runcount, seed, id FROM experiments"):
+        per = conn.execute("SELECT COUNT(*) FROM runs WHERE experimentid = ? GROUP BY plannerid", (eid,)).fetchall()
+        assert runcount == 2 and {n for (n,) in per} == {2}
+        assert int(seed) == conn.execute("SELECT MIN(seed) FROM runs WHERE experimentid = ?", (eid,)).fetchone()[0]
+        assert " " not in conn.execute("SELECT name FROM experiments WHERE id = ?", (eid,)).fetchone()[0]
+    assert conn.execute("SELECT COUNT(*) FROM quadplan_experiments").fetchone()[0] == 2
+    # a version 3 database (map, margin, robot_size in experiments) is migrated when a sweep opens it
+    conn.execute("ALTER TABLE experiments ADD COLUMN map TEXT")
+    conn.execute("ALTER TABLE experiments ADD COLUMN margin REAL")
+    conn.execute("ALTER TABLE experiments ADD COLUMN robot_size TEXT")
+    conn.execute("UPDATE experiments SET map = 'old.txt', margin = 0.25, robot_size = '0.1,0.1,0.05'")
+    conn.execute("DELETE FROM quadplan_experiments")
+    conn.commit()
+    conn.close()
+    from quadplan.bench.store import connect
+
+    connect(db).close()
+    conn = sqlite3.connect(db)
+    cols = [r[1] for r in conn.execute("PRAGMA table_info(experiments)")]
+    assert len(cols) == 12 and conn.execute("SELECT COUNT(*) FROM quadplan_experiments WHERE map = 'old.txt'"
+                                            ).fetchone()[0] == 2
+    conn.close()
+    _planner_arena_tabs(db)

@@ -3,6 +3,7 @@ tidy CSV / Parquet tables through pandas."""
 
 from __future__ import annotations
 
+import json
 import re
 import sqlite3
 from pathlib import Path
@@ -62,24 +63,42 @@ def safe_name(text: str) -> str:
     return name[:120]
 
 
+def _setup_block(setup: str | None, time_limit) -> str:
+    """The problem as OMPL's setup block says it (its setup text; here the problem identity): world, start, goal,
+    robot box, margin, time limit, iterations and stages, one 'key = value' per line."""
+    try:
+        d = json.loads(setup or "{}")
+    except ValueError:
+        return setup or ""
+    if not isinstance(d, dict) or not d:
+        return setup or ""
+    return "\n".join(f"{k} = {json.dumps(v) if isinstance(v, list) else v}" for k, v in d.items())
+
+
 def _ompl_logs(conn, out: Path) -> list[Path]:
     """One OMPL text log per experiment (the format of ompl::tools::Benchmark::saveResultsToFile)."""
     files = []
     attrs = [(n, "REAL" if t == "REAL" else "INTEGER") for n, t in RUN_ATTRIBUTES]
     for exp in conn.execute("SELECT id, name, version, hostname, cpuinfo, date, seed, timelimit, totaltime, "
-                            "runcount FROM experiments").fetchall():
-        eid, name, version, host, cpu, date, seed, tl, total, _ = exp
-        n_runs = conn.execute("SELECT COUNT(*) FROM runs WHERE experimentid = ?", (eid,)).fetchone()[0]
-        mp, margin, size = conn.execute("SELECT map, margin, robot_size FROM experiments WHERE id = ?",
-                                        (eid,)).fetchone()
+                            "runcount, setup FROM experiments").fetchall():
+        eid, name, version, host, cpu, date, seed, tl, total, _, setup = exp
+        # OMPL's "runs per planner": the most runs any planner (configuration) has in the experiment
+        per_planner = conn.execute("SELECT MAX(n) FROM (SELECT COUNT(*) AS n FROM runs WHERE experimentid = ? "
+                                   "GROUP BY plannerid)", (eid,)).fetchone()[0] or 0
+        props = conn.execute("SELECT map, margin, robot_size, start, goal FROM quadplan_experiments WHERE "
+                             "experimentid = ?", (eid,)).fetchone() or (None,) * 5
         statuses = [d for _, d in conn.execute("SELECT value, description FROM enums WHERE name = 'status' "
                                                "ORDER BY value")]
-        lines = [f"{version.replace(' ', ' version ', 1)}", f"Experiment {name.replace(' ', '_')}",
-                 "3 experiment properties", f"map TEXT = {mp}", f"margin REAL = {margin}",
-                 f"robot_size TEXT = {size}", f"Running on {host}", f"Starting at {date}", "<<<|", "quadplan sweep",
-                 "|>>>", "<<<|", cpu or "", "|>>>", f"{seed} is the random seed", f"{tl} seconds per run",
-                 "0 MB per run", f"{n_runs} runs per planner", f"{total} seconds spent to collect the data",
-                 "1 enum type", "status|" + "|".join(statuses)]
+        # OMPL's reader takes the last word of the Experiment line: a name is one word (quadplan writes them so;
+        # an older database's spaces become '_')
+        word = re.sub(r"\s+", "_", name)
+        lines = [f"{version.replace(' ', ' version ', 1)}", f"Experiment {word}",
+                 "5 experiment properties", f"map TEXT = {props[0]}", f"margin REAL = {props[1]}",
+                 f"robot_size TEXT = {props[2]}", f"start TEXT = {props[3]}", f"goal TEXT = {props[4]}",
+                 f"Running on {host}", f"Starting at {date}", "<<<|", _setup_block(setup, tl), "|>>>", "<<<|",
+                 cpu or "", "|>>>", f"{seed} is the random seed", f"{tl} seconds per run", "0 MB per run",
+                 f"{per_planner} runs per planner", f"{total} seconds spent to collect the data", "1 enum type",
+                 "status|" + "|".join(statuses)]
         planners = conn.execute("SELECT DISTINCT plannerConfigs.id, plannerConfigs.name, plannerConfigs.settings "
                                 "FROM runs JOIN plannerConfigs ON runs.plannerid = plannerConfigs.id WHERE "
                                 "experimentid = ?", (eid,)).fetchall()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import platform
+import re
 import sqlite3
 import time
 from pathlib import Path
@@ -12,8 +13,12 @@ from pathlib import Path
 from .. import __version__
 from ..planning.result import STATUS_CODES
 
-SCHEMA_VERSION = 3  # 2: trajectories.time_allocation, time_weight, resolves, allocation_time; 3: experiments keyed
-# by their problem (experiments.setup), quadplan_runs.stage, quadplan_claims
+SCHEMA_VERSION = 4  # 2: trajectories.time_allocation, time_weight, resolves, allocation_time; 3: experiments keyed
+# by their problem (experiments.setup), quadplan_runs.stage, quadplan_claims; 4: experiments keep OMPL's 12 columns
+# only (Planner Arena's Progress tab filters the progress rows by every experiment column past the 12th, which
+# its progress query does not carry: 'unable to find column "map"'), the problem's map, margin, robot size, start
+# and goal move to quadplan_experiments; runcount is runs per planner (OMPL's meaning); the seed is the
+# experiment's smallest run seed (not whichever run was stored first)
 ADDED_COLUMNS = {"quadplan_runs": [("stage", "TEXT")]}
 RUN_ATTRIBUTES = [  # (name, type) after id, experimentid, plannerid; Planner Arena plots runs.columns[3:]
     ("time", "REAL"), ("memory", "REAL"), ("status", "INTEGER"), ("solved", "INTEGER"),
@@ -38,7 +43,9 @@ STATUS_TEXT = {v: k for k, v in STATUS_CODES.items()}
 _SCHEMA = f"""
 CREATE TABLE IF NOT EXISTS experiments (id INTEGER PRIMARY KEY AUTOINCREMENT, name VARCHAR(512), totaltime REAL,
   timelimit REAL, memorylimit REAL, runcount INTEGER, version VARCHAR(128), hostname VARCHAR(1024), cpuinfo TEXT,
-  date DATETIME, seed VARCHAR(24), setup TEXT, map TEXT, margin REAL, robot_size TEXT);
+  date DATETIME, seed VARCHAR(24), setup TEXT);
+CREATE TABLE IF NOT EXISTS quadplan_experiments (experimentid INTEGER PRIMARY KEY, map TEXT, margin REAL,
+  robot_size TEXT, start TEXT, goal TEXT, FOREIGN KEY(experimentid) REFERENCES experiments(id) ON DELETE CASCADE);
 CREATE TABLE IF NOT EXISTS plannerConfigs (id INTEGER PRIMARY KEY AUTOINCREMENT, name VARCHAR(512) NOT NULL,
   settings TEXT);
 CREATE TABLE IF NOT EXISTS enums (name VARCHAR(512), value INTEGER, description TEXT, PRIMARY KEY (name, value));
@@ -116,6 +123,7 @@ def _open(path: Path, any_thread: bool) -> sqlite3.Connection:
         # one write transaction for the whole set-up (executescript commits what is pending first, so the
         # BEGIN is part of the script)
         conn.executescript("BEGIN IMMEDIATE;\n" + _SCHEMA)
+        _migrate_experiments(conn)
         # an older database gains the new columns (NULL for its old rows)
         for table, cols in {"trajectories": TRAJ_COLUMNS, **ADDED_COLUMNS}.items():
             have = {r[1] for r in conn.execute(f"PRAGMA table_info({table})")}
@@ -139,6 +147,20 @@ def _open(path: Path, any_thread: bool) -> sqlite3.Connection:
         conn.close()
         raise QuadplanError(f"{path}: not a quadplan benchmark database ({e}); give another --db") from None
     return conn
+
+
+def _migrate_experiments(conn: sqlite3.Connection) -> None:
+    """A version 3 database: its experiments' map, margin and robot_size columns move to quadplan_experiments
+    (inside the set-up transaction)."""
+    have = [r[1] for r in conn.execute("PRAGMA table_info(experiments)")]
+    extra = [c for c in ("map", "margin", "robot_size") if c in have]
+    if not extra:
+        return
+    if len(extra) == 3:
+        conn.execute("INSERT OR IGNORE INTO quadplan_experiments (experimentid, map, margin, robot_size) "
+                     "SELECT id, map, margin, robot_size FROM experiments")
+    for c in extra:
+        conn.execute(f"ALTER TABLE experiments DROP COLUMN {c}")
 
 
 def done_keys(conn: sqlite3.Connection, retry_failed: bool = False) -> set[str]:
@@ -176,13 +198,30 @@ def _experiment(conn, spec, timelimit) -> int:
     budget = " ".join(filter(None, [f"{spec.time_limit:g} s" if spec.time_limit else "",
                                     f"{spec.iterations} it" if spec.iterations else ""]))
     stages = "" if tuple(spec.stages) == ("plan",) else " " + "+".join(spec.stages)
-    name = f"{Path(spec.map).stem} q{spec.query_index} robot {size} margin {spec.margin:g} {budget}{stages}"
+    # one word (OMPL's log reader keeps the last word of its Experiment line), the same in the database and logs
+    name = re.sub(r"\s+", "_", f"{Path(spec.map).stem} q{spec.query_index} robot-{size.replace(',', 'x')} "
+                  f"margin-{spec.margin:g} {budget.replace(' ', '')}{stages}")
     cur = conn.execute(
         "INSERT INTO experiments (name, totaltime, timelimit, memorylimit, runcount, version, hostname, cpuinfo, "
-        "date, seed, setup, map, margin, robot_size) VALUES (?, 0, ?, 0, 0, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-        (name, timelimit, f"quadplan {__version__}", platform.node(), platform.processor() or platform.machine(),
-         time.strftime("%Y-%m-%d %H:%M:%S"), str(spec.seed), setup, Path(spec.map).name, spec.margin, size))
+        "date, seed, setup) VALUES (?, 0, ?, 0, 0, ?, ?, ?, ?, ?, ?)",
+        (name, timelimit, f"quadplan {__version__}", platform.node(), cpu_model(),
+         time.strftime("%Y-%m-%d %H:%M:%S"), str(spec.seed), setup))
+    conn.execute("INSERT INTO quadplan_experiments VALUES (?, ?, ?, ?, ?, ?)",
+                 (cur.lastrowid, Path(spec.map).name, spec.margin, size, json.dumps(list(spec.start)),
+                  json.dumps(list(spec.goal))))
     return cur.lastrowid
+
+
+def cpu_model() -> str:
+    """The CPU's model name (/proc/cpuinfo where there is one), else what platform says."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            for line in f:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def _planner(conn, label: str, settings: dict | None) -> int:
@@ -285,8 +324,11 @@ def write_run(conn: sqlite3.Connection, sweep: str, spec, outcome: dict) -> int:
         conn.execute("INSERT INTO quadplan_runs (runid, sweep, key, outcome, error, stage) VALUES (?, ?, ?, ?, ?, ?)",
                      (runid, sweep, spec.key, outcome["outcome"], outcome.get("error"), outcome.get("stage")))
         conn.execute("DELETE FROM quadplan_claims WHERE key = ?", (spec.key,))
-        conn.execute("UPDATE experiments SET runcount = runcount + 1, totaltime = totaltime + ? WHERE id = ?",
-                     (outcome.get("wall") or 0.0, exp))
+        # OMPL's runcount is the runs per planner (configuration); the seed, the experiment's smallest run seed
+        conn.execute("UPDATE experiments SET runcount = (SELECT MAX(n) FROM (SELECT COUNT(*) AS n FROM runs WHERE "
+                     "experimentid = ?1 GROUP BY plannerid)), seed = COALESCE((SELECT CAST(MIN(seed) AS TEXT) FROM "
+                     "runs WHERE experimentid = ?1), seed), totaltime = totaltime + ?2 WHERE id = ?1",
+                     (exp, outcome.get("wall") or 0.0))
         conn.execute("COMMIT")
     except BaseException:
         conn.execute("ROLLBACK")
