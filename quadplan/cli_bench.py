@@ -19,6 +19,10 @@ def _cmd_report(args) -> int:
     from .bench.report import write_report
 
     files = write_report(args.db, args.out, baseline=args.baseline)
+    from .bench.report import software_table
+
+    for sweep, started, host, cpu, python, packages in software_table(args.db):
+        print(f"sweep {sweep} started {started} on {host} ({cpu}), Python {python}: {packages}")
     print(f"wrote {', '.join(str(f) for f in files)}")
     return 0
 

@@ -310,6 +310,18 @@ def test_every_planner_arena_tab_loads_a_fresh_sweep_and_a_migrated_one(tmp_path
         assert int(seed) == conn.execute("SELECT MIN(seed) FROM runs WHERE experimentid = ?", (eid,)).fetchone()[0]
         assert " " not in conn.execute("SELECT name FROM experiments WHERE id = ?", (eid,)).fetchone()[0]
     assert conn.execute("SELECT COUNT(*) FROM quadplan_experiments").fetchone()[0] == 2
+    # the software the sweep ran on, and the report prints it
+    import json
+    from importlib.metadata import version
+
+    sw = conn.execute("SELECT sweep, cpu, python, packages FROM quadplan_software").fetchall()
+    assert len(sw) == 1 and sw[0][0] == "t" and sw[0][1] and sw[0][2]
+    pk = json.loads(sw[0][3])
+    assert pk["ompl"] == version("ompl") and pk["clarabel"] == version("clarabel") and pk["numpy"] == version("numpy")
+    from quadplan.bench.report import write_report
+
+    md = [f for f in write_report(db, tmp_path / "rep") if f.suffix == ".md"][0].read_text()
+    assert "## Software" in md and f"ompl {version('ompl')}" in md
     # a version 3 database (map, margin, robot_size in experiments) is migrated when a sweep opens it
     conn.execute("ALTER TABLE experiments ADD COLUMN map TEXT")
     conn.execute("ALTER TABLE experiments ADD COLUMN margin REAL")

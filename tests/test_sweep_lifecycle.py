@@ -42,7 +42,7 @@ def test_appended_sweeps_with_different_budgets_stay_separate_experiments(tmp_pa
     exps = conn.execute("SELECT name, timelimit, (SELECT COUNT(*) FROM runs WHERE experimentid = e.id) "
                         "FROM experiments e ORDER BY timelimit").fetchall()
     assert [(e[1], e[2]) for e in exps] == [(0.1, 4), (0.3, 4)]
-    assert "0.1 s" in exps[0][0] and "0.3 s" in exps[1][0]
+    assert exps[0][0].endswith("_0.1s") and exps[1][0].endswith("_0.3s")
 
 
 def test_each_random_query_is_its_own_problem(tmp_path):
@@ -51,7 +51,7 @@ def test_each_random_query_is_its_own_problem(tmp_path):
               maps=("forest.txt",))
     bench(f, db, workers=2, quiet=True)
     names = [r[0] for r in sqlite3.connect(db).execute("SELECT name FROM experiments ORDER BY name")]
-    assert len(names) == 3 and [n.split()[1] for n in names] == ["q0", "q1", "q2"]
+    assert len(names) == 3 and [n.split("_")[1] for n in names] == ["q0", "q1", "q2"]
 
 
 def test_retry_failed_reruns_crashed_runs_and_replaces_their_rows(tmp_path, monkeypatch):

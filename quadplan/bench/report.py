@@ -67,6 +67,26 @@ def _fmt(v, f=".3g"):
     return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, f)
 
 
+def software_table(db: str | Path) -> list[list[str]]:
+    """One row per sweep started on the database: sweep, start, host, CPU model, Python, package versions."""
+    import json
+    import sqlite3
+
+    from .store import software_rows
+
+    conn = sqlite3.connect(f"file:{Path(db)}?mode=ro", uri=True)
+    try:
+        rows = software_rows(conn)
+    finally:
+        conn.close()
+    out = []
+    for r in rows:
+        pk = json.loads(r["packages"] or "{}")
+        out.append([r["sweep"], r["started"], r["host"], r["cpu"], r["python"],
+                    ", ".join(f"{k} {v}" for k, v in pk.items() if v)])
+    return out
+
+
 def write_report(db: str | Path, out: str | Path, baseline: str = "report-rrtstar") -> list[Path]:
     """Write report.html and report.md (with its figures as PNG files) under out, all or none."""
     from ..outputs import final, staged
@@ -90,6 +110,11 @@ def _write_report(db: str | Path, out: Path, baseline: str) -> list[Path]:
          f"{runs['experiment'].nunique()} experiments, planners: "
          f"{html.escape(', '.join(sorted(runs['planner'].unique())))}.</p>"]
     M = [f"# quadplan benchmark report\n\n{db}: {len(runs)} runs, {runs['experiment'].nunique()} experiments.\n"]
+    soft = software_table(db)
+    if soft:
+        h, m = _table(["sweep", "started", "host", "CPU", "Python", "packages"], soft)
+        H.append("<h2>Software</h2><p>What each sweep ran on (compare databases only where these agree).</p>" + h)
+        M.append("\n## Software\n\nWhat each sweep ran on (compare databases only where these agree).\n\n" + m)
     fig_i = 0
 
     def figure(fig, caption):

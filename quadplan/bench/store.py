@@ -64,6 +64,8 @@ CREATE TABLE IF NOT EXISTS quadplan_runs (runid INTEGER PRIMARY KEY, sweep TEXT,
   error TEXT, stage TEXT, FOREIGN KEY(runid) REFERENCES runs(id) ON DELETE CASCADE);
 CREATE TABLE IF NOT EXISTS quadplan_meta (key TEXT PRIMARY KEY, value TEXT);
 CREATE TABLE IF NOT EXISTS quadplan_claims (key TEXT PRIMARY KEY, owner TEXT, claimed REAL);
+CREATE TABLE IF NOT EXISTS quadplan_software (id INTEGER PRIMARY KEY AUTOINCREMENT, sweep TEXT, started TEXT,
+  host TEXT, cpu TEXT, python TEXT, platform TEXT, packages TEXT);
 CREATE VIEW IF NOT EXISTS bestPlannerConfigsPerExperiment AS SELECT plannerid, experimentid,
   MIN(avg_solved) AS avg_solved, avg_time FROM (SELECT plannerConfigs.name AS plannerName, plannerid, experimentid,
   AVG(solved) AS avg_solved, AVG(time) AS avg_time FROM plannerConfigs INNER JOIN runs
@@ -161,6 +163,40 @@ def _migrate_experiments(conn: sqlite3.Connection) -> None:
                      "SELECT id, map, margin, robot_size FROM experiments")
     for c in extra:
         conn.execute(f"ALTER TABLE experiments DROP COLUMN {c}")
+
+
+SOFTWARE = ("quadplan", "ompl", "python-fcl", "cvxpy", "clarabel", "numpy", "scipy", "numba", "dask", "distributed")
+
+
+def software_versions() -> dict[str, str]:
+    """The installed versions of the packages whose behaviour a sweep's numbers depend on (None if absent)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for name in SOFTWARE:
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def record_software(conn: sqlite3.Connection, sweep: str) -> None:
+    """Store what this sweep process runs on (packages, Python, platform, CPU model, host), one row per
+    sweep started, so two databases can be compared honestly (`quadplan report` prints them)."""
+    conn.execute("INSERT INTO quadplan_software (sweep, started, host, cpu, python, platform, packages) VALUES "
+                 "(?, ?, ?, ?, ?, ?, ?)", (sweep, time.strftime("%Y-%m-%d %H:%M:%S"), platform.node(), cpu_model(),
+                                           platform.python_version(), platform.platform(),
+                                           json.dumps(software_versions(), sort_keys=True)))
+
+
+def software_rows(conn: sqlite3.Connection) -> list[dict]:
+    """The stored software rows (an older database without the table: none)."""
+    if not conn.execute("SELECT 1 FROM sqlite_master WHERE name = 'quadplan_software'").fetchone():
+        return []
+    cols = ("sweep", "started", "host", "cpu", "python", "platform", "packages")
+    return [dict(zip(cols, r, strict=True)) for r in conn.execute(f"SELECT {', '.join(cols)} FROM "
+                                                                  "quadplan_software ORDER BY id")]
 
 
 def done_keys(conn: sqlite3.Connection, retry_failed: bool = False) -> set[str]:

@@ -10,7 +10,7 @@ from pathlib import Path
 from ..errors import ConfigError
 from .config import load_sweep
 from .executors import pending, run_dask, run_local
-from .store import claim, connect, done_keys, owner_id, write_run
+from .store import claim, connect, done_keys, owner_id, record_software, write_run
 from .worker import isolation_mode
 
 
@@ -47,6 +47,8 @@ def bench(config: str | Path, db: str | Path, *, workers: int | None = None, sch
     if already and not resume:
         raise ConfigError(f"{db}: {already} of the {len(sweep.runs)} runs of this sweep are stored already; "
                           "use --resume to complete it (or another --db)")
+    if todo:
+        record_software(conn, sweep.name)
     counts = {"total": len(sweep.runs), "skipped": already, "done": 0, "failed": 0, "elsewhere": 0}
     owner = owner_id()
     claims = connect(db, any_thread=True)  # used by the executor's threads, one at a time (claims_lock)
