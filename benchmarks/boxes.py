@@ -3,8 +3,8 @@ RRT* (OMPL) on maps/window.txt (10 cm of slack), maps/two-windows.txt (two windo
 same wall with a margin too large for it, and maps/city.json.
 
 Per world: decomposition time and box count; `boxes` success, wall time per run (warm, in this process) and
-path length; RRT* and RRTConnect success over seeds at 1 s, each run in its own process (OMPL seeds once per
-process), and their best length; the time `maps check` / `plan` take to say infeasible. On the city, the
+path length; RRT* and RRTConnect success over seeds at 1 s, each run in its own process (as the harness runs
+them), and their best length; the time `maps check` / `plan` take to say infeasible. On the city, the
 boxes path against the best RRT* path of --city-time seconds (default 10) over 3 seeds.
 
 Then `sampler=boxes` (samples drawn from the decomposition, planning/samplers.py) against each planner's own

@@ -2,7 +2,7 @@
 best cost seen, and iterations/s with the real exact checker vs an always-valid checker (same planner, same
 Python call overhead) -- per map and planner, report-rrtstar alongside.
 
-Every run is its own process (OMPL seeds once per process). Usage:
+Every run is its own process (the always-valid checker is patched in per process). Usage:
     .venv/bin/python benchmarks/planning.py [--seeds 20] [--time 1] [--planners RRTstar,report-rrtstar]
         [--maps map1,map2,map3,map4] [--workers 2]
 """

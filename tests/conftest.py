@@ -33,3 +33,9 @@ def crash_planner(monkeypatch, name: str) -> None:
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [here, os.environ.get("PYTHONPATH")])))
     monkeypatch.setenv("QUADPLAN_RUN_HOOK", "run_hooks:crash")
     monkeypatch.setenv("CRASH_PLANNER", name)
+
+
+# Planning that does not depend on the machine's speed: a seed and an iteration budget (the time limit is only a
+# guard), so an outcome asserted on holds on a loaded machine as on an idle one
+BOUNDED = {"time_limit": None, "iterations": 3000, "seed": 1}
+SEEDED = ["--time", "600", "--iterations", "3000", "--seed", "1"]

@@ -7,7 +7,7 @@ import sqlite3
 
 import numpy as np
 import pytest
-from conftest import MAPS
+from conftest import BOUNDED, MAPS
 
 from quadplan.errors import ConfigError
 from quadplan.trajectory import ModelCache, QPSettings, Trajectory, TrajectorySettings, optimise, qp_numbers
@@ -184,7 +184,7 @@ def test_degree_5_flies_map3():
     from quadplan.world import load_world
 
     w = load_world(MAPS / "map3.txt")
-    p = plan(w, Robot(), time_limit=0.5)
+    p = plan(w, Robot(), **BOUNDED)
     res = optimise(p.path, w, Robot(), TrajectorySettings(qp=preset("default", degree=5)),
                    head=len(p.start_escape) - 1, tail=len(p.goal_escape) - 1)
     assert res.ok and res.settings.qp.continuity == 2 and not res.collides and res.max_violation_mm < 1e-6
@@ -274,7 +274,7 @@ time_weight = [5, 50]
 
 
 def test_old_database_gains_the_allocation_columns(tmp_path):
-    from quadplan.bench.store import TRAJ_COLUMNS, connect
+    from quadplan.bench.store import SCHEMA_VERSION, TRAJ_COLUMNS, connect
 
     db = tmp_path / "v1.db"
     conn = sqlite3.connect(db)
@@ -286,7 +286,8 @@ def test_old_database_gains_the_allocation_columns(tmp_path):
     cols = {r[1] for r in c.execute("PRAGMA table_info(trajectories)")}
     assert {n for n, _ in TRAJ_COLUMNS} <= cols
     assert c.execute("SELECT degree, time_allocation FROM trajectories").fetchall() == [(7, None)]
-    assert c.execute("SELECT value FROM quadplan_meta WHERE key = 'schema_version'").fetchone() == ("3",)
+    version = c.execute("SELECT value FROM quadplan_meta WHERE key = 'schema_version'").fetchone()
+    assert version == (str(SCHEMA_VERSION),)
     c.close()
 
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import ASSIGNMENT, MAPS
+from conftest import ASSIGNMENT, BOUNDED, MAPS
 
 from quadplan.errors import ConfigError, FlightError
 from quadplan.flight import fly, load_gains, load_vehicle
@@ -99,7 +99,7 @@ def test_position_step_settles(tello, controller):
 def test_every_map_is_flown_within_5cm(name, tello):
     w = load_world(MAPS / f"{name}.txt")
     r = Robot()
-    p = plan(w, r, time_limit=0.7)
+    p = plan(w, r, **BOUNDED)
     tr = optimise(p.path, w, r, head=len(p.start_escape) - 1, tail=len(p.goal_escape) - 1)
     f = fly(tr.trajectory, tello, "px4-pid", world=w, robot=r)
     m = f.metrics

@@ -6,7 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
-from conftest import MAPS
+from conftest import BOUNDED, MAPS
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -144,7 +144,7 @@ def test_decomposition_corridor_is_free_and_holds_the_trajectory():
     from quadplan.trajectory import QPSettings, TrajectorySettings, optimise
 
     w = load_world(MAPS / "map1.txt")
-    p = plan(w, Robot(), time_limit=0.5)
+    p = plan(w, Robot(), **BOUNDED)
     res = optimise(p.path, w, Robot(), TrajectorySettings(qp=QPSettings(corridor="decomposition")),
                    head=len(p.start_escape) - 1, tail=len(p.goal_escape) - 1)
     assert res.ok and not res.collides

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import MAPS
+from conftest import BOUNDED, MAPS, SEEDED
 
 from quadplan.pipeline import Scenario, load_scenario, run
 from quadplan.planning import PlannerSpec, PlanningSettings
@@ -15,7 +15,7 @@ from quadplan.trajectory import QPSettings, TrajectorySettings
 def test_pipeline_end_to_end(name, tmp_path):
     from quadplan.run_files import write_run
 
-    res = run(Scenario(world=str(MAPS / f"{name}.txt"), planning=PlanningSettings(time_limit=0.5)))
+    res = run(Scenario(world=str(MAPS / f"{name}.txt"), planning=PlanningSettings(**BOUNDED)))
     assert res.ok, res.error
     assert res.plan.solved and res.trajectory.ok and res.flight.status == "goal reached"
     assert res.flight.metrics["rmse"] < 0.05 and not res.flight.metrics["collided"]
@@ -31,7 +31,7 @@ def test_pipeline_end_to_end(name, tmp_path):
 
 def test_failing_stage_keeps_earlier_results():
     """Degree 5 with C4 and no recovery cannot meet the corridor: the trajectory stage fails, the plan stays."""
-    s = Scenario(world=str(MAPS / "map3.txt"), planning=PlanningSettings(time_limit=0.5),
+    s = Scenario(world=str(MAPS / "map3.txt"), planning=PlanningSettings(**BOUNDED),
                  trajectory=TrajectorySettings(qp=QPSettings(degree=5, continuity=4), recover=False))
     res = run(s)
     assert res.failed_stage == "trajectory" and res.plan is not None and res.plan.solved
@@ -63,7 +63,7 @@ def test_figures_have_expected_axes():
 
     from quadplan.viz import plot_profiles, plot_tracking, plot_trajectory, plot_world_tree_path
 
-    res = run(Scenario(world=str(MAPS / "map4.txt"), planning=PlanningSettings(time_limit=0.3)))
+    res = run(Scenario(world=str(MAPS / "map4.txt"), planning=PlanningSettings(**BOUNDED)))
     fig = plot_world_tree_path(res.world, res.plan)
     ax = fig.axes[0]
     assert ax.get_xlabel() == "x (m)" and ax.get_zlabel() == "z (m)"
@@ -211,7 +211,7 @@ def test_run_html_is_one_self_contained_interactive_file(tmp_path):
     want = [f"rgb({r},{g},{b})" for r, g, b in np.round(255 * np.clip(w.colors, 0, 1)).astype(int)]
     assert mesh[0]["vertexcolor"] == [c for c in want for _ in range(8)]
     assert "colorscale" not in mesh[0] and "intensity" not in mesh[0]
-    p = subprocess.run([sys.executable, "-m", "quadplan.cli", "run", str(MAPS / "map4.txt"), "--time", "0.3",
+    p = subprocess.run([sys.executable, "-m", "quadplan.cli", "run", str(MAPS / "map4.txt"), *SEEDED,
                         "--html", "--out", tmp_path / "m"], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     names = [t["name"] for t in _html_parts(tmp_path / "m" / "run.html")[1]["data"]]

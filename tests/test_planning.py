@@ -3,10 +3,11 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ASSIGNMENT, MAPS, dense_path_free
+from conftest import ASSIGNMENT, BOUNDED, MAPS, SEEDED, dense_path_free
 
 from quadplan.errors import ConfigError, PlanningError
 from quadplan.planning import parse_planner, plan, planner_names
@@ -39,7 +40,7 @@ def test_every_planner_solves_map1_collision_free(name):
 def test_rrtstar_solves_every_assignment_map_in_one_second(name):
     w = load_world(MAPS / f"{name}.txt")
     r = Robot()
-    res = plan(w, r, planner="RRTstar", time_limit=1.0)
+    res = plan(w, r, planner="RRTstar", **BOUNDED)
     assert res.solved
     assert dense_path_free(res.margin_part(), w, r)[0]
     # cost over time is recorded and never increases
@@ -107,7 +108,7 @@ def test_report_rrtstar_seed_reproduces_in_process():
 
 
 def test_no_nanobind_leak_noise_at_exit(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "quadplan.cli", "plan", str(MAPS / "map2.txt"), "--time", "0.3",
+    p = subprocess.run([sys.executable, "-m", "quadplan.cli", "plan", str(MAPS / "map2.txt"), *SEEDED,
                         "--tree", "--out", str(tmp_path)], capture_output=True, text=True)
     assert p.returncode == 0
     assert "leaked" not in p.stderr and "leaked" not in p.stdout
@@ -117,7 +118,7 @@ def test_no_nanobind_leak_noise_at_exit(tmp_path):
 def test_repaired_starts_are_prepended(name):
     w = load_world(MAPS / f"{name}.txt")
     r = Robot()
-    res = plan(w, r, time_limit=1.0)
+    res = plan(w, r, **BOUNDED)
     assert res.solved and res.notes
     np.testing.assert_array_equal(res.path[0], w.query.start)
     np.testing.assert_array_equal(res.path[-1], w.query.goal)
@@ -183,7 +184,7 @@ def test_checker_exception_becomes_clear_error(monkeypatch):
 def test_cli_plan_writes_files(tmp_path):
     from quadplan.cli import main
 
-    assert main(["plan", str(MAPS / "map4.txt"), "--time", "0.3", "--tree", "--out", str(tmp_path), "--quiet"]) == 0
+    assert main(["plan", str(MAPS / "map4.txt"), *SEEDED, "--tree", "--out", str(tmp_path), "--quiet"]) == 0
     data = json.loads((tmp_path / "plan.json").read_text())
     for key in ("status", "cost", "length", "time", "iterations", "state_checks", "edge_checks", "seed",
                 "settings"):
@@ -235,8 +236,6 @@ def test_the_api_keeps_crashes_out_of_the_caller_when_asked(monkeypatch):
 def test_aorrtc_on_the_city_never_kills_the_cli(tmp_path):
     """The real case: OMPL 2.0.1's AORRTC segfaults on the shipped city; the command reports it and exits 1
     (or 0 should a run get through), never with a signal."""
-    from pathlib import Path
-
     exe = str(Path(sys.executable).parent / "quadplan")
     r = subprocess.run([exe, "plan", str(MAPS / "city.json"), "--planner", "AORRTC", "--time", "1", "--seed", "1",
                         "--out", str(tmp_path / "a")], capture_output=True, text=True)
@@ -270,3 +269,22 @@ def test_planners_lists_only_what_a_planner_can_take(capsys):
 
     for name, keys in listing.items():
         assert ("sampler" in keys) == (name in BOX_SAMPLING), name
+
+
+@pytest.mark.parametrize("planner", ["RRTConnect", "RRTstar", "KPIECE1", "BITstar"])
+def test_a_seed_holds_in_one_process_after_other_plans(planner):
+    """OMPL 2.0.1 reseeds its seed generator on every RNG.setSeed, even after sampling has started: a seeded,
+    iteration-bounded plan gives the same path after unseeded plans in the same process as in a fresh one."""
+    w = load_world(MAPS / "map3.txt")
+    plan(w, Robot(), planner="RRT", time_limit=None, iterations=200)  # the RNG is in use now
+    a = plan(w, Robot(), planner=planner, time_limit=None, iterations=800, seed=9)
+    plan(w, Robot(), planner="RRTConnect", time_limit=None, iterations=300)
+    b = plan(w, Robot(), planner=planner, time_limit=None, iterations=800, seed=9)
+    exe = str(Path(sys.executable).parent / "quadplan")
+    r = subprocess.run([exe, "plan", str(MAPS / "map3.txt"), "--planner", planner, "--iterations", "800", "--time",
+                        "600", "--seed", "9", "--json"], capture_output=True, text=True)
+    fresh = json.loads(r.stdout)
+    assert a.seeded and b.seeded and np.array_equal(a.raw_path, b.raw_path)
+    assert a.status == fresh["status"] and a.iterations == fresh["iterations"]
+    assert a.cost == fresh["cost"] or (np.isnan(a.cost) and np.isnan(fresh["cost"]))
+    assert not any("no effect" in n for n in a.notes + b.notes)

@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import MAPS
+from conftest import BOUNDED, MAPS, SEEDED
 
 from quadplan.errors import ConfigError, FlightError
 from quadplan.pipeline import Scenario, load_scenario, run
@@ -95,10 +95,10 @@ def test_cli_flags_override_the_scenario_file(tmp_path):
     out = tmp_path / "o"
     p = cli("run", f, "--time", "0.3", "--vmax", "1.2", "--stages-are-not-an-option", "--out", out)
     assert p.returncode == 2  # an unknown flag is argparse's error
-    p = cli("run", f, "--time", "0.3", "--vmax", "1.2", "--out", out)
+    p = cli("run", f, "--time", "30", "--iterations", "3000", "--vmax", "1.2", "--out", out)
     assert p.returncode == 0, p.stderr
     echoed = json.loads((out / "run.json").read_text())["scenario"]
-    assert echoed["planning"]["time_limit"] == 0.3 and echoed["trajectory"]["vmax"] == 1.2
+    assert echoed["planning"]["time_limit"] == 30 and echoed["trajectory"]["vmax"] == 1.2
 
 
 @pytest.mark.parametrize("body, key", [
@@ -149,8 +149,8 @@ def test_kkt_with_a_corridor_is_refused_and_names_the_back_ends_that_can():
 def test_negative_coordinates_after_start_and_goal(tmp_path):
     room = tmp_path / "room.txt"
     room.write_text("boundary -3 -3 0 3 3 2\nblock -0.5 -0.5 0 0.5 0.5 2\n")
-    p = cli("plan", room, "--start", "-2,-2,1", "--goal", "-0.59,2.1,1", "--time", "0.3", "--seed", "2",
-            "--out", tmp_path / "o")
+    p = cli("plan", room, "--start", "-2,-2,1", "--goal", "-0.59,2.1,1", "--time", "600", "--iterations", "3000",
+            "--seed", "2", "--out", tmp_path / "o")
     assert p.returncode == 0, p.stderr
     path = np.loadtxt(tmp_path / "o" / "path.csv", delimiter=",", skiprows=1)
     assert np.allclose(path[0], [-2, -2, 1]) and np.allclose(path[-1], [-0.59, 2.1, 1])
@@ -174,15 +174,15 @@ def test_planner_settings_it_cannot_honour_are_refused():
 
 
 def test_goal_tolerance_takes_effect(tmp_path):
-    s = Scenario(world=str(MAPS / "map1.txt"), planning=PlanningSettings(time_limit=0.3), stages=("plan",))
+    s = Scenario(world=str(MAPS / "map1.txt"), planning=PlanningSettings(**BOUNDED), stages=("plan",))
     assert load(Scenario, {**dump(s), "query": {"goal_tolerance": 0.5}}).query.goal_tolerance == 0.5
-    p = cli("plan", MAPS / "map1.txt", "--goal-tolerance", "0.4", "--time", "0.3", "--json")
+    p = cli("plan", MAPS / "map1.txt", "--goal-tolerance", "0.4", *SEEDED, "--json")
     assert p.returncode == 0, p.stderr
 
 
 def test_se3_planning_writes_its_files(tmp_path):
     """SE3 used to crash when the escape legs were joined (orientations one short)."""
-    p = cli("plan", MAPS / "map1.txt", "--space", "se3", "--time", "1", "--seed", "1", "--out", tmp_path)
+    p = cli("plan", MAPS / "map1.txt", "--space", "se3", *SEEDED, "--out", tmp_path)
     assert p.returncode in (0, 1) and "Traceback" not in p.stderr, p.stderr
     raw = np.loadtxt(tmp_path / "raw_path.csv", delimiter=",", skiprows=1, ndmin=2)
     if len(raw):
@@ -237,7 +237,7 @@ def test_the_schema_round_trips_and_refuses_what_it_does_not_know():
 def test_a_colliding_trajectory_fails_the_run(tmp_path):
     from quadplan.trajectory import QPSettings, TrajectorySettings
 
-    s = Scenario(world=str(MAPS / "map3.txt"), planning=PlanningSettings(time_limit=0.3, seed=2),
+    s = Scenario(world=str(MAPS / "map3.txt"), planning=PlanningSettings(time_limit=None, iterations=3000, seed=2),
                  trajectory=TrajectorySettings(qp=QPSettings(corridor="none")))
     res = run(s)
     if res.trajectory is not None and res.trajectory.collides:  # corridor none leaves free space on map3
@@ -247,11 +247,11 @@ def test_a_colliding_trajectory_fails_the_run(tmp_path):
 
 def test_every_stage_command_writes_files_with_values(tmp_path):
     m = MAPS / "map4.txt"
-    p = cli("traj", m, "--time", "0.3", "--out", tmp_path / "t")
+    p = cli("traj", m, *SEEDED, "--out", tmp_path / "t")
     assert p.returncode == 0, p.stderr
     t = json.loads((tmp_path / "t" / "traj.json").read_text())
     assert t["status"] == "optimal" and t["max_violation_mm"] < 1.0 and (tmp_path / "t" / "samples.csv").exists()
-    p = cli("fly", m, "--time", "0.3", "--controller", "se3", "--out", tmp_path / "f")
+    p = cli("fly", m, *SEEDED, "--controller", "se3", "--out", tmp_path / "f")
     assert p.returncode == 0, p.stderr
     assert json.loads((tmp_path / "f" / "metrics.json").read_text())["controller"] == "se3"
     p = cli("controllers")

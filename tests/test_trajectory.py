@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import ASSIGNMENT, MAPS
+from conftest import ASSIGNMENT, BOUNDED, MAPS
 from scipy.integrate import quad
 
 from quadplan.errors import ConfigError
@@ -103,7 +103,7 @@ def planned():
     out = {}
     for name in ASSIGNMENT:
         w = load_world(MAPS / f"{name}.txt")
-        p = plan(w, Robot(), time_limit=0.7, seed=3)
+        p = plan(w, Robot(), time_limit=None, iterations=3000, seed=3)
         assert p.solved
         out[name] = (w, p)
     return out
@@ -232,7 +232,7 @@ def test_json_round_trip_and_samples(tmp_path, planned):
 def test_infeasible_is_reported_and_recovered():
     """Degree 5 with C4 has no freedom left: the QP is infeasible with hard boxes; recovery is logged."""
     w = load_world(MAPS / "map3.txt")
-    p = plan(w, Robot(), time_limit=0.5)
+    p = plan(w, Robot(), **BOUNDED)
     res = optimise(p.path, w, Robot(), TrajectorySettings(qp=QPSettings(degree=5, continuity=4)),
                    head=len(p.start_escape) - 1, tail=len(p.goal_escape) - 1)
     assert res.attempts and "infeasible" in res.attempts[0]

@@ -3,8 +3,11 @@
 OMPL 2.0.1 binding facts this follows (../shared/notes/ompl-and-fcl.md): plain callables as validity
 checkers; a Python MotionValidator overriding the two-argument checkMotion (and counting its own calls);
 parameters through typed setters; cost over time recorded from a PlannerTerminationCondition; no OMPL
-object kept past the function (so no 'nanobind: leaked' noise at exit); RNG.setSeed only takes effect
-before the first sample in a process (result.seeded says whether it did).
+object kept past the function (so no 'nanobind: leaked' noise at exit); RNG.setSeed reseeds OMPL's seed
+generator even after the first sample (it logs "Random number generation already started" and reseeds all the
+same), so every RNG a solve creates afterwards (the planner's, its samplers', the simplifier's) follows the
+seed: measured, the same path and cost in a fresh process and after other plans in the same one, for RRT,
+RRTConnect, RRT*, Informed RRT*, SORRT*, AORRTC, BIT*, FMT*, KPIECE1 and BKPIECE1 (tests/test_planning.py).
 """
 
 from __future__ import annotations
@@ -118,16 +121,17 @@ def _make_clearance_objective(ob, si, F, I, weight: float):
 
 
 def seed_ompl(seed: int) -> bool:
-    """Seed OMPL's process-wide RNG; True when it took effect (only before the first sample in a process)."""
+    """Seed OMPL's seed generator; every RNG created after this follows the seed (see the module docstring), so a
+    solve started after it is reproducible whatever ran before in the process. Returns True."""
     from ompl import util as ou
 
     if seed <= 0:
         raise PlanningError(f"seed {seed}: OMPL ignores 0 and needs a positive seed")
     level = ou.getLogLevel()
-    ou.setLogLevel(ou.LOG_NONE)  # a late setSeed only logs an error; the result reports it instead
+    ou.setLogLevel(ou.LOG_NONE)  # a late setSeed logs "already started" (and reseeds all the same)
     ou.RNG.setSeed(int(seed))
     ou.setLogLevel(level)
-    return ou.RNG.getSeed() == int(seed)
+    return True  # (RNG.getSeed() keeps the first seed of the process: it does not tell)
 
 
 def solve_ompl(*args, **kwargs) -> dict:

@@ -111,7 +111,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     goal the result is 'infeasible' at once, with the largest margin that would connect them; no planner runs.
 
     time_limit (s) and/or iterations bound the solve; seed (> 0) makes runs with an iteration bound
-    reproducible when each runs in a fresh process (OMPL seeds once per process). isolate: run an OMPL
+    reproducible, in one process or many (OMPL 2.0.1 reseeds on every call; ompl_plan.py). isolate: run an OMPL
     planner's native solve in a forked child (planning/isolate.py), so a planner that crashes gives status
     'crash' instead of killing this process (the CLI does; a fork also seeds afresh every time). Returns a
     PlanResult whose path (n, 3) m starts and ends at the original start/goal, escape segments included.
@@ -216,9 +216,10 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     if seed is not None and spec.name == BOXES:
         notes += ("boxes is deterministic and draws no random numbers: the same world and query give the same "
                   "path with any seed (the seed is recorded, it changes nothing)",)
-    elif seed is not None and not out["seeded"] and out["status"] != "crash":
-        notes += ("OMPL's RNG was already in use in this process, so the seed had no effect; run each "
-                  "seeded plan in its own process (the CLI and the benchmark harness do)",)
+    elif seed is not None and iterations is None and out["status"] != "crash":
+        notes += (f"seeded, but bounded by time only: how far {spec.name} gets in {time_limit:g} s depends on the "
+                  "machine's speed and load; give an iteration budget (--iterations) for the same result on every "
+                  "run and machine",)
     raw = out["raw"]
     path = out["simplified"]
     if out["status"] == "exact solution" and simplify and space == "r3":

@@ -32,8 +32,8 @@ def _planner(value):
 @dataclass(frozen=True)
 class PlanningSettings:
     """planner (NAME or NAME:key=value,...; `quadplan planners`), time_limit (s, the planner's whole window)
-    and/or iterations, seed (> 0; OMPL seeds once per process), space ('r3' or 'se3'), objective, tree (keep
-    the planner's graph for figures)."""
+    and/or iterations, seed (> 0; with iterations, the same result on every run), space ('r3' or 'se3'),
+    objective, tree (keep the planner's graph for figures)."""
 
     planner: Annotated[PlannerSpec, Parsed(_planner)] = field(default_factory=lambda: PlannerSpec("RRTstar"))
     time_limit: Annotated[float, Strict, Ge(1e-3), Le(86_400)] | None = 1.0
