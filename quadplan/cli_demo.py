@@ -33,7 +33,7 @@ def _cmd_demo(args) -> int:
             rows.append(res)
     table = Table(title=f"quadplan demo (files, figures and videos under {args.out}; RRT* seed {args.seed}, "
                         f"{args.iterations} iterations: reproducible; compute times are in summary.json)")
-    for col in ("map", "iterations", "path m", "cost (m²/s⁷)", "traj s", "RMSE cm", "max cm", "collided"):
+    for col in ("map", "iters", "path m", "cost (m²/s⁷)", "traj s", "RMSE cm", "max cm", "collided"):
         table.add_column(col, justify="right")
     for res in rows:
         s = res.summary()

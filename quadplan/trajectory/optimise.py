@@ -337,7 +337,9 @@ def _recovery_steps(qs: QPSettings):
     return steps
 
 
-INFEASIBLE = ("infeasible", "primal infeasible", "infeasible_inaccurate")
+# certified infeasibility only: cvxpy's "infeasible_inaccurate" (a back end that stopped near an infeasibility
+# certificate without reaching its tolerance) is not one, so it does not start recovery; it is reported as it is
+INFEASIBLE = ("infeasible", "primal infeasible")
 ALLOCATION_TOL = 1e-6  # the allocation loop's solver tolerance (its gradients agree to ~1e-7 relative)
 
 

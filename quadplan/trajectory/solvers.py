@@ -68,6 +68,25 @@ TIME_LIMIT_OPTIONS = {"clarabel": "time_limit", "osqp": "time_limit", "scs": "ti
                       "piqp": "max_time", "highs": "time_limit"}
 
 
+def _has_setting(module: str, make, name: str) -> bool:
+    """Whether the installed package's settings object has the option (False when it is not installed)."""
+    try:
+        return hasattr(make(__import__(module)), name)
+    except Exception:  # noqa: BLE001  (absent or broken package: the option cannot be honoured)
+        return False
+
+
+# back ends whose time-limit option exists only in some versions of their package: probed on the installed one
+# (PIQP 0.7's settings have no max_time: cvxpy raised "Unrecognized solver setting 'max_time'" after the work)
+_TIME_LIMIT_PROBES = {"piqp": lambda: _has_setting("piqp", lambda m: m.SparseSolver().settings, "max_time")}
+
+
+def honours_time_limit(name: str) -> bool:
+    """Whether the back end, as installed, takes a wall-time limit (its Backend record, then the package)."""
+    probe = _TIME_LIMIT_PROBES.get(name)
+    return BACKENDS[name].time_limit and (probe is None or probe())
+
+
 _PACKAGES = {"clarabel": "clarabel", "osqp": "osqp", "scs": "scs", "ecos": "ecos", "piqp": "piqp",
              "proxqp": "proxsuite", "daqp": "daqp", "highs": "highspy"}  # the module each cvxpy back end needs
 
@@ -97,9 +116,11 @@ def check_capabilities(name: str, *, inequalities: bool, cones: bool, time_limit
                                                            "inequality constraints)"),
                              (cones, "cones", "Euclidean-norm limits (second-order cones)"),
                              (time_limit, "time_limit", "a solver time limit")):
-        if need and not getattr(b, attr):
-            can = [n for n, o in BACKENDS.items() if getattr(o, attr) and n in have]
-            raise ConfigError(f"solver {name!r} cannot honour {what}; use one of {', '.join(can)}")
+        honours = honours_time_limit if attr == "time_limit" else (lambda n, a=attr: getattr(BACKENDS[n], a))
+        if need and not honours(name):
+            can = [n for n in BACKENDS if n in have and honours(n)]
+            extra = " (the installed version has no time-limit option)" if BACKENDS[name].time_limit else ""
+            raise ConfigError(f"solver {name!r} cannot honour {what}{extra}; use one of {', '.join(can)}")
     return b
 
 
