@@ -148,7 +148,9 @@ def corridor_for_path(path: np.ndarray, world: World, robot: Robot, head: int = 
     """
     path = np.asarray(path, float).reshape(-1, 3)
     if len(path) < 2:
-        raise TrajectoryError(f"a trajectory needs a path of at least 2 points, got {len(path)}")
+        why = (" (an empty path: did planning fail? check PlanResult.status, e.g. 'timeout' or 'infeasible', "
+               "and its notes before optimising)" if len(path) == 0 else "")
+        raise TrajectoryError(f"a trajectory needs a path of at least 2 points, got {len(path)}{why}")
     full, bare = segment_checkers(world, robot)
     parts, mask = [], []
     n_seg = len(path) - 1
