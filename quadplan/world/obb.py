@@ -147,13 +147,17 @@ def _room(p, reach, LO, HI, widest, blo, bhi, cap):
     last = np.searchsorted(LO[:, 0], p[0] + reach[0] + best, side="right")
     b2 = best * best
     for k in range(first, last):
-        gx = max(LO[k, 0] - p[0] - reach[0], 0.0, p[0] - reach[0] - HI[k, 0])
-        gy = max(LO[k, 1] - p[1] - reach[1], 0.0, p[1] - reach[1] - HI[k, 1])
-        gz = max(LO[k, 2] - p[2] - reach[2], 0.0, p[2] - reach[2] - HI[k, 2])
-        d = gx * gx + gy * gy + gz * gz
-        if d < b2:
-            b2 = d
+        b2 = min(b2, _gap2(p, reach, LO, HI, k))
     return math.sqrt(b2)
+
+
+@numba.njit(cache=True)
+def _gap2(p, reach, LO, HI, k):
+    """Squared distance (m^2) between the axis-aligned box p +- reach and obstacle k."""
+    gx = max(LO[k, 0] - p[0] - reach[0], 0.0, p[0] - reach[0] - HI[k, 0])
+    gy = max(LO[k, 1] - p[1] - reach[1], 0.0, p[1] - reach[1] - HI[k, 1])
+    gz = max(LO[k, 2] - p[2] - reach[2], 0.0, p[2] - reach[2] - HI[k, 2])
+    return gx * gx + gy * gy + gz * gz
 
 
 @numba.njit(cache=True)
@@ -184,10 +188,7 @@ def _face_step(p, reach, dp, spin, LO, HI, widest, blo, bhi, near):
     last = np.searchsorted(LO[:, 0], p[0] + reach[0] + near, side="right")
     n2 = near * near
     for k in range(first, last):
-        gx = max(LO[k, 0] - p[0] - reach[0], 0.0, p[0] - reach[0] - HI[k, 0])
-        gy = max(LO[k, 1] - p[1] - reach[1], 0.0, p[1] - reach[1] - HI[k, 1])
-        gz = max(LO[k, 2] - p[2] - reach[2], 0.0, p[2] - reach[2] - HI[k, 2])
-        if gx * gx + gy * gy + gz * gz >= n2:
+        if _gap2(p, reach, LO, HI, k) >= n2:
             continue
         t = -1.0
         for i in range(3):
