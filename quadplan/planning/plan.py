@@ -113,7 +113,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     time_limit (s) and/or iterations bound the solve; seed (> 0) makes runs with an iteration bound
     reproducible, in one process or many (OMPL 2.0.1 reseeds on every call; ompl_plan.py). isolate: run an OMPL
     planner's native solve in a forked child (planning/isolate.py), so a planner that crashes gives status
-    'crash' instead of killing this process (the CLI does; a fork also seeds afresh every time). Returns a
+    'crash' instead of killing this process (the CLI does). Returns a
     PlanResult whose path (n, 3) m starts and ends at the original start/goal, escape segments included.
     """
     import time
