@@ -288,3 +288,20 @@ def test_a_seed_holds_in_one_process_after_other_plans(planner):
     assert a.status == fresh["status"] and a.iterations == fresh["iterations"]
     assert a.cost == fresh["cost"] or (np.isnan(a.cost) and np.isnan(fresh["cost"]))
     assert not any("no effect" in n for n in a.notes + b.notes)
+
+
+def test_shortcut_stops_at_its_deadline_and_keeps_a_valid_path():
+    import time
+
+    from quadplan.planning.simplify import shortcut
+    from quadplan.world import make_checker
+
+    w = load_world(MAPS / "map1.txt")
+    c = make_checker(w, Robot())
+    p = plan(w, Robot(), planner="RRT", time_limit=None, iterations=3000, seed=2, simplify=False)
+    assert p.solved
+    raw = p.margin_part(p.raw_path)
+    assert len(shortcut(raw, c)) < len(raw)
+    late = shortcut(raw, c, deadline=time.perf_counter() - 1.0)  # out of time at once: the path as it is
+    assert np.array_equal(late, raw) or len(late) == len(raw)
+    assert all(c.segment_valid(a, b) for a, b in zip(late[:-1], late[1:], strict=True))

@@ -223,7 +223,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     raw = out["raw"]
     path = out["simplified"]
     if out["status"] == "exact solution" and simplify and space == "r3":
-        path = shortcut(path, checker)
+        path = shortcut(path, checker, deadline)
     orient = out["orientations"]
     if out["status"] in ("exact solution", "approximate solution"):
         # an approximate path ends where the planner got to: no segment from there to the goal (it would cut

@@ -7,12 +7,15 @@ import numpy as np
 from ..world.geometry import ExactChecker
 
 
-def shortcut(path: np.ndarray, checker: ExactChecker) -> np.ndarray:
+def shortcut(path: np.ndarray, checker: ExactChecker, deadline: float | None = None) -> np.ndarray:
     """Greedy visibility pass: from each kept waypoint jump to the farthest later one it sees (exact check).
 
     path: (n, 3) m, valid segment by segment. Returns a sub-sequence of its points (first and last kept),
-    every consecutive pair of which is a valid straight motion; never longer than the input.
+    every consecutive pair of which is a valid straight motion; never longer than the input. deadline
+    (time.perf_counter() s): past it, the rest of the path is kept as it is (a time limit bounds the pass).
     """
+    import time
+
     path = np.asarray(path, float)
     if len(path) <= 2:
         return path.copy()
@@ -20,6 +23,9 @@ def shortcut(path: np.ndarray, checker: ExactChecker) -> np.ndarray:
     i = 0
     n = len(path)
     while i < n - 1:
+        if deadline is not None and time.perf_counter() > deadline:
+            keep.extend(range(i + 1, n))  # out of time: the remaining segments are valid as they are
+            break
         j = n - 1
         while j > i + 1 and not checker.segment_valid(path[i], path[j]):
             j -= 1
