@@ -138,6 +138,13 @@ def test_run_option(tmp_path, capsys, flags, needle):
 
 # ---- world files ------------------------------------------------------------------------------------------
 WORLD_CASES = [
+    # coordinates beyond what float64 resolves to the exact checks' 1e-9 m (a 1e308 boundary overflowed to inf
+    # and the grid build died: SIGSEGV in maps check / plan)
+    ("w.txt", "boundary -1e308 -1e308 -1e308 1e308 1e308 1e308\n", "w.txt:1"),
+    ("w.txt", "boundary 0 0 0 10 10 10\nblock 1 1 1 2e9 2 2\n", "w.txt:2"),
+    ("w.json", '{"bounds": {"extents": [0, 1e8, 0, 10, 0, 10]}, "blocks": []}', "1e+07"),
+    ("w.json", '{"bounds": {"extents": [0, 10, 0, 10, 0, 10]}, "blocks": [{"extents": [1, 2, 1, 2, 1, -5e300]}]}',
+     "w.json"),
     ("w.txt", "boundary 0 0 0 10 10\n", "w.txt:1"), ("w.txt", "boundary 0 0 0 10 10 x\n", "w.txt:1"),
     ("w.txt", "boundary 0 0 0 -1 10 10\n", "w.txt:1"), ("w.txt", "block 0 0 0 1 1 1\n", "boundary"),
     ("w.txt", "boundary 0 0 0 10 10 10\nblock 1 1 1 0 2 2\n", "w.txt:2"),
@@ -318,3 +325,18 @@ def test_the_audit_is_large_enough():
     n = (len(list(_scenario_cases())) + len(FLAG_CASES) + len(WORLD_CASES) + 3 + len(VEHICLE_CASES)
          + len(GAINS_CASES) + len(SWEEP_CASES) + 2)
     assert n >= 150 and math.isfinite(n)
+
+
+@pytest.mark.parametrize("lo, hi, needle", [
+    ([[float("nan"), 0, 0]], [[1, 1, 1]], "not a finite number"), ([[0.5, 0, 0]], [[0.2, 1, 1]], "min >= max"),
+    ([[0, 0, 0]], [[1, 1, 3e7]], "beyond"), ([[0, 0, 0]], [[1, 1, float("inf")]], "not a finite number")])
+def test_the_python_world_constructor_checks_its_numbers(lo, hi, needle):
+    """The Python API refuses what the readers refuse, with the project's own one-line error."""
+    import numpy as np
+
+    from quadplan import World
+    from quadplan.errors import QuadplanError
+
+    with pytest.raises(QuadplanError, match=needle) as e:
+        World([0, 0, 0], [10, 10, 10], np.array(lo, float), np.array(hi, float), np.zeros((1, 3)))
+    assert "\n" not in str(e.value)

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import WorldFormatError
-from .model import Query, World
+from .model import MAX_COORDINATE, Query, World
 
 DEFAULT_COLOR = (0.5, 0.5, 0.5)
 _SEPARATORS = re.compile(r"[\s,()\[\]]+")
@@ -104,6 +104,9 @@ def _number(token: str, source: str, lineno: int | None, what: str) -> float:
         raise WorldFormatError(source, lineno, f"{what}: {token!r} is not a number") from None
     if not math.isfinite(v):
         raise WorldFormatError(source, lineno, f"{what}: {token!r} is not a finite number; use a real value")
+    if abs(v) > MAX_COORDINATE:
+        raise WorldFormatError(source, lineno, f"{what}: {token} is beyond +-{MAX_COORDINATE:g} m, where float64 no "
+                               "longer resolves the 1e-9 m the exact checks need; move the world to a local frame")
     return v
 
 
@@ -195,12 +198,12 @@ def _json_extents(value, source: str, what: str) -> tuple[np.ndarray, np.ndarray
 
 def _json_number(x, source: str, what: str) -> float:
     try:
-        ok = not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x) and abs(x) < 1e15
+        ok = not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x) and abs(x) <= MAX_COORDINATE
     except OverflowError:  # an integer too large for a float
         ok = False
     if not ok:
         shown = json.dumps(x)[:40] if not isinstance(x, int) else f"{str(x)[:20]}... ({len(str(x))} digits)"
-        raise WorldFormatError(source, None, f"{what}: {shown} is not a finite number below 1e15 m")
+        raise WorldFormatError(source, None, f"{what}: {shown} is not a finite number within +-{MAX_COORDINATE:g} m")
     return float(x)
 
 

@@ -65,6 +65,28 @@ class Robot:
         return Robot(self.half_extents, 0.0)
 
 
+MAX_COORDINATE = 1e7  # m (10,000 km): float64 still resolves 2 nm there, which the exact checks' 1e-9 m need
+
+
+def check_geometry(bounds_lo, bounds_hi, lo, hi) -> str | None:
+    """What is wrong with a world's numbers (None if nothing): finite, within +-MAX_COORDINATE m, every box and
+    the bounds with min < max on each axis."""
+    for name, a in (("bounds", np.concatenate([bounds_lo, bounds_hi])), ("box corners", np.concatenate(
+            [np.ravel(lo), np.ravel(hi)]))):
+        if a.size and not np.all(np.isfinite(a)):
+            return f"{name}: a coordinate is not a finite number (NaN or inf)"
+        if a.size and np.max(np.abs(a)) > MAX_COORDINATE:
+            return (f"{name}: a coordinate of {np.max(np.abs(a)):g} m is beyond +-{MAX_COORDINATE:g} m, where float64 "
+                    "no longer resolves the 1e-9 m the exact checks need; move the world to a local frame")
+    if np.any(bounds_lo >= bounds_hi):
+        k = int(np.argmax(bounds_lo >= bounds_hi))
+        return f"bounds: {'xyz'[k]}min {bounds_lo[k]:g} >= {'xyz'[k]}max {bounds_hi[k]:g}"
+    bad = np.flatnonzero(np.any(np.asarray(lo) >= np.asarray(hi), axis=1)) if len(lo) else []
+    if len(bad):
+        return f"box {int(bad[0])}: min >= max on an axis (lo {np.asarray(lo)[bad[0]]}, hi {np.asarray(hi)[bad[0]]})"
+    return None
+
+
 @dataclass(frozen=True, eq=False)
 class World:
     """Axis-aligned box obstacles inside axis-aligned bounds.
@@ -89,6 +111,11 @@ class World:
         colors = _frozen_array(self.colors) if len(lo) else _frozen_array(np.zeros((0, 3)))
         if lo.shape != hi.shape or colors.shape != lo.shape:
             raise ValueError("lo, hi and colors must all have shape (n, 3)")
+        problem = check_geometry(self.bounds_lo, self.bounds_hi, lo, hi)
+        if problem is not None:
+            from ..errors import WorldFormatError
+
+            raise WorldFormatError(self.source, None, problem)
         object.__setattr__(self, "lo", lo)
         object.__setattr__(self, "hi", hi)
         object.__setattr__(self, "colors", colors)
