@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from .cli_args import MAPS_DIR, add_world_options, join_negative_vectors, query_from_args, robot_from_args
+from .cli_args import MAPS_DIR, add_world_options, join_negative_vectors, out_dir, query_from_args, robot_from_args
 from .errors import ConfigError, QuadplanError
 
 
@@ -73,6 +73,9 @@ def _cmd_maps_convert(args) -> int:
     src, dst = Path(args.input), Path(args.output)
     if src.resolve() == dst.resolve():
         raise ConfigError(f"{dst}: the output would overwrite the input; choose another name")
+    from .outputs import check_output_file
+
+    check_output_file(dst, "the output world")
     w = load_world(src, clip=args.clip)
     save_world(w, dst)
     print(f"wrote {dst} ({w.n_boxes} boxes)")
@@ -156,7 +159,7 @@ def register_commands(sub) -> None:
     p.add_argument("--format", default="png", choices=["png", "svg", "pdf"], help="figure format")
     p.set_defaults(func=_cmd_run)
     p = sub.add_parser("demo", help="the four assignment maps end to end, with a summary table")
-    p.add_argument("--out", type=Path, default=Path("out/demo"), help="output directory (default: out/demo)")
+    p.add_argument("--out", type=out_dir, default=Path("out/demo"), help="output directory (default: out/demo)")
     p.add_argument("--maps", default="map1,map2,map3,map4",
                    help="shipped maps by name, comma-separated (default: map1,map2,map3,map4)")
     p.add_argument("--seed", type=int, default=1, help="OMPL's seed (> 0; default 1)")
@@ -179,13 +182,13 @@ def register_commands(sub) -> None:
     p.set_defaults(func=_cmd_bench)
     p = sub.add_parser("report", help="HTML and Markdown comparison report of a benchmark database")
     p.add_argument("db", type=Path)
-    p.add_argument("--out", type=Path, default=Path("out/report"))
+    p.add_argument("--out", type=out_dir, default=Path("out/report"))
     p.add_argument("--baseline", default="report-rrtstar", help="planner the others are compared with")
     p.set_defaults(func=_cmd_report)
     p = sub.add_parser("export", help="export a benchmark database (OMPL log, tidy CSV or Parquet)")
     p.add_argument("db", type=Path)
     p.add_argument("--format", default="csv", choices=["ompl-log", "csv", "parquet"])
-    p.add_argument("--out", type=Path, default=Path("out/export"))
+    p.add_argument("--out", type=out_dir, default=Path("out/export"))
     p.set_defaults(func=_cmd_export)
 
 

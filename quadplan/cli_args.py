@@ -36,6 +36,13 @@ VECTOR_OPTIONS = ("--start", "--goal", "--robot")
 _NUMBER_LIST = re.compile(r"^-?[\d.]+(e[-+]?\d+)?([, ]+-?[\d.]+(e[-+]?\d+)?)*$", re.IGNORECASE)
 
 
+
+def out_dir(text: str) -> Path:
+    """--out's type: a directory name (an empty one, which Path turns into '.', is refused)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("'' is empty; give a directory name")
+    return Path(text)
+
 def join_negative_vectors(argv: list[str]) -> list[str]:
     """`--goal -0.59,6.81,0` -> `--goal=-0.59,6.81,0`: argparse takes a value that starts with '-' and is not
     one plain number for an option, so a coordinate list with a leading minus needs joining."""
@@ -172,7 +179,7 @@ def add_plan_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--space", choices=["r3", "se3"], help="state space (default r3)")
     p.add_argument("--objective", choices=["length", "length+clearance"], help="(default length)")
     p.add_argument("--tree", action="store_true", help="also write the planner's tree (tree.csv)")
-    p.add_argument("--out", type=Path, help="output directory")
+    p.add_argument("--out", type=out_dir, help="output directory")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
 

@@ -17,19 +17,71 @@ from pathlib import Path
 
 from .errors import ConfigError
 
+NAME_MAX = 255  # bytes in one path component (Linux, macOS)
+
 
 def check_out(path: Path | None) -> None:
-    """Refuse an output directory that is a file or is not writable (None: no output asked)."""
+    """Refuse, before any work, an output directory that is empty, a file, a dangling or looping link, has a
+    component longer than NAME_MAX, or where a file cannot be created (None: no output asked)."""
     if path is None:
         return
+    if str(path).strip() == "":
+        raise ConfigError("--out '': give a directory name (an empty one would write into the current directory)")
     p = Path(path)
+    long = [c for c in p.parts if len(os.fsencode(c)) > NAME_MAX]
+    if long:
+        raise ConfigError(f"--out {p}: the name {long[0][:40]}... is longer than {NAME_MAX} bytes; give a shorter one")
+    try:
+        p.stat()
+    except FileNotFoundError:
+        if p.is_symlink():
+            raise ConfigError(f"--out {p}: a link to {os.readlink(p)}, which does not exist; give a directory") \
+                from None
+    except OSError as e:
+        raise ConfigError(f"--out {p}: {e.strerror}; give another directory") from None
     if p.exists() and not p.is_dir():
         raise ConfigError(f"--out {p}: is a file; give a directory")
     parent = p
     while not parent.exists():
         parent = parent.parent
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise ConfigError(f"--out {p}: {parent} is not writable; give another directory")
+    _probe_writable(parent, f"--out {p}")
+
+
+def _probe_writable(directory: Path, what: str) -> None:
+    """A file can be created in directory (permissions alone do not say so for root, /proc or a read-only
+    mount), else ConfigError."""
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise ConfigError(f"{what}: {directory} is not writable; give another directory")
+    try:
+        with tempfile.TemporaryFile(dir=directory):
+            pass
+    except OSError as e:
+        raise ConfigError(f"{what}: cannot create a file in {directory} ({e.strerror}); give another directory") \
+            from None
+
+
+def check_output_file(path: Path, what: str = "output") -> None:
+    """Refuse an output file that exists and is not a regular file (a device, a FIFO, a directory: nothing may
+    replace those) or whose directory cannot take a new file."""
+    p = Path(path)
+    if str(path).strip() == "":
+        raise ConfigError(f"{what} '': give a file name")
+    if p.exists() or p.is_symlink():
+        import stat
+
+        try:
+            mode = os.stat(p).st_mode
+        except OSError as e:
+            raise ConfigError(f"{what} {p}: {e.strerror}; give another file") from None
+        if not stat.S_ISREG(mode):
+            raise ConfigError(f"{what} {p}: exists and is not a regular file (a device, FIFO or directory); "
+                              "give another file name")
+    if len(os.fsencode(p.name)) > NAME_MAX:
+        raise ConfigError(f"{what} {p}: the name is longer than {NAME_MAX} bytes")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise ConfigError(f"{what} {p}: {parent} is not a directory")
+    _probe_writable(parent, f"{what} {p}")
 
 
 @contextmanager

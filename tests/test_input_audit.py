@@ -340,3 +340,39 @@ def test_the_python_world_constructor_checks_its_numbers(lo, hi, needle):
     with pytest.raises(QuadplanError, match=needle) as e:
         World([0, 0, 0], [10, 10, 10], np.array(lo, float), np.array(hi, float), np.zeros((1, 3)))
     assert "\n" not in str(e.value)
+
+
+# ---- outputs that must be refused before any work ----------------------------------------------------------
+def _out_cases(tmp_path: Path) -> dict[str, str]:
+    dangling = tmp_path / "dangling"
+    dangling.symlink_to(tmp_path / "nowhere")
+    a, b = tmp_path / "loop-a", tmp_path / "loop-b"
+    a.symlink_to(b)
+    b.symlink_to(a)
+    return {"empty": ("", "empty"), "dangling link": (str(dangling), "does not exist"),
+            "link loop": (str(a), "symbolic links"), "/proc": ("/proc/quadplan-out", "cannot create a file"),
+            "300-byte name": (str(tmp_path / ("a" * 300)), "longer than 255 bytes")}
+
+
+@pytest.mark.parametrize("case", ["empty", "dangling link", "link loop", "/proc", "300-byte name"])
+@pytest.mark.parametrize("command", ["plan", "run"])
+def test_an_output_directory_that_cannot_hold_results(tmp_path, capsys, case, command):
+    out, needle = _out_cases(tmp_path)[case]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    _refused(tmp_path, capsys, [command, MAP1, "--time", "0.2", "--out", out], [needle], out=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
+
+
+@pytest.mark.parametrize("target", ["/dev/full", "/dev/null", "fifo", "dir"])
+def test_maps_convert_never_replaces_what_is_not_a_regular_file(tmp_path, capsys, target):
+    import os
+    import stat
+
+    if target == "fifo":
+        target = str(tmp_path / "f.txt")
+        os.mkfifo(target)
+    elif target == "dir":
+        target = str(tmp_path)
+    mode = os.stat(target).st_mode
+    _refused(tmp_path, capsys, ["maps", "convert", MAP1, target], ["not a regular file"], out=False)
+    assert os.stat(target).st_mode == mode and not stat.S_ISREG(mode)  # still the device, FIFO or directory

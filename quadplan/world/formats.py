@@ -315,9 +315,18 @@ def world_to_json(world: World) -> str:
 def save_world(world: World, path: str | Path) -> None:
     """Write a world, in JSON when the path ends in .json, else in the text format."""
     import os
+    import stat
+
+    from ..errors import QuadplanError
 
     path = Path(path)
+    if path.exists() and not stat.S_ISREG(os.stat(path).st_mode):  # never replace a device, FIFO or directory
+        raise QuadplanError(f"{path}: exists and is not a regular file; give another file name")
     text = world_to_json(world) if path.suffix.lower() == ".json" else world_to_text(world)
     tmp = path.with_name(f".{path.name}.partial")
-    tmp.write_text(text)
-    os.replace(tmp, path)  # a complete file or the old one, never half of the new
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)  # a complete file or the old one, never half of the new
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        raise QuadplanError(f"{path}: cannot be written ({e.strerror}); nothing was changed") from None
