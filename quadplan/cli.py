@@ -7,7 +7,15 @@ import json
 import sys
 from pathlib import Path
 
-from .cli_args import MAPS_DIR, add_world_options, join_negative_vectors, out_dir, query_from_args, robot_from_args
+from .cli_args import (
+    MAPS_DIR,
+    add_world_options,
+    join_negative_vectors,
+    out_dir,
+    query_from_args,
+    robot_from_args,
+    shipped_or_path,
+)
 from .errors import ConfigError, QuadplanError
 
 
@@ -34,7 +42,7 @@ def _cmd_maps_check(args) -> int:
     robot = robot_from_args(args)
     reports = []
     infeasible = 0
-    for f in args.files:
+    for f in map(shipped_or_path, args.files):
         w = load_world(f, clip=args.clip)
         rep = {"file": str(f), "boxes": w.n_boxes, "bounds": [list(w.bounds_lo), list(w.bounds_hi)],
                "occupied_fraction": round(w.occupied_fraction(), 6), "warnings": list(w.warnings)}
@@ -93,6 +101,9 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the `quadplan` command."""
     parser = _Parser(prog="quadplan", description=__doc__)
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"quadplan {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     maps = sub.add_parser("maps", help="list, check and convert world files")

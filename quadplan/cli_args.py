@@ -139,6 +139,18 @@ def _flag_label(path: tuple) -> str:
             ("query", "goal"): "--goal"}.get(tuple(path), ".".join(map(str, path)))
 
 
+def shipped_or_path(name) -> str:
+    """A world argument: the path as given when it exists, else a shipped map of that name (`map1`, `map1.txt`,
+    `city`), so the maps that come with the package work from any directory; else the path (refused later)."""
+    text = str(name)
+    if Path(text).exists() or "/" in text:
+        return text
+    for candidate in (MAPS_DIR / text, MAPS_DIR / f"{text}.txt", MAPS_DIR / f"{text}.json"):
+        if candidate.is_file():
+            return str(candidate)
+    return text
+
+
 def scenario_from_args(args, stages: tuple[str, ...] | None, tree: bool = True):
     """The Scenario the options describe: a scenario TOML given as the map plus the options as overrides, or
     the map with the options; stages to run (None: the scenario's own); validated (schema + check_scenario)
@@ -153,7 +165,7 @@ def scenario_from_args(args, stages: tuple[str, ...] | None, tree: bool = True):
         over.setdefault("planning", {})["tree"] = False
     if str(args.map).endswith(".toml"):
         return load_scenario(args.map, over)
-    s = load(Scenario, {"world": str(args.map), **over}, "command line", label=_flag_label)
+    s = load(Scenario, {"world": shipped_or_path(args.map), **over}, "command line", label=_flag_label)
     check_scenario(s)
     return s
 

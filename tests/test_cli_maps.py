@@ -88,3 +88,24 @@ def test_console_script_no_traceback(tmp_path):
                        text=True)
     assert p.returncode == 2
     assert p.stderr.strip() == f"quadplan: error: {f}: the file is empty; a world needs at least a 'boundary' line"
+
+
+def test_version_and_shipped_maps_by_name_from_any_directory(tmp_path):
+    from pathlib import Path
+
+    from quadplan import __version__
+
+    def cli(*a):
+        return subprocess.run([sys.executable, "-m", "quadplan.cli", *a], capture_output=True, text=True,
+                              cwd=tmp_path)
+
+    r = cli("--version")
+    assert r.returncode == 0 and r.stdout.strip() == f"quadplan {__version__}"
+    r = cli("maps", "check", "map1", "city.json", "--json")  # no maps/ here: the shipped ones, by name
+    assert r.returncode == 0, r.stderr
+    reps = json.loads(r.stdout)
+    assert [Path(x["file"]).name for x in reps] == ["map1.txt", "city.json"] and reps[0]["boxes"] == 8
+    r = cli("plan", "map4", "--time", "600", "--iterations", "500", "--seed", "1", "--json")
+    assert r.returncode == 0 and json.loads(r.stdout)["solved"], r.stderr
+    r = cli("maps", "check", "no-such-map")
+    assert r.returncode == 2 and "no-such-map: no such file" in r.stderr
