@@ -17,7 +17,7 @@ from .errors import ConfigError, QuadplanError
 from .flight import FlightResult, FlightSettings, fly
 from .planning import PlanResult, plan
 from .planning.settings import PlanningSettings
-from .schema import Bool, Str, Strict, Vec3, dump, finite, no_extra
+from .schema import Bool, Str, Strict, Validated, Vec3, dump, finite, no_extra
 from .tomlfile import read_toml
 from .trajectory import TrajectoryResult, TrajectorySettings, optimise
 from .trajectory.optimise import check_settings
@@ -29,7 +29,7 @@ STAGES = ("plan", "trajectory", "flight")
 
 @no_extra
 @dataclass(frozen=True)
-class QuerySettings:
+class QuerySettings(Validated):
     """A start and a goal (m) replacing the map's own (both or neither), and the goal tolerance (m)."""
 
     start: Vec3 | None = None
@@ -37,13 +37,14 @@ class QuerySettings:
     goal_tolerance: Annotated[float, Strict, finite, Ge(0), Le(1000)] = 0.0
 
     def __post_init__(self):
+        super().__post_init__()
         if (self.start is None) != (self.goal is None):
             raise ConfigError("give both start and goal, or neither (then the map's own are used)")
 
 
 @no_extra
 @dataclass(frozen=True)
-class Scenario:
+class Scenario(Validated):
     """Everything one run needs, in sections named as the TOML tables: world (a map file; in a TOML file,
     relative to it), clip (clip boxes to the bounds), robot, query, planning, trajectory, flight, and the
     stages to run. Every field is validated by quadplan.schema.load; check_scenario() adds what needs the
@@ -59,6 +60,7 @@ class Scenario:
     stages: tuple[Literal[STAGES], ...] = STAGES
 
     def __post_init__(self):
+        super().__post_init__()
         if not self.stages or self.stages != STAGES[:len(self.stages)]:
             raise ConfigError(f"stages {list(self.stages)}: use {list(STAGES[:1])}, {list(STAGES[:2])} or "
                               f"{list(STAGES)} (each stage needs the ones before it)")
@@ -139,9 +141,7 @@ class RunResult:
 
 def plan_stage(s: Scenario, world: World, cq: CheckedQuery, isolate: bool = False) -> PlanResult:
     """Plan with the scenario's planning settings (isolate: a native planner's crash is status 'crash')."""
-    p = s.planning
-    return plan(world, s.robot, cq, p.planner, time_limit=p.time_limit, iterations=p.iterations, seed=p.seed,
-                space=p.space, objective=p.objective, tree=p.tree, isolate=isolate)
+    return plan(world, s.robot, cq, s.planning, isolate=isolate)
 
 
 def trajectory_stage(s: Scenario, world: World, pr: PlanResult, cache: ModelCache | None = None

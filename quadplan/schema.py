@@ -80,6 +80,82 @@ def between(lo: float, hi: float) -> tuple:
     return (Ge(lo), Le(hi))
 
 
+class Validated:
+    """Base of every settings dataclass: its fields are checked against their annotations when the object is
+    built, so `FlightSettings(dt=-1.0)` raises ConfigError at once, as `load` would, and a range is written
+    only in the annotation. Values are converted as `load` converts them (a list to a tuple, a planner's
+    spelling to its PlannerSpec). A field left at its default is not re-checked (the defaults are checked once,
+    in the tests), so building default settings needs no pydantic import. A subclass with its own
+    `__post_init__` (checks across fields) calls `super().__post_init__()` first."""
+
+    def __post_init__(self):
+        check_fields(self)
+
+
+@cache
+def _defaults(cls) -> dict:
+    """{name: default} of the dataclass cls's init fields (_REQUIRED where there is none)."""
+    import dataclasses
+
+    out = {}
+    for f in dataclasses.fields(cls):
+        if f.init:
+            out[f.name] = (f.default if f.default is not dataclasses.MISSING else
+                           f.default_factory() if f.default_factory is not dataclasses.MISSING else _REQUIRED)
+    return out
+
+
+@cache
+def _field_adapters(cls) -> dict:
+    """{name: pydantic TypeAdapter of the field's annotation} of the dataclass cls."""
+    import typing
+
+    from pydantic import TypeAdapter
+
+    hints = typing.get_type_hints(cls, include_extras=True)
+    return {name: TypeAdapter(hints[name]) for name in _defaults(cls)}
+
+
+_REQUIRED = object()
+_PLAIN = (type(None), bool, int, float, str, tuple)
+
+
+def _is_default(value, default) -> bool:
+    if value is default:
+        return True
+    if default is _REQUIRED or type(value) is not type(default):
+        return False
+    if isinstance(default, _PLAIN) or hasattr(default, "__dataclass_fields__"):
+        try:
+            return bool(value == default)
+        except (TypeError, ValueError):  # an array inside
+            return False
+    return False
+
+
+def check_fields(obj) -> None:
+    """Check (and convert) every field of the settings dataclass obj that is not at its default against its
+    annotation; ConfigError 'Class: field: what is wrong (got value)' naming the first bad field."""
+    cls = type(obj)
+    changed = [n for n, d in _defaults(cls).items() if not _is_default(getattr(obj, n), d)]
+    if not changed:
+        return
+    from pydantic import ValidationError
+
+    adapters = _field_adapters(cls)
+    for name in changed:
+        value = getattr(obj, name)
+        try:
+            new = adapters[name].validate_python(value)
+        except ValidationError as e:
+            err = sorted(e.errors(include_url=False), key=lambda er: -len(er["loc"]))[0]
+            raise ConfigError(f"{cls.__name__}: {_describe(cls, {**err, 'loc': (name, *err['loc'])})}") from None
+        except (ConfigError, ValueError) as e:
+            raise ConfigError(f"{cls.__name__}.{name}: {e}") from None
+        if new is not value:
+            object.__setattr__(obj, name, new)
+
+
 def no_extra(cls: type[T]) -> type[T]:
     """Class decorator: unknown keys are refused when `cls` is loaded (pydantic reads this plain dict)."""
     cls.__pydantic_config__ = {"extra": "forbid"}

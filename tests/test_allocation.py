@@ -224,9 +224,9 @@ def test_settings_that_cannot_be_honoured_are_refused():
         optimise(PATH, w, Robot(), TrajectorySettings(solver="kkt", time_allocation="optimised"))
     with pytest.raises(ConfigError, match="refine-times"):
         optimise(PATH, w, Robot(), TrajectorySettings(refine_times=True))
-    with pytest.raises(ConfigError, match="time weight"):
+    with pytest.raises(ConfigError, match="TrajectorySettings: time_weight: must be a finite"):  # when built
         optimise(PATH, w, Robot(), TrajectorySettings(time_weight=float("inf")))
-    with pytest.raises(ConfigError, match="time allocation"):
+    with pytest.raises(ConfigError, match="TrajectorySettings: time_allocation"):
         optimise(PATH, w, Robot(), TrajectorySettings(time_allocation="fastest"))
     with pytest.raises(ConfigError, match="time limit"):
         optimise(PATH, w, Robot(), TrajectorySettings(solver="ecos", solver_time=1.0))

@@ -137,7 +137,7 @@ def test_se3_path_poses_are_free():
     w = World([0, 0, 0], [6, 6, 3], [[2.5, 0, 0]], [[3.5, 4, 3]], np.zeros((1, 3)), "wall",
               Query([1, 1, 1.5], [5, 1, 1.5]))
     r = Robot((0.2, 0.05, 0.05), 0.05)
-    res = plan(w, r, time_limit=3.0, space="se3", simplify=False)
+    res = plan(w, r, space="se3", simplify=False, **BOUNDED)  # seeded and iteration-bounded: any load
     assert res.solved and res.orientations is not None
     scene = FclScene(w, r)
     for i in range(len(res.raw_path) - 1):
@@ -147,7 +147,7 @@ def test_se3_path_poses_are_free():
 
 
 def test_bad_planner_names_and_parameters():
-    with pytest.raises(ConfigError, match="unknown planner 'RRTStr'; known planners: RRT, RRTConnect"):
+    with pytest.raises(ConfigError, match="unknown planner 'RRTStr'; did you mean 'RRTstar'\? known planners: RRT, RRTConnect"):
         parse_planner("RRTStr")
     with pytest.raises(ConfigError, match="no parameter 'rnge'; valid keys: .*range"):
         parse_planner("RRTstar:rnge=1")
@@ -207,10 +207,10 @@ def test_a_planner_crash_is_a_status_not_the_end_of_the_cli(monkeypatch, tmp_pat
     import importlib
     import json
 
-    plan_module = importlib.import_module("quadplan.planning.plan")  # the module (the package exports plan())
+    ompl_plan = importlib.import_module("quadplan.planning.ompl_plan")
     from quadplan.cli import main
 
-    monkeypatch.setattr(plan_module, "solve_ompl", _segfault)
+    monkeypatch.setattr(ompl_plan, "solve_task", _segfault)  # every OMPL planner's registered solve
     out = tmp_path / "p"
     assert main(["plan", str(MAPS / "map1.txt"), "--planner", "RRTConnect", "--time", "0.5", "--out", str(out)]) == 1
     d = json.loads((out / "plan.json").read_text())
@@ -226,9 +226,9 @@ def test_a_planner_crash_is_a_status_not_the_end_of_the_cli(monkeypatch, tmp_pat
 def test_the_api_keeps_crashes_out_of_the_caller_when_asked(monkeypatch):
     import importlib
 
-    plan_module = importlib.import_module("quadplan.planning.plan")  # the module (the package exports plan())
+    ompl_plan = importlib.import_module("quadplan.planning.ompl_plan")
 
-    monkeypatch.setattr(plan_module, "solve_ompl", _segfault)
+    monkeypatch.setattr(ompl_plan, "solve_task", _segfault)
     p = plan(load_world(MAPS / "map1.txt"), Robot(), planner="RRT", time_limit=0.5, isolate=True)
     assert p.status == "crash" and len(p.path) == 0 and not p.solved
 

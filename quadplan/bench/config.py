@@ -17,7 +17,7 @@ from annotated_types import Ge, Le
 
 from ..errors import ConfigError, QuadplanError
 from ..planning.registry import parse_planner
-from ..schema import NonNegativeFloat, NonNegativeInt, PositiveVec3, Str, Strict, load, no_extra
+from ..schema import NonNegativeFloat, NonNegativeInt, PositiveVec3, Str, Strict, Validated, load, no_extra
 from ..tomlfile import read_toml
 from ..trajectory.allocation import DEFAULT_TIME_WEIGHT
 from ..trajectory.optimise import TrajectorySettings, check_settings
@@ -32,7 +32,7 @@ _FLIGHT = {"vehicles", "controllers"}
 
 @no_extra
 @dataclass(frozen=True)
-class RandomQueries:
+class RandomQueries(Validated):
     """queries = { random = N, seed = S }: N valid start/goal pairs drawn with seed S."""
 
     random: Annotated[int, Strict, Ge(1), Le(100_000)]
@@ -41,7 +41,7 @@ class RandomQueries:
 
 @no_extra
 @dataclass(frozen=True)
-class SweepSection:
+class SweepSection(Validated):
     """The [sweep] table: maps (files or globs, relative to the sweep file), robot box size (m) and margin
     (m), queries ("map": each map's own, or random ones), runs per cell, the first seed, the planning budget
     (time_limit s and/or iterations), the stages, and each run's own timeout (s; default 3 x the time limit

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Annotated, Literal
 
 import numba
@@ -20,7 +20,7 @@ from annotated_types import Ge, Le
 
 from .._kernel_cache import register as _register_kernel_cache
 from ..errors import FlightError
-from ..schema import PositiveFloat, Str, Strict, finite, no_extra
+from ..schema import PositiveFloat, Str, Strict, Validated, finite, no_extra
 from ..trajectory.polynomial import Trajectory
 from ..world.model import Robot, World
 from .controllers import (
@@ -49,7 +49,7 @@ MAX_FLIGHT_BYTES = 4 * 2**30  # a flight's samples may take at most this much me
 
 @no_extra
 @dataclass(frozen=True)
-class FlightSettings:
+class FlightSettings(Validated):
     """The flight stage: vehicle (preset name or TOML file), controller (one of CONTROLLERS), gains (preset
     name or TOML file; None: the vehicle's default for the controller); dt (s) of the RK4 step (1e-5..0.05);
     hover_time: how long to hover after the trajectory at most (s); goal tolerances (m, m/s, rad/s);
@@ -157,11 +157,13 @@ def fly(trajectory: Trajectory, vehicle: str | Vehicle | None = None, controller
         world: World | None = None, robot: Robot = Robot(), start=None) -> FlightResult:
     """Fly a trajectory from rest at its first point (or `start`, m): track, then hover at the end. vehicle,
     controller and gains given here take the place of the settings' own."""
+    names = {k: v for k, v in (("vehicle", vehicle), ("controller", controller), ("gains", gains))
+             if isinstance(v, str)}
+    if names:  # a name given here is checked as the settings' own would be (schema)
+        settings = replace(settings, **names)
     vehicle = settings.vehicle if vehicle is None else vehicle
-    controller = settings.controller if controller is None else controller
+    controller = settings.controller
     gains = settings.gains if gains is None else gains
-    if controller not in CONTROLLERS:
-        raise FlightError(f"unknown controller {controller!r}; use one of {', '.join(CONTROLLERS)}")
     veh = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
     if gains is None:
         key = (controller, veh.name)
@@ -170,8 +172,6 @@ def fly(trajectory: Trajectory, vehicle: str | Vehicle | None = None, controller
         gains = DEFAULT_GAINS[key]
     g = load_gains(gains, controller) if isinstance(gains, str) else gains
     check_gains(g, controller, veh.name)
-    if not settings.dt > 0:
-        raise FlightError(f"dt {settings.dt}: must be > 0 s")
     div_pos, div_att, div_rate = loop_divisors(g, settings.dt)
     steps = (trajectory.duration + settings.hover_time) / settings.dt
     need = steps * (NX + 9 + 4 + 1 + 1) * 8  # states, reference, commands, saturation flags, time (bytes)

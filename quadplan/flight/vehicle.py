@@ -10,7 +10,7 @@ from typing import Literal
 import numpy as np
 
 from ..errors import FlightError
-from ..schema import NonNegativeFloat, PositiveFloat, PositiveVec3, Str, no_extra
+from ..schema import NonNegativeFloat, PositiveFloat, PositiveVec3, Str, Validated, no_extra
 from ..tomlfile import read_toml
 
 PRESETS = Path(__file__).resolve().parent / "presets"
@@ -22,7 +22,7 @@ P_MASS, P_J, P_A, P_QUAD, P_K, P_KM, P_WMAX, P_TAU, P_JR, P_DRAG, P_G, P_FMAX = 
 
 @no_extra
 @dataclass(frozen=True)
-class Vehicle:
+class Vehicle(Validated):
     """A quadrotor in X configuration. SI units: kg, kg m^2 (diagonal inertia), m, rad/s, s, N.
 
     thrust_model 'quadratic': thrust = kf w^2 with rotor speed w <= rotor_speed_max and first-order lag;

@@ -20,10 +20,12 @@ longer); the points nearest the start-goal segment let the straight-ish routes o
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from ..world.freespace import FreeSpace
+from .contract import PlannerOutput, PlanTask
 from .registry import BOXES_DEFAULTS
 
 
@@ -179,24 +181,20 @@ def _place(start, goal, flo, fhi, nodes: list[int], m: int) -> tuple[np.ndarray,
     return P, float(np.sum(np.linalg.norm(np.diff(P, axis=0), axis=1)))
 
 
-def solve_boxes(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, params: dict, want_tree: bool = False) -> dict:
-    """Plan from start to goal (m) through the free boxes; the same result dictionary as solve_ompl. The
-    'tree' (want_tree) is the face graph: vertices at the shared faces' centres, edges within a box."""
+def solve_boxes(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, params: dict,
+                want_tree: bool = False) -> PlannerOutput:
+    """Plan from start to goal (m) through the free boxes. The 'tree' (want_tree) is the face graph: vertices at
+    the shared faces' centres, edges within a box."""
     t0 = time.perf_counter()
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     ia, ib = fs.locate([start, goal])
-    empty = np.zeros((0, 3))
-    base = {"orientations": None, "state_checks": 0, "edge_checks": 0, "seeded": False, "simplify_time": 0.0,
-            "tree_vertices": None, "tree_edges": None}
     if ia < 0 or ib < 0:
-        return {**base, "status": "invalid start" if ia < 0 else "invalid goal", "raw": empty, "simplified": empty,
-                "time": time.perf_counter() - t0, "iterations": 0, "cost": float("nan"),
-                "history": np.zeros((0, 2))}
+        return PlannerOutput("invalid start" if ia < 0 else "invalid goal", time=time.perf_counter() - t0)
     if ia == ib:  # one box holds both: the straight segment
         P = np.vstack([start, goal])
         L = float(np.linalg.norm(goal - start))
-        return {**base, "status": "exact solution", "raw": P, "simplified": P, "time": time.perf_counter() - t0,
-                "iterations": 1, "cost": L, "history": np.array([[time.perf_counter() - t0, L]])}
+        return PlannerOutput("exact solution", raw=P, time=time.perf_counter() - t0, iterations=1, cost=L,
+                             history=[[time.perf_counter() - t0, L]])
     flo, fhi = _faces(fs)
     m = len(flo)
     graph = _PointGraph(fs, flo, fhi, start, goal, int(ia), int(ib))
@@ -206,9 +204,7 @@ def solve_boxes(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, params: dict
     for it in range(1, rounds + 1):
         nodes = graph.shortest()
         if nodes is None:
-            return {**base, "status": "infeasible", "raw": empty, "simplified": empty,
-                    "time": time.perf_counter() - t0, "iterations": it, "cost": float("nan"),
-                    "history": np.zeros((0, 2))}
+            return PlannerOutput("infeasible", time=time.perf_counter() - t0, iterations=it)
         P, L = _place(start, goal, flo, fhi, nodes, m)
         history.append((time.perf_counter() - t0, min(best, L)))
         if L < best - 1e-9:
@@ -216,14 +212,27 @@ def solve_boxes(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, params: dict
         else:
             break
         graph.add(P[1:-1], np.array([k for k in nodes if k < m], int))  # the placed points join the graph
+    tree_v = tree_e = None
     if want_tree:  # the face graph at the faces' centres: faces joined when they bound a common box
-        centres = np.vstack([(flo + fhi) / 2, start, goal])
+        tree_v = np.vstack([(flo + fhi) / 2, start, goal])
         pairs = [(x, y) for faces in _faces_by_box(fs, int(ia), int(ib), m) for a, x in enumerate(faces)
                  for y in faces[a + 1:]]
-        base = {**base, "tree_vertices": centres, "tree_edges": np.array(pairs, int).reshape(-1, 2)}
-    return {**base, "status": "exact solution", "raw": best_P, "simplified": best_P,
-            "time": time.perf_counter() - t0, "iterations": it, "cost": best,
-            "history": np.array(history, float).reshape(-1, 2)}
+        tree_e = np.array(pairs, int).reshape(-1, 2)
+    return PlannerOutput("exact solution", raw=best_P, time=time.perf_counter() - t0, iterations=it, cost=best,
+                         history=history, tree_vertices=tree_v, tree_edges=tree_e)
+
+
+def solve_task(task: PlanTask) -> PlannerOutput:
+    """The registry's solve for boxes (contract.PlannerInfo.solve). Its time includes the decomposition's, made
+    by plan()'s exact reachability check (task.check_time)."""
+    from ..world.freespace import free_space
+
+    if task.reach is not None and task.reach.pinch:  # through the closed contact: boxes PINCH_TOL wider, exact
+        out = solve_boxes_through_pinch(task.world, task.robot, task.checker, task.start, task.goal, task.params,
+                                        want_tree=task.want_tree)
+    else:
+        out = solve_boxes(free_space(task.world, task.robot), task.start, task.goal, task.params, task.want_tree)
+    return replace(out, time=out.time + task.check_time)
 
 
 def _snap_to_faces(P: np.ndarray, world, robot, tol: float) -> np.ndarray:
@@ -239,7 +248,8 @@ def _snap_to_faces(P: np.ndarray, world, robot, tol: float) -> np.ndarray:
     return out
 
 
-def solve_boxes_through_pinch(world, robot, checker, start, goal, params: dict, want_tree: bool = False) -> dict:
+def solve_boxes_through_pinch(world, robot, checker, start, goal, params: dict,
+                              want_tree: bool = False) -> PlannerOutput:
     """solve_boxes where start and goal connect only through closed contact (a passage exactly as wide as the
     grown robot, freespace.Reachability.pinch): planned on the decomposition PINCH_TOL wider, its waypoints
     snapped onto the grown faces they are within a few PINCH_TOL of, and every segment then checked by the
@@ -247,17 +257,17 @@ def solve_boxes_through_pinch(world, robot, checker, start, goal, params: dict, 
     from ..world.freespace import PINCH_TOL, free_space
 
     out = solve_boxes(free_space(world, robot, relax=PINCH_TOL), start, goal, params, want_tree)
-    if out["status"] != "exact solution":
+    if out.status != "exact solution":
         return out
-    P = _snap_to_faces(out["raw"], world, robot, 4 * PINCH_TOL)
+    P = _snap_to_faces(out.raw, world, robot, 4 * PINCH_TOL)
     P[0], P[-1] = start, goal
     segments = zip(P[:-1], P[1:], strict=True)
     if all(checker.point_valid(p) for p in P) and all(checker.segment_valid(a, b) for a, b in segments):
         L = float(np.sum(np.linalg.norm(np.diff(P, axis=0), axis=1)))
-        return {**out, "raw": P, "simplified": P, "cost": L,
-                "notes": [f"the path touches the grown obstacles on both sides of the passage (its waypoints "
-                          f"snapped onto the faces, within {4 * PINCH_TOL:g} m; every segment checked exactly)"]}
+        return replace(out, raw=P, simplified=P, cost=L, notes=(
+            f"the path touches the grown obstacles on both sides of the passage (its waypoints snapped onto the "
+            f"faces, within {4 * PINCH_TOL:g} m; every segment checked exactly)",))
     empty = np.zeros((0, 3))
-    return {**out, "status": "abort", "raw": empty, "simplified": empty, "cost": float("nan"),
-            "notes": ["the path through the passage exactly as wide as the grown robot did not pass the exact "
-                      "check at the true margin after snapping onto the faces"]}
+    return replace(out, status="abort", raw=empty, simplified=empty, cost=float("nan"), notes=(
+        "the path through the passage exactly as wide as the grown robot did not pass the exact check at the "
+        "true margin after snapping onto the faces",))

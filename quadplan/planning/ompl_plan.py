@@ -21,11 +21,10 @@ import numpy as np
 from ..errors import PlanningError
 from ..world.geometry import ExactChecker, point_clearance, point_free, segment_free
 from ..world.obb import ObbChecker
-from .registry import PlannerSpec, planner_params
+from .contract import OBJECTIVES, SPACES, PlannerOutput, PlanTask
+from .registry import THREADED, PlannerSpec, planner_params
 from .samplers import BoxSampling, ompl_box_sampler_allocator
-from .settings import OBJECTIVES, SPACES
 
-THREADED = ("PRM", "PRMstar")
 _ABANDONED: list = []  # OMPL objects of solves with teardown=False (only ever filled in a child about to exit)
 SIMPLIFY_RESERVE = 0.05  # s of a time limit kept for OMPL's path simplifier (at most 10 % of the limit)
 NO_TREE = ("BITstar",)
@@ -134,7 +133,20 @@ def seed_ompl(seed: int) -> bool:
     return True  # (RNG.getSeed() keeps the first seed of the process: it does not tell)
 
 
-def solve_ompl(*args, **kwargs) -> dict:
+def solve_task(task: PlanTask) -> PlannerOutput:
+    """The registry's solve for every OMPL planner (contract.PlannerInfo.solve). Only the parameters that differ
+    from the planner's own defaults are set (setting some of OMPL's read-back defaults changes behaviour:
+    PRM's, set explicitly, stopped finding paths on map1)."""
+    table = planner_params(task.name)
+    given = {k: v for k, v in task.params.items() if k in table and v != table[k].default}
+    return solve_ompl(task.checker, task.start, task.goal, PlannerSpec(task.name, given),
+                      time_limit=task.time_limit, iterations=task.iterations, seed=task.seed, space=task.space,
+                      objective=task.objective, goal_tolerance=task.goal_tolerance, want_tree=task.want_tree,
+                      simplify=task.simplify, box_draws=task.box_draws, deadline=task.deadline,
+                      teardown=not task.exits_after)
+
+
+def solve_ompl(*args, **kwargs) -> PlannerOutput:
     """Run one OMPL planner from start to goal (m); returns plain data (paths, counts, history, tree).
 
     Arguments as _solve_ompl. A failure is re-raised only after the failed call's frame (and every OMPL object
@@ -154,7 +166,7 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
                objective: str = "length", clearance_weight: float = 0.5, goal_tolerance: float = 0.0,
                want_tree: bool = False, simplify: bool = True, log_level: str = "warn",
                validity: ExactChecker | None = None, deadline: float | None = None,
-               box_draws: BoxSampling | None = None, teardown: bool = True) -> dict:
+               box_draws: BoxSampling | None = None, teardown: bool = True) -> PlannerOutput:
     """The OMPL run itself (see solve_ompl). validity: the checker whose compiled kernels decide state and
     motion validity (default: `checker`, which also gives the state space's bounds); a benchmark passes an
     empty world's to time the planner alone with the same call overhead. box_draws: the free-space
@@ -307,13 +319,11 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
                      "bindings (nanobind then reports leaks)")
     elif want_tree:
         tree_v, tree_e = _tree(ob, si, planner, space)
-    out = {
-        "status": status_text, "raw": raw, "simplified": simplified, "orientations": orient,
-        "time": elapsed, "iterations": max(state["it"] - 1, 0), "cost": cost,
-        "history": np.array(history, dtype=float).reshape(-1, 2), "state_checks": counters.states,
-        "edge_checks": counters.edges, "samples": counters.samples, "seeded": seeded, "simplify_time": simplify_time,
-        "tree_vertices": tree_v, "tree_edges": tree_e, "notes": notes,
-    }
+    out = PlannerOutput(
+        status=status_text, raw=raw, simplified=simplified, orientations=orient, time=elapsed,
+        iterations=max(state["it"] - 1, 0), cost=cost, history=np.array(history, dtype=float).reshape(-1, 2),
+        state_checks=counters.states, edge_checks=counters.edges, samples=counters.samples, seeded=seeded,
+        simplify_time=simplify_time, tree_vertices=tree_v, tree_edges=tree_e, notes=tuple(notes))
     if not teardown:  # the process ends with os._exit: nothing to free, and no time spent freeing it
         _ABANDONED.append((planner, pdef, obj, ptc, mv, si, sp, b))
         return out

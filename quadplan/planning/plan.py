@@ -2,41 +2,44 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from ..errors import ConfigError
 from ..world.geometry import make_checker
 from ..world.model import Query, Robot, World
 from ..world.query import CheckedQuery, check_query
-from .ompl_plan import OBJECTIVES, SPACES, THREADED, seed_ompl, solve_ompl
-from .registry import BOXES, REPORT_RRTSTAR, PlannerSpec, parse_planner, planner_params
-from .report_rrtstar import solve_report_rrtstar
+from .contract import PlannerOutput, PlanTask
+from .registry import PlannerSpec, planner_info, planner_params
 from .result import PlanResult, path_length
+from .settings import DEFAULT_PLANNING, PlanningSettings
 from .simplify import shortcut
 
 
 def check_capabilities(planner: str | PlannerSpec, *, iterations, space: str, objective: str,
                        goal_tolerance: float) -> None:
-    """Refuse, before any work, a setting the planner cannot honour (instead of ignoring it). planner: a name
-    or a parsed PlannerSpec (whose parameters are checked too)."""
+    """Refuse, before any work, a setting the planner cannot honour (instead of ignoring it), read from its
+    registry record (contract.PlannerInfo). planner: a name or a parsed PlannerSpec (whose parameters are
+    checked too)."""
+    from .registry import parse_planner
+
     spec = planner if isinstance(planner, PlannerSpec) else parse_planner(planner)
-    name = spec.name
+    name, info = spec.name, planner_info(spec.name)
     if spec.params.get("sampler") == "boxes" and space != "r3":
         raise ConfigError(f"{name}: sampler=boxes draws from the free-space boxes of the axis-aligned robot, "
                           "which are exact over r3 only; drop sampler=boxes or plan over r3")
-    if name in THREADED and iterations is not None:
-        raise ConfigError(f"{name} grows its roadmap in a second thread and stops on a time limit only; drop "
-                          "--iterations (give --time)")
-    if name in (REPORT_RRTSTAR, BOXES):
-        if space != "r3":
-            raise ConfigError(f"{name} plans over r3 only")
-        if objective != "length":
-            raise ConfigError(f"{name} minimises path length only; drop objective {objective!r}")
-        if goal_tolerance:
-            raise ConfigError(f"{name} reaches the goal exactly; a goal tolerance ({goal_tolerance} m) needs an "
-                              "OMPL planner")
-    if name == BOXES and iterations is not None:
-        raise ConfigError("boxes is exact and needs no iteration budget; drop --iterations")
+    if iterations is not None and not info.iterations:
+        why = f" ({info.iterations_why})" if info.iterations_why else ""
+        raise ConfigError(f"{name} cannot honour an iteration budget{why}; drop --iterations (give --time)")
+    if space not in info.spaces:
+        raise ConfigError(f"{name} plans over {' or '.join(info.spaces)} only; drop --space {space}")
+    if objective not in info.objectives:
+        what = "path length" if info.objectives == ("length",) else " or ".join(info.objectives)
+        raise ConfigError(f"{name} minimises {what} only; drop objective {objective!r}")
+    if goal_tolerance and not info.goal_tolerance:
+        raise ConfigError(f"{name} reaches the goal exactly; a goal tolerance ({goal_tolerance} m) needs a "
+                          "planner that takes one (an OMPL planner)")
 
 
 def _join(*parts: np.ndarray) -> np.ndarray:
@@ -92,59 +95,45 @@ def _load_modules() -> None:
     load_kernels()  # the collision kernels (the query check uses them before the checker is built)
 
 
-def _crashed(note: str, elapsed: float) -> dict:
-    """The result dictionary of a solve that crashed (no path, no counts: the child took them with it)."""
-    empty = np.zeros((0, 3))
-    return {"status": "crash", "raw": empty, "simplified": empty, "orientations": None, "time": elapsed,
-            "iterations": 0, "cost": float("nan"), "history": np.zeros((0, 2)), "state_checks": 0,
-            "edge_checks": 0, "samples": 0, "seeded": False, "simplify_time": 0.0, "tree_vertices": None,
-            "tree_edges": None, "notes": [note]}
-
-
 def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | None = None,
-         planner: str | PlannerSpec = "RRTstar", *, time_limit: float | None = 1.0,
-         iterations: int | None = None, seed: int | None = None, space: str = "r3",
-         objective: str = "length", tree: bool = False, simplify: bool = True,
-         isolate: bool = False) -> PlanResult:
+         settings: PlanningSettings | str | PlannerSpec = DEFAULT_PLANNING, *, simplify: bool = True,
+         isolate: bool = False, **fields) -> PlanResult:
     """Plan a collision-free path for the robot box (plus margin) from the query's start to its goal. Over r3 the
     exact free-space decomposition (quadplan.world.freespace) is asked first: when it does not connect start and
     goal the result is 'infeasible' at once, with the largest margin that would connect them; no planner runs.
 
-    time_limit (s) and/or iterations bound the solve; seed (> 0) makes runs with an iteration bound
-    reproducible, in one process or many (OMPL 2.0.1 reseeds on every call; ompl_plan.py). isolate: run an OMPL
-    planner's native solve in a forked child (planning/isolate.py), so a planner that crashes gives status
-    'crash' instead of killing this process (the CLI does). Returns a
-    PlanResult whose path (n, 3) m starts and ends at the original start/goal, escape segments included.
+    settings: the PlanningSettings (planner, time_limit s and/or iterations, seed > 0, space, objective, tree),
+    or a planner name with those fields as keywords: `plan(world, robot, query, "RRTstar", time_limit=2.0)` is
+    `plan(world, robot, query, PlanningSettings(planner="RRTstar", time_limit=2.0))`; keywords given with a
+    PlanningSettings replace its fields. Either way the settings are checked when built (schema.Validated).
+    A seed with an iteration bound makes runs reproducible, in one process or many. simplify: shortcut the
+    path. isolate: run a native planner's solve in a forked child (planning/isolate.py), so a planner that
+    crashes gives status 'crash' instead of killing this process (the CLI does). Returns a PlanResult whose
+    path (n, 3) m starts and ends at the original start/goal, escape segments included.
     """
     import time
 
+    if not isinstance(settings, PlanningSettings):
+        settings = PlanningSettings(planner=settings, **fields)
+    elif fields:
+        settings = replace(settings, **fields)
     _load_modules()  # once per process, not charged to the time limit
     t_call = time.perf_counter()  # a time limit bounds the whole call (less loading compiled kernels, below)
-    if seed is not None and not isinstance(planner, PlannerSpec) and \
-            not str(planner).startswith((REPORT_RRTSTAR, BOXES)):
-        seed_ompl(seed)  # before anything touches OMPL's RNG (building a planner to read its defaults does)
-    spec = parse_planner(planner)
-    if space not in SPACES:
-        raise ConfigError(f"unknown --space {space!r}; use one of {', '.join(SPACES)}")
-    if objective not in OBJECTIVES:
-        raise ConfigError(f"unknown objective {objective!r}; use one of {', '.join(OBJECTIVES)}")
-    if time_limit is None and iterations is None:
-        raise ConfigError("give a time limit (s) or an iteration limit, or both")
-    if time_limit is not None and not time_limit > 0:
-        raise ConfigError(f"time limit {time_limit}: must be > 0 s")
-    if iterations is not None and iterations < 1:
-        raise ConfigError(f"iterations {iterations}: must be >= 1")
+    st = settings
+    spec, space, objective, seed = st.planner, st.space, st.objective, st.seed
+    time_limit, iterations, tree = st.time_limit, st.iterations, st.tree
+    info = planner_info(spec.name)
     q = query.query if isinstance(query, CheckedQuery) else query
     check_capabilities(spec, iterations=iterations, space=space, objective=objective,
                        goal_tolerance=q.goal_tolerance if q is not None else 0.0)
     cq = query if isinstance(query, CheckedQuery) else check_query(world, robot, query)
     checker = make_checker(world, robot)
     start, goal = cq.start.position, cq.goal.position
-    settings = {**{k: p.default for k, p in planner_params(spec.name).items()}, **spec.params}
+    params = {**{k: p.default for k, p in planner_params(spec.name).items()}, **spec.params}
     decomposition_time, reach = 0.0, None
     if space == "r3":  # exact for the axis-aligned box: no sampling planner can prove this
         t0 = time.perf_counter()
-        reach, infeasible = _reach(world, robot, cq, spec.name, settings, seed)
+        reach, infeasible = _reach(world, robot, cq, spec.name, params, seed)
         decomposition_time = time.perf_counter() - t0
         if infeasible is not None:
             return infeasible
@@ -168,67 +157,41 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     t_call += t_begin - t_kernels
     deadline = None if time_limit is None else t_call + float(time_limit)
     box_draws = None
-    if settings.get("sampler") == "boxes":  # the decomposition was made (and cached) by the check above
+    if params.get("sampler") == "boxes":  # the decomposition was made (and cached) by the check above
         from ..world.freespace import free_space
         from .samplers import box_sampling
 
         box_draws = box_sampling(free_space(world, robot))
         if box_draws is None:
             raise ConfigError("sampler=boxes: the free space has no volume to draw from; use sampler=uniform")
-    if spec.name == BOXES:
-        if space != "r3":
-            raise ConfigError("boxes plans over r3 only (the decomposition is for the axis-aligned box)")
-        from ..world.freespace import free_space
-        from .boxes import solve_boxes
-
-        if reach is not None and reach.pinch:  # through the closed contact: boxes PINCH_TOL wider, then exact
-            from .boxes import solve_boxes_through_pinch
-
-            out = solve_boxes_through_pinch(world, robot, checker, start, goal, settings, want_tree=tree)
-        else:
-            out = solve_boxes(free_space(world, robot), start, goal, settings, want_tree=tree)
-        out["time"] += decomposition_time  # the decomposition is this planner's work (made by the check above)
-    elif spec.name == REPORT_RRTSTAR:
-        if space != "r3":
-            raise ConfigError("report-rrtstar plans over r3 only")
-        left = None if deadline is None else max(deadline - time.perf_counter(), 1e-3)
-        out = solve_report_rrtstar(checker, start, goal, settings, time_limit=left,
-                                   iterations=iterations, seed=seed, want_tree=tree, box_draws=box_draws)
-    else:
-        kwargs = dict(time_limit=time_limit, iterations=iterations, seed=seed, space=space, objective=objective,
-                      goal_tolerance=cq.query.goal_tolerance, want_tree=tree, simplify=simplify,
-                      box_draws=box_draws, deadline=deadline)
-        if isolate:
-            from .isolate import NativeCrash, call_isolated, crash_note
-
-            try:  # the child leaves without destroying OMPL's structures (up to 0.3 s for KPIECE's)
-                out = call_isolated(solve_ompl, checker, start, goal, spec, teardown=False, **kwargs)
-            except NativeCrash as e:
-                out = _crashed(crash_note(spec.name, e.signal_name), time.perf_counter() - t_begin)
-        else:
-            out = solve_ompl(checker, start, goal, spec, **kwargs)
+    task = PlanTask(world=world, robot=robot, checker=checker, start=start, goal=goal, name=spec.name,
+                    params=params, space=space, objective=objective, goal_tolerance=cq.query.goal_tolerance,
+                    time_limit=time_limit, deadline=deadline, iterations=iterations, seed=seed, want_tree=tree,
+                    simplify=simplify, box_draws=box_draws, reach=reach, check_time=decomposition_time,
+                    exits_after=isolate and info.native)
+    out = _solve(info, task, t_begin)
     head, tail = cq.start.escape, cq.goal.escape[::-1]
-    notes = tuple(e.describe() for e in (cq.start, cq.goal) if e.repaired) + tuple(out.get("notes", ()))
+    notes = tuple(e.describe() for e in (cq.start, cq.goal) if e.repaired) + out.notes
     if reach is not None and reach.pinch:
         notes += (reach.describe(),)
     if box_draws is not None:
-        notes += (f"sampler=boxes: {out.get('samples', 0)} samples drawn from {len(box_draws.lo)} free boxes",)
-    if seed is not None and spec.name == BOXES:
-        notes += ("boxes is deterministic and draws no random numbers: the same world and query give the same "
-                  "path with any seed (the seed is recorded, it changes nothing)",)
-    elif seed is not None and iterations is None and out["status"] != "crash":
+        notes += (f"sampler=boxes: {out.samples} samples drawn from {len(box_draws.lo)} free boxes",)
+    if seed is not None and info.deterministic:
+        notes += (f"{spec.name} is deterministic and draws no random numbers: the same world and query give the "
+                  "same path with any seed (the seed is recorded, it changes nothing)",)
+    elif seed is not None and iterations is None and out.status != "crash":
         notes += (f"seeded, but bounded by time only: how far {spec.name} gets in {time_limit:g} s depends on the "
                   "machine's speed and load; give an iteration budget (--iterations) for the same result on every "
                   "run and machine",)
-    raw = out["raw"]
-    path = out["simplified"]
-    if out["status"] == "exact solution" and simplify and space == "r3":
+    raw = out.raw
+    path = out.simplified
+    if out.status == "exact solution" and simplify and space == "r3":
         path = shortcut(path, checker, deadline)
-    orient = out["orientations"]
-    if out["status"] in ("exact solution", "approximate solution"):
+    orient = out.orientations
+    if out.status in ("exact solution", "approximate solution"):
         # an approximate path ends where the planner got to: no segment from there to the goal (it would cut
         # through whatever the planner could not get past)
-        if out["status"] != "exact solution":
+        if out.status != "exact solution":
             tail = tail[:0]
         if orient is not None:  # the escape legs fly at the planner's first / last attitude
             raw, orient = _join_posed(head, raw, orient, tail)
@@ -236,14 +199,32 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
             raw = _join(head, raw, tail)
         path = _join(head, path, tail)
     return PlanResult(
-        status=out["status"], planner=spec.name, settings=settings, space=space, path=path, raw_path=raw,
-        time=out["time"], iterations=out["iterations"],
-        cost=out["cost"] if np.isfinite(out["cost"]) else float("nan"), cost_history=out["history"],
-        state_checks=out["state_checks"], edge_checks=out["edge_checks"], seed=seed, seeded=out["seeded"],
-        simplify_time=out["simplify_time"], orientations=orient, tree_vertices=out["tree_vertices"],
-        tree_edges=out["tree_edges"], notes=notes, start_escape=head, goal_escape=tail,
+        status=out.status, planner=spec.name, settings=params, space=space, path=path, raw_path=raw,
+        time=out.time, iterations=out.iterations, cost=out.cost if np.isfinite(out.cost) else float("nan"),
+        cost_history=out.history, state_checks=out.state_checks, edge_checks=out.edge_checks, seed=seed,
+        seeded=out.seeded, simplify_time=out.simplify_time, orientations=orient, tree_vertices=out.tree_vertices,
+        tree_edges=out.tree_edges, notes=notes, start_escape=head, goal_escape=tail,
         wall_time=time.perf_counter() - t_call, check_time=decomposition_time,
     )
+
+
+def _solve(info, task: PlanTask, t_begin: float) -> PlannerOutput:
+    """The planner's solve (in a fork when the task says it exits after: a native crash is status 'crash')."""
+    import time
+
+    if not task.exits_after:
+        out = info.solve(task)
+    else:
+        from .isolate import NativeCrash, call_isolated, crash_note
+
+        try:  # the child leaves without destroying what it built (up to 0.3 s for KPIECE's structures)
+            out = call_isolated(info.solve, task)
+        except NativeCrash as e:
+            return PlannerOutput("crash", time=time.perf_counter() - t_begin,
+                                 notes=(crash_note(task.name, e.signal_name),))
+    if not isinstance(out, PlannerOutput):
+        raise ConfigError(f"planner {task.name}: its solve returned {type(out).__name__}, not a PlannerOutput")
+    return out
 
 
 __all__ = ["plan", "path_length"]

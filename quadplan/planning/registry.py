@@ -13,6 +13,7 @@ from dataclasses import astuple, dataclass, field
 from functools import cache
 
 from ..errors import ConfigError
+from .contract import PlannerInfo, PlannerOutput, PlanTask
 
 OMPL_PLANNERS = ("RRT", "RRTConnect", "RRTstar", "InformedRRTstar", "SORRTstar", "AORRTC", "BITstar", "FMT",
                  "BFMT", "PRM", "PRMstar", "KPIECE1", "BKPIECE1", "LBKPIECE1")
@@ -62,31 +63,107 @@ class PlannerSpec:
         return self.name + ":" + ",".join(f"{k}={v}" for k, v in sorted(self.params.items()))
 
 
+def _solve_ompl(task: PlanTask) -> PlannerOutput:
+    from .ompl_plan import solve_task
+
+    return solve_task(task)
+
+
+def _solve_report(task: PlanTask) -> PlannerOutput:
+    from .report_rrtstar import solve_task
+
+    return solve_task(task)
+
+
+def _solve_boxes(task: PlanTask) -> PlannerOutput:
+    from .boxes import solve_task
+
+    return solve_task(task)
+
+
+def _ompl_params(name: str):
+    return lambda: _ompl_tables((name,))[name]
+
+
+_THREADED_WHY = ("grows its roadmap in a second thread and stops on a time limit only (a Python termination "
+                 "condition would deadlock it)")
+THREADED = ("PRM", "PRMstar")
+
+
+def _builtin() -> dict[str, PlannerInfo]:
+    out = {}
+    for name in OMPL_PLANNERS:
+        params = (lambda: {"range": Param("range", "setRange", float, 0.0)}) if name == "AORRTC" else \
+            _ompl_params(name)  # 2.0.1: destroying an AORRTC that was never set up segfaults: its one setter
+        out[name] = PlannerInfo(name, _solve_ompl, params, iterations=name not in THREADED,
+                                iterations_why=_THREADED_WHY if name in THREADED else "",
+                                box_sampling=name in BOX_SAMPLING, native=True, family="OMPL")
+    out[REPORT_RRTSTAR] = PlannerInfo(
+        REPORT_RRTSTAR, _solve_report, {k: Param(k, "", float, v) for k, v in REPORT_DEFAULTS.items()},
+        spaces=("r3",), objectives=("length",), goal_tolerance=False, box_sampling=True,
+        summary="the founding report's RRT* (numpy), for comparison")
+    out[BOXES] = PlannerInfo(
+        BOXES, _solve_boxes, {k: Param(k, "", int, v) for k, v in BOXES_DEFAULTS.items()}, spaces=("r3",),
+        objectives=("length",), iterations=False, iterations_why="is exact and needs no iteration budget",
+        goal_tolerance=False, deterministic=True,
+        summary="shortest paths through the exact free-space decomposition")
+    return out
+
+
+_PLANNERS: dict[str, PlannerInfo] = _builtin()
+
+
+def register_planner(info: PlannerInfo, replace: bool = False) -> PlannerInfo:
+    """Add a planner to the registry (by its name, from any package): it is then planned with by plan(),
+    listed by `quadplan planners`, taken by the CLI's --planner and by sweeps. replace: allow a name already
+    registered (otherwise ConfigError)."""
+    if not isinstance(info, PlannerInfo):
+        raise ConfigError(f"register_planner takes a PlannerInfo, got {type(info).__name__}")
+    if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_.+-]*", info.name):
+        raise ConfigError(f"planner name {info.name!r}: letters, digits and _ . + - only, starting with a letter")
+    if info.name in _PLANNERS and not replace:
+        raise ConfigError(f"a planner named {info.name!r} is registered already (replace=True to replace it)")
+    _PLANNERS[info.name] = info
+    planner_params.cache_clear()
+    return info
+
+
+def unregister_planner(name: str) -> None:
+    """Remove a planner added by register_planner (the built-in ones stay)."""
+    if name in _builtin():
+        raise ConfigError(f"{name} is built in and cannot be removed")
+    _PLANNERS.pop(name, None)
+    planner_params.cache_clear()
+
+
+def planner_info(name: str) -> PlannerInfo:
+    """The registered record of a planner (its user spelling is resolved first)."""
+    return _PLANNERS[resolve_planner(name)]
+
+
 def planner_names() -> tuple[str, ...]:
     """Every registered planner name."""
-    return (*OMPL_PLANNERS, REPORT_RRTSTAR, BOXES)
+    return tuple(_PLANNERS)
 
 
 @cache
 def planner_params(name: str) -> dict[str, Param]:
-    """The settable parameters of a planner with their defaults (read from OMPL's setters/getters), and
-    `sampler` for every sampling planner."""
-    if name == BOXES:
-        return {k: Param(k, "", int, v) for k, v in BOXES_DEFAULTS.items()}
-    if name == REPORT_RRTSTAR:
-        table = {k: Param(k, "", float, v) for k, v in REPORT_DEFAULTS.items()}
-    elif name == "AORRTC":
-        # 2.0.1: destroying an AORRTC that was never set up segfaults, so its one setter is listed by hand
-        table = {"range": Param("range", "setRange", float, 0.0)}
-    else:
-        table = dict(_ompl_tables((name,))[name])
-    if name in BOX_SAMPLING:
+    """The settable parameters of a planner with their defaults (OMPL's read from its setters and getters),
+    and `sampler` for every planner that draws random samples."""
+    info = _PLANNERS[name]
+    table = dict(info.params() if callable(info.params) else info.params)
+    if info.deterministic:
+        return table
+    if info.box_sampling:
         sampler = Param("sampler", "", str, "uniform", SAMPLERS)
     else:
         why = (f"{name} draws its samples from the state space's own sampler, which OMPL 2.0.1's Python bindings "
-               "cannot replace (StateSpace.setStateSamplerAllocator is not bound); sampler=boxes works with "
-               f"{', '.join(BOX_SAMPLING)}, or plan with the boxes planner")
-        sampler = Param("sampler", "", str, "uniform", ("uniform",), (("boxes", why),))
+               "cannot replace (StateSpace.setStateSamplerAllocator is not bound)" if info.family == "OMPL" else
+               f"{name} does not take its samples from the free-space boxes")
+        can = [n for n, i in _PLANNERS.items() if i.box_sampling]
+        sampler = Param("sampler", "", str, "uniform", ("uniform",),
+                        (("boxes", f"{why}; sampler=boxes works with {', '.join(can)}, or plan with the boxes "
+                                   "planner"),))
     return {**table, "sampler": sampler}
 
 
@@ -193,7 +270,11 @@ def resolve_planner(name: str) -> str:
     for n in planner_names():
         if n.lower() == key.lower():
             return n
-    raise ConfigError(f"unknown planner {name!r}; known planners: {', '.join(planner_names())}")
+    import difflib
+
+    close = difflib.get_close_matches(key.lower(), [n.lower() for n in planner_names()], n=1, cutoff=0.6)
+    hint = next((f"did you mean {n!r}? " for n in planner_names() if close and n.lower() == close[0]), "")
+    raise ConfigError(f"unknown planner {name!r}; {hint}known planners: {', '.join(planner_names())}")
 
 
 def parse_planner(text: str | PlannerSpec, extra: dict | None = None) -> PlannerSpec:
@@ -237,8 +318,7 @@ def config_name(planner: str | PlannerSpec) -> str:
 
 def describe_planners() -> list[tuple[str, list[tuple[str, str, object]]]]:
     """(name, [(key, type name, default)]) for every planner, for `quadplan planners`."""
-    special = (REPORT_RRTSTAR, BOXES, "AORRTC")
-    _ompl_tables(tuple(n for n in planner_names() if n not in special))  # read in one fork for all
+    _ompl_tables(tuple(n for n, i in _PLANNERS.items() if i.family == "OMPL" and n != "AORRTC"))  # one fork
     # a parameter with a single choice is not a choice: a planner that can only draw uniform samples does not
     # list `sampler` (it still refuses sampler=boxes with the reason, Param.unavailable)
     return [(n, [(p.key, "|".join(p.choices) if len(p.choices) > 1 else p.type.__name__, p.default)

@@ -14,12 +14,13 @@ import time
 import numpy as np
 
 from ..world.geometry import ExactChecker, segment_free
+from .contract import PlannerOutput, PlanTask
 
 
 def solve_report_rrtstar(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, params: dict, *,
                          time_limit: float | None, iterations: int | None, seed: int | None,
-                         want_tree: bool = False, box_draws=None) -> dict:
-    """Run the report's RRT* from start to goal (m); same result dictionary as solve_ompl. box_draws (a
+                         want_tree: bool = False, box_draws=None) -> PlannerOutput:
+    """Run the report's RRT* from start to goal (m); a PlannerOutput as every planner. box_draws (a
     samplers.BoxSampling, for sampler=boxes): samples come from the free-space boxes instead of uniformly
     from the bounds."""
     step = float(params["step_size"])
@@ -124,12 +125,16 @@ def solve_report_rrtstar(checker: ExactChecker, start: np.ndarray, goal: np.ndar
         tree_v = V[:n].copy()
         child = np.flatnonzero(parent[:n] >= 0)
         tree_e = np.stack([parent[child], child], axis=1)
-    return {
-        "status": status, "raw": raw, "simplified": raw, "orientations": None, "time": elapsed,
-        "iterations": it, "cost": best, "history": np.array(history, dtype=float).reshape(-1, 2),
-        "state_checks": 0, "edge_checks": edges, "samples": draws, "seeded": seed is not None, "simplify_time": 0.0,
-        "tree_vertices": tree_v, "tree_edges": tree_e,
-    }
+    return PlannerOutput(status=status, raw=raw, time=elapsed, iterations=it, cost=best, history=history,
+                         edge_checks=edges, samples=draws, seeded=seed is not None, tree_vertices=tree_v,
+                         tree_edges=tree_e)
+
+
+def solve_task(task: PlanTask) -> PlannerOutput:
+    """The registry's solve for report-rrtstar (contract.PlannerInfo.solve)."""
+    return solve_report_rrtstar(task.checker, task.start, task.goal, task.params, time_limit=task.seconds_left(),
+                                iterations=task.iterations, seed=task.seed, want_tree=task.want_tree,
+                                box_draws=task.box_draws)
 
 
 def _lower_subtree(root: int, delta: float, children: list[list[int]], cost: np.ndarray) -> None:

@@ -8,11 +8,9 @@ from typing import Annotated, Literal
 from annotated_types import Ge, Le
 
 from ..errors import ConfigError
-from ..schema import Bool, Parsed, Strict, no_extra
+from ..schema import Bool, Parsed, Strict, Validated, no_extra
+from .contract import OBJECTIVES, SPACES
 from .registry import PlannerSpec, parse_planner
-
-SPACES = ("r3", "se3")
-OBJECTIVES = ("length", "length+clearance")
 
 
 def _planner(value):
@@ -30,7 +28,7 @@ def _planner(value):
 
 @no_extra
 @dataclass(frozen=True)
-class PlanningSettings:
+class PlanningSettings(Validated):
     """planner (NAME or NAME:key=value,...; `quadplan planners`), time_limit (s, the planner's whole window)
     and/or iterations, seed (> 0; with iterations, the same result on every run), space ('r3' or 'se3'),
     objective, tree (keep the planner's graph for figures)."""
@@ -44,8 +42,11 @@ class PlanningSettings:
     tree: Bool = True
 
     def __post_init__(self):
+        super().__post_init__()
         if self.time_limit is None and self.iterations is None:
             raise ConfigError("give a time limit (s) or an iteration limit, or both")
 
 
-__all__ = ["OBJECTIVES", "SPACES", "PlanningSettings"]
+DEFAULT_PLANNING = PlanningSettings()  # plan()'s default
+
+__all__ = ["DEFAULT_PLANNING", "OBJECTIVES", "SPACES", "PlanningSettings"]

@@ -10,7 +10,7 @@ import numpy as np
 from annotated_types import Ge, Gt, Le
 
 from ..errors import ConfigError, TrajectoryError
-from ..schema import Bool, Parsed, PositiveFloat, Strict, no_extra
+from ..schema import Bool, Parsed, PositiveFloat, Strict, Validated, no_extra
 from ..world.geometry import ExactChecker, make_checker
 from ..world.model import Robot, World
 from .allocation import ALLOCATIONS, DEFAULT_TIME_WEIGHT, Allocation, optimise_durations
@@ -25,7 +25,7 @@ from .timing import dense_times, limits_ratio, scale_to_limits, slow_down_to_lim
 
 @no_extra
 @dataclass(frozen=True)
-class TrajectorySettings:
+class TrajectorySettings(Validated):
     """Everything the trajectory stage needs: the QP formulation, the back end, the limits (m/s, m/s^2), the
     time allocation and its weight, corridor growth (m), and the rate used for dense checks (samples per piece).
 
@@ -296,20 +296,8 @@ def refine_durations(corridor: Corridor, relaxed, T: np.ndarray, settings: Traje
 
 def check_settings(settings: TrajectorySettings) -> str:
     """Refuse, before any work, what the back end or the allocation cannot honour; returns the allocation."""
-    check_solver(settings.solver)
-    for name, v in (("vmax", settings.vmax), ("amax", settings.amax)):
-        if not (isinstance(v, int | float) and np.isfinite(v) and v > 0):
-            raise TrajectoryError(f"{name} {v}: must be a finite number > 0")
-    mode = settings.allocation
-    if mode not in ALLOCATIONS:
-        raise ConfigError(f"time allocation {mode!r}: use one of {', '.join(ALLOCATIONS)}")
-    if not (np.isfinite(settings.time_weight) and settings.time_weight > 0):
-        raise ConfigError(f"time weight {settings.time_weight}: must be a finite number > 0")
-    if settings.max_resolves is not None and not (isinstance(settings.max_resolves, int)
-                                                  and 2 <= settings.max_resolves <= 10_000):
-        raise ConfigError(f"max_resolves {settings.max_resolves}: must be an integer in 2..10000")
-    if settings.solver_time is not None and not (np.isfinite(settings.solver_time) and settings.solver_time > 0):
-        raise ConfigError(f"solver time {settings.solver_time}: must be a finite number of seconds > 0")
+    check_solver(settings.solver)  # the back end's own availability (its name was checked when built)
+    mode = settings.allocation  # every range and choice was checked when the settings were built (schema)
     if mode != "scaled":
         if settings.refine_times:
             raise ConfigError("--refine-times belongs to the 'scaled' time allocation (the optimised one already "

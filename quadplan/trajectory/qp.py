@@ -35,7 +35,7 @@ import scipy.sparse as sp
 from annotated_types import Ge, Le
 
 from ..errors import ConfigError
-from ..schema import NonNegativeInt, Parsed, PositiveFloat, Strict, no_extra
+from ..schema import NonNegativeInt, Parsed, PositiveFloat, Strict, Validated, no_extra
 from .bernstein import basis, cost_factor, derivative_at_ends, difference_matrix, falling
 
 PRESETS_NAMES = ("default", "report")  # the named formulations of preset() below
@@ -57,7 +57,7 @@ def _derivative(value):
 
 @no_extra
 @dataclass(frozen=True)
-class QPSettings:
+class QPSettings(Validated):
     """The formulation. degree n, minimised derivative r, continuity order k at interior waypoints, end
     derivatives set to zero (None: velocity, acceleration, and jerk where the degree allows), waypoint mode,
     corridor mode, samples per piece for sampled constraints, and optional limits in the QP (m/s, m/s^2) on
@@ -76,30 +76,18 @@ class QPSettings:
     preset: Literal[PRESETS_NAMES] = "default"
 
     def __post_init__(self):
+        super().__post_init__()
         if self.continuity is None:  # C4 for degree >= 7, fewer below (degree 5 with C4 has no freedom left)
             object.__setattr__(self, "continuity", default_continuity(self.degree))
-        n, r, k = self.degree, self.minimize, self.continuity
-        if n < 1 or r < 1 or k < 0:
-            raise ConfigError(f"degree {n}, minimised derivative {r}, continuity {k}: must be >= 1, >= 1, >= 0")
+        n, r, k = self.degree, self.minimize, self.continuity  # each in range (schema); here: how they relate
         if r > n:
             raise ConfigError(f"cannot minimise derivative {r} of a degree-{n} polynomial (it is zero); "
                               f"use --order >= {r}")
         if k > n - 1:
             raise ConfigError(f"continuity C{k} needs degree >= {k + 1}; got --order {n}")
-        if self.waypoints not in WAYPOINT_MODES:
-            raise ConfigError(f"--waypoints {self.waypoints!r}: use one of {', '.join(WAYPOINT_MODES)}")
-        if self.corridor not in CORRIDOR_MODES:
-            raise ConfigError(f"--corridor {self.corridor!r}: use one of {', '.join(CORRIDOR_MODES)}")
-        if self.samples < 2:
-            raise ConfigError(f"samples per segment {self.samples}: must be >= 2")
         e = self.ends
         if 2 * (e + 1) > n + 1:
             raise ConfigError(f"degree {n} cannot take {e} zero end derivatives at both ends; lower them")
-        for name, v in (("vmax", self.vmax), ("amax", self.amax)):
-            if v is not None and not (v > 0 and np.isfinite(v)):
-                raise ConfigError(f"{name} {v}: must be a finite number > 0")
-        if self.limits not in LIMIT_MODES:
-            raise ConfigError(f"limits {self.limits!r}: use one of {', '.join(LIMIT_MODES)}")
         if self.amax is not None and n < 2:
             raise ConfigError(f"an acceleration limit needs degree >= 2; got --order {n}")
 

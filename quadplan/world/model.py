@@ -8,7 +8,7 @@ from typing import Annotated
 import numpy as np
 from annotated_types import Ge, Le
 
-from ..schema import NonNegativeFloat, Strict, finite, no_extra
+from ..schema import NonNegativeFloat, Strict, Validated, finite, no_extra
 
 
 def _frozen_array(a, shape_tail: tuple[int, ...] = (3,)) -> np.ndarray:
@@ -32,7 +32,7 @@ class Query:
 
 @no_extra
 @dataclass(frozen=True)
-class Robot:
+class Robot(Validated):
     """The drone as an axis-aligned box: half extents (m, 3 values) and a safety margin (m).
 
     The default is the founding report's 100 x 100 x 50 mm box with a 0.25 m margin.
@@ -40,15 +40,6 @@ class Robot:
 
     half_extents: tuple[NonNegativeFloat, NonNegativeFloat, NonNegativeFloat] = (0.05, 0.05, 0.025)
     margin: Annotated[float, Strict, finite, Ge(0), Le(1000)] = 0.25
-
-    def __post_init__(self):
-        h = tuple(float(v) for v in self.half_extents)
-        if len(h) != 3 or any(not np.isfinite(v) or v < 0 for v in h):
-            raise ValueError(f"robot half extents must be 3 finite values >= 0, got {self.half_extents}")
-        if not np.isfinite(self.margin) or self.margin < 0:
-            raise ValueError(f"margin must be a finite value >= 0 m, got {self.margin}")
-        object.__setattr__(self, "half_extents", h)
-        object.__setattr__(self, "margin", float(self.margin))
 
     @property
     def inflation(self) -> np.ndarray:
