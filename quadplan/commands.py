@@ -1,6 +1,8 @@
-"""The stage commands of the CLI (planners, solvers, plan, traj, fly, run, demo, bench, report, export): each
-builds its Scenario from the options (cli_args.scenario_from_args, validated by the schema), runs the
-pipeline's stages, writes through each stage's I/O module and prints one summary. Nothing else lives here."""
+"""The stage commands of the CLI (plan, traj, fly, run): each builds its Scenario from the options
+(cli_args.scenario_from_args, validated by the schema), hands it and any given path or trajectory to
+pipeline.run (the one place that sequences the stages and decides failure), writes each stage's files through
+its I/O module and prints one summary. Exit 0: every stage succeeded; 1: a stage ran and failed; 2 (a
+QuadplanError, cli.py): bad input, refused before any work."""
 
 from __future__ import annotations
 
@@ -20,88 +22,48 @@ def _print_summary(args, text: str, data: dict) -> None:
         print(text)
 
 
-def _inputs(args, stages: tuple[str, ...], tree: bool = True):
-    """Scenario, world and checked query of a stage command (all refused before any work)."""
-    from .pipeline import scenario_query
-    from .world import check_query, load_world
-
-    check_out(getattr(args, "out", None))
-    s = scenario_from_args(args, stages, tree)
-    world = load_world(s.world, clip=s.clip)
-    return s, world, check_query(world, s.robot, scenario_query(s, world))
-
-
-def _planned(s, world, cq, args):
-    """A plan for the later stages (written under --out); refused if it did not reach the goal."""
-    from .pipeline import plan_stage
-    from .planning.files import write_plan
-
-    pr = plan_stage(s, world, cq, isolate=True)
-    if args.out:
-        write_plan(pr, args.out, {"map": world.source})
-    if not pr.solved:
-        raise ConfigError(f"planning failed ({pr.status}); give the planner more --time or another --planner")
-    return pr
-
-
-def _cmd_plan(args) -> int:
-    from .pipeline import plan_stage
-    from .planning.files import write_plan
-
-    s, world, cq = _inputs(args, ("plan",), tree=args.tree)
-    res = plan_stage(s, world, cq, isolate=True)
-    if not args.quiet and not args.json:
-        for note in res.notes:
-            print(f"note: {note}")
-    text = (f"{res.planner} on {world.source}: {res.status}, length {res.length:.3f} m "
-            f"({len(res.path)} waypoints; raw {res.raw_length:.3f} m), {res.time:.3f} s, "
-            f"{res.iterations} iterations, {res.state_checks} state / {res.edge_checks} edge checks")
-    if args.out:
-        files = write_plan(res, args.out, {"map": world.source})
-        text += f"\nwrote {', '.join(str(f) for f in files)}"
-    if not res.solved:
-        text += f"\nFAILED: {res.status}" + (" (the path ends where the planner got to, short of the goal)"
-                                              if res.status == "approximate solution" else "")
-    _print_summary(args, text, res.summary())
-    return 0 if res.solved else 1
-
-
-def _trajectory(s, world, cq, args):
-    """The trajectory stage on --path FILE or on a fresh plan."""
-    from .trajectory import optimise
-
-    if args.path:
+def _given(args):
+    """The path (--path path.csv) or trajectory (--trajectory trajectory.json) the options give, or None."""
+    path = getattr(args, "path", None)
+    traj = getattr(args, "trajectory", None)
+    if path and traj:
+        raise ConfigError(f"--path {path} and --trajectory {traj}: give one (a path is optimised, a trajectory "
+                          "flown)")
+    if path:
         from .planning.files import read_path_csv
 
-        return optimise(read_path_csv(args.path), world, s.robot, s.trajectory)
-    pr = _planned(s, world, cq, args)
-    from .pipeline import trajectory_stage
+        return {"path": read_path_csv(path)}
+    if traj:
+        from .trajectory import Trajectory
 
-    return trajectory_stage(s, world, pr)
+        return {"trajectory": Trajectory.load(traj)}
+    return {}
 
 
-def _cmd_traj(args) -> int:
-    from .pipeline import trajectory_failure
-    from .trajectory.files import write_traj
+def _execute(args, stages: tuple[str, ...] | None):
+    """Scenario from the options (refused before any work), then the pipeline on it and the given inputs."""
+    from .pipeline import run
 
-    rate = check_rate(args.rate)
-    s, world, cq = _inputs(args, ("plan", "trajectory"), tree=args.tree)
-    res = _trajectory(s, world, cq, args)
-    text = (f"{s.trajectory.solver} on {world.source}: {res.status}, {res.corridor.n_boxes} pieces, "
+    check_out(getattr(args, "out", None))
+    scen = scenario_from_args(args, stages, getattr(args, "tree", True))
+    return run(scen, isolate=True, **_given(args))
+
+
+def plan_text(res, source: str) -> str:
+    """One line of a plan's numbers."""
+    return (f"{res.planner} on {source}: {res.status}, length {res.length:.3f} m ({len(res.path)} waypoints; "
+            f"raw {res.raw_length:.3f} m), {res.time:.3f} s, {res.iterations} iterations, {res.state_checks} "
+            f"state / {res.edge_checks} edge checks")
+
+
+def trajectory_text(res, source: str) -> str:
+    """One line of a trajectory's numbers, then its recovery log."""
+    text = (f"{res.solver} on {source}: {res.status}, {res.corridor.n_boxes} pieces, "
             + (f"duration {res.trajectory.duration:.2f} s, cost {res.cost:.4g}, max violation "
                f"{res.max_violation_mm:.3g} mm, max speed {res.max_speed:.3f} m/s, max acc "
                f"{res.max_acceleration:.3f} m/s^2, solver {1e3 * res.solve_time:.1f} ms, modelling "
                f"{1e3 * res.model_time:.1f} ms" if res.ok else "no trajectory"))
-    for a in res.attempts:
-        text += f"\n  {a}"
-    failure = trajectory_failure(res)
-    if failure:
-        text += f"\nFAILED: {failure}"
-    if args.out:
-        files = write_traj(res, args.out, rate)
-        text += f"\nwrote {', '.join(str(f) for f in files)}"
-    _print_summary(args, text, res.summary())
-    return 1 if failure else 0
+    return "\n".join([text, *(f"  {a}" for a in res.attempts)])
 
 
 def flight_summary(res) -> str:
@@ -114,35 +76,50 @@ def flight_summary(res) -> str:
             + f"{m['sim_speed']:.0f} x real time")
 
 
-def _cmd_fly(args) -> int:
-    import sys
-
-    from .flight import fly
+def _report_stages(args, res, rate: float) -> int:
+    """Print what each stage that ran gave, write its files under --out, and the exit status (0 / 1)."""
     from .flight.files import write_flight
-    from .pipeline import flight_failure, trajectory_failure
-    from .trajectory import Trajectory
+    from .planning.files import write_plan
     from .trajectory.files import write_traj
 
-    rate = check_rate(args.rate)
-    s, world, cq = _inputs(args, ("plan", "trajectory", "flight"), tree=args.tree)
-    if args.trajectory:
-        traj = Trajectory.load(args.trajectory)
-    else:
-        tr = _trajectory(s, world, cq, args)
+    source = res.world.source
+    lines = [] if args.quiet or args.json else [f"note: {n}" for n in res.notes]
+    files, data = [], res.summary()
+    if res.plan is not None:
+        lines.append(plan_text(res.plan, source))
+        data = res.plan.summary()
         if args.out:
-            write_traj(tr, args.out, rate)
-        if trajectory_failure(tr):
-            print(f"FAILED: {trajectory_failure(tr)}", file=sys.stderr)
-            return 1
-        traj = tr.trajectory
-    res = fly(traj, settings=s.flight, world=world, robot=s.robot)
-    failure = flight_failure(res)
-    text = flight_summary(res) + (f"\nFAILED: {failure}" if failure else "")
-    if args.out:
-        files = write_flight(res, args.out)
-        text += f"\nwrote {', '.join(str(f) for f in files)}"
-    _print_summary(args, text, res.metrics)
-    return 1 if failure else 0
+            files += write_plan(res.plan, args.out, {"map": source})
+    if res.trajectory is not None:
+        lines.append(trajectory_text(res.trajectory, source))
+        data = res.trajectory.summary()
+        if args.out:
+            files += write_traj(res.trajectory, args.out, rate)
+    if res.flight is not None:
+        lines.append(flight_summary(res.flight))
+        data = res.flight.metrics
+        if args.out:
+            files += write_flight(res.flight, args.out)
+    if files:
+        lines.append(f"wrote {', '.join(str(f) for f in files)}")
+    if not res.ok:
+        lines.append(f"FAILED: {str(res.error).removeprefix('failed: ')}")
+    _print_summary(args, "\n".join(lines), data)
+    return 0 if res.ok else 1
+
+
+def _cmd_plan(args) -> int:
+    return _report_stages(args, _execute(args, ("plan",)), 100.0)
+
+
+def _cmd_traj(args) -> int:
+    rate = check_rate(args.rate)
+    return _report_stages(args, _execute(args, ("plan", "trajectory")), rate)
+
+
+def _cmd_fly(args) -> int:
+    rate = check_rate(args.rate)
+    return _report_stages(args, _execute(args, ("plan", "trajectory", "flight")), rate)
 
 
 def run_summary_line(res, timings: bool = True) -> str:
@@ -178,8 +155,9 @@ def _cmd_run(args) -> int:
         if find_spec("plotly") is None:
             raise ConfigError("--html needs plotly: pip install 'quadplan[viz]' (or plotly)")
     scen = scenario_from_args(args, None)  # the scenario's own stages; every option refused before any work
+    given = _given(args)
     with FigurePool(workers=2 if args.out else 0) as figures:  # forked now, they import while we plan
-        res = run(scen, isolate=True)
+        res = run(scen, isolate=True, **given)
         text = "\n".join([*(f"note: {n}" for n in res.notes), run_summary_line(res)])
         if args.out:
             files = write_run(res, args.out, rate, args.video, args.format, figures=figures, speed=args.speed,

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Annotated, Literal
 
+import numpy as np
 from annotated_types import Ge, Le
 
 from .errors import ConfigError, QuadplanError
@@ -177,43 +178,122 @@ def flight_failure(fr: FlightResult) -> str | None:
     return None if fr.status == "goal reached" else fr.status
 
 
-def run(scenario: Scenario, cache: ModelCache | None = None, isolate: bool = False) -> RunResult:
-    """Run the scenario's stages in order; stop at the first that fails, keeping what came before. isolate:
-    the planner's native solve runs in a fork, so its crash is the plan's status 'crash' (the CLI's choice)."""
+def plan_failure(pr: PlanResult) -> str | None:
+    """Why a plan is not a success (None if it is), in words that say what to change."""
+    if pr.solved:
+        return None
+    why = {
+        "approximate solution": "the path ends where the planner got to, short of the goal; give it more --time or "
+                                "--iterations, or another --planner",
+        "timeout": "no path within the planner's budget; give it more --time or --iterations, or another --planner",
+        "infeasible": next((n.removeprefix("infeasible: ") for n in pr.notes if n.startswith("infeasible")),
+                           "the free space does not connect start and goal"),
+        "crash": "the planner's native code crashed (this process went on); try another --planner",
+    }.get(pr.status)
+    return f"{pr.status} ({why})" if why else pr.status
+
+
+def given_path(world: World, robot: Robot, cq: CheckedQuery, path) -> tuple[np.ndarray, int, int]:
+    """A path given to optimise instead of planning, checked before any work: (n, 3) finite m, from the
+    query's start to its goal, collision-free for the robot with its margin, except for escape legs (when the
+    start or goal was repaired, a planner's own path.csv begins/ends with the legs plan() adds, flown by the bare
+    robot). Returns (path, head, tail): the legs' segment counts. ConfigError naming the segment otherwise."""
+    from .world import make_checker
+
+    P = np.asarray(path, float)
+    if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2 or not np.all(np.isfinite(P)):
+        raise ConfigError(f"a given path is (n >= 2, 3) finite x,y,z in m; got shape {P.shape}")
+
+    def legs(escape, at_start):
+        e = np.asarray(escape, float).reshape(-1, 3)
+        k = len(e)
+        part = P[:k] if at_start else P[len(P) - k:]
+        return k - 1 if k > 1 and len(P) > k and np.allclose(part, e, rtol=0, atol=1e-6) else 0
+
+    head, tail = legs(cq.start.escape, True), legs(cq.goal.escape[::-1], False)
+    tol = 1e-6
+    for name, point in (("start", cq.query.start), ("goal", cq.query.goal)):
+        end = P[0] if name == "start" else P[-1]
+        if np.linalg.norm(end - point) > tol:
+            raise ConfigError(f"the given path {'begins' if name == 'start' else 'ends'} at "
+                              f"{tuple(round(float(v), 6) for v in end)}, not at the {name} "
+                              f"{tuple(round(float(v), 6) for v in point)}; give the query it was planned for")
+    full, bare = make_checker(world, robot), make_checker(world, robot.bare(), bounds_shrink=0.0)
+    n = len(P) - 1
+    for i in range(n):
+        checker = bare if i < head or i >= n - tail else full
+        if not (checker.point_valid(P[i]) and checker.point_valid(P[i + 1]) and
+                checker.segment_valid(P[i], P[i + 1])):
+            who = "the bare robot (an escape leg)" if checker is bare else \
+                f"the robot with its {robot.margin:g} m margin"
+            raise ConfigError(f"the given path is not collision-free: segment {i + 1} of {n}, "
+                              f"{tuple(round(float(v), 3) for v in P[i])} -> "
+                              f"{tuple(round(float(v), 3) for v in P[i + 1])}, leaves the free space of {who}; "
+                              "plan it with the same robot and margin")
+    return P, head, tail
+
+
+def run(scenario: Scenario, cache: ModelCache | None = None, isolate: bool = False, *, path=None,
+        trajectory=None, world: World | None = None) -> RunResult:
+    """The one place that sequences the stages and decides what a failure is. Every input is checked before
+    any work (a QuadplanError: the CLI's exit 2); then the scenario's stages run in order and the first that
+    fails stops the run, its status kept with what came before (RunResult.failed_stage: the CLI's exit 1).
+
+    path: (n, 3) m optimised instead of planning (given_path checks it), or a PlanResult made earlier;
+    trajectory: a Trajectory flown instead of planning and optimising, or a TrajectoryResult made earlier.
+    isolate: a native planner's solve runs in a fork, so its crash is the plan's status 'crash' (the CLI's
+    choice). world: scenario.world already loaded (a sweep's child runs many variants on one). The query is
+    checked only where it is used: to plan, or to check a given path."""
     s = scenario
+    if path is not None and trajectory is not None:
+        raise ConfigError("give a path (to optimise) or a trajectory (to fly), not both")
+    if path is not None and "trajectory" not in s.stages:
+        raise ConfigError("a given path is optimised: run the trajectory stage (stages plan, trajectory)")
+    if trajectory is not None and "flight" not in s.stages:
+        raise ConfigError("a given trajectory is flown: run the flight stage")
     check_scenario(s)  # a setting a stage cannot honour fails before any work
-    world = load_world(s.world, clip=s.clip)
-    cq = check_query(world, s.robot, scenario_query(s, world))
+    world = load_world(s.world, clip=s.clip) if world is None else world
+    earlier = isinstance(path, PlanResult) or isinstance(trajectory, TrajectoryResult)
+    cq = None if earlier or trajectory is not None else check_query(world, s.robot, scenario_query(s, world))
     res = RunResult(s, world, cq)
-    if "plan" not in s.stages:
-        return res
-    try:
-        pr = plan_stage(s, world, cq, isolate)
-    except QuadplanError as e:
-        return replace(res, failed_stage="plan", error=str(e))
-    res = replace(res, plan=pr, notes=pr.notes)
-    if not pr.solved:
-        return replace(res, failed_stage="plan", error=f"planner: {pr.status}")
-    if "trajectory" not in s.stages:
-        return res
-    try:
-        tr = trajectory_stage(s, world, pr, cache)
-    except QuadplanError as e:
-        return replace(res, failed_stage="trajectory", error=str(e))
-    res = replace(res, trajectory=tr)
-    if not tr.ok:
-        return replace(res, failed_stage="trajectory", error=tr.status)
-    if tr.collides:
-        return replace(res, failed_stage="trajectory", error=trajectory_failure(tr))
-    if "flight" not in s.stages:
-        return res
-    try:
-        fr = flight_stage(s, world, tr)
-    except QuadplanError as e:
-        return replace(res, failed_stage="flight", error=str(e))
-    res = replace(res, flight=fr)
-    if fr.status != "goal reached" or fr.metrics.get("collided"):
-        return replace(res, failed_stage="flight", error=flight_failure(fr))
+    legs, skip = (0, 0), set()
+    if isinstance(path, PlanResult):  # a plan made earlier (the benchmark child optimises one plan many ways)
+        res, skip = replace(res, plan=path), {"plan"}
+    elif path is not None:
+        path, *legs = given_path(world, s.robot, cq, path)
+        res, skip = replace(res, notes=(f"the path was given ({len(path)} points), not planned",)), {"plan"}
+    if isinstance(trajectory, TrajectoryResult):
+        res, skip = replace(res, trajectory=trajectory), {"plan", "trajectory"}
+    elif trajectory is not None:
+        res, skip = replace(res, notes=(f"the trajectory was given ({trajectory.n_segments} pieces, "
+                                        f"{trajectory.duration:.2f} s), not planned or optimised",)), \
+            {"plan", "trajectory"}
+
+    def optimise_stage(r):
+        if r.plan is None:  # a given path
+            return optimise(path, world, s.robot, s.trajectory, head=legs[0], tail=legs[1], cache=cache)
+        return trajectory_stage(s, world, r.plan, cache)
+
+    def flight_of(r):
+        return fly(r.trajectory.trajectory if r.trajectory is not None else trajectory, settings=s.flight,
+                   world=world, robot=s.robot)
+
+    steps = (("plan", lambda r: plan_stage(s, world, cq, isolate), plan_failure),
+             ("trajectory", optimise_stage, trajectory_failure),
+             ("flight", flight_of, flight_failure))
+    for stage, work, failure in steps:  # the field of RunResult that keeps a stage's result is its name
+        if stage not in s.stages:
+            break
+        if stage in skip:
+            continue
+        try:
+            out = work(res)
+        except QuadplanError as e:
+            return replace(res, failed_stage=stage, error=str(e))
+        res = replace(res, **{stage: out}, notes=res.notes + tuple(getattr(out, "notes", ())))
+        why = failure(out)
+        if why:
+            return replace(res, failed_stage=stage, error=why)
     return res
 
 

@@ -61,12 +61,13 @@ def run_hook(spec: dict) -> None:
 
 def run_spec(spec: dict) -> dict:
     """Execute a RunSpec dict: plan, then every trajectory variant, then every flight of each."""
+    from ..errors import PlanningError
     from ..flight import FlightSettings
-    from ..pipeline import Scenario, flight_stage, plan_stage, trajectory_stage
+    from ..pipeline import Scenario, run
     from ..schema import load
     from ..trajectory import TrajectorySettings
     from ..trajectory.solvers import ModelCache
-    from ..world import check_query, load_world
+    from ..world import load_world
 
     run_hook(spec)
     source = f"run {spec['key']}"
@@ -76,13 +77,12 @@ def run_spec(spec: dict) -> dict:
                            "planning": {"planner": spec["planner"], "time_limit": spec["time_limit"],
                                         "iterations": spec["iterations"], "seed": spec["seed"], "tree": False},
                            "stages": ["plan"]}, source)
-    robot, q = scen.robot, scen.query
     world = load_world(spec["map"])
-    from ..world import Query
-
-    cq = check_query(world, robot, Query(q.start, q.goal))
     _stage("plan")
-    pr = plan_stage(scen, world, cq)
+    res = run(scen, world=world)  # the pipeline sequences and judges every stage, here as in the CLI
+    pr = res.plan
+    if pr is None:  # planning raised (a bad input the sweep's checks let through): the harness records it
+        raise PlanningError(res.error)
     out = {
         "plan": {
             "time": pr.time, "status": pr.status_code, "solved": int(pr.solved),
@@ -105,10 +105,10 @@ def run_spec(spec: dict) -> dict:
         ts = load(TrajectorySettings, variant_settings(v, spec["vmax"], spec["amax"]), source)
         s2 = replace(scen, trajectory=ts, stages=("plan", "trajectory"))
         _stage("trajectory")
-        try:
-            tr = trajectory_stage(s2, world, pr, cache)
-        except Exception as e:  # a failed variant is a row with its error, the sweep goes on
-            out["trajectories"].append({**v, "status": f"error: {e}"[:200], "flights": []})
+        r2 = run(s2, cache, path=pr, world=world)  # this plan, optimised this way
+        tr = r2.trajectory
+        if tr is None:  # a failed variant is a row with its error, the sweep goes on
+            out["trajectories"].append({**v, "status": f"error: {r2.error}"[:200], "flights": []})
             continue
         row = {**v, "status": tr.status, "cost": _num(tr.cost), "solve_time": tr.solve_time,
                "model_time": tr.model_time, "iterations": tr.iterations,
@@ -119,13 +119,14 @@ def run_spec(spec: dict) -> dict:
                "allocation_time": tr.allocation_time, "flights": []}
         if "flight" in spec["stages"] and tr.ok:
             for veh, ctl in spec["flights"]:
-                s3 = replace(s2, flight=load(FlightSettings, {"vehicle": veh, "controller": ctl}, source))
+                s3 = replace(s2, flight=load(FlightSettings, {"vehicle": veh, "controller": ctl}, source),
+                             stages=("plan", "trajectory", "flight"))
                 _stage("flight")
                 t0 = time.perf_counter()
-                try:
-                    fr = flight_stage(s3, world, tr)
-                except Exception as e:  # a failed flight is a flight row with its error, not a planner crash
-                    row["flights"].append({"vehicle": veh, "controller": ctl, "status": f"error: {e}"[:200],
+                r3 = run(s3, trajectory=tr, world=world)  # this trajectory, flown by this vehicle
+                fr = r3.flight
+                if fr is None:  # a failed flight is a flight row with its error, not a planner crash
+                    row["flights"].append({"vehicle": veh, "controller": ctl, "status": f"error: {r3.error}"[:200],
                                            "wall_time": time.perf_counter() - t0})
                     continue
                 m = fr.metrics

@@ -1,0 +1,245 @@
+"""One orchestrator, one typed contract per part, settings checked when built (issue 20).
+
+- every settings type refuses a bad value when it is constructed, as the loader does, and converts a user's
+  spelling the same way;
+- a planner registered from outside the package (a plugin module) is planned with by plan(), listed by
+  `quadplan planners`, taken by `--planner` and by a sweep;
+- pipeline.run is the one place that decides failure: the same failure gives the same exit code from plan,
+  traj, fly and run (0 success, 1 the job ran and failed, 2 bad input before any work); given paths and
+  trajectories are honoured by every command that takes them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sqlite3
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import MAPS, SEEDED
+
+from quadplan.errors import ConfigError
+from quadplan.flight import FlightSettings
+from quadplan.pipeline import QuerySettings, Scenario
+from quadplan.planning.settings import PlanningSettings
+from quadplan.schema import load
+from quadplan.trajectory import TrajectorySettings
+from quadplan.trajectory.qp import QPSettings
+from quadplan.world import Robot
+
+EXE = str(Path(sys.executable).parent / "quadplan")
+
+
+@pytest.mark.parametrize("make, match", [
+    (lambda: FlightSettings(dt=-1.0), r"FlightSettings: dt: .*greater than or equal to .*\(got -1.0\)"),
+    (lambda: FlightSettings(controller="lqr"), r"FlightSettings: controller: .*'px4-pid' or 'se3' \(got 'lqr'\)"),
+    (lambda: PlanningSettings(space="r4"), r"PlanningSettings: space: .*'r3' or 'se3'"),
+    (lambda: PlanningSettings(seed=-5), r"PlanningSettings: seed: .*greater than or equal to 1"),
+    (lambda: PlanningSettings(planner="RRTstr"), r"did you mean 'RRTstar'"),
+    (lambda: PlanningSettings(time_limit=None, iterations=None), "a time limit .* or an iteration limit"),
+    (lambda: Robot((0.1, 0.1)), r"Robot: half_extents"),
+    (lambda: Robot(margin=float("nan")), r"Robot: margin: must be a finite number"),
+    (lambda: QPSettings(degree=0), r"QPSettings: degree: .*greater than or equal to 1"),
+    (lambda: QPSettings(degree=5, minimize=6), r"QPSettings: minimize: .*less than or equal to 5"),
+    (lambda: TrajectorySettings(vmax=-1.0), r"TrajectorySettings: vmax: .*greater than 0"),
+    (lambda: TrajectorySettings(solver="gurobi"), r"unknown solver 'gurobi'"),
+    (lambda: QuerySettings(goal_tolerance=-1.0), r"QuerySettings: goal_tolerance"),
+    (lambda: Scenario(world="x.txt", stages=("flight",)), r"each stage needs the ones before it"),
+])
+def test_settings_refuse_bad_values_when_built(make, match):
+    with pytest.raises(ConfigError, match=match):
+        make()
+
+
+def test_settings_convert_as_the_loader_does_and_defaults_are_valid():
+    p = PlanningSettings(planner="RRTstar:range=2", seed=3, iterations=10)
+    assert p.planner.name == "RRTstar" and p.planner.params == {"range": 2.0}
+    assert p == load(PlanningSettings, {"planner": "RRTstar:range=2", "seed": 3, "iterations": 10})
+    assert Robot(np.array([0.1, 0.2, 0.3]), 0).half_extents == (0.1, 0.2, 0.3)
+    assert QPSettings(minimize="jerk").minimize == 3
+    for kind in (PlanningSettings, FlightSettings, TrajectorySettings, QPSettings, Robot, QuerySettings):
+        assert load(kind, {}) == kind()  # every default passes its own annotation
+
+
+PLUGIN = '''
+"""A planner from outside quadplan: the straight segment when it is free (one registration, nothing else)."""
+import numpy as np
+
+from quadplan.planning.contract import PlannerInfo, PlannerOutput
+from quadplan.planning.registry import Param, register_planner
+
+
+def solve(task):
+    a, b = task.start, task.goal
+    if not task.checker.segment_valid(a, b):
+        return PlannerOutput("timeout", iterations=1, notes=("the straight segment is blocked",))
+    P = np.vstack([a, b])
+    return PlannerOutput("exact solution", raw=P, iterations=1, cost=float(np.linalg.norm(b - a)), edge_checks=1)
+
+
+register_planner(PlannerInfo("straight", solve, {"lift": Param("lift", "", float, 0.0)}, spaces=("r3",),
+                             objectives=("length",), goal_tolerance=False, deterministic=True,
+                             summary="the straight segment, or nothing"))
+'''
+
+OPEN_WORLD = "boundary 0 0 0 10 10 5\nblock 4 8 0 6 10 5 255 0 0\nstart 1 1 2\ngoal 9 2 2\n"
+
+
+@pytest.fixture
+def plugin_env(tmp_path):
+    (tmp_path / "straight_plugin.py").write_text(PLUGIN)
+    (tmp_path / "open.txt").write_text(OPEN_WORLD)
+    path = os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])
+    return {**os.environ, "PYTHONPATH": path, "QUADPLAN_PLUGINS": "straight_plugin"}
+
+
+def _q(env, *args, cwd=None):
+    return subprocess.run([EXE, *map(str, args)], capture_output=True, text=True, env=env, cwd=cwd)
+
+
+def test_a_planner_registered_from_outside_is_listed_planned_with_and_swept(plugin_env, tmp_path):
+    listing = _q(plugin_env, "planners")
+    assert listing.returncode == 0 and "\nstraight" in listing.stdout and "lift" in listing.stdout
+    p = _q(plugin_env, "plan", tmp_path / "open.txt", "--planner", "straight:lift=1", "--json")
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout)
+    assert d["status"] == "exact solution" and d["planner"] == "straight"
+    assert abs(d["length"] - np.hypot(8, 1)) < 1e-9  # the segment (1,1,2) -> (9,2,2), checked exactly
+    blocked = _q(plugin_env, "plan", MAPS / "map1.txt", "--planner", "straight")  # a wall in the way
+    assert blocked.returncode == 1 and "FAILED: timeout" in blocked.stdout
+    se3 = _q(plugin_env, "plan", tmp_path / "open.txt", "--planner", "straight", "--space", "se3")
+    assert se3.returncode == 2 and "straight plans over r3 only" in se3.stderr  # its capabilities, as data
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(f'[sweep]\nname = "plug"\nmaps = ["{tmp_path / "open.txt"}"]\nruns = 2\n'
+                     'time_limit = 5\niterations = 100\n\n[[planners]]\nname = "straight"\n\n'
+                     '[[planners]]\nname = "RRTConnect"\n')
+    db = tmp_path / "p.db"
+    b = _q(plugin_env, "bench", sweep, "--db", db, "--workers", "1", "--quiet")
+    assert b.returncode == 0, b.stderr
+    conn = sqlite3.connect(db)
+    got = conn.execute("SELECT p.name, COUNT(*), SUM(r.solved) FROM runs r JOIN plannerConfigs p "
+                       "ON p.id = r.plannerid GROUP BY p.name").fetchall()
+    conn.close()
+    assert {name: (n, s) for name, n, s in got}["geometric_straight"] == (2, 2)
+
+
+def test_a_plugin_that_fails_to_import_is_named(tmp_path):
+    env = {**os.environ, "QUADPLAN_PLUGINS": "no_such_plugin_module"}
+    r = _q(env, "planners")
+    assert r.returncode == 2 and "plugin 'no_such_plugin_module'" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_register_planner_refuses_a_name_taken_and_not_a_record():
+    from quadplan.planning.contract import PlannerInfo
+    from quadplan.planning.registry import register_planner
+
+    with pytest.raises(ConfigError, match="registered already"):
+        register_planner(PlannerInfo("RRTstar", lambda task: None))
+    with pytest.raises(ConfigError, match="takes a PlannerInfo"):
+        register_planner({"name": "x"})
+
+
+# --- one orchestrator: the same failure, the same exit code, from every command ---------------------------
+
+def _scenario(tmp_path, body: str) -> Path:
+    f = tmp_path / "s.toml"
+    f.write_text(f'world = "{MAPS / "map1.txt"}"\n' + textwrap.dedent(body))
+    return f
+
+
+COMMANDS = ("plan", "traj", "fly", "run")
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_a_planning_failure_exits_1_from_every_command(command, tmp_path):
+    r = _q(None, command, MAPS / "window.txt", "--planner", "RRT", "--iterations", "5", "--time", "30",
+           "--seed", "1", "--out", tmp_path / "o")
+    assert r.returncode == 1, (r.stdout, r.stderr)
+    assert "approximate solution" in r.stdout and "FAILED" in r.stdout and "Traceback" not in r.stderr
+    assert json.loads((tmp_path / "o" / "plan.json").read_text())["status"] == "approximate solution"
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_an_infeasible_query_exits_1_without_advice_to_plan_longer(command, tmp_path):
+    r = _q(None, command, MAPS / "map1.txt", "--margin", "1.2", "--planner", "RRTConnect", "--time", "1")
+    assert r.returncode == 1, (r.stdout, r.stderr)
+    assert "infeasible" in r.stdout and "--time" not in r.stdout
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_bad_input_exits_2_before_any_work_from_every_command(command, tmp_path):
+    out = tmp_path / "o"
+    r = _q(None, command, MAPS / "map1.txt", "--planner", "RRTstr", "--out", out)
+    assert r.returncode == 2 and "did you mean 'RRTstar'" in r.stderr and not out.exists()
+
+
+@pytest.mark.parametrize("command", ("traj", "fly", "run"))
+def test_a_trajectory_failure_exits_1(command, tmp_path):
+    # the back end's own limit, 1 ns, runs out on any machine: the stage ran and produced no trajectory
+    f = _scenario(tmp_path, """
+        [planning]
+        planner = "RRTConnect"
+        time_limit = 600
+        iterations = 3000
+        seed = 1
+        [trajectory]
+        max_resolves = 2
+        solver_time = 1e-9
+        """)
+    r = _q(None, command, f)
+    assert r.returncode == 1, (r.stdout, r.stderr)
+    assert "time limit" in r.stdout and "FAILED" in r.stdout and "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("command", ("fly", "run"))
+def test_a_flight_failure_exits_1(command, tmp_path):
+    f = _scenario(tmp_path, """
+        [planning]
+        planner = "RRTConnect"
+        time_limit = 600
+        iterations = 3000
+        seed = 1
+        [flight]
+        hover_time = 0.0
+        goal_position = 1e-9
+        """)
+    r = _q(None, command, f)
+    assert r.returncode == 1, (r.stdout, r.stderr)
+    assert "timeout" in r.stdout and "FAILED" in r.stdout
+
+
+def test_given_paths_and_trajectories_are_honoured(tmp_path):
+    """traj/run --path optimise the given path (a planner's own path.csv with its escape legs: map2's start
+    and goal are repaired); fly/run --trajectory fly the given one; both at once are refused."""
+    p = _q(None, "plan", MAPS / "map2.txt", *SEEDED, "--out", tmp_path / "p")
+    assert p.returncode == 0, p.stderr
+    path = tmp_path / "p" / "path.csv"
+    t = _q(None, "traj", MAPS / "map2.txt", "--path", path, "--out", tmp_path / "t")
+    assert t.returncode == 0, (t.stdout, t.stderr)
+    assert "the path was given" in t.stdout and not (tmp_path / "t" / "plan.json").exists()
+    r = _q(None, "run", MAPS / "map2.txt", "--path", path, "--out", tmp_path / "r")
+    assert r.returncode == 0, (r.stdout, r.stderr)
+    run = json.loads((tmp_path / "r" / "run.json").read_text())
+    assert run["ok"] and run["plan_time"] is None and run["rmse"] < 0.05
+    traj = tmp_path / "t" / "trajectory.json"
+    g = _q(None, "run", MAPS / "map2.txt", "--trajectory", traj, "--out", tmp_path / "g")
+    assert g.returncode == 0, (g.stdout, g.stderr)
+    flown = json.loads((tmp_path / "g" / "run.json").read_text())
+    assert flown["ok"] and flown["traj_cost"] is None and flown["rmse"] < 0.05
+    both = _q(None, "fly", MAPS / "map2.txt", "--trajectory", traj, "--path", path)
+    assert both.returncode == 2 and "give one" in both.stderr
+    wrong = _q(None, "traj", MAPS / "map1.txt", "--path", path)  # map2's path on map1
+    assert wrong.returncode == 2 and "the given path begins at" in wrong.stderr
+
+
+def test_a_given_path_through_an_obstacle_is_refused_naming_the_segment(tmp_path):
+    f = tmp_path / "path.csv"
+    f.write_text("x,y,z\n1,1,2\n9,2,2\n")
+    (tmp_path / "w.txt").write_text(OPEN_WORLD.replace("block 4 8 0 6 10 5", "block 4 0 0 6 10 5"))
+    r = _q(None, "traj", tmp_path / "w.txt", "--path", f)
+    assert r.returncode == 2 and "segment 1 of 1" in r.stderr and "not collision-free" in r.stderr
