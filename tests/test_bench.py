@@ -97,7 +97,7 @@ def test_dry_run_and_validation(tmp_path, capsys):
     with pytest.raises(ConfigError, match=r"\[sweep\]: time_limt: unknown key; known keys here: .*time_limit"):
         load_sweep(bad)
     bad.write_text('[sweep]\nmaps = ["' + str(MAPS / "map1.txt") + '"]\n[[planners]]\nname = "RRTstr"\n')
-    with pytest.raises(ConfigError, match="unknown planner 'RRTstr'; did you mean 'RRTstar'\? known planners"):
+    with pytest.raises(ConfigError, match=r"unknown planner 'RRTstr'; did you mean 'RRTstar'\? known planners"):
         load_sweep(bad)
     bad.write_text('[sweep]\nmaps = ["' + str(MAPS / "map1.txt") + '"]\nstages = ["plan", "trajectory"]\n'
                    '[trajectory]\nsolvers = ["gurobi"]\n')

@@ -147,7 +147,8 @@ def test_se3_path_poses_are_free():
 
 
 def test_bad_planner_names_and_parameters():
-    with pytest.raises(ConfigError, match="unknown planner 'RRTStr'; did you mean 'RRTstar'\? known planners: RRT, RRTConnect"):
+    with pytest.raises(ConfigError,
+                       match=r"unknown planner 'RRTStr'; did you mean 'RRTstar'\? known planners: RRT, RRTConnect"):
         parse_planner("RRTStr")
     with pytest.raises(ConfigError, match="no parameter 'rnge'; valid keys: .*range"):
         parse_planner("RRTstar:rnge=1")
