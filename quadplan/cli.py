@@ -134,13 +134,15 @@ def register_commands(sub) -> None:
     from .cli_listing import _cmd_controllers, _cmd_planners, _cmd_solvers
     from .commands import _cmd_fly, _cmd_plan, _cmd_run, _cmd_traj
 
-    p = sub.add_parser("planners", help="list the planners and their parameters")
+    p = sub.add_parser("planners", help="list the planners, their capabilities and parameters")
+    p.add_argument("--json", action="store_true", help="print the registry as JSON")
     p.set_defaults(func=_cmd_planners)
     p = sub.add_parser("plan", help="plan a path with OMPL (or report-rrtstar)")
     p.add_argument("map", help="world file (.txt or .json)")
     add_plan_options(p)
     p.set_defaults(func=_cmd_plan)
-    p = sub.add_parser("solvers", help="list the trajectory QP back ends")
+    p = sub.add_parser("solvers", help="list the trajectory QP back ends and what each can honour")
+    p.add_argument("--json", action="store_true", help="print the registry as JSON")
     p.set_defaults(func=_cmd_solvers)
     p = sub.add_parser("controllers", help="list the flight controllers, their loops and default gains")
     p.set_defaults(func=_cmd_controllers)

@@ -4,24 +4,47 @@ from __future__ import annotations
 
 
 def _cmd_planners(args) -> int:
+    import json
+
     from .planning import describe_planners
+    from .planning.registry import planner_info
 
+    rows = []
     for name, params in describe_planners():
-        print(name)
-        for key, typ, default in params:
-            print(f"    {key:38s} {typ:6s} default {default}")
-    from .planning.registry import BOX_SAMPLING
-
-    print(f"\nsampler=boxes (draw from the exact free-space boxes) works with {', '.join(BOX_SAMPLING)}; the\n"
+        i = planner_info(name)
+        rows.append({"name": name, "family": i.family, "spaces": list(i.spaces), "objectives": list(i.objectives),
+                     "iterations": i.iterations, "goal_tolerance": i.goal_tolerance, "box_sampling": i.box_sampling,
+                     "deterministic": i.deterministic, "summary": i.summary,
+                     "params": [{"key": k, "type": t, "default": d} for k, t, d in params]})
+    if getattr(args, "json", False):
+        print(json.dumps(rows, indent=2, default=str))
+        return 0
+    for r in rows:
+        print(r["name"])
+        for p in r["params"]:
+            print(f"    {p['key']:38s} {p['type']:6s} default {p['default']}")
+    box = [r["name"] for r in rows if r["box_sampling"]]
+    print(f"\nsampler=boxes (draw from the exact free-space boxes) works with {', '.join(box)}; the\n"
           "other OMPL planners draw from the state space's sampler, which OMPL 2.0.1's Python bindings cannot "
           "replace.")
     return 0
 
 
 def _cmd_solvers(args) -> int:
-    from .trajectory import solver_names
+    import json
 
-    print("\n".join(solver_names()))
+    from .trajectory.solvers import BACKENDS, solver_names
+
+    rows = [{"name": n, "inequalities": b.inequalities, "cones": b.cones, "time_limit": b.honours_time_limit(),
+             "allocation": b.allocation, "note": b.note} for n, b in BACKENDS.items() if n in solver_names()]
+    if getattr(args, "json", False):
+        print(json.dumps(rows, indent=2))
+        return 0
+    yes = {True: "yes", False: "-"}
+    print(f"{'name':16s} {'inequalities':12s} {'cones':5s} {'time limit':10s} {'allocation':10s} note")
+    for r in rows:
+        print(f"{r['name']:16s} {yes[r['inequalities']]:12s} {yes[r['cones']]:5s} {yes[r['time_limit']]:10s} "
+              f"{r['allocation']:10s} {r['note']}")
     return 0
 
 

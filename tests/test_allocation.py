@@ -190,32 +190,37 @@ def test_degree_5_flies_map3():
     assert res.ok and res.settings.qp.continuity == 2 and not res.collides and res.max_violation_mm < 1e-6
 
 
-def test_recovery_fires_only_on_certified_infeasibility(monkeypatch):
+def test_recovery_fires_only_on_certified_infeasibility():
     """An iteration limit is reported as it is: no reformulation (the first build's OSQP 'recovered' map3 by
-    silently solving a different, free-waypoint problem)."""
-    import sys
+    silently solving a different, free-waypoint problem). The back ends here are registered from outside, as a
+    user's would be (one Backend record each)."""
+    from quadplan.trajectory.solvers import Backend, SolveOutput, register_backend, unregister_backend
 
-    mod = sys.modules["quadplan.trajectory.optimise"]
     calls = []
 
-    def stalled(corridor, relaxed, T, settings, world, robot, cache, cost_scale=None):
-        calls.append(settings.qp.waypoints)
-        return None, "iteration limit", 0, 0.0, 0.0, float("nan")
+    def answering(status):
+        def solve(st, num, cache, time_limit):
+            calls.append(st.settings.waypoints)
+            return SolveOutput(None, status, 0, 0.0, 0.0)
 
-    monkeypatch.setattr(mod, "_solve", stalled)
-    res = optimise(PATH, zigzag_world(), Robot(), TrajectorySettings(time_allocation="scaled"))
-    assert not res.ok and res.status == "failed: iteration limit" and calls == ["fixed"]
-    assert not any("retry" in a for a in res.attempts)
+        return register_backend(Backend(f"test-{status.replace(' ', '-')}", solve, True, True, False,
+                                        f"a test back end that always answers {status!r}"), replace=True)
 
-    def infeasible(corridor, relaxed, T, settings, world, robot, cache, cost_scale=None):
-        calls.append(settings.qp.waypoints)
-        return None, "infeasible", 0, 0.0, 0.0, float("nan")
-
-    calls.clear()
-    monkeypatch.setattr(mod, "_solve", infeasible)
-    res = optimise(PATH, zigzag_world(), Robot(), TrajectorySettings(time_allocation="scaled"))
-    assert calls == ["fixed", "free", "free"]  # free waypoints, then split; never a sampled corridor
-    assert all("sampled" not in a for a in res.attempts)
+    try:
+        stalled = answering("iteration limit")
+        res = optimise(PATH, zigzag_world(), Robot(), TrajectorySettings(solver=stalled.name,
+                                                                         time_allocation="scaled"))
+        assert not res.ok and res.status == "failed: iteration limit" and calls == ["fixed"]
+        assert not any("retry" in a for a in res.attempts)
+        calls.clear()
+        infeasible = answering("infeasible")
+        res = optimise(PATH, zigzag_world(), Robot(), TrajectorySettings(solver=infeasible.name,
+                                                                         time_allocation="scaled"))
+        assert calls == ["fixed", "free", "free"]  # free waypoints, then split; never a sampled corridor
+        assert all("sampled" not in a for a in res.attempts)
+    finally:
+        unregister_backend("test-iteration-limit")
+        unregister_backend("test-infeasible")
 
 
 def test_settings_that_cannot_be_honoured_are_refused():

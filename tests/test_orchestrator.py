@@ -243,3 +243,72 @@ def test_a_given_path_through_an_obstacle_is_refused_naming_the_segment(tmp_path
     (tmp_path / "w.txt").write_text(OPEN_WORLD.replace("block 4 8 0 6 10 5", "block 4 0 0 6 10 5"))
     r = _q(None, "traj", tmp_path / "w.txt", "--path", f)
     assert r.returncode == 2 and "segment 1 of 1" in r.stderr and "not collision-free" in r.stderr
+
+
+BACKEND_PLUGIN = '''
+"""A QP back end from outside quadplan: the equality-only optimum by a dense least-squares KKT solve."""
+import time
+
+import numpy as np
+
+from quadplan.trajectory.qp import standard_form
+from quadplan.trajectory.solvers import Backend, SolveOutput, register_backend
+
+
+def solve(st, num, cache, time_limit):
+    t0 = time.perf_counter()
+    P, A, _ = standard_form(st, num)
+    m = A.shape[0]
+    K = np.block([[P.toarray(), A.T.toarray()], [A.toarray(), np.zeros((m, m))]])
+    rhs = np.vstack([np.zeros((st.n_vars, 3)), num.B])
+    x = np.linalg.lstsq(K, rhs, rcond=None)[0][: st.n_vars]
+    return SolveOutput(x, "optimal", 1, time.perf_counter() - t0, 0.0)
+
+
+register_backend(Backend("dense-kkt", solve, inequalities=False, cones=False, time_limit=False,
+                         note="numpy lstsq on the dense KKT matrix (a plugin)", allocation="scaled"))
+'''
+
+
+def test_a_back_end_registered_from_outside_is_listed_solved_with_and_swept(tmp_path):
+    (tmp_path / "dense_kkt_plugin.py").write_text(BACKEND_PLUGIN)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]),
+           "QUADPLAN_PLUGINS": "dense_kkt_plugin"}
+    listing = _q(env, "solvers")
+    assert listing.returncode == 0 and "dense-kkt" in listing.stdout
+    costs, codes = {}, set()
+    for solver in ("dense-kkt", "kkt"):  # the same instance: one plan (seeded), the same corridor and times
+        r = _q(env, "traj", MAPS / "map1.txt", "--solver", solver, "--corridor", "none", *SEEDED, "--json")
+        assert "Traceback" not in r.stderr and r.returncode in (0, 1), r.stderr  # 1: no corridor, it cuts a corner
+        d = json.loads(r.stdout)
+        assert d["status"] == "optimal" and d["allocation"] == "scaled"
+        costs[solver], codes = d["cost"], codes | {(r.returncode, d["collides"])}
+    assert len(codes) == 1  # the same verdict from both
+    assert abs(costs["dense-kkt"] - costs["kkt"]) <= 1e-6 * costs["kkt"]  # an independent solve of one QP
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(f'[sweep]\nname = "be"\nmaps = ["{MAPS / "map1.txt"}"]\ntime_limit = 600\niterations = 3000\n'
+                     'stages = ["plan", "trajectory"]\n\n[[planners]]\nname = "RRTConnect"\n\n[trajectory]\n'
+                     'solvers = ["dense-kkt", "kkt"]\ncorridor = ["none"]\n')
+    db = tmp_path / "b.db"
+    b = _q(env, "bench", sweep, "--db", db, "--workers", "1", "--quiet")
+    assert b.returncode == 0, b.stderr
+    conn = sqlite3.connect(db)
+    got = dict(conn.execute("SELECT solver, cost FROM trajectories").fetchall())
+    conn.close()
+    assert set(got) == {"dense-kkt", "kkt"} and abs(got["dense-kkt"] - got["kkt"]) <= 1e-6 * got["kkt"]
+
+
+def test_listings_print_their_registries_as_json():
+    from quadplan.planning.registry import planner_info, planner_names
+    from quadplan.trajectory.solvers import BACKENDS, solver_names
+
+    planners = json.loads(_q(None, "planners", "--json").stdout)
+    assert [p["name"] for p in planners] == list(planner_names())
+    for p in planners:
+        info = planner_info(p["name"])
+        assert (tuple(p["spaces"]), p["iterations"], p["deterministic"]) == (info.spaces, info.iterations,
+                                                                             info.deterministic)
+    solvers = json.loads(_q(None, "solvers", "--json").stdout)
+    assert [s["name"] for s in solvers] == list(solver_names())
+    assert all((s["inequalities"], s["cones"]) == (BACKENDS[s["name"]].inequalities, BACKENDS[s["name"]].cones)
+               for s in solvers)

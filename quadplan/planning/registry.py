@@ -13,6 +13,7 @@ from dataclasses import astuple, dataclass, field
 from functools import cache
 
 from ..errors import ConfigError
+from ..plugins import load_plugins
 from .contract import PlannerInfo, PlannerOutput, PlanTask
 
 OMPL_PLANNERS = ("RRT", "RRTConnect", "RRTstar", "InformedRRTstar", "SORRTstar", "AORRTC", "BITstar", "FMT",
@@ -134,34 +135,6 @@ def unregister_planner(name: str) -> None:
         raise ConfigError(f"{name} is built in and cannot be removed")
     _PLANNERS.pop(name, None)
     planner_params.cache_clear()
-
-
-PLUGINS_ENV = "QUADPLAN_PLUGINS"  # comma-separated modules imported once per process; each registers parts
-ENTRY_POINTS = "quadplan.plugins"  # or an installed package's entry points in this group (a module each)
-_LOADED: list[str] = []
-
-
-def load_plugins() -> tuple[str, ...]:
-    """Import the modules named in $QUADPLAN_PLUGINS and the `quadplan.plugins` entry points, once per process
-    (every process asks: the CLI, a notebook, each benchmark run's child), so that a planner registered from
-    outside the package is known everywhere. A module that cannot be imported is a ConfigError naming it."""
-    import importlib
-    import os
-    from importlib.metadata import entry_points
-
-    if _LOADED:
-        return tuple(_LOADED[1:])
-    _LOADED.append("")  # loading (a plugin that asks for the registry does not load again)
-    names = [n.strip() for n in os.environ.get(PLUGINS_ENV, "").split(",") if n.strip()]
-    names += [ep.value for ep in entry_points(group=ENTRY_POINTS)]
-    for name in names:
-        try:
-            importlib.import_module(name.partition(":")[0])
-        except Exception as e:  # noqa: BLE001  (any failure of a user's module is theirs to see, in one line)
-            raise ConfigError(f"plugin {name!r} (${PLUGINS_ENV} or entry point {ENTRY_POINTS}) failed to import: "
-                              f"{type(e).__name__}: {e}") from None
-        _LOADED.append(name)
-    return tuple(_LOADED[1:])
 
 
 def planner_info(name: str) -> PlannerInfo:

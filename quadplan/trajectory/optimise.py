@@ -64,7 +64,7 @@ class TrajectorySettings(Validated):
         """The time allocation that runs (time_allocation, or the back end's default when None)."""
         if self.time_allocation is not None:
             return self.time_allocation
-        return "scaled" if self.solver in ("kkt", "quintic") else "optimised"
+        return BACKENDS[self.solver].allocation
 
 
 @dataclass(frozen=True, eq=False)
@@ -216,26 +216,39 @@ def corridor_numbers(st, corridor: Corridor, T: np.ndarray, world: World, robot:
                       world.bounds_hi - infl, cost_scale)
 
 
-def _solve(corridor, relaxed, T, settings: TrajectorySettings, world, robot, cache, cost_scale=None):
-    """One solve at fixed durations T with settings.solver. Returns (trajectory or None, status, iterations,
-    solve time, modelling time, duality gap). cost_scale: the expected cost (SI), if known, so that the back
-    end sees an objective of order 1 (qp_numbers)."""
+@dataclass(frozen=True, eq=False)
+class _Solved:
+    """One solve at fixed durations: the trajectory (None if the back end gave none), its status, iterations,
+    solve and modelling time (s), and the relative duality gap (NaN where the back end reports none)."""
+
+    traj: Trajectory | None
+    status: str
+    iterations: int
+    solve_time: float
+    model_time: float
+    gap: float = float("nan")
+
+
+def _solve(corridor, relaxed, T, settings: TrajectorySettings, world, robot, cache, cost_scale=None) -> _Solved:
+    """One solve at fixed durations T with settings.solver. cost_scale: the expected cost (SI), if known, so
+    that the back end sees an objective of order 1 (qp_numbers)."""
     qs = settings.qp
-    if settings.solver == "quintic":
+    backend = BACKENDS[settings.solver]
+    if not backend.qp:  # the report's quintic per segment
         t0 = time.perf_counter()
         traj = quintic_trajectory(corridor.waypoints, T)
-        return traj, "optimal", 0, time.perf_counter() - t0, 0.0, float("nan")
+        return _Solved(traj, "optimal", 0, time.perf_counter() - t0, 0.0)
     # kkt is the classic unconstrained optimum through *every* waypoint: with no corridor to hold them, free
     # inserted joints would leave the problem (near) singular, so it fixes them all
-    free = (False,) * (corridor.n_boxes - 1) if settings.solver == "kkt" else corridor.free_joints
-    st = cache.structure(qs, corridor.n_boxes, with_inequalities=settings.solver != "kkt", free_joints=free)
+    free = corridor.free_joints if backend.inequalities else (False,) * (corridor.n_boxes - 1)
+    st = cache.structure(qs, corridor.n_boxes, with_inequalities=backend.inequalities, free_joints=free)
     num = corridor_numbers(st, corridor, T, world, robot, cost_scale)
     out = solve_qp(settings.solver, st, num, cache, settings.solver_time)
-    if out.X is None:
-        return None, out.status, out.iterations, out.solve_time, out.model_time, out.gap
-    X = polish_equalities(st, num, out.X)
-    traj = Trajectory(T, X.reshape(corridor.n_boxes, qs.degree + 1, 3), "bernstein", num.piece_origin)
-    return traj, out.status, out.iterations, out.solve_time, out.model_time, out.gap
+    traj = None
+    if out.X is not None:
+        X = polish_equalities(st, num, out.X)
+        traj = Trajectory(T, X.reshape(corridor.n_boxes, qs.degree + 1, 3), "bernstein", num.piece_origin)
+    return _Solved(traj, out.status, out.iterations, out.solve_time, out.model_time, out.gap)
 
 
 def polish_equalities(st, num, X: np.ndarray) -> np.ndarray:
@@ -284,7 +297,7 @@ def refine_durations(corridor: Corridor, relaxed, T: np.ndarray, settings: Traje
 
     def J(z):
         Ti = np.exp(z) / np.exp(z).sum() * total
-        traj, *_ = _solve(corridor, relaxed, Ti, inner, world, robot, cache)
+        traj = _solve(corridor, relaxed, Ti, inner, world, robot, cache).traj
         return np.inf if traj is None else trajectory_cost(traj, r)
 
     z0 = np.log(T / total)
@@ -308,7 +321,7 @@ def check_settings(settings: TrajectorySettings) -> str:
                               f"end with inequalities")
     qp = settings.qp
     limits_in_qp = qp.vmax is not None or qp.amax is not None
-    if settings.solver == "quintic" and (qp.corridor != "none" or qp.waypoints == "free" or limits_in_qp):
+    if not BACKENDS[settings.solver].qp and (qp.corridor != "none" or qp.waypoints == "free" or limits_in_qp):
         raise ConfigError("quintic (the report's quintic per segment) solves no QP, so it keeps no corridor, free "
                           "waypoints or limits in a QP; use corridor 'none' (its corridor violation is still "
                           "measured)")
@@ -410,7 +423,7 @@ def _solve_optimised(corridor, relaxed, T0, settings: TrajectorySettings, world,
     # The durations are strictly feasible. Clarabel gets the objective scaled by the allocation's cost (of
     # order 1 it solves to 1e-9 where one scaled by the largest weight, a short piece's T^-7, stalls near 1e-6:
     # measured on map1 and map3), then by the weights' geometric mean; a stalled solve gets 1 % more time.
-    if settings.solver in ("clarabel", "clarabel-direct"):
+    if BACKENDS[settings.solver].scaled:
         gmean = float(np.exp(np.mean(np.log(T ** (1.0 - 2 * qs.minimize)))))
         tries = [(1.0, alloc.solution.cost), (1.0, gmean), (1.01, alloc.solution.cost)]
     else:
@@ -418,15 +431,16 @@ def _solve_optimised(corridor, relaxed, T0, settings: TrajectorySettings, world,
     best = None
     for factor, scale in tries:
         out = _solve(corridor, relaxed, T * factor, final, world, robot, cache, scale)
-        solve_t, model_t = solve_t + out[3], model_t + out[4]
-        if out[0] is not None and best is None:
+        solve_t, model_t = solve_t + out.solve_time, model_t + out.model_time
+        if out.traj is not None and best is None:
             best = out
-        if out[1] == "optimal":
+        if out.status == "optimal":
             best = out
             break
         notes.append(f"{settings.solver} at the allocated durations x{factor:g}"
-                     f"{'' if scale is None else f', objective scale {scale:.3g}'}: {out[1]}")
-    traj, status, iters, _, _, gap = best if best is not None else out
+                     f"{'' if scale is None else f', objective scale {scale:.3g}'}: {out.status}")
+    got = best if best is not None else out
+    traj, status, iters, gap = got.traj, got.status, got.iterations, got.gap
 
     if traj is None and settings.solver == "clarabel-direct":
         # the allocation's own last answer: its control points with the durations scaled by (1 + slack)
@@ -457,7 +471,7 @@ def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
     # orders of magnitude, not twenty (tiny corridor pieces at corners otherwise get ~0.05 s)
     T = np.maximum(T, settings.min_time_ratio * T.max())
     attempts = []
-    if settings.refine_times and settings.solver != "quintic":
+    if settings.refine_times and BACKENDS[settings.solver].qp:
         T = refine_durations(corridor, relaxed, T, settings, world, robot, cache)
         attempts.append("refined segment times (total fixed) with the kkt optimum")
     current = settings
@@ -468,7 +482,7 @@ def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
         limits = ("per-axis bounds in the QP" if settings.qp.limits == "axis" else "cones in the QP") + \
             (", then uniform scaling" if settings.scale_to_limits else "")
     formulations = [("", lambda c, m, t, s: (c, m, t, s))]
-    if settings.recover and settings.solver != "quintic":
+    if settings.recover and BACKENDS[settings.solver].qp:
         formulations += _recovery_steps(settings.qp)
     traj, status, iters, gap = None, "not run", 0, float("nan")
     for k, (label, step) in enumerate(formulations):
@@ -476,7 +490,9 @@ def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
             attempts.append(f"{current.solver}: {status}; retry: {label}")
         corridor, relaxed, T, current = step(corridor, relaxed, T, current)
         if mode == "scaled":
-            traj, status, iters, solve_t, model_t, gap = _solve(corridor, relaxed, T, current, world, robot, cache)
+            o = _solve(corridor, relaxed, T, current, world, robot, cache)
+            traj, status, iters, solve_t, model_t, gap = o.traj, o.status, o.iterations, o.solve_time, \
+                o.model_time, o.gap
             resolves += 1
         else:
             o = _solve_optimised(corridor, relaxed, T, current, world, robot, cache)
@@ -511,7 +527,7 @@ def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
             limits += f", then a uniform slow-down x{factor:.4f}"
     vr, ar, _ = limits_ratio(traj, settings.vmax, settings.amax, 400)
     viol, collides = _metrics(traj, corridor, relaxed, world, robot, settings.check_samples)
-    k = current.qp.continuity if settings.solver != "quintic" else 1
+    k = current.qp.continuity if BACKENDS[settings.solver].qp else 1
     result = TrajectoryResult(
         status=status, trajectory=traj, corridor=corridor,
         solver=settings.solver, settings=current, cost=trajectory_cost(traj, current.qp.minimize),

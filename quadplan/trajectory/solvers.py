@@ -7,15 +7,18 @@
 - kkt: the equality-only optimum in closed form (one sparse LU of the KKT matrix, three right-hand sides).
 - slsqp: SciPy SLSQP from the kkt solution, per axis (the founding report's method).
 
-Every back end works in the structure's local coordinates (qp.py) and solve_qp adds the origin back. Each
-declares what it can honour (BACKENDS): inequalities (corridor, bounds), cones (Euclidean-norm limits) and a
-time limit; optimise() refuses a formulation a back end cannot solve before anything runs.
+Every back end is one `Backend` record in one registry (BACKENDS; `register_backend` adds one from outside the
+package): its name, `solve(st, num, cache, time_limit) -> SolveOutput` in the structure's local coordinates
+(solve_qp adds the origin back), and what it can honour as data: inequalities (corridor, bounds), cones
+(Euclidean-norm limits), a time limit (and how to ask the installed package whether it has one), the package
+it needs. optimise() reads the record to refuse a formulation a back end cannot solve before anything runs.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -23,105 +26,7 @@ import scipy.sparse as sp
 from ..errors import ConfigError
 from .qp import QPNumbers, QPStructure, standard_form
 
-CVXPY_SOLVERS = {  # our name -> (cvxpy name, options)
-    "clarabel": ("CLARABEL", {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9}),
-    "osqp": ("OSQP", {"eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True, "max_iter": 400000}),
-    "scs": ("SCS", {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 200000}),
-    "ecos": ("ECOS", {"abstol": 1e-9, "reltol": 1e-9, "feastol": 1e-9}),
-    "piqp": ("PIQP", {"max_iter": 2000}),
-    "proxqp": ("PROXQP", {"eps_abs": 1e-9}),
-    "daqp": ("DAQP", {}),
-    "highs": ("HIGHS", {}),
-}
-DIRECT = ("clarabel-direct", "kkt", "slsqp")
 DEFAULT_SOLVER = "clarabel-direct"  # Clarabel's own API: no cvxpy import or canonicalisation on the default path
-OTHER = ("quintic",)  # the report's per-segment quintic: not a QP back end, handled by optimise()
-
-
-@dataclass(frozen=True)
-class Backend:
-    """What a back end can honour: inequality constraints (corridor, bounds, per-axis limits), second-order
-    cones (Euclidean-norm limits), and a wall-time limit."""
-
-    name: str
-    inequalities: bool
-    cones: bool
-    time_limit: bool
-    note: str
-
-
-BACKENDS = {b.name: b for b in (
-    Backend("clarabel", True, True, True, "cvxpy -> Clarabel (interior point, conic)"),
-    Backend("osqp", True, False, True, "cvxpy -> OSQP (ADMM)"),
-    Backend("scs", True, True, True, "cvxpy -> SCS (conic ADMM)"),
-    Backend("ecos", True, True, False, "cvxpy -> ECOS (interior point, conic)"),
-    Backend("piqp", True, False, True, "cvxpy -> PIQP (proximal interior point)"),
-    Backend("proxqp", True, False, False, "cvxpy -> ProxQP (proximal ALM)"),
-    Backend("daqp", True, False, False, "cvxpy -> DAQP (dual active set)"),
-    Backend("highs", True, False, True, "cvxpy -> HiGHS (active set)"),
-    Backend("clarabel-direct", True, True, True, "Clarabel's own API, resident solver, cost gradient"),
-    Backend("kkt", False, False, False, "closed form of the equality-only problem (no corridor, no limits)"),
-    Backend("slsqp", True, False, True, "SciPy SLSQP per axis from the kkt optimum (the report's method)"),
-    Backend("quintic", False, False, False, "the report's quintic per segment (no QP, no corridor)"),
-)}
-TIME_LIMIT_OPTIONS = {"clarabel": "time_limit", "osqp": "time_limit", "scs": "time_limit_secs",
-                      "piqp": "max_time", "highs": "time_limit"}
-
-
-def _has_setting(module: str, make, name: str) -> bool:
-    """Whether the installed package's settings object has the option (False when it is not installed)."""
-    try:
-        return hasattr(make(__import__(module)), name)
-    except Exception:  # noqa: BLE001  (absent or broken package: the option cannot be honoured)
-        return False
-
-
-# back ends whose time-limit option exists only in some versions of their package: probed on the installed one
-# (PIQP 0.7's settings have no max_time: cvxpy raised "Unrecognized solver setting 'max_time'" after the work)
-_TIME_LIMIT_PROBES = {"piqp": lambda: _has_setting("piqp", lambda m: m.SparseSolver().settings, "max_time")}
-
-
-def honours_time_limit(name: str) -> bool:
-    """Whether the back end, as installed, takes a wall-time limit (its Backend record, then the package)."""
-    probe = _TIME_LIMIT_PROBES.get(name)
-    return BACKENDS[name].time_limit and (probe is None or probe())
-
-
-_PACKAGES = {"clarabel": "clarabel", "osqp": "osqp", "scs": "scs", "ecos": "ecos", "piqp": "piqp",
-             "proxqp": "proxsuite", "daqp": "daqp", "highs": "highspy"}  # the module each cvxpy back end needs
-
-
-def solver_names() -> tuple[str, ...]:
-    """Every back-end name (cvxpy ones only where cvxpy and the solver's package are installed). Looked up
-    without importing cvxpy (about 1 s), so the default path (clarabel-direct) never pays for it."""
-    from importlib.util import find_spec
-
-    have = find_spec("cvxpy") is not None
-    return tuple(n for n in CVXPY_SOLVERS if have and find_spec(_PACKAGES[n]) is not None) + DIRECT + OTHER
-
-
-def check_solver(name: str) -> str:
-    """Validate a back-end name (an unknown one lists the known ones)."""
-    names = solver_names()
-    if name not in names:
-        raise ConfigError(f"unknown solver {name!r}; known solvers: {', '.join(names)}")
-    return name
-
-
-def check_capabilities(name: str, *, inequalities: bool, cones: bool, time_limit: bool) -> Backend:
-    """The back end, or a ConfigError naming what it cannot honour and the back ends that can."""
-    b = BACKENDS[check_solver(name)]
-    have = set(solver_names())
-    for need, attr, what in ((inequalities, "inequalities", "a corridor, free waypoints or limits in the QP (its "
-                                                           "inequality constraints)"),
-                             (cones, "cones", "Euclidean-norm limits (second-order cones)"),
-                             (time_limit, "time_limit", "a solver time limit")):
-        honours = honours_time_limit if attr == "time_limit" else (lambda n, a=attr: getattr(BACKENDS[n], a))
-        if need and not honours(name):
-            can = [n for n in BACKENDS if n in have and honours(n)]
-            extra = " (the installed version has no time-limit option)" if BACKENDS[name].time_limit else ""
-            raise ConfigError(f"solver {name!r} cannot honour {what}{extra}; use one of {', '.join(can)}")
-    return b
 
 
 @dataclass
@@ -135,6 +40,48 @@ class SolveOutput:
     solve_time: float
     model_time: float
     gap: float = float("nan")
+
+
+@dataclass(frozen=True)
+class Backend:
+    """One back end. solve(st: QPStructure, num: QPNumbers, cache: ModelCache, time_limit: float | None) ->
+    SolveOutput (None for 'quintic', which is not a QP: optimise() runs the report's per-segment quintic).
+    Capabilities: inequalities (corridor, bounds, per-axis limits), cones (Euclidean-norm limits), time_limit
+    (a wall-time limit per solve; has_time_limit(): whether the installed package takes it, default True);
+    package: the module it needs (None: always there); cvxpy: (cvxpy's solver name, options, time-limit option)
+    for a back end reached through cvxpy; scaled: wants the objective scaled to order 1 (Clarabel does);
+    allocation: the time allocation it runs by default ('scaled' where it has no inequalities); note: one line
+    for `quadplan solvers`."""
+
+    name: str
+    solve: Callable | None
+    inequalities: bool
+    cones: bool
+    time_limit: bool
+    note: str
+    package: str | None = None
+    cvxpy: tuple | None = None
+    has_time_limit: Callable[[], bool] | None = None
+    scaled: bool = False
+    allocation: str = "optimised"
+    family: str = "quadplan"
+    options: dict = field(default_factory=dict)
+
+    @property
+    def qp(self) -> bool:
+        """A QP back end (everything but the report's quintic)."""
+        return self.solve is not None
+
+    def available(self) -> bool:
+        """Its package is installed (looked up without importing it: cvxpy costs about 1 s)."""
+        from importlib.util import find_spec
+
+        need = ([] if self.package is None else [self.package]) + (["cvxpy"] if self.cvxpy else [])
+        return all(find_spec(m) is not None for m in need)
+
+    def honours_time_limit(self) -> bool:
+        """It takes a wall-time limit, as installed."""
+        return self.time_limit and (self.has_time_limit is None or self.has_time_limit())
 
 
 class CvxpyModel:
@@ -185,13 +132,14 @@ class CvxpyModel:
         if self.t is not None:
             self.t.value = num.cone_t
 
-    def solve(self, solver: str, time_limit: float | None = None) -> SolveOutput:
-        """Solve with a cvxpy back end; model_time is the wall time outside the solver itself."""
+    def solve(self, backend: Backend, time_limit: float | None = None) -> SolveOutput:
+        """Solve with a cvxpy back end (its record's cvxpy name, options and time-limit option); model_time is
+        the wall time outside the solver itself."""
         import cvxpy as cp
 
-        cv_name, opts = CVXPY_SOLVERS[solver]
-        if time_limit is not None:
-            opts = {**opts, TIME_LIMIT_OPTIONS[solver]: float(time_limit)}
+        cv_name, opts, time_option = backend.cvxpy
+        if time_limit is not None and time_option is not None:
+            opts = {**opts, time_option: float(time_limit)}
         t0 = time.perf_counter()
         try:
             self.problem.solve(solver=cv_name, warm_start=False, **opts)
@@ -235,29 +183,51 @@ class ModelCache:
         return self._cvxpy[key]
 
 
+def check_solver(name: str) -> str:
+    """Validate a back-end name (an unknown one lists the known ones, with the nearest spelling)."""
+    import difflib
+
+    names = solver_names()
+    if name not in names:
+        close = difflib.get_close_matches(str(name), names, n=1, cutoff=0.6)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        missing = " (installed: no; pip install 'quadplan[solvers]')" if name in BACKENDS else ""
+        raise ConfigError(f"unknown solver {name!r}{missing}; {hint}known solvers: {', '.join(names)}")
+    return name
+
+
+def check_capabilities(name: str, *, inequalities: bool, cones: bool, time_limit: bool) -> Backend:
+    """The back end, or a ConfigError naming what it cannot honour and the back ends that can (read from the
+    records: no name tests)."""
+    b = BACKENDS[check_solver(name)]
+    have = set(solver_names())
+    for need, attr, what in ((inequalities, "inequalities", "a corridor, free waypoints or limits in the QP (its "
+                                                           "inequality constraints)"),
+                             (cones, "cones", "Euclidean-norm limits (second-order cones)"),
+                             (time_limit, "time_limit", "a solver time limit")):
+        def honours(n, a=attr):
+            return BACKENDS[n].honours_time_limit() if a == "time_limit" else getattr(BACKENDS[n], a)
+
+        if need and not honours(name):
+            can = [n for n in BACKENDS if n in have and BACKENDS[n].qp and honours(n)]
+            extra = " (the installed version has no time-limit option)" if b.time_limit else ""
+            raise ConfigError(f"solver {name!r} cannot honour {what}{extra}; use one of {', '.join(can)}")
+    return b
+
+
 def solve_qp(solver: str, st: QPStructure, num: QPNumbers, cache: ModelCache,
              time_limit: float | None = None) -> SolveOutput:
-    """Solve one QP instance with the named back end; X (nx, 3) in the local coordinates of the numbers (m):
-    num.origin + X are the global control points."""
+    """Solve one QP instance with the named back end (its record's solve); X (nx, 3) in the local coordinates
+    of the numbers (m): num.origin + X are the global control points."""
     b = BACKENDS.get(solver)
-    if b is None or solver == "quintic":
+    if b is None or not b.qp:
         raise ConfigError(f"unknown solver {solver!r}; known solvers: {', '.join(solver_names())}")
     if st.G.shape[0] and not b.inequalities or st.n_cones and not b.cones:
         raise ConfigError(f"solver {solver!r} cannot honour this QP's "
                           f"{'cones' if st.n_cones and not b.cones else 'inequalities'}")
-    if solver in CVXPY_SOLVERS:
-        t0 = time.perf_counter()
-        model = cache.cvxpy(st)
-        model.load(num)
-        load_time = time.perf_counter() - t0
-        out = model.solve(solver, time_limit if b.time_limit else None)
-        out.model_time += load_time
-    elif solver == "clarabel-direct":
-        out = _clarabel_direct(st, num, time_limit)
-    elif solver == "kkt":
-        out = _kkt(st, num)
-    else:
-        out = _slsqp(st, num, time_limit)
+    out = b.solve(st, num, cache, time_limit if b.time_limit else None)
+    if not isinstance(out, SolveOutput):
+        raise ConfigError(f"solver {solver!r}: its solve returned {type(out).__name__}, not a SolveOutput")
     return out
 
 
@@ -418,3 +388,99 @@ def _slsqp(st: QPStructure, num: QPNumbers, time_limit: float | None = None) -> 
                 f"slsqp: {res.message}"
     ok = status in ("optimal", "optimal_inaccurate")
     return SolveOutput(X if ok else None, status, iters, time.perf_counter() - t1, model_time)
+
+
+def _has_setting(module: str, make, name: str) -> bool:
+    """Whether the installed package's settings object has the option (False when it is not installed)."""
+    try:
+        return hasattr(make(__import__(module)), name)
+    except Exception:  # noqa: BLE001  (absent or broken package: the option cannot be honoured)
+        return False
+
+
+def _piqp_has_max_time() -> bool:
+    # PIQP 0.7's settings have no max_time: cvxpy raised "Unrecognized solver setting 'max_time'" after the work
+    return _has_setting("piqp", lambda m: m.SparseSolver().settings, "max_time")
+
+
+def _cvxpy_backend(name, cv_name, opts, package, inequalities, cones, time_option, note, **kw) -> Backend:
+    return Backend(name, _cvxpy_solve(name), inequalities, cones, time_option is not None, f"cvxpy -> {note}",
+                   package=package, cvxpy=(cv_name, opts, time_option), family="cvxpy", **kw)
+
+
+def _cvxpy_solve(name: str):
+    def solve(st, num, cache, time_limit):
+        t0 = time.perf_counter()
+        model = cache.cvxpy(st)
+        model.load(num)
+        load_time = time.perf_counter() - t0
+        out = model.solve(BACKENDS[name], time_limit)
+        out.model_time += load_time
+        return out
+
+    return solve
+
+
+def _builtin() -> dict[str, Backend]:
+    cv = [
+        ("clarabel", "CLARABEL", {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9}, "clarabel", True,
+         True, "time_limit", "Clarabel (interior point, conic)", {"scaled": True}),
+        ("osqp", "OSQP", {"eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True, "max_iter": 400000}, "osqp", True,
+         False, "time_limit", "OSQP (ADMM)", {}),
+        ("scs", "SCS", {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 200000}, "scs", True, True,
+         "time_limit_secs", "SCS (conic ADMM)", {}),
+        ("ecos", "ECOS", {"abstol": 1e-9, "reltol": 1e-9, "feastol": 1e-9}, "ecos", True, True, None,
+         "ECOS (interior point, conic)", {}),
+        ("piqp", "PIQP", {"max_iter": 2000}, "piqp", True, False, "max_time", "PIQP (proximal interior point)",
+         {"has_time_limit": _piqp_has_max_time}),
+        ("proxqp", "PROXQP", {"eps_abs": 1e-9}, "proxsuite", True, False, None, "ProxQP (proximal ALM)", {}),
+        ("daqp", "DAQP", {}, "daqp", True, False, None, "DAQP (dual active set)", {}),
+        ("highs", "HIGHS", {}, "highspy", True, False, "time_limit", "HiGHS (active set)", {}),
+    ]
+    out = {n: _cvxpy_backend(n, c, o, p, i, k, t, note, **kw) for n, c, o, p, i, k, t, note, kw in cv}
+    out["clarabel-direct"] = Backend("clarabel-direct", lambda st, num, cache, tl: _clarabel_direct(st, num, tl),
+                                     True, True, True, "Clarabel's own API, resident solver, cost gradient",
+                                     package="clarabel", scaled=True)
+    out["kkt"] = Backend("kkt", lambda st, num, cache, tl: _kkt(st, num), False, False, False,
+                         "closed form of the equality-only problem (no corridor, no limits)", allocation="scaled")
+    out["slsqp"] = Backend("slsqp", lambda st, num, cache, tl: _slsqp(st, num, tl), True, False, True,
+                           "SciPy SLSQP per axis from the kkt optimum (the report's method)")
+    out["quintic"] = Backend("quintic", None, False, False, False,
+                             "the report's quintic per segment (no QP, no corridor)", allocation="scaled")
+    return out
+
+
+def register_backend(backend: Backend, replace: bool = False) -> Backend:
+    """Add a back end (from any package): it is then taken by TrajectorySettings.solver, `--solver`, sweeps'
+    `solvers` and listed by `quadplan solvers`. Its solve gets the model (QPStructure, built once per formulation)
+    and one instance's numbers (QPNumbers) and returns a SolveOutput in local coordinates. replace: allow a
+    name already registered (otherwise ConfigError)."""
+    if not isinstance(backend, Backend) or backend.solve is None:
+        raise ConfigError("register_backend takes a Backend with a solve function")
+    if backend.name in BACKENDS and not replace:
+        raise ConfigError(f"a back end named {backend.name!r} is registered already (replace=True to replace it)")
+    BACKENDS[backend.name] = backend
+    return backend
+
+
+def unregister_backend(name: str) -> None:
+    """Remove a back end added by register_backend (the built-in ones stay)."""
+    if name in _builtin():
+        raise ConfigError(f"{name} is built in and cannot be removed")
+    BACKENDS.pop(name, None)
+
+
+BACKENDS: dict[str, Backend] = _builtin()
+
+
+def honours_time_limit(name: str) -> bool:
+    """Whether the back end, as installed, takes a wall-time limit."""
+    return BACKENDS[name].honours_time_limit()
+
+
+def solver_names() -> tuple[str, ...]:
+    """Every back end whose package is installed (the plugins' included)."""
+    from ..plugins import load_plugins
+
+    load_plugins()
+    return tuple(n for n, b in BACKENDS.items() if b.available())
