@@ -12,14 +12,15 @@ Tables (units in the column names where there are any; joined on run_id):
   approximate (bool), outcome (ok / crash / timeout), stage (where a crash or timeout happened), error,
   time_s (the solve; NaN for crashes), simplification_time_s, wall_time_s (the isolated run), memory_mb,
   best_cost, solution_length_m, simplified_solution_length_m, iterations, state_checks, edge_checks,
-  time_limit_s, sweep, key.
+  time_limit_s, sweep, key, grid (the run's [grid] point: a partial Scenario as JSON, or None).
 - progress: run_id, time_s, best_cost (the planner's best cost over time).
 - trajectories: trajectory_id, run_id, degree, minimize, continuity, solver, corridor, status, cost,
   solve_time_s, model_time_s, duration_s, max_violation_mm, collides, max_speed_mps, max_acceleration_mps2,
-  segments, time_allocation, time_weight, resolves, allocation_time_s, plus the run's experiment and planner.
+  segments, time_allocation, time_weight, resolves, allocation_time_s, settings (the variant's [grid] trajectory
+  keys, JSON), plus the run's experiment and planner.
 - flights: flight_id, run_id, trajectory_id, vehicle, controller, status, rmse_m, max_error_m, final_error_m,
-  time_to_goal_s, collided, min_clearance_m, saturation_time_s, control_effort, wall_time_s, plus the run's
-  experiment and planner.
+  time_to_goal_s, collided, min_clearance_m, saturation_time_s, control_effort, wall_time_s, settings (the
+  flight's [grid] keys, JSON), plus the run's experiment and planner.
 """
 
 from __future__ import annotations
@@ -67,10 +68,14 @@ def load(db: str | Path) -> Results:
         v4 = conn.execute("SELECT 1 FROM sqlite_master WHERE name = 'quadplan_experiments'").fetchone()
         map_col, join = (("qe.map", "LEFT JOIN quadplan_experiments qe ON qe.experimentid = experiments.id ")
                          if v4 else ("experiments.map", ""))
+        # schema 5: the run's [grid] point (a partial Scenario, JSON); older files have none
+        has_grid = any(r[1] == "grid" for r in conn.execute("PRAGMA table_info(quadplan_runs)"))
+        grid_col = "q.grid" if has_grid else "NULL"
         runs = pd.read_sql(
             "SELECT runs.*, plannerConfigs.name AS planner, plannerConfigs.settings AS settings, experiments.name "
             f"AS experiment, {map_col} AS map, experiments.timelimit AS timelimit, q.outcome AS outcome, "
-            "q.stage AS stage, q.error AS error, q.sweep AS sweep, q.key AS key, enums.description AS status_text "
+            f"q.stage AS stage, q.error AS error, q.sweep AS sweep, q.key AS key, {grid_col} AS grid, "
+            "enums.description AS status_text "
             "FROM runs JOIN plannerConfigs ON runs.plannerid = plannerConfigs.id JOIN experiments ON "
             f"runs.experimentid = experiments.id {join}LEFT JOIN quadplan_runs q ON q.runid = runs.id LEFT JOIN "
             "enums ON enums.name = 'status' AND enums.value = runs.status", conn)

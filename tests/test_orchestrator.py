@@ -312,3 +312,81 @@ def test_listings_print_their_registries_as_json():
     assert [s["name"] for s in solvers] == list(solver_names())
     assert all((s["inequalities"], s["cones"]) == (BACKENDS[s["name"]].inequalities, BACKENDS[s["name"]].cones)
                for s in solvers)
+
+
+GRID_SWEEP = """
+[sweep]
+name = "grid"
+maps = ["{map}"]
+time_limit = 600
+iterations = 2000
+stages = ["plan", "trajectory", "flight"]
+
+[[planners]]
+name = "RRTConnect"
+
+[grid]
+"planning.space" = ["r3", "se3"]
+"trajectory.qp.waypoints" = ["fixed", "free"]
+"trajectory.max_piece" = [3.0, 6.0]
+"flight.dt" = [0.001, 0.0005]
+"""
+
+
+def test_any_scenario_key_sweeps(tmp_path):
+    """[grid] axes over keys the sweep had no axis for (space, waypoint mode, max_piece, dt): planning keys give
+    runs (each its own experiment), trajectory keys variants, flight keys flights; every row says its point."""
+    from quadplan.results import load as load_results
+
+    f = tmp_path / "g.toml"
+    f.write_text(GRID_SWEEP.format(map=MAPS / "map1.txt"))
+    db = tmp_path / "g.db"
+    b = _q(None, "bench", f, "--db", db, "--workers", "2", "--quiet")
+    assert b.returncode == 0, b.stderr
+    res = load_results(db)
+    runs = res.runs
+    assert sorted(json.loads(g)["planning"]["space"] for g in runs["grid"]) == ["r3", "se3"]
+    assert runs["experiment"].nunique() == 2 and runs["solved"].all()
+    tr = res.trajectories
+    assert len(tr) == 8 and tr.groupby("run_id")["settings"].nunique().eq(4).all()
+    points = {(json.loads(s)["qp"]["waypoints"], json.loads(s)["max_piece"]) for s in tr["settings"]}
+    assert points == {("fixed", 3.0), ("free", 3.0), ("fixed", 6.0), ("free", 6.0)}
+    fl = res.flights
+    assert len(fl) == 16 and set(fl["settings"].map(lambda s: json.loads(s)["dt"])) == {0.001, 0.0005}
+    assert (fl["status"] == "goal reached").all()
+
+
+@pytest.mark.parametrize("grid, message", [
+    ('"planning.planner" = ["RRT"]', r"has its own axis: use \[\[planners\]\]"),
+    ('"trajectory.solver" = ["kkt"]', r"has its own axis: use \[trajectory\] solvers"),
+    ('"planning.spaces" = ["r3"]', r"planning.spaces: unknown key"),
+    ('"fleet.dt" = [0.001]', "not a scenario key"),
+    ('"planning.space" = []', "an axis needs at least one value"),
+    ('"planning.space" = ["r4"]', r"\[grid\] planning.space=r4.*'r3' or 'se3'"),
+    ('"flight.dt" = [0.002]', r"\[grid\] flight.dt=0.002: gains tello-gains: the rate loop"),
+    ('"robot.margin" = [0.1, 0.2]\n"trajectory.check_samples" = [10, 11]\n"planning.objective" = ["length"]\n'
+     '"query.goal_tolerance" = [0.0]', None),
+])
+def test_grid_axes_are_checked_by_the_scenario_loader(tmp_path, grid, message):
+    from quadplan.bench.config import load_sweep
+
+    f = tmp_path / "g.toml"
+    f.write_text(f'[sweep]\nmaps = ["{MAPS / "map1.txt"}"]\nstages = ["plan", "trajectory", "flight"]\n'
+                 f'[grid]\n{grid}\n')
+    if message is None:
+        cfg = load_sweep(f)
+        assert len(cfg.runs) == 2 and {r.margin for r in cfg.runs} == {0.1, 0.2}
+        assert len(cfg.runs[0].trajectories) == 2
+        return
+    with pytest.raises(ConfigError, match=message):
+        load_sweep(f)
+
+
+def test_a_sweep_too_large_is_refused_before_expanding(tmp_path):
+    from quadplan.bench.config import load_sweep
+
+    f = tmp_path / "big.toml"
+    f.write_text(f'[sweep]\nmaps = ["{MAPS / "map1.txt"}"]\nruns = 100000\n[grid]\n'
+                 '"robot.margin" = [0.1, 0.11, 0.12, 0.13, 0.14, 0.15, 0.16, 0.17, 0.18, 0.19, 0.2]\n')
+    with pytest.raises(ConfigError, match=r"expands to 1,100,000 planning runs .* more than 1,000,000"):
+        load_sweep(f)

@@ -63,7 +63,7 @@ def run_spec(spec: dict) -> dict:
     """Execute a RunSpec dict: plan, then every trajectory variant, then every flight of each."""
     from ..errors import PlanningError
     from ..flight import FlightSettings
-    from ..pipeline import Scenario, run
+    from ..pipeline import Scenario, merge, run
     from ..schema import load
     from ..trajectory import TrajectorySettings
     from ..trajectory.solvers import ModelCache
@@ -71,12 +71,14 @@ def run_spec(spec: dict) -> dict:
 
     run_hook(spec)
     source = f"run {spec['key']}"
-    scen = load(Scenario, {"world": spec["map"], "robot": {"half_extents": spec["half_extents"],
-                                                           "margin": spec["margin"]},
-                           "query": {"start": spec["start"], "goal": spec["goal"]},
-                           "planning": {"planner": spec["planner"], "time_limit": spec["time_limit"],
-                                        "iterations": spec["iterations"], "seed": spec["seed"], "tree": False},
-                           "stages": ["plan"]}, source)
+    grid = json.loads(spec["grid"]) if spec.get("grid") else {}  # a [grid] point: a partial Scenario
+    scen = load(Scenario, merge({"world": spec["map"], "robot": {"half_extents": spec["half_extents"],
+                                                                 "margin": spec["margin"]},
+                                 "query": {"start": spec["start"], "goal": spec["goal"]},
+                                 "planning": {"planner": spec["planner"], "time_limit": spec["time_limit"],
+                                              "iterations": spec["iterations"], "seed": spec["seed"],
+                                              "tree": False},
+                                 "stages": ["plan"]}, grid), source)
     world = load_world(spec["map"])
     _stage("plan")
     res = run(scen, world=world)  # the pipeline sequences and judges every stage, here as in the CLI
@@ -102,7 +104,8 @@ def run_spec(spec: dict) -> dict:
         return out
     cache = ModelCache()
     for v in spec["trajectories"]:
-        ts = load(TrajectorySettings, variant_settings(v, spec["vmax"], spec["amax"]), source)
+        extra = json.loads(v["settings"]) if v.get("settings") else {}  # the variant's [grid] trajectory keys
+        ts = load(TrajectorySettings, merge(variant_settings(v, spec["vmax"], spec["amax"]), extra), source)
         s2 = replace(scen, trajectory=ts, stages=("plan", "trajectory"))
         _stage("trajectory")
         r2 = run(s2, cache, path=pr, world=world)  # this plan, optimised this way
@@ -110,7 +113,8 @@ def run_spec(spec: dict) -> dict:
         if tr is None:  # a failed variant is a row with its error, the sweep goes on
             out["trajectories"].append({**v, "status": f"error: {r2.error}"[:200], "flights": []})
             continue
-        row = {**v, "status": tr.status, "cost": _num(tr.cost), "solve_time": tr.solve_time,
+        row = {**v, "settings": v.get("settings") or None, "status": tr.status, "cost": _num(tr.cost),
+               "solve_time": tr.solve_time,
                "model_time": tr.model_time, "iterations": tr.iterations,
                "duration": tr.trajectory.duration if tr.ok else None,
                "max_violation_mm": _num(tr.max_violation_mm), "collides": int(tr.collides) if tr.ok else None,
@@ -118,19 +122,23 @@ def run_spec(spec: dict) -> dict:
                "segments": tr.corridor.n_boxes, "time_allocation": tr.allocation, "resolves": tr.resolves,
                "allocation_time": tr.allocation_time, "flights": []}
         if "flight" in spec["stages"] and tr.ok:
-            for veh, ctl in spec["flights"]:
-                s3 = replace(s2, flight=load(FlightSettings, {"vehicle": veh, "controller": ctl}, source),
+            for veh, ctl, *more in spec["flights"]:
+                extra = json.loads(more[0]) if more and more[0] else {}  # the flight's [grid] keys
+                s3 = replace(s2, flight=load(FlightSettings, merge({"vehicle": veh, "controller": ctl}, extra),
+                                             source),
                              stages=("plan", "trajectory", "flight"))
                 _stage("flight")
                 t0 = time.perf_counter()
                 r3 = run(s3, trajectory=tr, world=world)  # this trajectory, flown by this vehicle
                 fr = r3.flight
                 if fr is None:  # a failed flight is a flight row with its error, not a planner crash
-                    row["flights"].append({"vehicle": veh, "controller": ctl, "status": f"error: {r3.error}"[:200],
+                    row["flights"].append({"vehicle": veh, "controller": ctl, "settings": more[0] if more else None,
+                                           "status": f"error: {r3.error}"[:200],
                                            "wall_time": time.perf_counter() - t0})
                     continue
                 m = fr.metrics
-                row["flights"].append({"vehicle": veh, "controller": ctl, "status": fr.status,
+                row["flights"].append({"vehicle": veh, "controller": ctl, "settings": more[0] if more else None,
+                                       "status": fr.status,
                                        "rmse": _num(m["rmse"]), "max_error": _num(m["max_error"]),
                                        "final_error": _num(m["final_error"]), "time_to_goal": m["time_to_goal"],
                                        "collided": int(m["collided"]), "min_clearance": _num(m["min_clearance"]),

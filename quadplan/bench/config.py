@@ -24,7 +24,7 @@ from ..trajectory.optimise import TrajectorySettings, check_settings
 from ..trajectory.solvers import DEFAULT_SOLVER
 from .child import variant_settings
 
-_TOP = {"sweep", "planners", "trajectory", "flight"}
+_TOP = {"sweep", "planners", "trajectory", "flight", "grid"}
 _TRAJ = {"orders", "minimize", "continuity", "solvers", "corridor", "vmax", "amax", "time_allocation",
          "time_weight", "skip_incompatible"}
 _FLIGHT = {"vehicles", "controllers"}
@@ -71,13 +71,15 @@ class TrajVariant:
     corridor: str
     time_allocation: str | None = None
     time_weight: float | None = DEFAULT_TIME_WEIGHT
+    settings: str = ""  # a [grid] point's trajectory keys, as JSON ({"qp": {"waypoints": "free"}, ...})
 
     def label(self) -> str:
         """Short name."""
         c = "" if self.continuity is None else f" C{self.continuity}"
         a = "" if self.time_allocation is None else f" {self.time_allocation}"
         a += "" if self.time_allocation is None or self.time_weight is None else f" w{self.time_weight:g}"
-        return f"deg{self.degree} {self.minimize}{c} {self.solver} {self.corridor}{a}"
+        g = f" {grid_label(self.settings, 'trajectory')}" if self.settings else ""
+        return f"deg{self.degree} {self.minimize}{c} {self.solver} {self.corridor}{a}{g}"
 
 
 @dataclass(frozen=True)
@@ -98,10 +100,11 @@ class RunSpec:
     run_index: int
     stages: tuple[str, ...]
     trajectories: tuple[TrajVariant, ...] = ()
-    flights: tuple[tuple[str, str], ...] = ()
+    flights: tuple[tuple[str, str, str], ...] = ()  # (vehicle, controller, a [grid] point's flight keys as JSON)
     vmax: float = 2.0
     amax: float = 2.0
     timeout: float = 120.0
+    grid: str = ""  # a [grid] point's planning, query and robot keys, as JSON (a partial Scenario)
 
 
 @dataclass(frozen=True)
@@ -125,7 +128,10 @@ class SweepConfig:
                  f"  queries per map: {len({(r.map, r.query_index) for r in self.runs}) // max(len(maps), 1)}, "
                  f"runs per cell: {len({r.run_index for r in self.runs})}",
                  f"  trajectory variants per run ({len(t)}): " + ", ".join(v.label() for v in t),
-                 f"  flights per trajectory ({len(f)}): " + ", ".join(f"{a}/{b}" for a, b in f),
+                 f"  flights per trajectory ({len(f)}): " + ", ".join(
+                     f"{a}/{b}" + (f" {grid_label(c)}" if c else "") for a, b, c in f),
+                 f"  grid points per planner ({len({r.grid for r in self.runs})}): "
+                 + (", ".join(sorted({grid_label(r.grid) for r in self.runs if r.grid})) or "-"),
                  f"  stages: {', '.join(self.runs[0].stages) if self.runs else '-'}"]
         lines += [f"  left out (skip_incompatible): {k}" for k in self.skipped]
         return "\n".join(lines)
@@ -176,6 +182,81 @@ def random_queries(world, robot, n: int, seed: int, min_fraction: float = 0.3) -
     return out
 
 
+# [grid]: any scenario key as an axis. Keys that have an axis of their own are refused (one way to say each).
+_OWN_AXIS = {
+    "world": "[sweep] maps", "clip": "the map files", "stages": "[sweep] stages", "query.start": "[sweep] queries",
+    "query.goal": "[sweep] queries", "planning.planner": "[[planners]] (with [planners.grid])",
+    "planning.time_limit": "[sweep] time_limit", "planning.iterations": "[sweep] iterations",
+    "planning.seed": "[sweep] seed and runs", "planning.tree": "nothing (sweeps keep no trees)",
+    "trajectory.qp.degree": "[trajectory] orders", "trajectory.qp.minimize": "[trajectory] minimize",
+    "trajectory.qp.continuity": "[trajectory] continuity", "trajectory.qp.corridor": "[trajectory] corridor",
+    "trajectory.solver": "[trajectory] solvers", "trajectory.time_allocation": "[trajectory] time_allocation",
+    "trajectory.time_weight": "[trajectory] time_weight", "trajectory.vmax": "[trajectory] vmax",
+    "trajectory.amax": "[trajectory] amax", "flight.vehicle": "[flight] vehicles",
+    "flight.controller": "[flight] controllers",
+}
+MAX_RUNS = 1_000_000  # planning runs a sweep may expand to (each is a process); more is refused, with the count
+
+
+def _ident(variant: dict) -> dict:
+    """A trajectory variant as it enters a run's key: without an empty grid point (keys as before [grid])."""
+    return {k: v for k, v in variant.items() if k != "settings" or v}
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def _nest(flat: dict) -> dict:
+    out: dict = {}
+    for key, v in flat.items():
+        *path, last = key.split(".")
+        node = out
+        for p in path:
+            node = node.setdefault(p, {})
+        node[last] = v
+    return out
+
+
+def grid_label(settings_json: str, section: str | None = None) -> str:
+    """'key=value,...' of a grid point (JSON of a partial Scenario or section), for labels and reports."""
+    flat = _flatten(json.loads(settings_json)) if settings_json else {}
+    return ",".join(f"{k}={v}" for k, v in sorted(flat.items()))
+
+
+def _grid_points(d: dict, source: str) -> tuple[list[dict], list[dict], list[dict]]:
+    """The [grid] table as its points per level: run level (robot, query, planning), trajectory, flight; each a
+    list of partial sections (nested dicts), the cartesian product of the axes of that level."""
+    flat = _flatten(d.get("grid", {}))
+    axes = {"run": {}, "trajectory": {}, "flight": {}}
+    for key, values in flat.items():
+        if key in _OWN_AXIS:
+            raise ConfigError(f"{source}: [grid] {key}: this setting has its own axis: use {_OWN_AXIS[key]}")
+        section = key.split(".")[0]
+        if section not in ("robot", "query", "planning", "trajectory", "flight"):
+            raise ConfigError(f"{source}: [grid] {key}: not a scenario key (sections: robot, query, planning, "
+                              "trajectory, flight; e.g. \"planning.space\" = [\"r3\", \"se3\"])")
+        values = values if isinstance(values, list) else [values]
+        if not values:
+            raise ConfigError(f"{source}: [grid] {key} = []: an axis needs at least one value")
+        level = section if section in ("trajectory", "flight") else "run"
+        axes[level][key] = values
+
+    def points(level):
+        keys = sorted(axes[level])
+        return [_nest(dict(zip(keys, combo, strict=True))) for combo in itertools.product(*(axes[level][k]
+                                                                                           for k in keys))]
+
+    return points("run"), points("trajectory"), points("flight")
+
+
 def load_sweep(path: str | Path) -> SweepConfig:
     """Read, validate and expand a sweep TOML (map paths are relative to the file, else to the current
     directory)."""
@@ -199,14 +280,22 @@ def load_sweep(path: str | Path) -> SweepConfig:
     time_limit, iterations = sw.time_limit, sw.iterations
     if time_limit is None and iterations is None:
         raise ConfigError(f"{source}: give [sweep] time_limit and/or iterations")
+    from ..pipeline import Scenario, merge
     from ..planning.plan import check_capabilities
 
-    for label in planners:  # what a planner cannot honour is refused here, not in a run
-        try:
-            check_capabilities(parse_planner(label), iterations=iterations, space="r3", objective="length",
-                               goal_tolerance=0.0)
-        except ConfigError as e:
-            raise ConfigError(f"{source}: planner {label}: {e}") from None
+    run_points, traj_points, flight_points = _grid_points(d, source)
+    for point in run_points:  # what a planner cannot honour is refused here, not in a run (the same loader)
+        where = f"{source} [grid] {grid_label(json.dumps(point))}" if point else source
+        for label in planners:
+            base = {"world": maps[0], "robot": {"half_extents": list(robot.half_extents), "margin": robot.margin},
+                    "planning": {"planner": label, "time_limit": time_limit, "iterations": iterations},
+                    "stages": ["plan"]}
+            scen = load(Scenario, merge(base, point), where)
+            try:
+                check_capabilities(scen.planning.planner, iterations=iterations, space=scen.planning.space,
+                                   objective=scen.planning.objective, goal_tolerance=scen.query.goal_tolerance)
+            except ConfigError as e:
+                raise ConfigError(f"{where}: planner {label}: {e}") from None
     stages = sw.stages
     if stages != tuple(s for s in ("plan", "trajectory", "flight") if s in stages) or "plan" not in stages:
         raise ConfigError(f"{source}: [sweep] stages: 'plan', then optionally 'trajectory', then 'flight'; "
@@ -228,19 +317,22 @@ def load_sweep(path: str | Path) -> SweepConfig:
             v = TrajVariant(deg, mn, cont, sv, cor, alloc, tw)
             if v in variants:
                 continue
-            # what the trajectory stage would refuse, refused here (before any run), by the same loader
-            ts = load(TrajectorySettings, variant_settings(asdict(v), tr.get("vmax", 2.0), tr.get("amax", 2.0)),
-                      f"{source} [trajectory]")
-            try:
-                check_settings(ts)
-            except QuadplanError as e:
-                if skip_incompatible:  # said in the file: such combinations are left out, and listed
-                    skipped.append(f"{v.label()}: {e}")
-                    continue
-                raise ConfigError(f"{source}: [trajectory] {v.label()}: {e} (or set [trajectory] "
-                                  "skip_incompatible = true to leave such combinations out)") from None
-            variants.append(replace(v, degree=ts.qp.degree, minimize=mn if isinstance(mn, str) else str(mn),
-                                    time_weight=None if tw is None else ts.time_weight))
+            for tp in traj_points:
+                vp = replace(v, settings=json.dumps(tp["trajectory"], sort_keys=True) if tp else "")
+                # what the trajectory stage would refuse, refused here (before any run), by the same loader
+                ts = load(TrajectorySettings, merge(variant_settings(asdict(vp), tr.get("vmax", 2.0),
+                                                                     tr.get("amax", 2.0)), tp.get("trajectory", {})),
+                          f"{source} [trajectory]" + (" [grid]" if tp else ""))
+                try:
+                    check_settings(ts)
+                except QuadplanError as e:
+                    if skip_incompatible:  # said in the file: such combinations are left out, and listed
+                        skipped.append(f"{vp.label()}: {e}")
+                        continue
+                    raise ConfigError(f"{source}: [trajectory] {vp.label()}: {e} (or set [trajectory] "
+                                      "skip_incompatible = true to leave such combinations out)") from None
+                variants.append(replace(vp, degree=ts.qp.degree, minimize=mn if isinstance(mn, str) else str(mn),
+                                        time_weight=None if tw is None else ts.time_weight))
     limits = (ts.vmax, ts.amax) if variants else (2.0, 2.0)
     fl = d.get("flight", {})
     _check_keys(fl, _FLIGHT, "[flight]", source)
@@ -249,15 +341,29 @@ def load_sweep(path: str | Path) -> SweepConfig:
         if "trajectory" not in stages:
             raise ConfigError(f"{source}: the flight stage needs the trajectory stage")
         from ..flight import FlightSettings
-        from ..pipeline import Scenario, check_scenario
+        from ..pipeline import check_scenario
 
         for veh, ctl in itertools.product(_list(fl.get("vehicles", ["tello"])), _list(fl.get("controllers",
                                                                                              ["px4-pid"]))):
-            f = load(FlightSettings, {"vehicle": veh, "controller": ctl}, f"{source} [flight]")
-            check_scenario(Scenario(world=maps[0], flight=f, stages=("plan", "trajectory", "flight")))
-            flights.append((veh, ctl))
+            for fp in flight_points:
+                f = load(FlightSettings, merge({"vehicle": veh, "controller": ctl}, fp.get("flight", {})),
+                         f"{source} [flight]" + (" [grid]" if fp else ""))
+                try:
+                    check_scenario(Scenario(world=maps[0], flight=f, stages=("plan", "trajectory", "flight")))
+                except QuadplanError as e:
+                    where = f" [grid] {grid_label(json.dumps(fp))}" if fp else ""
+                    raise ConfigError(f"{source}: [flight] {veh}/{ctl}{where}: {e}") from None
+                flights.append((veh, ctl, json.dumps(fp["flight"], sort_keys=True) if fp else ""))
     queries, n_runs, seed0 = sw.queries, sw.runs, sw.seed
     timeout = sw.run_timeout or 3 * (time_limit or 10) + 120
+    n_queries = 1 if queries == "map" else queries.random
+    total = len(maps) * n_queries * len(planners) * n_runs * len(run_points)
+    if total > MAX_RUNS:
+        raise ConfigError(f"{source}: the sweep expands to {total:,} planning runs ({len(maps)} maps x {n_queries} "
+                          f"queries x {len(planners)} planners x {n_runs} runs x {len(run_points)} grid points), "
+                          f"more than {MAX_RUNS:,}; split it or shrink an axis")
+    if not planners:
+        raise ConfigError(f"{source}: no planners; list at least one [[planners]] (or leave it out for RRTstar)")
     runs = []
     for m in maps:
         world = load_world(m)
@@ -270,15 +376,21 @@ def load_sweep(path: str | Path) -> SweepConfig:
         for qi, (s, g) in enumerate(qs):
             from ..world import Query
 
-            check_query(world, robot, Query(s, g))  # bad start/goal fails here, not in a worker
-            for planner in planners:
-                for run in range(n_runs):
-                    seed = seed0 + run
-                    ident = dict(map=str(Path(m).resolve()), h=robot.half_extents, m=robot.margin, s=s, g=g,
-                                 planner=planner, t=time_limit, i=iterations, seed=seed, run=run, stages=stages,
-                                 traj=[asdict(v) for v in variants], fl=flights)
-                    key = hashlib.sha1(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
-                    runs.append(RunSpec(key, m, robot.half_extents, robot.margin, qi, s, g, planner, time_limit,
-                                        iterations, seed, run, stages, tuple(variants), tuple(flights),
-                                        limits[0], limits[1], timeout))
+            for point in run_points:
+                rob = point.get("robot", {})
+                r = Robot(tuple(rob.get("half_extents", robot.half_extents)), rob.get("margin", robot.margin))
+                check_query(world, r, Query(s, g))  # bad start/goal fails here, not in a worker
+                grid = json.dumps(point, sort_keys=True) if point else ""
+                for planner in planners:
+                    for run in range(n_runs):
+                        seed = seed0 + run
+                        ident = dict(map=str(Path(m).resolve()), h=r.half_extents, m=r.margin, s=s, g=g,
+                                     planner=planner, t=time_limit, i=iterations, seed=seed, run=run,
+                                     stages=stages, traj=[_ident(asdict(v)) for v in variants],
+                                     fl=[f if f[2] else f[:2] for f in flights],  # keys as before [grid]
+                                     **({"grid": point} if point else {}))
+                        key = hashlib.sha1(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
+                        runs.append(RunSpec(key, m, r.half_extents, r.margin, qi, s, g, planner, time_limit,
+                                            iterations, seed, run, stages, tuple(variants), tuple(flights),
+                                            limits[0], limits[1], timeout, grid))
     return SweepConfig(sw.name or path.stem, source, runs, skipped)

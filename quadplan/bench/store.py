@@ -13,13 +13,14 @@ from pathlib import Path
 from .. import __version__
 from ..planning.result import STATUS_CODES
 
-SCHEMA_VERSION = 4  # 2: trajectories.time_allocation, time_weight, resolves, allocation_time; 3: experiments keyed
+SCHEMA_VERSION = 5  # 2: trajectories.time_allocation, time_weight, resolves, allocation_time; 3: experiments keyed
 # by their problem (experiments.setup), quadplan_runs.stage, quadplan_claims; 4: experiments keep OMPL's 12 columns
 # only (Planner Arena's Progress tab filters the progress rows by every experiment column past the 12th, which
 # its progress query does not carry: 'unable to find column "map"'), the problem's map, margin, robot size, start
 # and goal move to quadplan_experiments; runcount is runs per planner (OMPL's meaning); the seed is the
 # experiment's smallest run seed (not whichever run was stored first)
-ADDED_COLUMNS = {"quadplan_runs": [("stage", "TEXT")]}
+# 5: sweep grid axes (any scenario key): quadplan_runs.grid, trajectories.settings, flights.settings (JSON)
+ADDED_COLUMNS = {"quadplan_runs": [("stage", "TEXT"), ("grid", "TEXT")], "flights": [("settings", "TEXT")]}
 RUN_ATTRIBUTES = [  # (name, type) after id, experimentid, plannerid; Planner Arena plots runs.columns[3:]
     ("time", "REAL"), ("memory", "REAL"), ("status", "INTEGER"), ("solved", "INTEGER"),
     ("approximate_solution", "INTEGER"), ("solution_length", "REAL"), ("solution_segments", "INTEGER"),
@@ -33,11 +34,11 @@ TRAJ_COLUMNS = [("degree", "INTEGER"), ("minimize", "TEXT"), ("continuity", "INT
                 ("model_time", "REAL"), ("iterations", "INTEGER"), ("duration", "REAL"),
                 ("max_violation_mm", "REAL"), ("collides", "INTEGER"), ("max_speed", "REAL"),
                 ("max_acceleration", "REAL"), ("segments", "INTEGER"), ("time_allocation", "TEXT"),
-                ("time_weight", "REAL"), ("resolves", "INTEGER"), ("allocation_time", "REAL")]
+                ("time_weight", "REAL"), ("resolves", "INTEGER"), ("allocation_time", "REAL"), ("settings", "TEXT")]
 FLIGHT_COLUMNS = [("vehicle", "TEXT"), ("controller", "TEXT"), ("status", "TEXT"), ("rmse", "REAL"),
                   ("max_error", "REAL"), ("final_error", "REAL"), ("time_to_goal", "REAL"), ("collided", "INTEGER"),
                   ("min_clearance", "REAL"), ("saturation_time", "REAL"), ("control_effort", "REAL"),
-                  ("wall_time", "REAL")]
+                  ("wall_time", "REAL"), ("settings", "TEXT")]
 STATUS_TEXT = {v: k for k, v in STATUS_CODES.items()}
 
 _SCHEMA = f"""
@@ -219,7 +220,8 @@ def problem_identity(spec) -> dict:
     """Everything that changes the problem a run solves: an experiment is one of these."""
     return {"map": str(Path(spec.map).resolve()), "robot": list(spec.half_extents), "margin": spec.margin,
             "start": list(spec.start), "goal": list(spec.goal), "time_limit": spec.time_limit,
-            "iterations": spec.iterations, "stages": list(spec.stages)}
+            "iterations": spec.iterations, "stages": list(spec.stages),
+            **({"grid": json.loads(spec.grid)} if getattr(spec, "grid", "") else {})}
 
 
 def _experiment(conn, spec, timelimit) -> int:
@@ -235,6 +237,11 @@ def _experiment(conn, spec, timelimit) -> int:
                                     f"{spec.iterations} it" if spec.iterations else ""]))
     stages = "" if tuple(spec.stages) == ("plan",) else " " + "+".join(spec.stages)
     # one word (OMPL's log reader keeps the last word of its Experiment line), the same in the database and logs
+    grid = getattr(spec, "grid", "")
+    if grid:  # a [grid] point's keys make another problem: the name says which
+        from .config import grid_label
+
+        stages += " " + grid_label(grid)
     name = re.sub(r"\s+", "_", f"{Path(spec.map).stem} q{spec.query_index} robot-{size.replace(',', 'x')} "
                   f"margin-{spec.margin:g} {budget.replace(' ', '')}{stages}")
     cur = conn.execute(
@@ -357,8 +364,9 @@ def write_run(conn: sqlite3.Connection, sweep: str, spec, outcome: dict) -> int:
                     conn.execute(f"INSERT INTO flights (runid, trajectoryid, {fcols}) VALUES (?, ?, "
                                  + ", ".join("?" for _ in FLIGHT_COLUMNS) + ")",
                                  (runid, tid, *[fl.get(n) for n, _ in FLIGHT_COLUMNS]))
-        conn.execute("INSERT INTO quadplan_runs (runid, sweep, key, outcome, error, stage) VALUES (?, ?, ?, ?, ?, ?)",
-                     (runid, sweep, spec.key, outcome["outcome"], outcome.get("error"), outcome.get("stage")))
+        conn.execute("INSERT INTO quadplan_runs (runid, sweep, key, outcome, error, stage, grid) VALUES "
+                     "(?, ?, ?, ?, ?, ?, ?)", (runid, sweep, spec.key, outcome["outcome"], outcome.get("error"),
+                                              outcome.get("stage"), getattr(spec, "grid", "") or None))
         conn.execute("DELETE FROM quadplan_claims WHERE key = ?", (spec.key,))
         # OMPL's runcount is the runs per planner (configuration); the seed, the experiment's smallest run seed
         conn.execute("UPDATE experiments SET runcount = (SELECT MAX(n) FROM (SELECT COUNT(*) AS n FROM runs WHERE "
