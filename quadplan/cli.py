@@ -90,17 +90,39 @@ def _cmd_maps_convert(args) -> int:
     return 0
 
 
+DESCRIPTION = ("Plan (OMPL), optimise (minimum-snap QP) and fly (quadrotor simulation) through 3-D worlds of boxes, "
+               "and benchmark planners, orders and solvers. Start with `quadplan run map1 --out out/run1`; "
+               "`quadplan COMMAND --help` for a command's options. Exit status: 0 success, 1 a stage ran and "
+               "failed, 2 bad input (nothing run).")
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse with the toolkit's error style: one line on stderr naming the option, exit status 2."""
+    """argparse with the toolkit's error style (one line on stderr naming the option, exit status 2) and help
+    texts that end with each scenario option's default and choices, read from the schema (cli_args)."""
+
+    def __init__(self, *args, **kwargs):
+        from .cli_args import SchemaHelpFormatter
+
+        kwargs.setdefault("formatter_class", SchemaHelpFormatter)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str):
+        import difflib
+        import re
+
+        m = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+        if m:  # a misspelt command: name the nearest (argparse before 3.12 does not)
+            names = re.findall(r"[\w-]+", m.group(2))
+            close = difflib.get_close_matches(m.group(1), names, n=1, cutoff=0.6)
+            if close:
+                message += f"; did you mean {close[0]!r}?"
         sys.stderr.write(f"quadplan: error: {message} (see `{self.prog} --help`)\n")
         sys.exit(2)
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the `quadplan` command."""
-    parser = _Parser(prog="quadplan", description=__doc__)
+    parser = _Parser(prog="quadplan", description=DESCRIPTION)
     from . import __version__
 
     parser.add_argument("--version", action="version", version=f"quadplan {__version__}")

@@ -37,6 +37,56 @@ _NUMBER_LIST = re.compile(r"^-?[\d.]+(e[-+]?\d+)?([, ]+-?[\d.]+(e[-+]?\d+)?)*$",
 
 
 
+def schema_note(path: tuple[str, ...]) -> str:
+    """' (default D; one of a, b)' for the scenario key at path, read from the settings dataclasses (their
+    defaults and Literal choices) and the registries (planners, back ends): the one place they are written."""
+    import dataclasses
+    import typing
+
+    from .pipeline import Scenario
+
+    kind, default = Scenario, None
+    for key in path:
+        f = kind.__dataclass_fields__[key]
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        hint = typing.get_type_hints(kind, include_extras=True)[key]
+        kind = type(default) if dataclasses.is_dataclass(default) else None
+    choices = []
+    for t in [hint, *typing.get_args(hint)]:
+        t = typing.get_args(t)[0] if typing.get_origin(t) is typing.Annotated else t
+        if typing.get_origin(t) is typing.Literal:
+            choices = [a for arg in typing.get_args(t) for a in (arg if isinstance(arg, tuple) else (arg,))]
+    if path == ("planning", "planner"):
+        default = default.label()
+    if path == ("trajectory", "solver"):
+        from .trajectory.solvers import solver_names
+
+        choices = list(solver_names())
+    if path == ("trajectory", "qp", "minimize"):
+        from .trajectory.qp import DERIVATIVES
+
+        default = next((k for k, v in DERIVATIVES.items() if v == default), default)
+        choices = list(DERIVATIVES)
+    shown = "none" if default is None else "true" if default is True else "false" if default is False else default
+    text = f"default {shown}" + (f"; one of {', '.join(map(str, choices))}" if choices else "")
+    return f" ({text})"
+
+
+class SchemaHelpFormatter(argparse.HelpFormatter):
+    """Help texts end with the schema's default (and choices) of every option that sets a scenario field, read
+    when help is shown (the settings types are imported only then)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        path = FLAGS.get(action.dest)
+        if path is not None and action.option_strings:
+            try:
+                text += schema_note(path)
+            except (KeyError, ImportError):  # a field the schema does not have: say nothing rather than guess
+                pass
+        return text
+
+
 def out_dir(text: str) -> Path:
     """--out's type: a directory name (an empty one, which Path turns into '.', is refused)."""
     if not text.strip():
@@ -173,23 +223,23 @@ def scenario_from_args(args, stages: tuple[str, ...] | None, tree: bool = True):
 def add_world_options(p: argparse.ArgumentParser) -> None:
     """Robot, margin and query options shared by every command that takes a map."""
     p.add_argument("--robot", metavar="SX,SY,SZ", help="robot box size in m (default 0.10,0.10,0.05)")
-    p.add_argument("--margin", type=float, help="safety margin in m (default 0.25)")
+    p.add_argument("--margin", type=float, help="safety margin in m")
     p.add_argument("--start", metavar="X,Y,Z", help="start position in m (overrides the map's)")
     p.add_argument("--goal", metavar="X,Y,Z", help="goal position in m (overrides the map's)")
     p.add_argument("--query", metavar="FILE", help="a start/goal file ('start x y z' / 'goal x y z' lines)")
-    p.add_argument("--goal-tolerance", type=float, help="how close to the goal counts as reached, m (default 0)")
+    p.add_argument("--goal-tolerance", type=float, help="how close to the goal counts as reached, m")
     p.add_argument("--clip", action="store_true", help="clip boxes that stick out of the boundary")
 
 
 def add_plan_options(p: argparse.ArgumentParser) -> None:
     """Options of the planning stage (shared by plan, traj, fly and run)."""
     add_world_options(p)
-    p.add_argument("--planner", help="NAME or NAME:key=value,... (default RRTstar; see `quadplan planners`)")
-    p.add_argument("--time", type=float, help="planning time limit in s (default 1)")
+    p.add_argument("--planner", help="NAME or NAME:key=value,... (see `quadplan planners`)")
+    p.add_argument("--time", type=float, help="planning time limit in s")
     p.add_argument("--iterations", type=int, help="planning iteration limit")
     p.add_argument("--seed", type=int, help="random seed (> 0); with --iterations the path is reproducible")
-    p.add_argument("--space", choices=["r3", "se3"], help="state space (default r3)")
-    p.add_argument("--objective", choices=["length", "length+clearance"], help="(default length)")
+    p.add_argument("--space", help="state space")
+    p.add_argument("--objective", help="what the planner minimises")
     p.add_argument("--tree", action="store_true", help="also write the planner's tree (tree.csv)")
     p.add_argument("--out", type=out_dir, help="output directory")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
@@ -199,25 +249,26 @@ def add_plan_options(p: argparse.ArgumentParser) -> None:
 def add_traj_options(p: argparse.ArgumentParser) -> None:
     """Options of the trajectory stage."""
     p.add_argument("--path", type=Path, help="use this path.csv instead of planning")
-    p.add_argument("--preset", choices=["default", "report"],
+    p.add_argument("--preset",
                    help="formulation preset; 'report' is the founding report's (degree 7, snap, C3, sampled bounds)")
-    p.add_argument("--order", type=int, help="polynomial degree (default 7)")
-    p.add_argument("--minimize", help="derivative to minimise: velocity, acceleration, jerk, snap (default snap)")
-    p.add_argument("--continuity", type=int, help="continuity order at interior waypoints (default 4)")
-    p.add_argument("--solver", help="QP back end (default clarabel-direct; see `quadplan solvers`)")
-    p.add_argument("--corridor", choices=["bernstein", "decomposition", "sampled", "none"],
-                   help="corridor: bernstein (boxes grown around each segment, default), decomposition (the exact "
+    p.add_argument("--order", type=int, help="polynomial degree")
+    p.add_argument("--minimize", help="derivative to minimise")
+    p.add_argument("--continuity", type=int,
+                   help="continuity order at interior waypoints (none: the most the degree allows)")
+    p.add_argument("--solver", help="QP back end (see `quadplan solvers`)")
+    p.add_argument("--corridor",
+                   help="corridor: bernstein (boxes grown around each segment), decomposition (the exact "
                         "free-space boxes the path passes through), sampled, none")
-    p.add_argument("--waypoints", choices=["fixed", "free"], help="waypoints fixed or free inside the corridor")
-    p.add_argument("--vmax", type=float, help="speed limit in m/s (default 2)")
-    p.add_argument("--amax", type=float, help="acceleration limit in m/s^2 (default 2)")
-    p.add_argument("--time-allocation", choices=["optimised", "min-time", "scaled"],
-                   help="optimised (default: durations minimise cost + weight x time, limits as cones in the QP), "
+    p.add_argument("--waypoints", help="waypoints fixed or free inside the corridor")
+    p.add_argument("--vmax", type=float, help="speed limit in m/s")
+    p.add_argument("--amax", type=float, help="acceleration limit in m/s^2")
+    p.add_argument("--time-allocation",
+                   help="optimised (durations minimise cost + weight x time, limits as cones in the QP), "
                         "min-time (the weight driven up until the limits bind), scaled (trapezoid times, one "
-                        "uniform scaling: the first build's method)")
+                        "uniform scaling: the first build's method); none: the back end's own")
     p.add_argument("--time-weight", type=float,
-                   help="price of time against the derivative cost, dimensionless (default 50)")
-    p.add_argument("--max-resolves", type=int, help="QP solves the allocation may use (default 40; 120 for min-time)")
+                   help="price of time against the derivative cost, dimensionless")
+    p.add_argument("--max-resolves", type=int, help="QP solves the allocation may use (none: 40, or 120 for min-time)")
     p.add_argument("--solver-time", type=float, help="wall-time limit per back-end solve in s")
     p.add_argument("--qp-limits", action="store_true",
                    help="scaled allocation: also put the v/a limits into the QP (cones where the back end has them)")
@@ -229,10 +280,10 @@ def add_traj_options(p: argparse.ArgumentParser) -> None:
 def add_fly_options(p: argparse.ArgumentParser) -> None:
     """Options of the flight stage."""
     p.add_argument("--trajectory", type=Path, help="fly this trajectory.json instead of planning/optimising")
-    p.add_argument("--vehicle", help="vehicle preset name or TOML file (default tello; or course-starter)")
-    p.add_argument("--controller", choices=["px4-pid", "se3"], help="(default px4-pid)")
-    p.add_argument("--gains", help="gains preset name or TOML file (default: the vehicle's)")
-    p.add_argument("--dt", type=float, help="simulation step in s, 1e-5..0.05 (default 0.001)")
+    p.add_argument("--vehicle", help="vehicle preset name (tello, course-starter) or TOML file")
+    p.add_argument("--controller", help="flight controller (`quadplan controllers`)")
+    p.add_argument("--gains", help="gains preset name or TOML file (none: the vehicle's own for the controller)")
+    p.add_argument("--dt", type=float, help="simulation step in s, 1e-5..0.05")
 
 
 def check_rate(rate: float) -> float:

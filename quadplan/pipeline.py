@@ -152,11 +152,6 @@ def trajectory_stage(s: Scenario, world: World, pr: PlanResult, cache: ModelCach
                     tail=len(pr.goal_escape) - 1, cache=cache)
 
 
-def flight_stage(s: Scenario, world: World, tr: TrajectoryResult) -> FlightResult:
-    """Fly the trajectory with the scenario's vehicle and controller."""
-    return fly(tr.trajectory, settings=s.flight, world=world, robot=s.robot)
-
-
 def trajectory_failure(tr: TrajectoryResult) -> str | None:
     """Why a trajectory is not a success (None if it is): none produced, or it leaves the free space."""
     if not tr.ok:

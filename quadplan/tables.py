@@ -28,10 +28,3 @@ def write_csv(path: Path, names: list[str], data: np.ndarray) -> None:
     import pyarrow.csv as pc
 
     pc.write_csv(_table(names, data), str(path), pc.WriteOptions(quoting_style="none", quoting_header="none"))
-
-
-def write_parquet(path: Path, names: list[str], data: np.ndarray) -> None:
-    """The same table as Parquet (zstd)."""
-    import pyarrow.parquet as pq
-
-    pq.write_table(_table(names, data), str(path), compression="zstd")

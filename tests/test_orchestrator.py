@@ -142,6 +142,14 @@ def test_register_planner_refuses_a_name_taken_and_not_a_record():
         register_planner(PlannerInfo("RRTstar", lambda task: None))
     with pytest.raises(ConfigError, match="takes a PlannerInfo"):
         register_planner({"name": "x"})
+    from quadplan.planning.registry import planner_names, unregister_planner
+
+    register_planner(PlannerInfo("test-nothing", lambda task: None))
+    assert "test-nothing" in planner_names()
+    unregister_planner("test-nothing")
+    assert "test-nothing" not in planner_names()
+    with pytest.raises(ConfigError, match="built in"):
+        unregister_planner("RRTstar")
 
 
 # --- one orchestrator: the same failure, the same exit code, from every command ---------------------------
@@ -390,3 +398,20 @@ def test_a_sweep_too_large_is_refused_before_expanding(tmp_path):
                  '"robot.margin" = [0.1, 0.11, 0.12, 0.13, 0.14, 0.15, 0.16, 0.17, 0.18, 0.19, 0.2]\n')
     with pytest.raises(ConfigError, match=r"expands to 1,100,000 planning runs .* more than 1,000,000"):
         load_sweep(f)
+
+
+def test_help_reads_defaults_and_choices_from_the_schema_and_typos_get_a_suggestion():
+    h = _q(None, "fly", "--help").stdout
+    for text in ("(default RRTstar)", "(default r3; one of r3, se3)", "(default px4-pid; one of px4-pid, se3)",
+                 "(default 0.001)", "(default clarabel-direct; one of"):
+        assert text in " ".join(h.split()), text
+    top = _q(None, "--help").stdout
+    assert "Exit status: 0 success, 1 a stage ran and failed, 2 bad input" in " ".join(top.split())
+    assert "QuadplanError" not in top  # no developer docstring
+    for typo, fix in (("runz", "run"), ("plann", "plan")):
+        r = _q(None, typo, "map1")
+        assert r.returncode == 2 and f"did you mean {fix!r}?" in r.stderr
+    r = _q(None, "plan", "map1", "--space", "r4")
+    assert r.returncode == 2 and "--space: Input should be 'r3' or 'se3' (got 'r4')" in r.stderr
+    r = _q(None, "traj", "map1", "--solver", "clarable")
+    assert r.returncode == 2 and "did you mean 'clarabel'?" in r.stderr

@@ -39,7 +39,6 @@ FLIGHT_COLUMNS = [("vehicle", "TEXT"), ("controller", "TEXT"), ("status", "TEXT"
                   ("max_error", "REAL"), ("final_error", "REAL"), ("time_to_goal", "REAL"), ("collided", "INTEGER"),
                   ("min_clearance", "REAL"), ("saturation_time", "REAL"), ("control_effort", "REAL"),
                   ("wall_time", "REAL"), ("settings", "TEXT")]
-STATUS_TEXT = {v: k for k, v in STATUS_CODES.items()}
 
 _SCHEMA = f"""
 CREATE TABLE IF NOT EXISTS experiments (id INTEGER PRIMARY KEY AUTOINCREMENT, name VARCHAR(512), totaltime REAL,

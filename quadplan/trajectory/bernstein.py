@@ -79,12 +79,3 @@ def derivative_at_ends(n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
 def falling(n: int, k: int) -> float:
     """n! / (n-k)!."""
     return factorial(n) / factorial(n - k) if k <= n else 0.0
-
-
-def to_monomial(n: int) -> np.ndarray:
-    """M (n+1, n+1) with monomial coefficients a = M @ c (q(s) = sum_i a_i s^i)."""
-    M = np.zeros((n + 1, n + 1))
-    for i in range(n + 1):
-        for j in range(i + 1):
-            M[i, j] = comb(n, i) * comb(i, j) * (-1) ** (i - j)
-    return M

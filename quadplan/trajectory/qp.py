@@ -97,11 +97,6 @@ class QPSettings(Validated):
         return self.vmax is not None or self.amax is not None
 
     @property
-    def has_cones(self) -> bool:
-        """True when the QP has second-order cone (Euclidean-norm limit) constraints."""
-        return self.has_limits and self.limits == "norm"
-
-    @property
     def ends(self) -> int:
         """Number of derivatives fixed to zero at each end (rest to rest)."""
         if self.end_derivatives is not None:

@@ -143,11 +143,6 @@ class World:
             and np.allclose(self.colors, other.colors, rtol=0, atol=1e-15)  # colours: to 1 ulp (0..255 text)
         )
 
-    def with_query(self, query: Query | None) -> World:
-        """A copy carrying another query."""
-        return World(self.bounds_lo, self.bounds_hi, self.lo, self.hi, self.colors, self.source, query,
-                     self.warnings)
-
     def clipped(self) -> World:
         """A copy with every box clipped to the bounds (boxes entirely outside are dropped)."""
         lo = np.maximum(self.lo, self.bounds_lo)

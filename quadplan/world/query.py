@@ -56,11 +56,6 @@ class CheckedQuery:
     start: Endpoint
     goal: Endpoint
 
-    @property
-    def repaired_query(self) -> Query:
-        """The query between the repaired points (what the planner solves)."""
-        return Query(self.start.position, self.goal.position, self.query.goal_tolerance)
-
 
 def _fmt(p) -> str:
     return "(" + ", ".join(f"{v:g}" for v in p) + ")"
