@@ -17,11 +17,13 @@ from annotated_types import Ge, Le
 
 from ..errors import ConfigError, QuadplanError
 from ..planning.registry import parse_planner
-from ..schema import NonNegativeFloat, NonNegativeInt, PositiveVec3, Str, Strict, Validated, load, no_extra
+from ..planning.settings import Iterations, Seed, TimeLimit
+from ..schema import NonNegativeInt, PositiveVec3, Str, Strict, Validated, load, no_extra
 from ..tomlfile import read_toml
 from ..trajectory.allocation import DEFAULT_TIME_WEIGHT
 from ..trajectory.optimise import TrajectorySettings, check_settings
 from ..trajectory.solvers import DEFAULT_SOLVER
+from ..world.model import Margin
 from .child import variant_settings
 
 _TOP = {"sweep", "planners", "trajectory", "flight", "grid"}
@@ -50,12 +52,12 @@ class SweepSection(Validated):
     maps: tuple[Str, ...] | Str = ()
     name: Str | None = None
     robot: PositiveVec3 = (0.10, 0.10, 0.05)
-    margin: NonNegativeFloat = 0.25
+    margin: Margin = 0.25
     queries: Literal["map"] | RandomQueries = "map"
     runs: Annotated[int, Strict, Ge(1), Le(100_000)] = 1
-    seed: Annotated[int, Strict, Ge(1), Le(2**31 - 1)] = 1
-    time_limit: Annotated[float, Strict, Ge(1e-3), Le(86_400)] | None = 1.0
-    iterations: Annotated[int, Strict, Ge(1), Le(10**9)] | None = None
+    seed: Seed = 1
+    time_limit: TimeLimit | None = 1.0
+    iterations: Iterations | None = None
     stages: tuple[Literal["plan", "trajectory", "flight"], ...] = ("plan",)
     run_timeout: Annotated[float, Strict, Ge(1.0), Le(7 * 86_400)] | None = None
 

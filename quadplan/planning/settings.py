@@ -26,6 +26,12 @@ def _planner(value):
     raise ConfigError(f"planner {value!r}: give a name such as 'RRTstar' or 'RRTstar:range=2'")
 
 
+# the budget's and the seed's ranges, written once (a sweep's [sweep] table takes the same types)
+TimeLimit = Annotated[float, Strict, Ge(1e-3), Le(86_400)]  # s
+Iterations = Annotated[int, Strict, Ge(1), Le(10**9)]
+Seed = Annotated[int, Strict, Ge(1), Le(2**31 - 1)]  # OMPL ignores 0; its seed is a 32-bit int
+
+
 @no_extra
 @dataclass(frozen=True)
 class PlanningSettings(Validated):
@@ -34,9 +40,9 @@ class PlanningSettings(Validated):
     objective, tree (keep the planner's graph for figures)."""
 
     planner: Annotated[PlannerSpec, Parsed(_planner)] = field(default_factory=lambda: PlannerSpec("RRTstar"))
-    time_limit: Annotated[float, Strict, Ge(1e-3), Le(86_400)] | None = 1.0
-    iterations: Annotated[int, Strict, Ge(1), Le(10**9)] | None = None
-    seed: Annotated[int, Strict, Ge(1), Le(2**31 - 1)] | None = None
+    time_limit: TimeLimit | None = 1.0
+    iterations: Iterations | None = None
+    seed: Seed | None = None
     space: Literal[SPACES] = "r3"
     objective: Literal[OBJECTIVES] = "length"
     tree: Bool = True

@@ -30,6 +30,9 @@ class Query:
         object.__setattr__(self, "goal", _frozen_array(self.goal, ()).reshape(3))
 
 
+Margin = Annotated[float, Strict, finite, Ge(0), Le(1000)]  # m (a sweep's [sweep] margin takes the same type)
+
+
 @no_extra
 @dataclass(frozen=True)
 class Robot(Validated):
@@ -39,7 +42,7 @@ class Robot(Validated):
     """
 
     half_extents: tuple[NonNegativeFloat, NonNegativeFloat, NonNegativeFloat] = (0.05, 0.05, 0.025)
-    margin: Annotated[float, Strict, finite, Ge(0), Le(1000)] = 0.25
+    margin: Margin = 0.25
 
     @property
     def inflation(self) -> np.ndarray:
