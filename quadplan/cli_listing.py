@@ -35,8 +35,10 @@ def _cmd_solvers(args) -> int:
 
     from .trajectory.solvers import BACKENDS, solver_names
 
-    rows = [{"name": n, "inequalities": b.inequalities, "cones": b.cones, "time_limit": b.honours_time_limit(),
-             "allocation": b.allocation, "note": b.note} for n, b in BACKENDS.items() if n in solver_names()]
+    names = solver_names()  # loads the plugins (which may register back ends) before BACKENDS is read
+    rows = [{"name": n, "inequalities": BACKENDS[n].inequalities, "cones": BACKENDS[n].cones,
+             "time_limit": BACKENDS[n].honours_time_limit(), "allocation": BACKENDS[n].allocation,
+             "note": BACKENDS[n].note} for n in names]
     if getattr(args, "json", False):
         print(json.dumps(rows, indent=2))
         return 0

@@ -320,6 +320,7 @@ def config_name(planner: str | PlannerSpec) -> str:
 
 def describe_planners() -> list[tuple[str, list[tuple[str, str, object]]]]:
     """(name, [(key, type name, default)]) for every planner, for `quadplan planners`."""
+    load_plugins()  # before the registry is read
     _ompl_tables(tuple(n for n, i in _PLANNERS.items() if i.family == "OMPL" and n != "AORRTC"))  # one fork
     # a parameter with a single choice is not a choice: a planner that can only draw uniform samples does not
     # list `sampler` (it still refuses sampler=boxes with the reason, Param.unavailable)
