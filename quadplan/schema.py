@@ -197,6 +197,9 @@ def _describe(kind, err: dict, label=None) -> str:
         section = _section(kind, loc[:-1])
         known = ", ".join(known_keys(section)) if section else "?"
         msg, shown = "unknown key", f"; known keys here: {known}"
+    elif err["type"] in ("missing_argument", "missing") and loc and isinstance(loc[-1], int):  # a short tuple
+        where = (label(tuple(loc[:-1])) if label else ".".join(str(p) for p in loc[:-1])) or "the top level"
+        msg, shown = f"too few values (value {loc[-1] + 1} is missing)", ""
     elif err["type"] in ("missing_argument", "missing"):
         msg, shown = "missing (required)", ""
     elif err["type"] == "predicate_failed":

@@ -136,10 +136,13 @@ def test_bad_presets(tmp_path):
         load_vehicle(str(bad))
     g = tmp_path / "g.toml"
     g.write_text("[position]\nkp = [1, 1]\n")
-    with pytest.raises(FlightError, match="missing section"):
+    with pytest.raises(ConfigError, match=r"g.toml: position.kp: too few values \(value 3 is missing\)"):
         load_gains(str(g))
-    g.write_text("[position]\nkp = [1, 1]\nki=0\nkd=0\n[velocity]\n[attitude]\n[rate]\n")
-    with pytest.raises(FlightError, match=r"gain 'kp' = \[1, 1\]: must be 3 finite numbers"):
+    g.write_text("[position]\nkp = 1\n")
+    with pytest.raises(ConfigError, match=r"g.toml: position.ki: missing \(required\)"):
+        load_gains(str(g))
+    g.write_text("[position]\nkp=1\nki=0\nkd=0\n")
+    with pytest.raises(ConfigError, match=r"g.toml: missing section\(s\) \[velocity\], \[attitude\], \[rate\]"):
         load_gains(str(g))
 
 

@@ -415,3 +415,20 @@ def test_help_reads_defaults_and_choices_from_the_schema_and_typos_get_a_suggest
     assert r.returncode == 2 and "--space: Input should be 'r3' or 'se3' (got 'r4')" in r.stderr
     r = _q(None, "traj", "map1", "--solver", "clarable")
     assert r.returncode == 2 and "did you mean 'clarabel'?" in r.stderr
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ("out_max = 8.0", "out_max = -1.0", r"position.out_max: Input should be greater than 0"),
+    ("max_rate = 6.0", "max_rate = -6.0", r"attitude.max_rate: Input should be greater than 0"),
+    ("kp = [1.5, 1.5, 2.0]", "kp = 1e300", r"position.kp.0: Input should be less than or equal to 1000000"),
+    ("kp = [1.5, 1.5, 2.0]", 'kp = "fast"', r"position.kp"),
+])
+def test_gains_files_load_through_the_schema_with_physical_bounds(tmp_path, old, new, message):
+    from quadplan.flight.controllers import load_gains
+
+    base = (MAPS.parent / "quadplan" / "flight" / "presets" / "tello-gains.toml").read_text()
+    assert old in base
+    f = tmp_path / "g.toml"
+    f.write_text(base.replace(old, new, 1))
+    with pytest.raises(ConfigError, match=message):
+        load_gains(str(f))

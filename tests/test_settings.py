@@ -203,15 +203,15 @@ def test_rates_take_effect_and_are_checked(tmp_path):
     assert not np.array_equal(a.states, b.states)  # the rate loop's rate changes the flight
     bad = tmp_path / "bad.toml"
     bad.write_text(base.replace("position = 100", "position = 0"))
-    with pytest.raises(FlightError, match=r"\[rates\] position = 0"):
+    with pytest.raises(ConfigError, match=r"bad.toml: rates.position: Input should be greater than 0 \(got 0\)"):
         load_gains(str(bad))
     se3 = tmp_path / "se3.toml"
     se3.write_text((MAPS.parent / "quadplan/flight/presets/se3-tello.toml").read_text() + "attitude = 1000\n")
-    with pytest.raises(FlightError, match="se3 computes force and moments in one loop"):
+    with pytest.raises(ConfigError, match="rates.attitude: unknown key; known keys here: position"):
         load_gains(str(se3), "se3")
     with pytest.raises(FlightError, match="not the simulation rate"):
         fly(traj, "tello", "px4-pid", settings=FlightSettings(dt=0.003))
-    with pytest.raises(FlightError, match=r"se3: not read by px4-pid, whose gains file has \[position\]"):
+    with pytest.raises(ConfigError, match=r"se3: not read by px4-pid, whose gains file has \[position\]"):
         load_gains("se3-tello", "px4-pid")  # se3 gains handed to px4-pid
 
 
@@ -311,11 +311,11 @@ def test_each_controller_has_its_own_gains_type_and_refuses_what_it_does_not_rea
     base = (MAPS.parent / "quadplan" / "flight" / "presets" / "tello-gains.toml").read_text()
     typo = tmp_path / "typo.toml"
     typo.write_text(base.replace("[velocity]\nkp", "[velocity]\nkq = 1.0\nkp", 1))
-    with pytest.raises(FlightError, match=r"typo.toml: \[velocity\] kq: not a px4-pid gain"):
+    with pytest.raises(ConfigError, match=r"typo.toml: velocity.kq: unknown key; known keys here: kp, ki, kd"):
         load_gains(str(typo))  # a misspelt gain used to be ignored
     extra = tmp_path / "extra.toml"
     extra.write_text(base + "\n[se3]\nkx = 1\n")
-    with pytest.raises(FlightError, match="se3: not read by px4-pid"):
+    with pytest.raises(ConfigError, match="se3: unknown key"):
         load_gains(str(extra))
     with pytest.raises(FlightError, match="are px4-pid gains; se3 takes SE3Gains"):
         check_gains(g, "se3", "tello")

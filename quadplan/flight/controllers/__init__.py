@@ -59,9 +59,18 @@ def controller(name: str) -> Controller:
 def load_gains(name_or_path: str, controller_name: str = "px4-pid") -> Gains:
     """Read a gains preset or file with the controller's own parser: every table and key it does not read, a
     missing gain, a non-numeric or non-finite value and a rate out of order is refused, naming the file."""
+    from ...errors import ConfigError
+
     c = controller(controller_name)
     path = preset_path(name_or_path, "gains")
-    return c.parse(_read_toml(path), path)
+    d = _read_toml(path)
+    for other in REGISTRY.values():  # another controller's file: say so, before its keys are found wrong
+        theirs = [s for s in other.sections if s in d and s not in c.sections]
+        if other is not c and theirs and not any(s in d for s in c.sections):
+            raise ConfigError(f"{path}: {', '.join(theirs)}: not read by {c.name}, whose gains file has "
+                              f"{', '.join(f'[{s}]' for s in c.sections)}; it is a {other.name} gains file "
+                              f"(fly it with --controller {other.name})")
+    return c.parse(d, path)
 
 
 def check_gains(gains: Gains, controller_name: str, vehicle_name: str) -> None:

@@ -1,5 +1,5 @@
 """What the controllers share: the packed gains and controller-state layouts the compiled loop reads, the
-gains-file readers (every key named with its file), the attitude target and the mixer kernels."""
+attitude target and the mixer kernels (the gains files' schema is controllers/schema.py)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ import numba
 import numpy as np
 
 from ..._kernel_cache import register as _register_kernel_cache
-from ...errors import FlightError
 from ..dynamics import MIX
 from ..vehicle import P_QUAD, P_WMAX
 
@@ -25,87 +24,6 @@ N_GAINS = 48
 # controller state layout
 C_PI, C_PE, C_VI, C_VE, C_RI, C_WP, C_FIRST, C_RSP, C_T, C_TAU, C_ASP = 0, 3, 6, 9, 12, 15, 18, 19, 22, 23, 26
 N_STATE = 29
-
-RATE_DEFAULTS = {"position": 100.0, "attitude": 250.0, "rate": 1000.0}  # Hz
-HEADER = {"name", "vehicle", "vehicles", "rates"}  # top-level keys every gains file may have
-
-
-def _is_number(v) -> bool:
-    return not isinstance(v, bool) and isinstance(v, int | float) and math.isfinite(v)
-
-
-def section(d: dict, name: str, keys: set[str], path, controller: str) -> dict:
-    """The table [name] of a gains file, every key of it one of `keys` (a misspelt gain is refused, not
-    ignored)."""
-    if name not in d:
-        raise FlightError(f"{path}: missing section [{name}] ({controller} gains)")
-    t = d[name]
-    if not isinstance(t, dict):
-        raise FlightError(f"{path}: [{name}] must be a table of gains, got {t!r}")
-    unknown = sorted(set(t) - keys)
-    if unknown:
-        raise FlightError(f"{path}: [{name}] {', '.join(unknown)}: not a {controller} gain; [{name}] takes "
-                          f"{', '.join(sorted(keys))}")
-    return t
-
-
-def only_sections(d: dict, sections: tuple[str, ...], path, controller: str) -> None:
-    """Refuse a top-level key or table that the controller does not read."""
-    unknown = sorted(set(d) - HEADER - set(sections))
-    if unknown:
-        raise FlightError(f"{path}: {', '.join(unknown)}: not read by {controller}, whose gains file has "
-                          f"{', '.join(f'[{s}]' for s in sections)}, [rates], name and vehicle(s)")
-
-
-def vec(d: dict, key: str, path, n=3) -> tuple[float, ...]:
-    """A gain of n finite numbers (one number stands for all n)."""
-    try:
-        v = d[key]
-    except KeyError:
-        raise FlightError(f"{path}: missing gain {key!r}") from None
-    items = v if isinstance(v, list) else [v] * n
-    if len(items) != n or not all(_is_number(x) for x in items):
-        raise FlightError(f"{path}: gain {key!r} = {v!r}: must be {n} finite numbers (or one)")
-    return tuple(float(x) for x in items)
-
-
-def scalar(d: dict, key: str, default: float, path) -> float:
-    """An optional numeric gain (a string, a boolean or a non-finite value is refused)."""
-    v = d.get(key, default)
-    if not _is_number(v):
-        raise FlightError(f"{path}: {key} = {v!r}: must be a finite number")
-    return float(v)
-
-
-def rates(table, loops: tuple[str, ...], controller: str, path) -> dict[str, float]:
-    """[rates] (Hz) of the controller's own loops (`loops`), each in (0, 100000]; missing ones default."""
-    if not isinstance(table, dict):
-        raise FlightError(f"{path}: [rates] must be a table of loop rates in Hz")
-    unknown = set(table) - set(loops)
-    if unknown:
-        raise FlightError(f"{path}: [rates] {sorted(unknown)}: {controller} has the loop(s) {', '.join(loops)} "
-                          "(se3 computes force and moments in one loop at `position`)")
-    out = {}
-    for key in loops:
-        v = table.get(key, RATE_DEFAULTS[key])
-        if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and 0 < v <= 100_000):
-            raise FlightError(f"{path}: [rates] {key} = {v!r}: must be a number of Hz in (0, 100000]")
-        out[key] = float(v)
-    return out
-
-
-def declared_vehicles(d: dict, path) -> tuple[str, ...]:
-    """The vehicles a gains file says it was tuned for (`vehicle = "x"` or `vehicles = [...]`); () = any."""
-    v = d.get("vehicles", d.get("vehicle"))
-    if v is None:
-        return ()
-    items = [v] if isinstance(v, str) else v
-    if not isinstance(items, list) or not items or not all(isinstance(x, str) and x for x in items):
-        raise FlightError(f"{path}: vehicle(s) = {v!r}: a vehicle name or a list of them")
-    if "vehicle" in d and "vehicles" in d:
-        raise FlightError(f"{path}: give `vehicle` or `vehicles`, not both")
-    return tuple(items)
-
 
 @numba.njit(cache=True)
 def clip(v, lo, hi):

@@ -21,7 +21,7 @@ import numba
 import numpy as np
 
 from ..._kernel_cache import register as _register_kernel_cache
-from ...errors import FlightError
+from ...schema import load
 from ...world.obb import quat_to_rot
 from ..vehicle import P_A, P_FMAX, P_G, P_J, P_KM, P_MASS
 from .common import (
@@ -55,13 +55,8 @@ from .common import (
     N_GAINS,
     attitude_target,
     clip,
-    declared_vehicles,
-    only_sections,
-    rates,
-    scalar,
-    section,
-    vec,
 )
+from .schema import PX4File
 
 _register_kernel_cache()
 
@@ -88,15 +83,15 @@ class PX4Gains:
     rate_kp: Vec3
     rate_ki: Vec3
     rate_kd: Vec3
-    position_out_max: float = 10.0  # m/s
-    velocity_out_max: float = 5.0  # m/s^2
-    max_rate: float = 3.0  # rad/s
-    tilt_max_deg: float = 45.0
-    max_act: float = 1.0
-    output: Literal["normalized", "acceleration"] = "normalized"
-    rate_position: float = 100.0
-    rate_attitude: float = 250.0
-    rate_rate: float = 1000.0
+    position_out_max: float  # m/s (every default and range: schema.PX4File)
+    velocity_out_max: float  # m/s^2
+    max_rate: float  # rad/s
+    tilt_max_deg: float
+    max_act: float
+    output: Literal["normalized", "acceleration"]
+    rate_position: float
+    rate_attitude: float
+    rate_rate: float
     vehicles: tuple[str, ...] = ()  # tuned for these vehicles (empty: any)
     controller: str = NAME
 
@@ -124,32 +119,16 @@ class PX4Gains:
 
 
 def parse(d: dict, path: Path) -> PX4Gains:
-    """PX4Gains from a gains file's tables: [position] [velocity] [attitude] [rate], optional [rates]."""
-    only_sections(d, SECTIONS, path, NAME)
-    p = section(d, "position", {"kp", "ki", "kd", "out_max"}, path, NAME)
-    v = section(d, "velocity", {"kp", "ki", "kd", "out_max"}, path, NAME)
-    a = section(d, "attitude", {"kp", "max_rate", "tilt_max_deg"}, path, NAME)
-    r = section(d, "rate", {"kp", "ki", "kd", "max_act", "output"}, path, NAME)
-    mode = r.get("output", "normalized")
-    if mode not in ("normalized", "acceleration"):
-        raise FlightError(f"{path}: [rate] output must be 'normalized' or 'acceleration', got {mode!r}")
-    tilt = scalar(a, "tilt_max_deg", 45.0, path)
-    if not 0 < tilt < 90:
-        raise FlightError(f"{path}: [attitude] tilt_max_deg = {tilt:g}: must be in (0, 90) degrees")
-    hz = rates(d.get("rates", {}), LOOPS, NAME, path)
-    if not hz["position"] <= hz["attitude"] <= hz["rate"]:
-        raise FlightError(f"{path}: [rates] position {hz['position']:g} <= attitude {hz['attitude']:g} <= rate "
-                          f"{hz['rate']:g} Hz must hold (an outer loop cannot run faster than the one inside it)")
+    """PX4Gains from a gains file, loaded through its schema (controllers/schema.py: PX4File), which holds every
+    key's range and default once; a bad file is one ConfigError naming the file and the key."""
+    f = load(PX4File, d, str(path))
+    pos, vel, att, rate, hz = f.position, f.velocity, f.attitude, f.rate, f.rates
     return PX4Gains(
-        name=str(d.get("name", path.stem)),
-        position_kp=vec(p, "kp", path), position_ki=vec(p, "ki", path), position_kd=vec(p, "kd", path),
-        velocity_kp=vec(v, "kp", path), velocity_ki=vec(v, "ki", path), velocity_kd=vec(v, "kd", path),
-        attitude_kp=vec(a, "kp", path), rate_kp=vec(r, "kp", path), rate_ki=vec(r, "ki", path),
-        rate_kd=vec(r, "kd", path), position_out_max=scalar(p, "out_max", 10.0, path),
-        velocity_out_max=scalar(v, "out_max", 5.0, path), max_rate=scalar(a, "max_rate", 3.0, path),
-        tilt_max_deg=tilt, max_act=scalar(r, "max_act", 1.0, path), output=mode,
-        rate_position=hz["position"], rate_attitude=hz["attitude"], rate_rate=hz["rate"],
-        vehicles=declared_vehicles(d, path))
+        name=f.name or path.stem, position_kp=pos.kp, position_ki=pos.ki, position_kd=pos.kd,
+        velocity_kp=vel.kp, velocity_ki=vel.ki, velocity_kd=vel.kd, attitude_kp=att.kp, rate_kp=rate.kp,
+        rate_ki=rate.ki, rate_kd=rate.kd, position_out_max=pos.out_max, velocity_out_max=vel.out_max,
+        max_rate=att.max_rate, tilt_max_deg=att.tilt_max_deg, max_act=rate.max_act, output=rate.output,
+        rate_position=hz.position, rate_attitude=hz.attitude, rate_rate=hz.rate, vehicles=f.tuned_for)
 
 
 @numba.njit(cache=True)

@@ -10,6 +10,7 @@ import numba
 import numpy as np
 
 from ..._kernel_cache import register as _register_kernel_cache
+from ...schema import load
 from ...world.obb import quat_to_rot
 from ..vehicle import P_A, P_FMAX, P_G, P_J, P_KM, P_MASS
 from .common import (
@@ -19,12 +20,8 @@ from .common import (
     N_GAINS,
     attitude_target,
     clip,
-    declared_vehicles,
-    only_sections,
-    rates,
-    section,
-    vec,
 )
+from .schema import SE3File
 
 _register_kernel_cache()
 
@@ -45,7 +42,7 @@ class SE3Gains:
     kv: Vec3
     kr: Vec3
     kw: Vec3
-    rate_position: float = 100.0
+    rate_position: float  # Hz (its default and range: schema.SE3File)
     vehicles: tuple[str, ...] = ()  # tuned for these vehicles (empty: any)
     controller: str = NAME
 
@@ -71,13 +68,11 @@ class SE3Gains:
 
 
 def parse(d: dict, path: Path) -> SE3Gains:
-    """SE3Gains from a gains file's [se3] table and optional [rates] (position only)."""
-    only_sections(d, SECTIONS, path, NAME)
-    s = section(d, "se3", {"kx", "kv", "kr", "kw"}, path, NAME)
-    hz = rates(d.get("rates", {}), LOOPS, NAME, path)
-    return SE3Gains(name=str(d.get("name", path.stem)), kx=vec(s, "kx", path), kv=vec(s, "kv", path),
-                    kr=vec(s, "kr", path), kw=vec(s, "kw", path), rate_position=hz["position"],
-                    vehicles=declared_vehicles(d, path))
+    """SE3Gains from a gains file, loaded through its schema (controllers/schema.py: SE3File)."""
+    f = load(SE3File, d, str(path))
+    s = f.se3
+    return SE3Gains(name=f.name or path.stem, kx=s.kx, kv=s.kv, kr=s.kr, kw=s.kw, rate_position=f.rates.position,
+                    vehicles=f.tuned_for)
 
 
 @numba.njit(cache=True)
