@@ -161,6 +161,13 @@ def _scenario(tmp_path, body: str) -> Path:
 
 
 COMMANDS = ("plan", "traj", "fly", "run")
+PLANNED = """
+        [planning]
+        planner = "RRTConnect"
+        time_limit = 600
+        iterations = 3000
+        seed = 1
+        """  # seeded and iteration-bounded: the same plan on any machine and load
 
 
 @pytest.mark.parametrize("command", COMMANDS)
@@ -189,12 +196,7 @@ def test_bad_input_exits_2_before_any_work_from_every_command(command, tmp_path)
 @pytest.mark.parametrize("command", ("traj", "fly", "run"))
 def test_a_trajectory_failure_exits_1(command, tmp_path):
     # the back end's own limit, 1 ns, runs out on any machine: the stage ran and produced no trajectory
-    f = _scenario(tmp_path, """
-        [planning]
-        planner = "RRTConnect"
-        time_limit = 600
-        iterations = 3000
-        seed = 1
+    f = _scenario(tmp_path, PLANNED + """
         [trajectory]
         max_resolves = 2
         solver_time = 1e-9
@@ -206,12 +208,7 @@ def test_a_trajectory_failure_exits_1(command, tmp_path):
 
 @pytest.mark.parametrize("command", ("fly", "run"))
 def test_a_flight_failure_exits_1(command, tmp_path):
-    f = _scenario(tmp_path, """
-        [planning]
-        planner = "RRTConnect"
-        time_limit = 600
-        iterations = 3000
-        seed = 1
+    f = _scenario(tmp_path, PLANNED + """
         [flight]
         hover_time = 0.0
         goal_position = 1e-9

@@ -2,19 +2,19 @@
 
 from __future__ import annotations
 
-from .commands import run_summary_line
+from .stages import run_summary_line
 
 
 def _cmd_demo(args) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from .cli_args import MAPS_DIR
-    from .outputs import check_out
-    from .pipeline import Scenario, run
-    from .planning.settings import PlanningSettings
-    from .run_files import write_run
-    from .viz.background import FigurePool
+    from ..outputs import check_out
+    from ..pipeline import Scenario, run
+    from ..planning.settings import PlanningSettings
+    from ..run_files import write_run
+    from ..viz.background import FigurePool
+    from .args import MAPS_DIR
 
     check_out(args.out)
     console = Console(quiet=args.quiet)

@@ -7,7 +7,8 @@ import json
 import sys
 from pathlib import Path
 
-from .cli_args import (
+from ..errors import ConfigError, QuadplanError
+from .args import (
     MAPS_DIR,
     add_world_options,
     join_negative_vectors,
@@ -16,11 +17,10 @@ from .cli_args import (
     robot_from_args,
     shipped_or_path,
 )
-from .errors import ConfigError, QuadplanError
 
 
 def _cmd_maps_list(args) -> int:
-    from .world import load_world
+    from ..world import load_world
 
     for path in sorted(MAPS_DIR.glob("*.txt")) + sorted(MAPS_DIR.glob("*.json")):
         w = load_world(path)
@@ -36,8 +36,8 @@ def _fmt(v) -> str:
 def _cmd_maps_check(args) -> int:
     import time
 
-    from .world import check_query, load_world
-    from .world.freespace import reachability
+    from ..world import check_query, load_world
+    from ..world.freespace import reachability
 
     robot = robot_from_args(args)
     reports = []
@@ -76,12 +76,12 @@ def _cmd_maps_check(args) -> int:
 
 
 def _cmd_maps_convert(args) -> int:
-    from .world import load_world, save_world
+    from ..world import load_world, save_world
 
     src, dst = Path(args.input), Path(args.output)
     if src.resolve() == dst.resolve():
         raise ConfigError(f"{dst}: the output would overwrite the input; choose another name")
-    from .outputs import check_output_file
+    from ..outputs import check_output_file
 
     check_output_file(dst, "the output world")
     w = load_world(src, clip=args.clip)
@@ -98,10 +98,10 @@ DESCRIPTION = ("Plan (OMPL), optimise (minimum-snap QP) and fly (quadrotor simul
 
 class _Parser(argparse.ArgumentParser):
     """argparse with the toolkit's error style (one line on stderr naming the option, exit status 2) and help
-    texts that end with each scenario option's default and choices, read from the schema (cli_args)."""
+    texts that end with each scenario option's default and choices, read from the schema (args.py)."""
 
     def __init__(self, *args, **kwargs):
-        from .cli_args import SchemaHelpFormatter
+        from .args import SchemaHelpFormatter
 
         kwargs.setdefault("formatter_class", SchemaHelpFormatter)
         super().__init__(*args, **kwargs)
@@ -123,7 +123,7 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the `quadplan` command."""
     parser = _Parser(prog="quadplan", description=DESCRIPTION)
-    from . import __version__
+    from .. import __version__
 
     parser.add_argument("--version", action="version", version=f"quadplan {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -150,11 +150,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def register_commands(sub) -> None:
     """Add the listing, stage and benchmark subcommands to the `quadplan` parser."""
-    from .cli_args import add_fly_options, add_plan_options, add_traj_options
-    from .cli_bench import _cmd_bench, _cmd_export, _cmd_report
-    from .cli_demo import _cmd_demo
-    from .cli_listing import _cmd_controllers, _cmd_planners, _cmd_solvers
-    from .commands import _cmd_fly, _cmd_plan, _cmd_run, _cmd_traj
+    from .args import add_fly_options, add_plan_options, add_traj_options
+    from .bench import _cmd_bench, _cmd_export, _cmd_report
+    from .demo import _cmd_demo
+    from .listing import _cmd_controllers, _cmd_planners, _cmd_solvers
+    from .stages import _cmd_fly, _cmd_plan, _cmd_run, _cmd_traj
 
     p = sub.add_parser("planners", help="list the planners, their capabilities and parameters")
     p.add_argument("--json", action="store_true", help="print the registry as JSON")

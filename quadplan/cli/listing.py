@@ -6,8 +6,8 @@ from __future__ import annotations
 def _cmd_planners(args) -> int:
     import json
 
-    from .planning import describe_planners
-    from .planning.registry import planner_info
+    from ..planning import describe_planners
+    from ..planning.registry import planner_info
 
     rows = []
     for name, params in describe_planners():
@@ -33,7 +33,7 @@ def _cmd_planners(args) -> int:
 def _cmd_solvers(args) -> int:
     import json
 
-    from .trajectory.solvers import BACKENDS, solver_names
+    from ..trajectory.solvers import BACKENDS, solver_names
 
     names = solver_names()  # loads the plugins (which may register back ends) before BACKENDS is read
     rows = [{"name": n, "inequalities": BACKENDS[n].inequalities, "cones": BACKENDS[n].cones,
@@ -51,7 +51,7 @@ def _cmd_solvers(args) -> int:
 
 
 def _cmd_controllers(args) -> int:
-    from .flight.controllers import REGISTRY, load_gains
+    from ..flight.controllers import REGISTRY, load_gains
 
     for name, c in REGISTRY.items():
         print(name)

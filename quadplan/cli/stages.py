@@ -1,14 +1,14 @@
 """The stage commands of the CLI (plan, traj, fly, run): each builds its Scenario from the options
-(cli_args.scenario_from_args, validated by the schema), hands it and any given path or trajectory to
+(args.scenario_from_args, validated by the schema), hands it and any given path or trajectory to
 pipeline.run (the one place that sequences the stages and decides failure), writes each stage's files through
 its I/O module and prints one summary. Exit 0: every stage succeeded; 1: a stage ran and failed; 2 (a
 QuadplanError, cli.py): bad input, refused before any work."""
 
 from __future__ import annotations
 
-from .cli_args import check_rate, scenario_from_args
-from .errors import ConfigError
-from .outputs import check_out
+from ..errors import ConfigError
+from ..outputs import check_out
+from .args import check_rate, scenario_from_args
 
 
 def _print_summary(args, text: str, data: dict) -> None:
@@ -30,11 +30,11 @@ def _given(args):
         raise ConfigError(f"--path {path} and --trajectory {traj}: give one (a path is optimised, a trajectory "
                           "flown)")
     if path:
-        from .planning.files import read_path_csv
+        from ..planning.files import read_path_csv
 
         return {"path": read_path_csv(path)}
     if traj:
-        from .trajectory import Trajectory
+        from ..trajectory import Trajectory
 
         return {"trajectory": Trajectory.load(traj)}
     return {}
@@ -42,7 +42,7 @@ def _given(args):
 
 def _execute(args, stages: tuple[str, ...] | None):
     """Scenario from the options (refused before any work), then the pipeline on it and the given inputs."""
-    from .pipeline import run
+    from ..pipeline import run
 
     check_out(getattr(args, "out", None))
     scen = scenario_from_args(args, stages, getattr(args, "tree", True))
@@ -78,9 +78,9 @@ def flight_summary(res) -> str:
 
 def _report_stages(args, res, rate: float) -> int:
     """Print what each stage that ran gave, write its files under --out, and the exit status (0 / 1)."""
-    from .flight.files import write_flight
-    from .planning.files import write_plan
-    from .trajectory.files import write_traj
+    from ..flight.files import write_flight
+    from ..planning.files import write_plan
+    from ..trajectory.files import write_traj
 
     source = res.world.source
     lines = [] if args.quiet or args.json else [f"note: {n}" for n in res.notes]
@@ -139,9 +139,9 @@ def run_summary_line(res, timings: bool = True) -> str:
 
 
 def _cmd_run(args) -> int:
-    from .pipeline import run
-    from .run_files import write_run
-    from .viz.background import FigurePool
+    from ..pipeline import run
+    from ..run_files import write_run
+    from ..viz.background import FigurePool
 
     rate = check_rate(args.rate)
     check_out(args.out)

@@ -12,7 +12,7 @@ import re
 from importlib.resources import files
 from pathlib import Path
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 MAPS_DIR = Path(str(files("quadplan") / "maps"))  # shipped with the package (importlib.resources)
 
@@ -43,7 +43,7 @@ def schema_note(path: tuple[str, ...]) -> str:
     import dataclasses
     import typing
 
-    from .pipeline import Scenario
+    from ..pipeline import Scenario
 
     kind, default = Scenario, None
     for key in path:
@@ -59,11 +59,11 @@ def schema_note(path: tuple[str, ...]) -> str:
     if path == ("planning", "planner"):
         default = default.label()
     if path == ("trajectory", "solver"):
-        from .trajectory.solvers import solver_names
+        from ..trajectory.solvers import solver_names
 
         choices = list(solver_names())
     if path == ("trajectory", "qp", "minimize"):
-        from .trajectory.qp import DERIVATIVES
+        from ..trajectory.qp import DERIVATIVES
 
         default = next((k for k, v in DERIVATIVES.items() if v == default), default)
         choices = list(DERIVATIVES)
@@ -122,8 +122,8 @@ def _vec3(text: str, what: str) -> tuple[float, float, float]:
 
 def robot_from_args(args):
     """Robot from --robot SX,SY,SZ (full size, m) and --margin M (m), validated by the schema."""
-    from .schema import load
-    from .world import Robot
+    from ..schema import load
+    from ..world import Robot
 
     over = scenario_overrides(args).get("robot", {})
     return load(Robot, over, "command line", label=lambda path: _flag_label(("robot", *path)))
@@ -131,7 +131,7 @@ def robot_from_args(args):
 
 def query_from_args(args, world):
     """Query from --query FILE or --start/--goal (override the file's), else the world's own."""
-    from .world import Query
+    from ..world import Query
 
     q = scenario_overrides(args).get("query", {})
     if q.get("start") is not None:
@@ -162,7 +162,7 @@ def scenario_overrides(args) -> dict:
     if qfile:
         if start is not None or goal is not None:
             raise ConfigError("give --query FILE or --start/--goal, not both")
-        from .world import load_query
+        from ..world import load_query
 
         q = load_query(qfile)
         start, goal = ",".join(map(str, q.start)), ",".join(map(str, q.goal))
@@ -172,7 +172,7 @@ def scenario_overrides(args) -> dict:
         put(("query", "start"), _vec3(start, "--start"))
         put(("query", "goal"), _vec3(goal, "--goal"))
     if getattr(args, "qp_limits", False):  # the scaled allocation with the limits also inside the QP
-        from .trajectory.optimise import TrajectorySettings
+        from ..trajectory.optimise import TrajectorySettings
 
         d = TrajectorySettings()
         put(("trajectory", "qp", "vmax"), args.vmax if args.vmax is not None else d.vmax)
@@ -205,8 +205,8 @@ def scenario_from_args(args, stages: tuple[str, ...] | None, tree: bool = True):
     """The Scenario the options describe: a scenario TOML given as the map plus the options as overrides, or
     the map with the options; stages to run (None: the scenario's own); validated (schema + check_scenario)
     before any work."""
-    from .pipeline import Scenario, check_scenario, load_scenario
-    from .schema import load
+    from ..pipeline import Scenario, check_scenario, load_scenario
+    from ..schema import load
 
     over = scenario_overrides(args)
     if stages is not None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 
 def _cmd_bench(args) -> int:
-    from .bench.sweep import bench
+    from ..bench.sweep import bench
 
     c = bench(args.config, args.db, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
               retry_failed=args.retry_failed, quiet=args.quiet, dry_run=args.dry_run)
@@ -16,10 +16,10 @@ def _cmd_bench(args) -> int:
 
 
 def _cmd_report(args) -> int:
-    from .bench.report import write_report
+    from ..bench.report import write_report
 
     files = write_report(args.db, args.out, baseline=args.baseline)
-    from .bench.report import software_table
+    from ..bench.report import software_table
 
     for sweep, started, host, cpu, python, packages in software_table(args.db):
         print(f"sweep {sweep} started {started} on {host} ({cpu}), Python {python}: {packages}")
@@ -28,7 +28,7 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_export(args) -> int:
-    from .bench.export import export
+    from ..bench.export import export
 
     files = export(args.db, args.format, args.out)
     print(f"wrote {', '.join(str(f) for f in files)}")

@@ -1,0 +1,5 @@
+"""`python -m quadplan.cli`: the quadplan command."""
+
+from .main import entry
+
+entry()
