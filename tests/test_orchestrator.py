@@ -429,3 +429,22 @@ def test_gains_files_load_through_the_schema_with_physical_bounds(tmp_path, old,
     f.write_text(base.replace(old, new, 1))
     with pytest.raises(ConfigError, match=message):
         load_gains(str(f))
+
+
+def test_flight_metrics_and_statuses_are_typed():
+    """FlightResult.metrics is a FlightMetrics (attributes, and keys as the dict it replaced); the status a
+    FlightStatus that compares and prints as its text; the collision keys are present only with a world."""
+    from quadplan.flight import FlightMetrics, FlightStatus, fly
+    from quadplan.trajectory.quintic import quintic_trajectory
+    from quadplan.world import World
+
+    traj = quintic_trajectory(np.array([[1.0, 1, 1], [3.0, 2, 1.5]]), np.array([3.0]))
+    w = World([0, 0, 0], [5, 5, 3], [[4.0, 4.0, 0.0]], [[5.0, 5.0, 3.0]], np.zeros((1, 3)), "one box")
+    f = fly(traj, "tello", "px4-pid", world=w, robot=Robot())
+    m = f.metrics
+    assert isinstance(m, FlightMetrics) and f.status is FlightStatus.GOAL_REACHED
+    assert f.status == "goal reached" and f"{f.status}" == "goal reached" and json.dumps(f.status) == '"goal reached"'
+    assert m["rmse"] == m.rmse and "collided" in m and m["collided"] is False and m.min_clearance > 0
+    assert json.loads(json.dumps(dict(m)))["rmse_xyz"] == list(m.rmse_xyz)
+    bare = fly(traj, "tello", "px4-pid").metrics  # no world: no collision keys
+    assert "collided" not in bare and bare.get("collided") is None and len(bare) == len(m) - 6

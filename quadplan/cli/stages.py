@@ -97,7 +97,7 @@ def _report_stages(args, res, rate: float) -> int:
             files += write_traj(res.trajectory, args.out, rate)
     if res.flight is not None:
         lines.append(flight_summary(res.flight))
-        data = res.flight.metrics
+        data = dict(res.flight.metrics)
         if args.out:
             files += write_flight(res.flight, args.out)
     if files:

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from collections.abc import Mapping
+from dataclasses import dataclass, fields, replace
+from enum import Enum
 from typing import Annotated, Literal
 
 import numba
@@ -43,7 +45,65 @@ from .vehicle import Vehicle, load_vehicle
 
 _register_kernel_cache()  # compiled kernels go to the user cache, keyed by content (see _kernel_cache)
 
-STATUS = {0: "goal reached", 1: "timeout", 2: "diverged"}
+class FlightStatus(str, Enum):
+    """How a flight ended (a str: compares and prints as its text)."""
+
+    GOAL_REACHED = "goal reached"
+    TIMEOUT = "timeout"
+    DIVERGED = "diverged"
+
+    def __str__(self) -> str:
+        return self.value
+
+    def __format__(self, spec: str) -> str:
+        return format(self.value, spec)
+
+
+STATUS = {0: FlightStatus.GOAL_REACHED, 1: FlightStatus.TIMEOUT, 2: FlightStatus.DIVERGED}  # the loop's codes
+_COLLISION = ("collided", "left_bounds", "bounds_excursion", "first_collision_step", "min_clearance",
+              "clearance_queries")
+
+
+@dataclass(frozen=True)
+class FlightMetrics(Mapping):
+    """A flight's numbers (SI). rmse (m, over the trajectory's duration) and rmse_xyz per axis, max_error and
+    final_error (m), time_to_goal (s, None unless the goal was reached), flight_time (s), saturation_time (s),
+    sim_speed (simulated s per wall s), control_effort (integral of the squared collective-thrust deviation
+    from hover, N^2 s); with a world: collided (the bare robot box touched an obstacle or left the bounds),
+    left_bounds, bounds_excursion (m), first_collision_step, min_clearance (m, python-fcl's exact minimum),
+    clearance_queries. Read as attributes or by key (a Mapping, as the dict it replaces); without a world the
+    collision keys are absent (`"collided" in m` is False)."""
+
+    status: str
+    rmse: float
+    rmse_xyz: tuple[float, float, float]
+    max_error: float
+    final_error: float
+    time_to_goal: float | None
+    flight_time: float
+    saturation_time: float
+    sim_speed: float
+    control_effort: float
+    collided: bool | None = None
+    left_bounds: bool | None = None
+    bounds_excursion: float | None = None
+    first_collision_step: int | None = None
+    min_clearance: float | None = None
+    clearance_queries: int | None = None
+
+    def _names(self) -> list[str]:
+        return [f.name for f in fields(self) if f.name not in _COLLISION or self.collided is not None]
+
+    def __getitem__(self, key: str):
+        if key not in self._names():
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __iter__(self):
+        return iter(self._names())
+
+    def __len__(self) -> int:
+        return len(self._names())
 MAX_FLIGHT_BYTES = 4 * 2**30  # a flight's samples may take at most this much memory
 
 
@@ -71,13 +131,13 @@ class FlightSettings(Validated):
 class FlightResult:
     """Time series t (n,), states (n, 17), reference (n, 9: p, v, a), rotor commands (n, 4) and metrics."""
 
-    status: str
+    status: FlightStatus
     t: np.ndarray
     states: np.ndarray
     reference: np.ndarray
     commands: np.ndarray
     saturated: np.ndarray
-    metrics: dict = field(default_factory=dict)
+    metrics: FlightMetrics | None = None
     vehicle: str = ""
     controller: str = ""
     gains: str = ""
@@ -193,15 +253,15 @@ def fly(trajectory: Trajectory, vehicle: str | Vehicle | None = None, controller
                                      settings.max_rate)
     wall = time.perf_counter() - t0
     n = len(states)
-    res = FlightResult(STATUS[int(status)], t[:n], states, ref[:n], cmds, sat, {}, veh.name, controller, g.name,
-                       wall)
+    res = FlightResult(STATUS[int(status)], t[:n], states, ref[:n], cmds, sat, None, veh.name, controller,
+                       g.name, wall)
     metrics = flight_metrics(res, n_traj, settings.dt, veh, world, robot)
     return FlightResult(res.status, res.t, res.states, res.reference, res.commands, res.saturated, metrics,
                         veh.name, controller, g.name, wall)
 
 
 def flight_metrics(res: FlightResult, n_traj: int, dt: float, veh: Vehicle, world: World | None,
-                   robot: Robot) -> dict:
+                   robot: Robot) -> FlightMetrics:
     """RMSE (m, overall and per axis, over the trajectory's duration), max and final error (m), time to goal
     (s), minimum clearance (m) and collision (robot box vs the world at every step), time saturated (s),
     control effort (integral of the squared collective-thrust deviation from hover, N^2 s)."""
@@ -209,19 +269,16 @@ def flight_metrics(res: FlightResult, n_traj: int, dt: float, veh: Vehicle, worl
     err = p - res.reference[:, :3]
     m = min(n_traj, len(p))
     e = np.linalg.norm(err[:m], axis=1)
-    out = {
-        "status": res.status, "rmse": float(np.sqrt(np.mean(e**2))),
-        "rmse_xyz": [float(v) for v in np.sqrt(np.mean(err[:m] ** 2, axis=0))],
-        "max_error": float(e.max()), "final_error": float(np.linalg.norm(err[-1])),
-        "time_to_goal": float(res.t[-1]) if res.status == "goal reached" else None,
-        "flight_time": float(res.t[-1]), "saturation_time": float(res.saturated.sum() * dt),
-        "sim_speed": float(res.t[-1] / max(res.wall_time, 1e-9)),
-    }
     thrust = veh.rotor_thrusts(res.states[:, 13:]).sum(axis=1)
-    out["control_effort"] = float(np.sum((thrust - veh.mass * 9.81) ** 2) * dt)
-    if world is not None:
-        out.update(collision_metrics(res.states, world, robot))
-    return out
+    return FlightMetrics(
+        status=res.status, rmse=float(np.sqrt(np.mean(e**2))),
+        rmse_xyz=tuple(float(v) for v in np.sqrt(np.mean(err[:m] ** 2, axis=0))),
+        max_error=float(e.max()), final_error=float(np.linalg.norm(err[-1])),
+        time_to_goal=float(res.t[-1]) if res.status == FlightStatus.GOAL_REACHED else None,
+        flight_time=float(res.t[-1]), saturation_time=float(res.saturated.sum() * dt),
+        sim_speed=float(res.t[-1] / max(res.wall_time, 1e-9)),
+        control_effort=float(np.sum((thrust - veh.mass * 9.81) ** 2) * dt),
+        **(collision_metrics(res.states, world, robot) if world is not None else {}))
 
 
 def collision_metrics(states: np.ndarray, world: World, robot: Robot) -> dict:
