@@ -145,17 +145,22 @@ def plan_stage(s: Scenario, world: World, cq: CheckedQuery, isolate: bool = Fals
     return plan(world, s.robot, cq, s.planning, isolate=isolate)
 
 
-def trajectory_stage(s: Scenario, world: World, pr: PlanResult, cache: ModelCache | None = None
-                     ) -> TrajectoryResult:
-    """Optimise a trajectory through the plan's path (escape legs checked for the bare robot)."""
+def trajectory_stage(s: Scenario, world: World, pr: PlanResult, cache: ModelCache | None = None,
+                     durations=None) -> TrajectoryResult:
+    """Optimise a trajectory through the plan's path (escape legs checked for the bare robot); durations: one
+    solve at these piece durations (s) instead of an allocation."""
     return optimise(pr.path, world, s.robot, s.trajectory, head=len(pr.start_escape) - 1,
-                    tail=len(pr.goal_escape) - 1, cache=cache)
+                    tail=len(pr.goal_escape) - 1, cache=cache, durations=durations)
 
 
 def trajectory_failure(tr: TrajectoryResult) -> str | None:
     """Why a trajectory is not a success (None if it is): none produced, or it leaves the free space."""
     if not tr.ok:
         return tr.status
+    if tr.status == "inaccurate":
+        why = tr.certificate.why() if tr.certificate is not None else next(
+            (a for a in reversed(tr.attempts) if "not certified" in a), "not certified")
+        return f"inaccurate: {tr.solver}'s answer is not certified optimal ({why})"
     if tr.collides:
         return (f"the trajectory ({tr.status}) leaves the free space (obstacles grown by the robot and margin) "
                 f"at dense samples; it is up to {tr.max_violation_mm:.1f} mm outside its corridor")
@@ -229,7 +234,7 @@ def given_path(world: World, robot: Robot, cq: CheckedQuery, path) -> tuple[np.n
 
 
 def run(scenario: Scenario, cache: ModelCache | None = None, isolate: bool = False, *, path=None,
-        trajectory=None, world: World | None = None) -> RunResult:
+        trajectory=None, world: World | None = None, durations=None) -> RunResult:
     """The one place that sequences the stages and decides what a failure is. Every input is checked before
     any work (a QuadplanError: the CLI's exit 2); then the scenario's stages run in order and the first that
     fails stops the run, its status kept with what came before (RunResult.failed_stage: the CLI's exit 1).
@@ -237,8 +242,10 @@ def run(scenario: Scenario, cache: ModelCache | None = None, isolate: bool = Fal
     path: (n, 3) m optimised instead of planning (given_path checks it), or a PlanResult made earlier;
     trajectory: a Trajectory flown instead of planning and optimising, or a TrajectoryResult made earlier.
     isolate: a native planner's solve runs in a fork, so its crash is the plan's status 'crash' (the CLI's
-    choice). world: scenario.world already loaded (a sweep's child runs many variants on one). The query is
-    checked only where it is used: to plan, or to check a given path."""
+    choice). world: scenario.world already loaded (a sweep's child runs many variants on one). durations: piece
+    durations (N,) s to solve the trajectory's QP at, once, instead of allocating them (one identical instance
+    for every back end: `traj --durations trajectory.json`). The query is checked only where it is used: to
+    plan, or to check a given path."""
     s = scenario
     if path is not None and trajectory is not None:
         raise ConfigError("give a path (to optimise) or a trajectory (to fly), not both")
@@ -246,6 +253,9 @@ def run(scenario: Scenario, cache: ModelCache | None = None, isolate: bool = Fal
         raise ConfigError("a given path is optimised: run the trajectory stage (stages plan, trajectory)")
     if trajectory is not None and "flight" not in s.stages:
         raise ConfigError("a given trajectory is flown: run the flight stage")
+    if durations is not None and (trajectory is not None or "trajectory" not in s.stages):
+        raise ConfigError("given durations are for the trajectory stage's QP: optimise a path (planned or given), "
+                          "not a given trajectory")
     check_scenario(s)  # a setting a stage cannot honour fails before any work
     world = load_world(s.world, clip=s.clip) if world is None else world
     earlier = isinstance(path, PlanResult) or isinstance(trajectory, TrajectoryResult)
@@ -266,8 +276,9 @@ def run(scenario: Scenario, cache: ModelCache | None = None, isolate: bool = Fal
 
     def optimise_stage(r):
         if r.plan is None:  # a given path
-            return optimise(path, world, s.robot, s.trajectory, head=legs[0], tail=legs[1], cache=cache)
-        return trajectory_stage(s, world, r.plan, cache)
+            return optimise(path, world, s.robot, s.trajectory, head=legs[0], tail=legs[1], cache=cache,
+                            durations=durations)
+        return trajectory_stage(s, world, r.plan, cache, durations)
 
     def flight_of(r):
         return fly(r.trajectory.trajectory if r.trajectory is not None else trajectory, settings=s.flight,
@@ -283,6 +294,8 @@ def run(scenario: Scenario, cache: ModelCache | None = None, isolate: bool = Fal
             continue
         try:
             out = work(res)
+        except ConfigError:
+            raise  # a setting found unusable once its stage could see it (given durations for another corridor)
         except QuadplanError as e:
             return replace(res, failed_stage=stage, error=str(e))
         res = replace(res, **{stage: out}, notes=res.notes + tuple(getattr(out, "notes", ())))

@@ -17,7 +17,9 @@ Tables (units in the column names where there are any; joined on run_id):
 - trajectories: trajectory_id, run_id, degree, minimize, continuity, solver, corridor, status, cost,
   solve_time_s, model_time_s, duration_s, max_violation_mm, collides, max_speed_mps, max_acceleration_mps2,
   segments, time_allocation, time_weight, resolves, allocation_time_s, settings (the variant's [grid] trajectory
-  keys, JSON), plus the run's experiment and planner.
+  keys, JSON), certified (bool: the final QP answer checked optimal against its model), rel_gap, primal_residual,
+  solver_status (what the back end said), instance (rows with one key solved the identical QP), plus the run's
+  experiment and planner. `solver_comparison` ranks back ends per instance, certified rows only.
 - flights: flight_id, run_id, trajectory_id, vehicle, controller, status, rmse_m, max_error_m, final_error_m,
   time_to_goal_s, collided, min_clearance_m, saturation_time_s, control_effort, wall_time_s, settings (the
   flight's [grid] keys, JSON), plus the run's experiment and planner.
@@ -97,6 +99,28 @@ def load(db: str | Path) -> Results:
     traj = traj.rename(columns=_TRAJ_RENAME).merge(who, on="run_id", how="left")
     flights = flights.rename(columns=_FLIGHT_RENAME).merge(who, on="run_id", how="left")
     return Results(runs, progress, traj, flights)
+
+
+def solver_comparison(res: Results):
+    """Per QP instance (trajectories.instance) and back end: status, certified, rel_gap, cost, its ratio to the
+    instance's best certified cost (cost_ratio), and a rank by solve time among the certified rows only (they
+    agree on the optimum to the certificate's 1e-6; NaN for an uncertified row, which is never ranked). Rows of
+    databases older than schema 6 (no instance) are left out."""
+    import numpy as np
+
+    t = res.trajectories
+    if "instance" not in t:
+        return t.iloc[0:0]
+    t = t[t["instance"].notna()].copy()
+    t["certified"] = t["certified"].fillna(0).astype(bool)
+    best = t[t["certified"]].groupby("instance")["cost"].min()
+    t["cost_ratio"] = t["cost"] / t["instance"].map(best)
+    t["rank"] = np.nan
+    c = t["certified"]
+    t.loc[c, "rank"] = t[c].groupby("instance")["solve_time_s"].rank(method="min")
+    cols = ["instance", "experiment", "planner", "solver", "status", "certified", "rel_gap", "primal_residual",
+            "cost", "cost_ratio", "rank", "solver_status", "solve_time_s"]
+    return t[[k for k in cols if k in t]].sort_values(["instance", "rank"], na_position="last")
 
 
 def success_rate(runs, by=("experiment", "planner"), alpha: float = 0.05):

@@ -11,6 +11,8 @@ import sys
 import time
 from dataclasses import replace
 
+from ..errors import ConfigError
+
 
 def _num(v):
     if v is None:
@@ -108,7 +110,11 @@ def run_spec(spec: dict) -> dict:
         ts = load(TrajectorySettings, merge(variant_settings(v, spec["vmax"], spec["amax"]), extra), source)
         s2 = replace(scen, trajectory=ts, stages=("plan", "trajectory"))
         _stage("trajectory")
-        r2 = run(s2, cache, path=pr, world=world)  # this plan, optimised this way
+        try:
+            r2 = run(s2, cache, path=pr, world=world)  # this plan, optimised this way
+        except ConfigError as e:  # a setting this variant cannot honour: its row says so, the sweep goes on
+            out["trajectories"].append({**v, "status": f"error: {e}"[:200], "flights": []})
+            continue
         tr = r2.trajectory
         if tr is None:  # a failed variant is a row with its error, the sweep goes on
             out["trajectories"].append({**v, "status": f"error: {r2.error}"[:200], "flights": []})
@@ -120,7 +126,10 @@ def run_spec(spec: dict) -> dict:
                "max_violation_mm": _num(tr.max_violation_mm), "collides": int(tr.collides) if tr.ok else None,
                "max_speed": _num(tr.max_speed), "max_acceleration": _num(tr.max_acceleration),
                "segments": tr.corridor.n_boxes, "time_allocation": tr.allocation, "resolves": tr.resolves,
-               "allocation_time": tr.allocation_time, "flights": []}
+               "allocation_time": tr.allocation_time, "certified": int(tr.certified),
+               "rel_gap": _num(tr.certificate.gap) if tr.certificate else None,
+               "primal_residual": _num(tr.certificate.primal_residual) if tr.certificate else None,
+               "solver_status": tr.solver_status or None, "instance": tr.instance or None, "flights": []}
         if "flight" in spec["stages"] and tr.ok:
             for veh, ctl, *more in spec["flights"]:
                 extra = json.loads(more[0]) if more and more[0] else {}  # the flight's [grid] keys

@@ -225,13 +225,20 @@ def _write_report(db: str | Path, out: Path, baseline: str) -> list[Path]:
             t = t.assign(time_allocation=t["time_allocation"].fillna("scaled (v1 row)"))
             for key, g in t.groupby(["degree", "minimize", "solver", "corridor", "time_allocation", "time_weight"],
                                     dropna=False):
-                ok = g["status"].astype(str).str.startswith("optimal")
-                rows.append([*key[:5], _fmt(key[5]), len(g), int(ok.sum()), _fmt(g["duration_s"].median()),
+                # certified optimal only (schema 6); an older row counts by its status "optimal"
+                cert = g["certified"] if "certified" in g else None
+                ok = (cert.fillna(g["status"].astype(str).eq("optimal")).astype(bool) if cert is not None
+                      else g["status"].astype(str).eq("optimal"))
+                made = g["duration_s"].notna()
+                rows.append([*key[:5], _fmt(key[5]), len(g), int(ok.sum()), int((made & ~ok).sum()),
+                             _fmt(g["rel_gap"].max() if "rel_gap" in g else float("nan")),
+                             _fmt(g["duration_s"].median()),
                              _fmt(g["resolves"].median()), _fmt(1e3 * g["solve_time_s"].median()),
                              _fmt(1e3 * g["model_time_s"].median()), _fmt(g["cost"].median()),
                              _fmt(g["max_violation_mm"].max()), int(g["collides"].fillna(0).sum())])
             h, m = _table(["degree", "minimise", "solver", "corridor", "time allocation", "time weight", "runs",
-                           "solved", "median duration (s)", "median QP solves", "median solver (ms)",
+                           "certified optimal", "uncertified (not ranked)", "max relative gap",
+                           "median duration (s)", "median QP solves", "median solver (ms)",
                            "median modelling (ms)", "median cost", "max violation (mm)", "collisions"], rows)
             H.append("<h3>Trajectories</h3>" + h)
             M.append("### Trajectories\n\n" + m)

@@ -13,13 +13,16 @@ from pathlib import Path
 from .. import __version__
 from ..planning.result import STATUS_CODES
 
-SCHEMA_VERSION = 5  # 2: trajectories.time_allocation, time_weight, resolves, allocation_time; 3: experiments keyed
+SCHEMA_VERSION = 6  # 2: trajectories.time_allocation, time_weight, resolves, allocation_time; 3: experiments keyed
 # by their problem (experiments.setup), quadplan_runs.stage, quadplan_claims; 4: experiments keep OMPL's 12 columns
 # only (Planner Arena's Progress tab filters the progress rows by every experiment column past the 12th, which
 # its progress query does not carry: 'unable to find column "map"'), the problem's map, margin, robot size, start
 # and goal move to quadplan_experiments; runcount is runs per planner (OMPL's meaning); the seed is the
 # experiment's smallest run seed (not whichever run was stored first)
 # 5: sweep grid axes (any scenario key): quadplan_runs.grid, trajectories.settings, flights.settings (JSON)
+# 6: certificates: trajectories.certified, rel_gap, primal_residual (the final QP answer checked against its model,
+# trajectory/certificate.py), solver_status (what the back end said), instance (the QP instance's key: rows with
+# one key solved the identical problem)
 ADDED_COLUMNS = {"quadplan_runs": [("stage", "TEXT"), ("grid", "TEXT")], "flights": [("settings", "TEXT")]}
 RUN_ATTRIBUTES = [  # (name, type) after id, experimentid, plannerid; Planner Arena plots runs.columns[3:]
     ("time", "REAL"), ("memory", "REAL"), ("status", "INTEGER"), ("solved", "INTEGER"),
@@ -34,7 +37,9 @@ TRAJ_COLUMNS = [("degree", "INTEGER"), ("minimize", "TEXT"), ("continuity", "INT
                 ("model_time", "REAL"), ("iterations", "INTEGER"), ("duration", "REAL"),
                 ("max_violation_mm", "REAL"), ("collides", "INTEGER"), ("max_speed", "REAL"),
                 ("max_acceleration", "REAL"), ("segments", "INTEGER"), ("time_allocation", "TEXT"),
-                ("time_weight", "REAL"), ("resolves", "INTEGER"), ("allocation_time", "REAL"), ("settings", "TEXT")]
+                ("time_weight", "REAL"), ("resolves", "INTEGER"), ("allocation_time", "REAL"), ("settings", "TEXT"),
+                ("certified", "INTEGER"), ("rel_gap", "REAL"), ("primal_residual", "REAL"), ("solver_status", "TEXT"),
+                ("instance", "TEXT")]
 FLIGHT_COLUMNS = [("vehicle", "TEXT"), ("controller", "TEXT"), ("status", "TEXT"), ("rmse", "REAL"),
                   ("max_error", "REAL"), ("final_error", "REAL"), ("time_to_goal", "REAL"), ("collided", "INTEGER"),
                   ("min_clearance", "REAL"), ("saturation_time", "REAL"), ("control_effort", "REAL"),

@@ -249,6 +249,9 @@ def add_plan_options(p: argparse.ArgumentParser) -> None:
 def add_traj_options(p: argparse.ArgumentParser) -> None:
     """Options of the trajectory stage."""
     p.add_argument("--path", type=Path, help="use this path.csv instead of planning")
+    p.add_argument("--durations", type=Path,
+                   help="solve the QP once at the piece durations of this trajectory.json (no allocation, no "
+                        "scaling): every back end on one identical instance, its answer certified")
     p.add_argument("--preset",
                    help="formulation preset; 'report' is the founding report's (degree 7, snap, C3, sampled bounds)")
     p.add_argument("--order", type=int, help="polynomial degree")

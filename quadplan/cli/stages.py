@@ -46,7 +46,12 @@ def _execute(args, stages: tuple[str, ...] | None):
 
     check_out(getattr(args, "out", None))
     scen = scenario_from_args(args, stages, getattr(args, "tree", True))
-    return run(scen, isolate=True, **_given(args))
+    given = _given(args)
+    if getattr(args, "durations", None):
+        from ..trajectory import Trajectory
+
+        given["durations"] = Trajectory.load(args.durations).durations
+    return run(scen, isolate=True, **given)
 
 
 def plan_text(res, source: str) -> str:

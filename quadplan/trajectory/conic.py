@@ -41,9 +41,10 @@ TOL = 1e-9
 class ConicSolution:
     """One solve: X (nx, 3) control points in local coordinates (add QPNumbers.origin) or None, status,
     iterations, times (s), the objective in SI units (the integral of the squared derivative), its gradient
-    with respect to the durations (N,), and
-    the relative duality gap; slack: the limits' relative slack per piece (slack models), 0 when met; ratio:
-    per piece, the largest of ||v control point|| / vmax and sqrt(||a control point|| / amax) (the time
+    with respect to the durations (N,), and the relative duality gap; bound: the Lagrange dual objective
+    -1/2 x'Px - b'z at the solver's x and z (SI; a lower bound on the optimum to within dual_residual,
+    ||Px + A'z|| relative to max(1, ||A'z||)); slack: the limits' relative slack per piece (slack models), 0 when
+    met; ratio: per piece, the largest of ||v control point|| / vmax and sqrt(||a control point|| / amax) (the time
     scaling that would make the piece's own limits just bind); piece_cost: the cost of each piece (SI)."""
 
     X: np.ndarray | None
@@ -57,6 +58,8 @@ class ConicSolution:
     slack: np.ndarray = field(default_factory=lambda: np.zeros(0))
     ratio: np.ndarray = field(default_factory=lambda: np.zeros(0))
     piece_cost: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    bound: float | None = None
+    dual_residual: float = float("nan")
 
 
 class ConicModel:
@@ -228,6 +231,14 @@ class ConicModel:
         X = d
         obj, dual = float(sol.obj_val), float(sol.obj_val_dual)
         gap = abs(obj - dual) / max(1.0, abs(obj))
+        # the dual bound computed here from x and z (not the solver's own report): -1/2 x'Px - b'z, and how far
+        # the stationarity Px + A'z = 0 (q = 0) holds
+        z = np.asarray(sol.z)
+        A = sp.csc_matrix((data, self.rows, self.indptr), shape=(self.m, self.n))
+        Px = sp.csc_matrix((P, self.P.indices, self.P.indptr), shape=self.P.shape) @ x
+        Atz = A.T @ z
+        bound = (-0.5 * float(x @ Px) - float(b @ z)) * scale
+        dual_res = float(np.abs(Px + Atz).max()) / max(1.0, float(np.abs(Atz).max()))
         grad = self._gradient(num, x, np.asarray(sol.z)) * scale if gradient else None
         ratio = np.zeros(0)
         if self.st.n_cones:
@@ -239,7 +250,7 @@ class ConicModel:
         piece_cost = np.bincount(self.st.cost_rows, weights=np.sum(y**2, axis=0), minlength=self.st.n_pieces)
         return ConicSolution(X, "optimal" if status == "Solved" else "optimal_inaccurate", int(sol.iterations),
                              solve_time, model_time, obj * scale, grad, gap, sigma, ratio,
-                             piece_cost * num.cost_scale)
+                             piece_cost * num.cost_scale, bound, dual_res)
 
     def _gradient(self, num: QPNumbers, x: np.ndarray, z: np.ndarray) -> np.ndarray:
         """d(objective)/dT_i = z' (dA/dT_i x - db/dT_i) of the solver's (scaled) objective, with the weights'

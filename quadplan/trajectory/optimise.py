@@ -15,6 +15,7 @@ from ..world.geometry import ExactChecker, make_checker
 from ..world.model import Robot, World
 from .allocation import ALLOCATIONS, DEFAULT_TIME_WEIGHT, Allocation, optimise_durations
 from .bernstein import difference_matrix, gram
+from .certificate import Certificate, certify
 from .corridor import Corridor, boundary_corridor, build_corridor, decomposition_corridor
 from .polynomial import Trajectory
 from .qp import QPSettings, preset_fields, qp_numbers
@@ -74,7 +75,10 @@ class TrajectoryResult:
     sample leaves free space; continuity: max jumps of derivatives 0..k at joints; attempts: recovery log;
     allocation: the time allocation that ran, resolves: QP solves it used, allocation_time: its wall time (s);
     duality_gap: the back end's relative gap (NaN where it reports none); limits: how the speed and
-    acceleration limits were enforced (cones in the QP, per-axis bounds, or a uniform scaling)."""
+    acceleration limits were enforced (cones in the QP, per-axis bounds, or a uniform scaling); certificate: the
+    final QP answer checked against its model (residuals, objective against a dual bound; certificate.py), which
+    decides status 'optimal' or 'inaccurate'; solver_status: what the back end itself said; instance: the key of
+    the final QP instance (formulation, corridor, waypoints, durations), equal for back ends solving the same one."""
 
     status: str
     trajectory: Trajectory | None
@@ -97,11 +101,20 @@ class TrajectoryResult:
     allocation_time: float = 0.0
     duality_gap: float = float("nan")
     limits: str = "uniform scaling"
+    certificate: Certificate | None = None
+    solver_status: str = ""
+    instance: str = ""
 
     @property
     def ok(self) -> bool:
         """True when a trajectory was produced."""
         return self.trajectory is not None
+
+    @property
+    def certified(self) -> bool:
+        """The final QP answer was checked optimal against the model (certificate.py); False for quintic (no QP)
+        and for an answer that is not certified."""
+        return self.certificate is not None and self.certificate.certified
 
     def summary(self) -> dict:
         """JSON-ready metrics (traj.json)."""
@@ -116,7 +129,10 @@ class TrajectoryResult:
             "segments": self.corridor.n_boxes, "allocation": self.allocation, "time_weight": s.time_weight,
             "resolves": self.resolves, "allocation_time": self.allocation_time,
             "time_per_resolve": self.allocation_time / max(self.resolves, 1), "duality_gap": self.duality_gap,
-            "limits": self.limits, "settings": {**asdict(s), "qp": asdict(s.qp)},
+            "limits": self.limits, "solver_status": self.solver_status, "certified": self.certified,
+            "instance": self.instance,
+            "certificate": None if self.certificate is None else self.certificate.summary(),
+            "settings": {**asdict(s), "qp": asdict(s.qp)},
         }
 
 
@@ -219,7 +235,8 @@ def corridor_numbers(st, corridor: Corridor, T: np.ndarray, world: World, robot:
 @dataclass(frozen=True, eq=False)
 class _Solved:
     """One solve at fixed durations: the trajectory (None if the back end gave none), its status, iterations,
-    solve and modelling time (s), and the relative duality gap (NaN where the back end reports none)."""
+    solve and modelling time (s), the relative duality gap (NaN where the back end reports none), the
+    certificate of its answer (None for quintic, which solves no QP) and what the back end itself said."""
 
     traj: Trajectory | None
     status: str
@@ -227,6 +244,9 @@ class _Solved:
     solve_time: float
     model_time: float
     gap: float = float("nan")
+    certificate: Certificate | None = None
+    solver_status: str = ""
+    instance: str = ""
 
 
 def _solve(corridor, relaxed, T, settings: TrajectorySettings, world, robot, cache, cost_scale=None) -> _Solved:
@@ -237,18 +257,23 @@ def _solve(corridor, relaxed, T, settings: TrajectorySettings, world, robot, cac
     if not backend.qp:  # the report's quintic per segment
         t0 = time.perf_counter()
         traj = quintic_trajectory(corridor.waypoints, T)
-        return _Solved(traj, "optimal", 0, time.perf_counter() - t0, 0.0)
+        return _Solved(traj, "closed form", 0, time.perf_counter() - t0, 0.0, solver_status="closed form",
+                       instance=instance_key(corridor, T, settings))
     # kkt is the classic unconstrained optimum through *every* waypoint: with no corridor to hold them, free
     # inserted joints would leave the problem (near) singular, so it fixes them all
     free = corridor.free_joints if backend.inequalities else (False,) * (corridor.n_boxes - 1)
     st = cache.structure(qs, corridor.n_boxes, with_inequalities=backend.inequalities, free_joints=free)
     num = corridor_numbers(st, corridor, T, world, robot, cost_scale)
     out = solve_qp(settings.solver, st, num, cache, settings.solver_time)
-    traj = None
+    traj, cert, status = None, None, out.status
     if out.X is not None:
         X = polish_equalities(st, num, out.X)
         traj = Trajectory(T, X.reshape(corridor.n_boxes, qs.degree + 1, 3), "bernstein", num.piece_origin)
-    return _Solved(traj, out.status, out.iterations, out.solve_time, out.model_time, out.gap)
+        # the answer checked against the model it was handed, whatever the back end said (certificate.py)
+        cert = certify(st, num, X, out.bound)
+        status = "optimal" if cert.certified else "inaccurate"
+    return _Solved(traj, status, out.iterations, out.solve_time, out.model_time, out.gap, cert, out.status,
+                   instance_key(corridor, T, settings))
 
 
 def polish_equalities(st, num, X: np.ndarray) -> np.ndarray:
@@ -398,6 +423,9 @@ class _Optimised:
     limits: str
     settings: TrajectorySettings
     notes: tuple[str, ...] = ()
+    certificate: Certificate | None = None
+    solver_status: str = ""
+    instance: str = ""
 
 
 def _solve_optimised(corridor, relaxed, T0, settings: TrajectorySettings, world, robot, cache) -> _Optimised:
@@ -440,7 +468,9 @@ def _solve_optimised(corridor, relaxed, T0, settings: TrajectorySettings, world,
         notes.append(f"{settings.solver} at the allocated durations x{factor:g}"
                      f"{'' if scale is None else f', objective scale {scale:.3g}'}: {out.status}")
     got = best if best is not None else out
-    traj, status, iters, gap = got.traj, got.status, got.iterations, got.gap
+    traj, status, iters, gap, cert, said = got.traj, got.status, got.iterations, got.gap, got.certificate, \
+        got.solver_status
+    inst = got.instance
 
     if traj is None and settings.solver == "clarabel-direct":
         # the allocation's own last answer: its control points with the durations scaled by (1 + slack)
@@ -449,23 +479,33 @@ def _solve_optimised(corridor, relaxed, T0, settings: TrajectorySettings, world,
         num = corridor_numbers(st, corridor, T, world, robot)
         X = polish_equalities(st, num, alloc.solution.X)
         traj = Trajectory(T, X.reshape(corridor.n_boxes, qs.degree + 1, 3), "bernstein", num.piece_origin)
-        status, iters, gap = "optimal_inaccurate", alloc.solution.iterations, alloc.solution.gap
-        notes.append("kept the allocation's last solution (tolerance 1e-6), time-scaled to the limits")
-    return _Optimised(traj, status, iters, solve_t, model_t, gap, alloc, alloc_wall, limits, final, tuple(notes))
+        status, iters, gap = "inaccurate", alloc.solution.iterations, alloc.solution.gap
+        cert, said, inst = None, alloc.solution.status, ""
+        notes.append("kept the allocation's last solution (tolerance 1e-6, not certified), time-scaled to the "
+                     "limits")
+    return _Optimised(traj, status, iters, solve_t, model_t, gap, alloc, alloc_wall, limits, final, tuple(notes),
+                      cert, said, inst)
 
 
 def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
              settings: TrajectorySettings = TrajectorySettings(), *, head: int = 0, tail: int = 0,
-             cache: ModelCache | None = None) -> TrajectoryResult:
+             cache: ModelCache | None = None, durations=None) -> TrajectoryResult:
     """Minimum-derivative trajectory through a collision-free path (n, 3) m.
 
     head/tail: how many leading/trailing segments are start/goal escape legs (checked for the bare robot).
     cache: a ModelCache to reuse compiled QPs across calls (benchmarks, sweeps).
+    durations: (N,) s, one per corridor piece: solve the settings' QP once at exactly these durations (allocation
+    'given': no allocation, no recovery, no scaling; the limits are measured, and enforced only where the QP has
+    them), so that back ends are compared on one identical instance (e.g. another run's trajectory.json).
     """
     mode = check_settings(settings)
+    if durations is not None and not BACKENDS[settings.solver].qp:
+        raise ConfigError("given durations re-solve the QP at them; quintic solves no QP")
     cache = cache or ModelCache()
     corridor, relaxed = corridor_for_path(path, world, robot, head, tail, settings.corridor_grow,
                                           settings.qp.corridor, settings.max_piece)
+    if durations is not None:
+        return _at_durations(corridor, relaxed, durations, settings, world, robot, cache)
     T = trapezoid_times(corridor.waypoints, settings.vmax, settings.amax)
     # no piece gets less than min_time_ratio of the longest: the snap weights T^(1-2r) then span a few
     # orders of magnitude, not twenty (tiny corridor pieces at corners otherwise get ~0.05 s)
@@ -484,7 +524,7 @@ def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
     formulations = [("", lambda c, m, t, s: (c, m, t, s))]
     if settings.recover and BACKENDS[settings.solver].qp:
         formulations += _recovery_steps(settings.qp)
-    traj, status, iters, gap = None, "not run", 0, float("nan")
+    traj, status, iters, gap, cert, said, inst = None, "not run", 0, float("nan"), None, "", ""
     for k, (label, step) in enumerate(formulations):
         if k:
             attempts.append(f"{current.solver}: {status}; retry: {label}")
@@ -493,11 +533,13 @@ def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
             o = _solve(corridor, relaxed, T, current, world, robot, cache)
             traj, status, iters, solve_t, model_t, gap = o.traj, o.status, o.iterations, o.solve_time, \
                 o.model_time, o.gap
+            cert, said, inst = o.certificate, o.solver_status, o.instance
             resolves += 1
         else:
             o = _solve_optimised(corridor, relaxed, T, current, world, robot, cache)
             traj, status, iters, solve_t, model_t, gap, limits = (o.traj, o.status, o.iterations, o.solve_time,
                                                                   o.model_time, o.gap, o.limits)
+            cert, said, inst = o.certificate, o.solver_status, o.instance
             resolves += o.alloc.resolves + 1 + len(o.notes)
             alloc_wall += o.alloc_wall
             if o.alloc.ok:
@@ -516,7 +558,10 @@ def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
         attempts.append(f"{current.solver}: {status}")
         return TrajectoryResult("failed: " + status, None, corridor, settings.solver, current, float("nan"),
                                 total_model, total_solve, iters, float("nan"), False, float("nan"), float("nan"),
-                                np.zeros(0), 1.0, tuple(attempts), mode, resolves, alloc_wall, gap, limits)
+                                np.zeros(0), 1.0, tuple(attempts), mode, resolves, alloc_wall, gap, limits, cert,
+                                said, inst)
+    if cert is not None and not cert.certified:
+        attempts.append(f"{current.solver} said {said}; {cert.why()}")
     factor = 1.0
     if mode == "scaled":
         if settings.scale_to_limits:
@@ -534,8 +579,62 @@ def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
         model_time=total_model, solve_time=total_solve, iterations=iters, max_violation_mm=viol,
         collides=collides, max_speed=vr * settings.vmax, max_acceleration=ar * settings.amax,
         continuity=traj.continuity_residuals(k), time_factor=factor, attempts=tuple(attempts), allocation=mode,
-        resolves=resolves, allocation_time=alloc_wall, duality_gap=gap, limits=limits)
+        resolves=resolves, allocation_time=alloc_wall, duality_gap=gap, limits=limits, certificate=cert,
+        solver_status=said, instance=inst)
     return result
+
+
+def _at_durations(corridor, relaxed, durations, settings: TrajectorySettings, world, robot, cache
+                  ) -> TrajectoryResult:
+    """One certified solve of the settings' QP at the given piece durations (s)."""
+    T = np.asarray(durations, float).reshape(-1)
+    if len(T) != corridor.n_boxes or not np.all(np.isfinite(T)) or np.any(T <= 0):
+        raise ConfigError(f"given durations: {len(T)} values for a corridor of {corridor.n_boxes} pieces (the "
+                          "same path and corridor settings give the same pieces); each finite and > 0 s")
+    o = _solve(corridor, relaxed, T, settings, world, robot, cache)
+    if BACKENDS[settings.solver].scaled and o.certificate is not None and not o.certificate.certified \
+            and o.certificate.objective > 0:
+        # Clarabel wants the objective of order 1: again with it divided by the first answer's cost (the
+        # allocation's final solve does the same with the cost it knows)
+        again = _solve(corridor, relaxed, T, settings, world, robot, cache, o.certificate.objective)
+        o = replace(again, solve_time=again.solve_time + o.solve_time, model_time=again.model_time + o.model_time,
+                    iterations=again.iterations + o.iterations)
+    limits = ("cones in the QP" if settings.qp.limits == "norm" else "per-axis bounds in the QP") \
+        if settings.qp.has_limits else "none (measured only)"
+    attempts = [f"one solve at the given durations ({T.sum():.4f} s in all)"]
+    if o.certificate is not None and not o.certificate.certified:
+        attempts.append(f"{settings.solver} said {o.solver_status}; {o.certificate.why()}")
+    if o.traj is None:
+        return TrajectoryResult("failed: " + o.status, None, corridor, settings.solver, settings, float("nan"),
+                                o.model_time, o.solve_time, o.iterations, float("nan"), False, float("nan"),
+                                float("nan"), np.zeros(0), 1.0, tuple(attempts), "given", 1, 0.0, o.gap, limits,
+                                o.certificate, o.solver_status, o.instance)
+    traj = o.traj
+    vr, ar, _ = limits_ratio(traj, settings.vmax, settings.amax, 400)
+    viol, collides = _metrics(traj, corridor, relaxed, world, robot, settings.check_samples)
+    return TrajectoryResult(
+        status=o.status, trajectory=traj, corridor=corridor, solver=settings.solver, settings=settings,
+        cost=trajectory_cost(traj, settings.qp.minimize), model_time=o.model_time, solve_time=o.solve_time,
+        iterations=o.iterations, max_violation_mm=viol, collides=collides, max_speed=vr * settings.vmax,
+        max_acceleration=ar * settings.amax, continuity=traj.continuity_residuals(settings.qp.continuity),
+        time_factor=1.0, attempts=tuple(attempts), allocation="given", resolves=1, allocation_time=0.0,
+        duality_gap=o.gap, limits=limits, certificate=o.certificate, solver_status=o.solver_status,
+        instance=o.instance)
+
+
+def instance_key(corridor: Corridor, T: np.ndarray, settings: TrajectorySettings) -> str:
+    """A short key of one QP instance: formulation, corridor boxes, waypoints and durations (to 1e-9), so that
+    rows solved on the same instance can be matched (the database's trajectories.instance)."""
+    import hashlib
+
+    qp = settings.qp
+    parts = [repr((qp.degree, qp.minimize, qp.continuity, qp.corridor, qp.waypoints, qp.limits, qp.vmax, qp.amax)),
+             np.round(corridor.lo, 9).tobytes(), np.round(corridor.hi, 9).tobytes(),
+             np.round(corridor.waypoints, 9).tobytes(), np.round(np.asarray(T, float), 9).tobytes()]
+    h = hashlib.sha1()
+    for p in parts:
+        h.update(p if isinstance(p, bytes) else p.encode())
+    return h.hexdigest()[:16]
 
 
 __all__ = ["TrajectoryResult", "TrajectorySettings", "corridor_for_path", "dense_times", "optimise",

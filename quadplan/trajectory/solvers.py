@@ -32,7 +32,9 @@ DEFAULT_SOLVER = "clarabel-direct"  # Clarabel's own API: no cvxpy import or can
 @dataclass
 class SolveOutput:
     """X (nx, 3, local coordinates: add QPNumbers.origin) or None, status text, iterations, solver time and
-    modelling time (s), and the relative duality gap where the back end reports one (NaN otherwise)."""
+    modelling time (s), the relative duality gap where the back end reports one (NaN otherwise), and a dual
+    bound on the optimum where the back end gives its duals (certificate.DualBound; None: the certificate makes a
+    reference solve)."""
 
     X: np.ndarray | None
     status: str
@@ -40,6 +42,7 @@ class SolveOutput:
     solve_time: float
     model_time: float
     gap: float = float("nan")
+    bound: object = None
 
 
 @dataclass(frozen=True)
@@ -241,6 +244,10 @@ def _clarabel_direct(st: QPStructure, num: QPNumbers, time_limit: float | None =
     sol = model.solve(num)
     out = SolveOutput(sol.X, sol.status, sol.iterations, sol.solve_time, sol.model_time + build)
     out.gap = sol.gap
+    if sol.bound is not None:
+        from .certificate import DualBound
+
+        out.bound = DualBound(sol.bound, sol.dual_residual, "dual bound of this Clarabel solve (its own x, z)")
     return out
 
 

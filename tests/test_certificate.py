@@ -1,0 +1,167 @@
+"""Certified answers (issue 25): every back end's answer is checked against the model it was handed; 'optimal'
+only when the residuals hold and the objective is within 1e-6 of a dual bound. The reference optimum here is an
+independent cvxpy model of the same instance (built in this file from the structure's matrices), not the
+certificate's own Clarabel solve."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from functools import lru_cache
+
+import numpy as np
+import pytest
+from conftest import MAPS
+
+from quadplan import Robot, load_world, plan
+from quadplan.trajectory import TrajectorySettings, optimise
+from quadplan.trajectory.certificate import GAP_TOL, certify
+from quadplan.trajectory.optimise import corridor_for_path, corridor_numbers
+from quadplan.trajectory.solvers import BACKENDS, ModelCache, solver_names
+
+
+@lru_cache(maxsize=1)
+def _map1():
+    """map1's seeded, iteration-bounded RRT* path and the default allocation's piece durations."""
+    w = load_world(MAPS / "map1.txt")
+    p = plan(w, Robot(), planner="RRTstar", iterations=3000, time_limit=60, seed=1)
+    assert p.solved
+    head, tail = len(p.start_escape) - 1, len(p.goal_escape) - 1
+    ref = optimise(p.path, w, Robot(), head=head, tail=tail)
+    assert ref.status == "optimal" and ref.certified
+    return w, p.path, head, tail, ref.trajectory.durations
+
+
+def _instance(settings: TrajectorySettings):
+    w, path, head, tail, T = _map1()
+    corridor, _ = corridor_for_path(path, w, Robot(), head, tail, settings.corridor_grow, settings.qp.corridor,
+                                    settings.max_piece)
+    st = ModelCache().structure(settings.qp, corridor.n_boxes, free_joints=corridor.free_joints)
+    return st, corridor_numbers(st, corridor, T, w, Robot())
+
+
+@lru_cache(maxsize=1)
+def _independent_optimum() -> float:
+    """The fixed-duration instance's optimum (SI), written here: a cvxpy + Clarabel solve of a model built from
+    the structure's matrices gives the active set; the equality-constrained QP on it is solved exactly on the
+    null space of the active rows (per axis: no cones), and the KKT conditions are checked (feasible, active
+    multipliers of the bounding sign), so the value is exact to round-off, not to a solver's tolerance."""
+    import cvxpy as cp
+    import scipy.linalg as sl
+
+    st, num = _instance(TrajectorySettings())
+    A = st.A_C + np.diag(num.a) @ st.A_L.toarray() + np.diag(num.b) @ st.A_R.toarray()
+    WL = np.sqrt(num.cost_scale) * num.sqrt_w[:, None] * st.L.toarray()
+    G = st.G.toarray()
+    X = cp.Variable((st.n_vars, 3))
+    cons = [A @ X == num.B]
+    for ax in range(3):
+        up, dn = np.isfinite(num.hi[:, ax]), np.isfinite(num.lo[:, ax])
+        cons += [G[up] @ X[:, ax] <= num.hi[up, ax], G[dn] @ X[:, ax] >= num.lo[dn, ax]]
+    prob = cp.Problem(cp.Minimize(cp.sum_squares(WL @ X) / 50.0), cons)  # the optimum is ~57: order 1
+    prob.solve(solver="CLARABEL")
+    assert prob.status in ("optimal", "optimal_inaccurate")
+    Q = WL.T @ WL
+    total = 0.0
+    for ax in range(3):
+        g = G @ X.value[:, ax]
+        up = np.isfinite(num.hi[:, ax]) & (num.hi[:, ax] - g < 1e-6)
+        dn = np.isfinite(num.lo[:, ax]) & (g - num.lo[:, ax] < 1e-6)
+        C = np.vstack([A, G[up], G[dn]])
+        d = np.concatenate([num.B[:, ax], num.hi[up, ax], num.lo[dn, ax]])
+        xp = np.linalg.lstsq(C, d, rcond=None)[0]
+        Z = sl.null_space(C)
+        Qs = Q / np.abs(Q).max()
+        x = xp + Z @ np.linalg.solve(Z.T @ Qs @ Z, -Z.T @ Qs @ xp)
+        assert np.abs(C @ x - d).max() < 1e-9
+        gx = G @ x
+        fin_up, fin_dn = np.isfinite(num.hi[:, ax]), np.isfinite(num.lo[:, ax])
+        assert np.all(gx[fin_up] <= num.hi[fin_up, ax] + 1e-9) and np.all(gx[fin_dn] >= num.lo[fin_dn, ax] - 1e-9)
+        mult = np.linalg.lstsq(C.T, -2 * Q @ x, rcond=None)[0][len(A):]
+        assert np.all(mult[: up.sum()] >= -1e-8 * np.abs(mult).max(initial=1)) and \
+            np.all(mult[up.sum():] <= 1e-8 * np.abs(mult).max(initial=1))
+        total += float(x @ Q @ x)
+    return total
+
+
+QP_BACKENDS = [n for n in solver_names() if BACKENDS[n].qp and BACKENDS[n].inequalities]
+
+
+@pytest.mark.parametrize("solver", QP_BACKENDS)
+def test_every_back_end_is_certified_or_says_inaccurate(solver):
+    """map1's fixed-duration instance (the default allocation's durations, corridor only): a back end's answer
+    is 'optimal' only within 1e-6 of the independent optimum; otherwise 'inaccurate' (or failed) with the
+    numbers. Measured before the certificate: daqp +39 %, HiGHS +9 %, SLSQP +6 %, all said 'optimal'."""
+    w, path, head, tail, T = _map1()
+    res = optimise(path, w, Robot(), TrajectorySettings(solver=solver, time_allocation="scaled"), head=head,
+                   tail=tail, durations=T)
+    best = _independent_optimum()
+    assert res.allocation == "given" and np.allclose(res.trajectory.durations if res.ok else T, T)
+    if res.status == "optimal":
+        assert res.certified
+        assert abs(res.certificate.objective - best) <= 2 * GAP_TOL * best
+    elif res.ok:
+        assert res.status == "inaccurate" and not res.certified
+        c = res.certificate
+        # what it says is true: its objective is that far above the optimum, or a residual is out
+        assert c.gap > GAP_TOL or c.primal_residual > 1e-6
+        assert c.objective >= best * (1 - 1e-6) or c.primal_residual > 1e-6
+        assert any("not certified" in a for a in res.attempts)
+    else:
+        assert res.status.startswith("failed")
+
+
+def test_certificate_detects_a_suboptimal_and_an_infeasible_answer():
+    st, num = _instance(TrajectorySettings())
+    from quadplan.trajectory.conic import ConicModel
+
+    sol = ConicModel(st, num).solve(num, cost_ref=_independent_optimum())
+    good = certify(st, num, sol.X)
+    assert good.certified and abs(good.objective - _independent_optimum()) <= 1e-6 * good.objective
+    # a feasible but worse answer: halfway to a straight-line guess that meets the equalities
+    from quadplan.trajectory.optimise import polish_equalities
+
+    worse = polish_equalities(st, num, sol.X + 0.01 * np.sin(np.arange(st.n_vars))[:, None])
+    c = certify(st, num, worse)
+    assert not c.certified and c.objective > good.objective and c.gap > GAP_TOL
+    # moved 1 mm through a corridor face: the inequality residual says so
+    G = st.G.toarray()
+    row = int(np.argmax(np.isfinite(num.hi[:, 0])))
+    shift = np.zeros_like(sol.X)
+    col = int(np.argmax(np.abs(G[row])))
+    shift[col, 0] = (num.hi[row, 0] - G[row] @ sol.X[:, 0] + 1e-3) / G[row, col]
+    bad = certify(st, num, sol.X + shift)
+    assert not bad.certified and bad.ineq_residual >= 1e-3 - 1e-9
+
+
+def test_traj_durations_compares_back_ends_on_one_instance(tmp_path):
+    """`traj --durations trajectory.json`: one solve at those durations; the instance key is the same for every
+    back end of one formulation; an uncertified answer exits 1 and says why, traj.json carries the numbers."""
+    w, path, head, tail, T = _map1()
+    res = optimise(path, w, Robot(), head=head, tail=tail)
+    res.trajectory.save(tmp_path / "trajectory.json")
+    from quadplan.planning.files import write_points_csv
+
+    write_points_csv(tmp_path / "path.csv", path)
+    keys = {}
+    for solver, want in (("clarabel-direct", 0), ("daqp", 1)):
+        out = tmp_path / solver
+        p = subprocess.run([sys.executable, "-m", "quadplan.cli", "traj", str(MAPS / "map1.txt"), "--path",
+                            str(tmp_path / "path.csv"), "--durations", str(tmp_path / "trajectory.json"),
+                            "--solver", solver, "--out", str(out)], capture_output=True, text=True, timeout=300)
+        assert p.returncode == want, p.stdout + p.stderr
+        d = json.loads((out / "traj.json").read_text())
+        assert d["allocation"] == "given" and d["certified"] == (want == 0)
+        assert d["certificate"]["eq_residual"] <= 1e-6 and np.isfinite(d["certificate"]["bound"])
+        keys[solver] = d["instance"]
+        if want:
+            assert "FAILED: inaccurate" in p.stdout and "above the dual bound" in p.stdout
+    assert keys["clarabel-direct"] == keys["daqp"]
+    # a durations file for another corridor is refused before any work
+    bad = tmp_path / "short.json"
+    bad.write_text(json.dumps({"durations": [1.0, 2.0], "coefficients": [[[0, 0, 0]] * 8] * 2}))
+    p = subprocess.run([sys.executable, "-m", "quadplan.cli", "traj", str(MAPS / "map1.txt"), "--path",
+                        str(tmp_path / "path.csv"), "--durations", str(bad)], capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 2 and "2 values for a corridor of" in p.stderr and "Traceback" not in p.stderr
