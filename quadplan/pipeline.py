@@ -157,10 +157,10 @@ def trajectory_failure(tr: TrajectoryResult) -> str | None:
     """Why a trajectory is not a success (None if it is): none produced, or it leaves the free space."""
     if not tr.ok:
         return tr.status
-    if tr.status == "inaccurate":
+    if tr.status in ("inaccurate", "time limit"):
         why = tr.certificate.why() if tr.certificate is not None else next(
             (a for a in reversed(tr.attempts) if "not certified" in a), "not certified")
-        return f"inaccurate: {tr.solver}'s answer is not certified optimal ({why})"
+        return f"{tr.status}: {tr.solver}'s answer is not certified optimal ({why})"
     if tr.collides:
         return (f"the trajectory ({tr.status}) leaves the free space (obstacles grown by the robot and margin) "
                 f"at dense samples; it is up to {tr.max_violation_mm:.1f} mm outside its corridor")

@@ -156,7 +156,7 @@ def test_traj_durations_compares_back_ends_on_one_instance(tmp_path):
         assert d["certificate"]["eq_residual"] <= 1e-6 and np.isfinite(d["certificate"]["bound"])
         keys[solver] = d["instance"]
         if want:
-            assert "FAILED: inaccurate" in p.stdout and "above the dual bound" in p.stdout
+            assert "FAILED: inaccurate" in p.stdout and "away from the exact optimum" in p.stdout
     assert keys["clarabel-direct"] == keys["daqp"]
     # a durations file for another corridor is refused before any work
     bad = tmp_path / "short.json"
@@ -165,3 +165,17 @@ def test_traj_durations_compares_back_ends_on_one_instance(tmp_path):
                         str(tmp_path / "path.csv"), "--durations", str(bad)], capture_output=True, text=True,
                        timeout=300)
     assert p.returncode == 2 and "2 values for a corridor of" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_time_limits_are_statuses_naming_the_solve_that_ran_out():
+    """A back end stopped by --solver-time is 'time limit' (a failure), never an 'optimal_inaccurate' success;
+    the allocation's own Clarabel solve running out is named as such (it was blamed on the chosen back end).
+    Limits of 1-2 ms: SCS takes ~0.1 s and Clarabel's first allocation solve several ms on this instance."""
+    from quadplan.pipeline import trajectory_failure
+
+    w, path, head, tail, T = _map1()
+    r = optimise(path, w, Robot(), TrajectorySettings(solver="scs", solver_time=0.002), head=head, tail=tail,
+                 durations=T)
+    assert r.status in ("time limit", "failed: time limit") and trajectory_failure(r).startswith("time limit")
+    r = optimise(path, w, Robot(), TrajectorySettings(solver="osqp", solver_time=0.001), head=head, tail=tail)
+    assert not r.ok and r.status == "failed: the time allocation's Clarabel solve: time limit"

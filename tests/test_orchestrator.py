@@ -299,8 +299,12 @@ def test_a_back_end_registered_from_outside_is_listed_solved_with_and_swept(tmp_
     assert b.returncode == 0, b.stderr
     conn = sqlite3.connect(db)
     got = dict(conn.execute("SELECT solver, cost FROM trajectories").fetchall())
+    # both certified (the exact KKT optimum of the equality-only instance) on one identical instance (one key)
+    cert = conn.execute("SELECT certified, instance, rel_gap, solver_status FROM trajectories").fetchall()
     conn.close()
     assert set(got) == {"dense-kkt", "kkt"} and abs(got["dense-kkt"] - got["kkt"]) <= 1e-6 * got["kkt"]
+    assert [c[0] for c in cert] == [1, 1] and len({c[1] for c in cert}) == 1 and all(c[2] <= 1e-6 for c in cert)
+    assert {c[3] for c in cert} == {"optimal"}
 
 
 def test_listings_print_their_registries_as_json():

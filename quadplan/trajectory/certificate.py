@@ -40,7 +40,8 @@ ABS_FLOOR = 1e-12  # absolute gap floor, in units of the instance's cost scale
 
 @dataclass(frozen=True)
 class Certificate:
-    """What one answer was checked to: objective and bound (SI cost units), relative gap, primal residuals
+    """What one answer was checked to: objective and bound (SI cost units; the exact optimum where reference
+    starts with 'exact', else a dual lower bound), relative gap, primal residuals
     (equalities m, inequalities m, cones relative), the reference's dual residual (relative), whether it is
     certified, and how the bound was obtained (`reference`)."""
 
@@ -63,7 +64,8 @@ class Certificate:
         """One line: what failed (or that it holds), with the numbers."""
         parts = []
         if not self.gap <= GAP_TOL:
-            parts.append(f"objective {self.objective:.6g} is {self.gap:.2e} (relative) above the dual bound "
+            what = "the exact optimum" if self.reference.startswith("exact") else "the dual bound"
+            parts.append(f"objective {self.objective:.6g} is {self.gap:.2e} (relative) away from {what} "
                          f"{self.bound:.6g} (tolerance {GAP_TOL:g})")
         for name, v, tol in (("equality residual", self.eq_residual, EQ_TOL),
                              ("inequality violation", self.ineq_residual, INEQ_TOL),

@@ -272,6 +272,11 @@ def _solve(corridor, relaxed, T, settings: TrajectorySettings, world, robot, cac
         # the answer checked against the model it was handed, whatever the back end said (certificate.py)
         cert = certify(st, num, X, out.bound)
         status = "optimal" if cert.certified else "inaccurate"
+        if not cert.certified and settings.solver_time is not None and out.solve_time >= 0.9 * settings.solver_time:
+            status = "time limit"  # it stopped at its limit with this answer (kept, not certified)
+    elif str(status) in ("user_limit", "user_limit_inaccurate"):  # cvxpy's word for a back end's own limit
+        status = "time limit" if settings.solver_time is not None and \
+            out.solve_time >= 0.9 * settings.solver_time else "iteration limit"
     return _Solved(traj, status, out.iterations, out.solve_time, out.model_time, out.gap, cert, out.status,
                    instance_key(corridor, T, settings))
 
@@ -434,8 +439,8 @@ def _solve_optimised(corridor, relaxed, T0, settings: TrajectorySettings, world,
     t0 = time.perf_counter()
     alloc = _allocate(corridor, relaxed, T0, settings, world, robot, cache)
     alloc_wall = time.perf_counter() - t0
-    if not alloc.ok:
-        return _Optimised(None, alloc.status, 0, alloc.solve_time, alloc.model_time, float("nan"), alloc,
+    if not alloc.ok:  # named as the allocation's own solve (not the chosen back end's)
+        return _Optimised(None, f"the time allocation's Clarabel solve: {alloc.status}", 0, alloc.solve_time, alloc.model_time, float("nan"), alloc,
                           alloc_wall, "", settings)
     T = alloc.durations
     qs = settings.qp
