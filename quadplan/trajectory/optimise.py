@@ -440,8 +440,8 @@ def _solve_optimised(corridor, relaxed, T0, settings: TrajectorySettings, world,
     alloc = _allocate(corridor, relaxed, T0, settings, world, robot, cache)
     alloc_wall = time.perf_counter() - t0
     if not alloc.ok:  # named as the allocation's own solve (not the chosen back end's)
-        return _Optimised(None, f"the time allocation's Clarabel solve: {alloc.status}", 0, alloc.solve_time, alloc.model_time, float("nan"), alloc,
-                          alloc_wall, "", settings)
+        return _Optimised(None, f"the time allocation's Clarabel solve: {alloc.status}", 0, alloc.solve_time,
+                          alloc.model_time, float("nan"), alloc, alloc_wall, "", settings)
     T = alloc.durations
     qs = settings.qp
     if BACKENDS[settings.solver].cones or qs.limits == "axis":
