@@ -60,9 +60,10 @@ def load(db: str | Path) -> Results:
     """Read a quadplan benchmark database into DataFrames (QuadplanError if it is not one)."""
     import pandas as pd
 
+    from .bench.store import check_database
+
     db = Path(db)
-    if not db.is_file():
-        raise QuadplanError(f"{db}: no such database")
+    check_database(db, create=False)
     conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
     try:
         # schema 4 keeps the map in quadplan_experiments; a version 3 file (opened read-only, not migrated) in

@@ -307,8 +307,12 @@ def test_settings_echo_in_traj_json(tmp_path):
 def test_a_back_end_time_limit_is_a_status():
     """--solver-time reaches the back end; running out is a failed result saying so, not a hang."""
     res = optimise(PATH, zigzag_world(), Robot(), TrajectorySettings(solver="slsqp", solver_time=1e-4,
-                                                                      recover=False))
+                                                                      recover=False, time_allocation="scaled"))
     assert not res.ok and res.status == "failed: time limit"
+    # with the optimised allocation its own Clarabel solves run out first, and the status names them
+    res = optimise(PATH, zigzag_world(), Robot(), TrajectorySettings(solver="slsqp", solver_time=1e-4,
+                                                                      recover=False))
+    assert not res.ok and res.status == "failed: the time allocation's Clarabel solve: time limit"
     res = optimise(PATH, zigzag_world(), Robot(), TrajectorySettings(solver="clarabel-direct", solver_time=1e-5,
                                                                       recover=False))
     assert not res.ok and "time limit" in res.status

@@ -256,7 +256,7 @@ def test_bad_database_paths(tmp_path):
     junk.write_text("not sqlite")
     from quadplan.errors import QuadplanError
 
-    with pytest.raises(QuadplanError, match="junk.db: cannot open the database"):
+    with pytest.raises(QuadplanError, match="junk.db: not an SQLite database"):
         bench(sweep_file(tmp_path), junk, quiet=True)
 
 

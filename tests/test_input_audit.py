@@ -296,6 +296,89 @@ def test_a_corrupted_database(tmp_path, capsys):
     assert db.read_bytes() == b"this is not sqlite" * 100  # nothing already stored is touched
 
 
+def _database(tmp_path: Path, kind: str) -> Path:
+    """A database file of one hostile kind (issue 21: foreign, foreign with its own runs table, another
+    application id, newer schema, corrupt page, text)."""
+    import os
+    import sqlite3
+
+    db = tmp_path / f"{kind.replace(' ', '_')}.db"
+    if kind == "text":
+        db.write_text("hello, not a database\n")
+        return db
+    if kind in ("newer schema", "corrupt page"):
+        from quadplan.bench.store import connect
+
+        connect(db).close()
+        c = sqlite3.connect(db)
+        c.execute("PRAGMA journal_mode=DELETE")
+        if kind == "newer schema":
+            c.execute("UPDATE quadplan_meta SET value = '99' WHERE key = 'schema_version'")
+        else:
+            c.execute("CREATE TABLE filler (x)")
+            c.executemany("INSERT INTO filler VALUES (?)", [("x" * 400,) for _ in range(100)])
+        c.commit()
+        c.close()
+        if kind == "corrupt page":
+            b = bytearray(db.read_bytes())
+            page = int.from_bytes(b[16:18], "big")
+            b[3 * page: 3 * page + 256] = os.urandom(256)
+            db.write_bytes(bytes(b))
+        return db
+    c = sqlite3.connect(db)
+    if kind == "application id":
+        c.execute("PRAGMA application_id = 1234")
+        c.execute("CREATE TABLE notes (x)")
+    elif kind == "foreign runs table":
+        c.execute("CREATE TABLE runs (id INTEGER PRIMARY KEY, who TEXT)")
+    else:  # foreign
+        c.execute("CREATE TABLE users (name TEXT)")
+    c.commit()
+    c.close()
+    return db
+
+
+DB_KINDS = {"text": "not an SQLite database", "foreign": "another application's", "foreign runs table":
+            "another application's", "application id": "application id", "newer schema": "newer quadplan",
+            "corrupt page": "corrupt"}
+
+
+@pytest.mark.parametrize("kind", sorted(DB_KINDS))
+@pytest.mark.parametrize("command", ["bench", "report", "export"])
+def test_a_database_that_is_not_ours_is_refused_before_any_write(tmp_path, capsys, command, kind):
+    """Refused with exit 2 and one line naming the file and why; the file is byte-for-byte unchanged and no
+    --out is made (report/export used to create it first)."""
+    db = _database(tmp_path, kind)
+    before = db.read_bytes()
+    if command == "bench":
+        f = tmp_path / "s.toml"
+        f.write_text(f"[sweep]\nmaps = ['{MAP1}']\ntime_limit = 0.2\n")
+        _refused(tmp_path, capsys, ["bench", str(f), "--db", str(db), "--quiet"], [str(db), DB_KINDS[kind]],
+                 out=False)
+    elif command == "report":
+        _refused(tmp_path, capsys, ["report", str(db)], [str(db), DB_KINDS[kind]])
+    else:
+        _refused(tmp_path, capsys, ["export", str(db), "--format", "csv"], [str(db), DB_KINDS[kind]])
+    assert db.read_bytes() == before
+
+
+def test_a_new_database_is_stamped_and_read_back():
+    import sqlite3
+    import tempfile
+
+    from quadplan.bench.store import APPLICATION_ID, SCHEMA_VERSION, check_database, connect
+
+    with tempfile.TemporaryDirectory() as d:
+        db = Path(d) / "new.db"
+        connect(db).close()
+        c = sqlite3.connect(db)
+        assert c.execute("PRAGMA application_id").fetchone()[0] == APPLICATION_ID
+        assert c.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION
+        c.close()
+        check_database(db, create=False)  # ours: taken
+        connect(db).close()  # and opened again
+
+
 def test_an_output_that_is_a_file(tmp_path, capsys):
     f = tmp_path / "taken"
     f.write_text("keep me")

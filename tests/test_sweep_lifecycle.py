@@ -171,6 +171,7 @@ def test_a_read_only_database_is_called_read_only(tmp_path, monkeypatch):
     store.connect(db).close()
     sqlite3.connect(db).execute("PRAGMA journal_mode=DELETE").close()
     real = sqlite3.connect
-    monkeypatch.setattr(store.sqlite3, "connect", lambda p, **kw: real(f"file:{p}?mode=ro", uri=True, **kw))
+    monkeypatch.setattr(store.sqlite3, "connect", lambda p, **kw: real(
+        p if str(p).startswith("file:") else f"file:{p}?mode=ro", **{**kw, "uri": True}))
     with pytest.raises(QuadplanError, match=r"ro.db: the database is read-only .*make it writable"):
         store.connect(db)

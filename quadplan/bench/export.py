@@ -15,7 +15,9 @@ from .store import RUN_ATTRIBUTES
 def export(db: str | Path, fmt: str, out: str | Path) -> list[Path]:
     """Write the database in `fmt` (ompl-log, csv, parquet) under out, all files or none; returns the files."""
     from ..outputs import final, staged
+    from .store import check_database
 
+    check_database(db, create=False)  # before --out is made: a foreign, corrupt or newer file is refused
     with staged(Path(out)) as tmp:
         files = _export(db, fmt, tmp)
     return final(files, Path(out))
@@ -25,10 +27,8 @@ def _export(db: str | Path, fmt: str, out: Path) -> list[Path]:
     import pandas as pd
 
     db, out = Path(db), Path(out)
-    if not db.exists():
-        raise QuadplanError(f"{db}: no such database")
     out.mkdir(parents=True, exist_ok=True)
-    conn = sqlite3.connect(str(db))
+    conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
     try:
         conn.execute("SELECT id FROM runs LIMIT 1")
     except sqlite3.DatabaseError as e:

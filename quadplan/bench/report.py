@@ -90,7 +90,9 @@ def software_table(db: str | Path) -> list[list[str]]:
 def write_report(db: str | Path, out: str | Path, baseline: str = "report-rrtstar") -> list[Path]:
     """Write report.html and report.md (with its figures as PNG files) under out, all or none."""
     from ..outputs import final, staged
+    from .store import check_database
 
+    check_database(db, create=False)  # before --out is made: a foreign, corrupt or newer file is refused
     with staged(Path(out)) as tmp:
         files = _write_report(db, tmp, baseline)
     return final(files, Path(out))

@@ -83,6 +83,68 @@ CREATE VIEW IF NOT EXISTS bestPlannerConfigs AS SELECT plannerid, MIN(avg_solved
 """
 
 
+APPLICATION_ID = 0x51504C4E  # 'QPLN' in SQLite's header (PRAGMA application_id): a quadplan benchmark database
+
+
+def check_database(path: str | Path, create: bool = True) -> None:
+    """Refuse, before anything is written, a file that is not a quadplan benchmark database (QuadplanError naming
+    the file and why): not a regular file, not SQLite, another application's (its application id, or tables
+    without quadplan's), newer than this quadplan's schema, or failing SQLite's quick_check (a corrupt page).
+    A missing or empty file is a new database when create is True (bench), 'no such database' otherwise
+    (report, export, results). A database quadplan wrote before it stamped its id (schema <= 5) is taken."""
+    from ..errors import QuadplanError
+
+    p = Path(path)
+    if not p.exists() or (p.is_file() and p.stat().st_size == 0):
+        if create:
+            return
+        raise QuadplanError(f"{p}: no such database (run `quadplan bench` to make one)")
+    if not p.is_file():
+        raise QuadplanError(f"{p}: not a regular file (a directory, device or FIFO); give a database file")
+    with open(p, "rb") as fh:
+        head = fh.read(100)
+    if not head.startswith(b"SQLite format 3\x00"):
+        raise QuadplanError(f"{p}: not an SQLite database (its header is not SQLite's); give another --db")
+    app = int.from_bytes(head[68:72], "big")  # the header's application id, read without opening
+    try:
+        conn = sqlite3.connect(f"file:{p}?mode=ro", uri=True, timeout=10)
+    except sqlite3.DatabaseError as e:
+        raise QuadplanError(f"{p}: cannot open the database ({e}); give another --db") from None
+    try:
+        try:
+            names = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            check = conn.execute("PRAGMA quick_check").fetchone()[0]
+        except sqlite3.OperationalError as e:
+            if "locked" in str(e) or "busy" in str(e):
+                raise QuadplanError(f"{p}: the database is locked by another process ({e}); wait for it or give "
+                                    "another --db") from None
+            raise QuadplanError(f"{p}: cannot read the database ({e}); give another --db") from None
+        except sqlite3.DatabaseError as e:
+            raise QuadplanError(f"{p}: a corrupt database ({e}); nothing was written; give another --db") from None
+        if check != "ok":
+            raise QuadplanError(f"{p}: the database fails SQLite's integrity check ({str(check)[:120]}); nothing "
+                                "was written; give another --db")
+        if app not in (0, APPLICATION_ID):
+            raise QuadplanError(f"{p}: another application's SQLite database (application id {app:#x}); give "
+                                "another --db")
+        if app == 0 and names and "quadplan_meta" not in names:
+            shown = ", ".join(sorted(names)[:5]) + (", ..." if len(names) > 5 else "")
+            raise QuadplanError(f"{p}: another application's SQLite database (tables {shown}; no quadplan_meta); "
+                                "give another --db")
+        if "quadplan_meta" in names:
+            row = conn.execute("SELECT value FROM quadplan_meta WHERE key = 'schema_version'").fetchone()
+            try:
+                version = int(row[0]) if row else 0
+            except (TypeError, ValueError):
+                raise QuadplanError(f"{p}: its schema_version {row[0]!r} is not a number; a damaged quadplan "
+                                    "database") from None
+            if version > SCHEMA_VERSION:
+                raise QuadplanError(f"{p}: written by a newer quadplan (schema {version}; this one reads up to "
+                                    f"{SCHEMA_VERSION}); upgrade quadplan or give another --db")
+    finally:
+        conn.close()
+
+
 def connect(path: str | Path, any_thread: bool = False) -> sqlite3.Connection:
     """Open (creating it and its folder if needed) a benchmark database in WAL mode; any_thread: the connection
     may be used from other threads (the caller serialises its use).
@@ -93,6 +155,7 @@ def connect(path: str | Path, any_thread: bool = False) -> sqlite3.Connection:
     from ..errors import QuadplanError
 
     path = Path(path)
+    check_database(path, create=True)
     deadline, pause = time.monotonic() + 60.0, 0.005
     while True:
         try:
@@ -138,6 +201,8 @@ def _open(path: Path, any_thread: bool) -> sqlite3.Connection:
                 if name not in have:
                     conn.execute(f"ALTER TABLE {table} ADD COLUMN {name} {kind}")
         conn.execute("INSERT OR REPLACE INTO quadplan_meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
+        conn.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+        conn.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
         conn.executemany("INSERT OR IGNORE INTO enums VALUES ('status', ?, ?)",
                          [(v, k[0].upper() + k[1:]) for k, v in STATUS_CODES.items()])
         conn.execute("COMMIT")

@@ -35,7 +35,8 @@ class TrajectorySettings(Validated):
     the limits bind), or 'scaled' (trapezoid times per piece, optional refinement, then one uniform scaling that
     meets the tighter limit; the first build's method). None: 'optimised' for a QP back end with inequalities,
     'scaled' for kkt and quintic. solver_time: a wall-time limit (s) for each back-end solve, where the back end
-    has one. max_resolves: the outer loop's budget of QP re-solves (None: 40, or 120 for 'min-time')."""
+    has one. max_resolves: a guard on the outer loop's QP re-solves (None: 150, or 300 for 'min-time'); the loop
+    stops on its own convergence test first."""
 
     qp: Annotated[QPSettings, Parsed(preset_fields)] = QPSettings()
     solver: Annotated[str, Parsed(check_solver), Strict] = DEFAULT_SOLVER
@@ -58,7 +59,7 @@ class TrajectorySettings(Validated):
         """The allocation's budget of QP solves (max_resolves, or its default for the allocation)."""
         if self.max_resolves is not None:
             return self.max_resolves
-        return 120 if self.allocation == "min-time" else 40
+        return 300 if self.allocation == "min-time" else 150
 
     @property
     def allocation(self) -> str:
@@ -406,9 +407,13 @@ def _allocate(corridor, relaxed, T0, settings: TrajectorySettings, world, robot,
                           model_time=again.model_time + sol.model_time)
         return sol
 
+    # a floor for the normalising cost, of the limits' own scale: N pieces of the mean duration tau at amax have
+    # a cost of about N amax^2 tau^(5-2r) (a corridor that a zero-cost spline fits gives J0 ~ 1e-22)
+    N, tau = len(T0), float(np.mean(T0))
+    j_floor = 1e-2 * N * settings.amax ** 2 * tau ** (5.0 - 2 * qs.minimize)
     alloc = optimise_durations(solve, T0, first.cost, time_weight=settings.time_weight,
                                min_time=settings.allocation == "min-time", max_resolves=settings.resolve_budget - 1,
-                               t_floor=max(1e-2, 0.02 * float(np.max(T0))), minimize=qs.minimize)
+                               t_floor=max(1e-2, 0.02 * float(np.max(T0))), minimize=qs.minimize, j_floor=j_floor)
     return replace(alloc, resolves=alloc.resolves + 1, solve_time=alloc.solve_time + first.solve_time,
                    model_time=alloc.model_time + first.model_time)
 
