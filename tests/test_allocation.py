@@ -74,6 +74,46 @@ def test_time_weight_trades_cost_for_time():
     assert slow.cost < fast.cost
 
 
+def test_a_larger_weight_never_gives_a_longer_trajectory_and_min_time_is_the_shortest():
+    """Issue 25: on map3 weight 10,000 gave 26.70 s, longer than 25.92 s at weight 50, and min-time stopped
+    early (map1 14.03 s, 13.76 s at weight 10,000). Continuation from the smaller weight makes the durations
+    non-increasing in the weight; min-time reaches the end of that curve."""
+    w = zigzag_world()
+    got = [optimise(PATH, w, Robot(), TrajectorySettings(time_weight=tw)) for tw in (5.0, 50.0, 500.0, 5000.0)]
+    mt = optimise(PATH, w, Robot(), TrajectorySettings(time_allocation="min-time"))
+    d = [r.trajectory.duration for r in got]
+    assert all(r.ok and r.certified for r in [*got, mt])
+    assert all(b <= a * (1 + 1e-9) for a, b in zip(d, d[1:], strict=False)), d
+    assert mt.trajectory.duration <= min(d) * (1 + 1e-9)
+    assert d[-1] < d[0]  # the weight does trade time
+    for r in [*got, mt]:
+        dense_check(r, w)
+
+
+def test_the_budget_is_a_guard_that_says_how_far_from_converged():
+    w = zigzag_world()
+    r = optimise(PATH, w, Robot(), TrajectorySettings(max_resolves=6))
+    note = next(a for a in r.attempts if a.startswith("time allocation"))
+    assert "the budget), not converged" in note and "over its last 3 steps" in note and "projected gradient" in note
+    r = optimise(PATH, w, Robot(), TrajectorySettings())
+    note = next(a for a in r.attempts if a.startswith("time allocation"))
+    assert "budget" not in note and r.resolves < 150
+
+
+def test_a_near_zero_start_cost_cannot_switch_off_the_limits_price():
+    """Degree 5 with a snap cost: a spline of zero snap fits a straight corridor (J0 ~ 1e-22), and the slack
+    price, proportional to J0, vanished and let the slack stretch every piece (forest: 411.5 s against 28 s at
+    degree 7). The normalising cost has a floor of the limits' own scale."""
+    w = World([0, -2, 0], [20, 2, 3], np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
+    path = np.array([[1.0, 0.0, 1.5], [7.0, 0.0, 1.5], [13.0, 0.0, 1.5], [19.0, 0.0, 1.5]])
+    d7 = optimise(path, w, Robot(), TrajectorySettings(qp=QPSettings(degree=7)))
+    d5 = optimise(path, w, Robot(), TrajectorySettings(qp=QPSettings(degree=5)))
+    # without the floor: 334.6 s at degree 5 against 12.6 s at degree 7 here (degree 5 at C4 keeps one free
+    # coefficient per piece, so it is somewhat slower: 14.8 s)
+    assert d5.ok and d7.ok and d5.trajectory.duration <= 1.25 * d7.trajectory.duration
+    assert d5.trajectory.duration <= 1.6 * 10.0  # the rest-to-rest bound L / vmax + vmax / amax = 9 + 1 s
+
+
 def _instance(offset=(0.0, 0.0, 0.0), vmax=VMAX):
     """The zigzag path's corridor QP, optionally translated by offset (m): the corridor is built once and
     moved, so both copies are the same problem (a corridor rebuilt 400 m away may split differently)."""
@@ -285,6 +325,9 @@ def test_old_database_gains_the_allocation_columns(tmp_path):
     conn = sqlite3.connect(db)
     conn.execute("CREATE TABLE trajectories (id INTEGER PRIMARY KEY AUTOINCREMENT, runid INTEGER, degree INTEGER)")
     conn.execute("INSERT INTO trajectories (runid, degree) VALUES (1, 7)")
+    # every quadplan database since the first harness has quadplan_meta (what tells it from a foreign file)
+    conn.execute("CREATE TABLE quadplan_meta (key TEXT PRIMARY KEY, value TEXT)")
+    conn.execute("INSERT INTO quadplan_meta VALUES ('schema_version', '1')")
     conn.commit()
     conn.close()
     c = connect(db)
