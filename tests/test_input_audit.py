@@ -128,6 +128,12 @@ FLAG_CASES = [
     (["--objective", "fast"], "--objective"), (["--corridor", "tube"], "--corridor"),
     (["--time-allocation", "fast"], "--time-allocation"), (["--solver", "kkt"], "kkt"),
     (["--refine-times"], "refine"), (["--query", "/nonexistent/q.txt"], "q.txt"), (["--format", "gif"], "--format"),
+    # issue 21, second round: a key given twice, a setting the back end cannot honour, meaningless limits
+    (["--planner", "RRTstar:range=2,range=3"], "given twice"), (["--planner", "PRM:max_nearest_neighbors=3,"
+                                                                 "max_nearest_neighbors=4"], "given twice"),
+    (["--solver", "quintic", "--corridor", "none", "--order", "9"], "degree 5"),
+    (["--amax", "1e-12"], "--amax"), (["--vmax", "1e-9"], "--vmax"), (["--vmax", "1e6"], "--vmax"),
+    (["--amax", "5000"], "--amax"), (["--seed", "99999999999"], "--seed"),
 ]
 
 
@@ -159,6 +165,12 @@ WORLD_CASES = [
     ("w.json", '{"bounds": {"extents": [0, 10, 0, 10, 0, 10]}, "blocks": [], "colour": 1}', "unknown key"),
     ("w.json", '{"bounds": {"extents": [0, 1' + "0" * 40 + ', 0, 10, 0, 10]}, "blocks": []}', "digits"),
     ("w.json", "[" * 50_000 + "]" * 50_000, "nested too deeply"),
+    # unknown keys inside a block or the bounds (a misspelt "colour" gave grey)
+    ("w.json", '{"bounds": {"extents": [0, 10, 0, 10, 0, 10]}, "blocks": [{"extents": [1, 2, 1, 2, 1, 2], '
+               '"colour": [1, 0, 0]}]}', "did you mean 'color'"),
+    ("w.json", '{"bounds": {"extents": [0, 10, 0, 10, 0, 10]}, "blocks": [{"extents": [1, 2, 1, 2, 1, 2], '
+               '"extent": [1, 2, 1, 2, 1, 2]}]}', "blocks[0]: unknown key"),
+    ("w.json", '{"bounds": {"extents": [0, 10, 0, 10, 0, 10], "margin": 1}, "blocks": []}', "bounds: unknown key"),
 ]
 
 
@@ -184,7 +196,21 @@ VEHICLE = ('name = "v"\nmass = 0.08\ninertia = [1e-4, 1e-4, 2e-4]\narm = 0.06\nt
            'kf = 1e-7\nkm_over_kf = 0.01\nrotor_speed_max = 2500\nmotor_time_constant = 0.02\n')
 VEHICLE_CASES = [("mass", '"0.08"'), ("mass", "nan"), ("mass", "-1"), ("inertia", "[1e-4, 1e-4]"),
                  ("arm", "0"), ("kf", "inf"), ("thrust_model", '"cubic"'), ("rotor_speed_max", "true"),
-                 ("size", '[0.1, "x", 0.1]'), ("colour", '"red"')]
+                 ("size", '[0.1, "x", 0.1]'), ("colour", '"red"'),
+                 # physical bounds (issue 21): mass 1e-300 divided by zero after planning and optimising,
+                 # rotor_speed_max 1e200 overflowed, kf 1e300 flew 'successfully'
+                 ("mass", "1e-300"), ("mass", "5e3"), ("rotor_speed_max", "1e200"), ("kf", "1e300"),
+                 ("inertia", "[1e-4, 1e-4, 1e9]"), ("arm", "100.0"), ("motor_time_constant", "1e6"),
+                 ("km_over_kf", "5.0"), ("linear_drag", "-1")]
+
+
+def test_a_vehicle_that_cannot_hover_or_is_a_rocket(tmp_path, capsys):
+    """Each value in range, together meaningless: thrust-to-weight outside 1.05..100, named with the file."""
+    for kf, word in (("1e-3", "thrust-to-weight"), ("1e-12", "thrust-to-weight")):
+        f = tmp_path / "v.toml"
+        lines = [ln for ln in VEHICLE.splitlines() if not ln.startswith("kf ")]
+        f.write_text("\n".join(lines + [f"kf = {kf}"]) + "\n")
+        _refused(tmp_path, capsys, ["run", MAP1, "--vehicle", str(f)], [str(f), word])
 
 
 @pytest.mark.parametrize("key, value", VEHICLE_CASES, ids=[f"vehicle {k} = {v}" for k, v in VEHICLE_CASES])
@@ -423,6 +449,53 @@ def test_the_python_world_constructor_checks_its_numbers(lo, hi, needle):
     with pytest.raises(QuadplanError, match=needle) as e:
         World([0, 0, 0], [10, 10, 10], np.array(lo, float), np.array(hi, float), np.zeros((1, 3)))
     assert "\n" not in str(e.value)
+
+
+def _api_cases():
+    import numpy as np
+
+    from quadplan import Query, Robot, load_world, plan
+    from quadplan.trajectory import optimise
+
+    w = load_world(MAP1)
+    line = np.array([[5.0, 5.0, 1.0], [6.0, 6.0, 1.0]])
+    return {
+        "Query goal_tolerance -1": (lambda: Query((1, 1, 1), (2, 2, 2), goal_tolerance=-1), "goal_tolerance"),
+        "Query NaN start": (lambda: Query((float("nan"), 1, 1), (2, 2, 2)), "start"),
+        "Query 2 numbers": (lambda: Query((1, 1), (2, 2, 2)), "start"),
+        "Query tolerance text": (lambda: Query((1, 1, 1), (2, 2, 2), goal_tolerance="x"), "goal_tolerance"),
+        "plan iterations 1.5": (lambda: plan(w, Robot(), planner="RRT", iterations=1.5), "iterations"),
+        "plan time inf": (lambda: plan(w, Robot(), planner="RRT", time_limit=float("inf")), "time_limit"),
+        "optimise head -5": (lambda: optimise(line, w, Robot(), head=-5), "head"),
+        "optimise head 5": (lambda: optimise(line, w, Robot(), head=5), "exceed"),
+        "optimise NaN point": (lambda: optimise(np.array([[5, 5, 1], [np.nan, 5, 1], [6, 6, 1.0]]), w), "point 1"),
+        "optimise (2, 2)": (lambda: optimise(np.array([[5, 5], [6, 6.0]]), w), "shape"),
+        "optimise text": (lambda: optimise([["a", "b", "c"], [1, 2, 3]], w), "not numbers"),
+        "fly None": (lambda: __import__("quadplan").fly(None), "Trajectory"),
+    }
+
+
+@pytest.mark.parametrize("case", sorted(_api_cases()))
+def test_the_python_api_refuses_with_the_projects_own_one_line_error(case):
+    from quadplan.errors import QuadplanError
+
+    call, needle = _api_cases()[case]
+    with pytest.raises(QuadplanError, match=needle) as e:
+        call()
+    assert "\n" not in str(e.value)
+
+
+def test_fly_refuses_a_start_that_is_not_three_finite_numbers():
+    import numpy as np
+
+    from quadplan import fly
+    from quadplan.errors import QuadplanError
+    from quadplan.trajectory import Trajectory
+
+    traj = Trajectory(np.array([1.0]), np.zeros((1, 8, 3)))
+    for start in ([float("nan")] * 3, [1, 2], "abc"):
+        with pytest.raises(QuadplanError, match="start"):
+            fly(traj, start=start)
 
 
 # ---- outputs that must be refused before any work ----------------------------------------------------------

@@ -452,3 +452,33 @@ def test_flight_metrics_and_statuses_are_typed():
     assert json.loads(json.dumps(dict(m)))["rmse_xyz"] == list(m.rmse_xyz)
     bare = fly(traj, "tello", "px4-pid").metrics  # no world: no collision keys
     assert "collided" not in bare and bare.get("collided") is None and len(bare) == len(m) - 6
+
+
+def test_an_approximate_path_keeps_only_its_collision_free_prefix():
+    """Issue 21: AORRTC's approximate answer on a two-wall world was the straight start-goal segment, 398 mm
+    inside both walls, written to path.csv as 'where the planner got to'. Only the free prefix is kept (checked
+    by the exact segment checker) and the note says where it stops and how far from the goal."""
+    from quadplan import Robot, plan
+    from quadplan.planning.contract import PlannerInfo, PlannerOutput
+    from quadplan.planning.registry import register_planner, unregister_planner
+    from quadplan.world import make_checker
+    from quadplan.world.formats import parse_text_world
+
+    world = parse_text_world("boundary 0 0 0 10 5 3\nblock 4 0 0 4.5 3.5 3 255 0 0\nstart 1 2 1.5\ngoal 9 2 1.5\n",
+                             "two-walls")
+
+    def solve(task):  # a free leg, then straight through the wall to the goal, called approximate
+        mid = task.start + [2.0, 0.0, 0.0]
+        return PlannerOutput("approximate solution", raw=np.vstack([task.start, mid, task.goal]), iterations=1)
+
+    register_planner(PlannerInfo("test-through-wall", solve, spaces=("r3",), objectives=("length",),
+                                 goal_tolerance=False, deterministic=True, summary="test"))
+    try:
+        p = plan(world, Robot(), planner="test-through-wall", simplify=False)
+    finally:
+        unregister_planner("test-through-wall")
+    assert p.status == "approximate solution"
+    chk = make_checker(world, Robot())
+    assert len(p.path) == 2 and chk.path_valid(p.path) and chk.path_valid(p.raw_path)
+    note = next(n for n in p.notes if n.startswith("approximate: the path stops at"))
+    assert "(3.000, 2.000, 1.500)" in note and "6.000 m from the goal" in note and "cut at segment 2 of 2" in note

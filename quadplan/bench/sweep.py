@@ -35,9 +35,10 @@ def bench(config: str | Path, db: str | Path, *, workers: int | None = None, sch
     if dry_run:
         print(sweep.describe())
         return {"total": len(sweep.runs), "skipped": 0, "done": 0, "failed": 0, "seconds": 0.0}
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 1024):
+        raise ConfigError(f"--workers {workers}: a whole number of parallel runs, 1..1024 (leave it out for one per "
+                          "core)")
     workers = workers or os.cpu_count() or 1
-    if workers < 1:
-        raise ConfigError(f"--workers {workers}: must be >= 1")
     if retry_failed and not resume:
         raise ConfigError("--retry-failed reruns the failed runs of a stored sweep: give it with --resume")
     conn = connect(db)

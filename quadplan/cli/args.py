@@ -271,7 +271,9 @@ def add_traj_options(p: argparse.ArgumentParser) -> None:
                         "uniform scaling: the first build's method); none: the back end's own")
     p.add_argument("--time-weight", type=float,
                    help="price of time against the derivative cost, dimensionless")
-    p.add_argument("--max-resolves", type=int, help="QP solves the allocation may use (none: 40, or 120 for min-time)")
+    p.add_argument("--max-resolves", type=int,
+                   help="a guard on the allocation's QP solves (none: 150, or 300 for min-time; it stops on "
+                        "convergence first)")
     p.add_argument("--solver-time", type=float, help="wall-time limit per back-end solve in s")
     p.add_argument("--qp-limits", action="store_true",
                    help="scaled allocation: also put the v/a limits into the QP (cones where the back end has them)")

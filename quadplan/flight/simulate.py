@@ -217,6 +217,16 @@ def fly(trajectory: Trajectory, vehicle: str | Vehicle | None = None, controller
         world: World | None = None, robot: Robot = Robot(), start=None) -> FlightResult:
     """Fly a trajectory from rest at its first point (or `start`, m): track, then hover at the end. vehicle,
     controller and gains given here take the place of the settings' own."""
+    if not isinstance(trajectory, Trajectory):
+        raise FlightError(f"fly takes a Trajectory (e.g. optimise(...).trajectory or Trajectory.load(path)); got "
+                          f"{type(trajectory).__name__}")
+    if start is not None:
+        try:
+            s0 = np.array(start, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise FlightError(f"start: 3 numbers x, y, z in m (got {start!r})") from None
+        if s0.shape != (3,) or not np.all(np.isfinite(s0)):
+            raise FlightError(f"start: 3 finite numbers x, y, z in m (got {s0.tolist()})")
     names = {k: v for k, v in (("vehicle", vehicle), ("controller", controller), ("gains", gains))
              if isinstance(v, str)}
     if names:  # a name given here is checked as the settings' own would be (schema)

@@ -5,16 +5,19 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
+from annotated_types import Ge, Gt, Le
 
 from ..errors import FlightError
-from ..schema import NonNegativeFloat, PositiveFloat, PositiveVec3, Str, Validated, no_extra
+from ..schema import PositiveVec3, Str, Strict, Validated, finite, no_extra
 from ..tomlfile import read_toml
 
 PRESETS = Path(__file__).resolve().parent / "presets"
 G = 9.81
+
+Inertia = Annotated[float, Strict, finite, Ge(1e-9), Le(1e4)]  # kg m^2, per axis
 
 # packed parameter layout (dynamics.py reads these indices)
 P_MASS, P_J, P_A, P_QUAD, P_K, P_KM, P_WMAX, P_TAU, P_JR, P_DRAG, P_G, P_FMAX = 0, 1, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13
@@ -31,17 +34,27 @@ class Vehicle(Validated):
     """
 
     name: Str
-    mass: PositiveFloat
-    inertia: PositiveVec3
-    arm: PositiveFloat
+    mass: Annotated[float, Strict, finite, Ge(1e-3), Le(1e3)]  # kg: a 1 g micro drone to a 1 t cargo lifter
+    inertia: tuple[Inertia, Inertia, Inertia]  # kg m^2
+    arm: Annotated[float, Strict, finite, Ge(1e-3), Le(20.0)]  # m
     thrust_model: Literal["quadratic", "linear"]
-    kf: PositiveFloat
-    km_over_kf: PositiveFloat
-    rotor_speed_max: PositiveFloat
-    motor_time_constant: NonNegativeFloat  # s; 0: no motor lag (the course simulator)
-    rotor_inertia: NonNegativeFloat = 0.0
-    linear_drag: NonNegativeFloat = 0.0
+    kf: Annotated[float, Strict, finite, Gt(0), Le(1e5)]  # N/(rad/s)^2 (quadratic) or N per rotor (linear)
+    km_over_kf: Annotated[float, Strict, finite, Gt(0), Le(1.0)]  # m
+    rotor_speed_max: Annotated[float, Strict, finite, Gt(0), Le(1e5)]  # rad/s (quadratic; 1 for the linear model's U)
+    motor_time_constant: Annotated[float, Strict, finite, Ge(0), Le(10.0)]  # s; 0: no motor lag (the course simulator)
+    rotor_inertia: Annotated[float, Strict, finite, Ge(0), Le(1.0)] = 0.0  # kg m^2
+    linear_drag: Annotated[float, Strict, finite, Ge(0), Le(1e3)] = 0.0  # N s/m
     size: PositiveVec3 = (0.1, 0.1, 0.05)
+
+    def __post_init__(self):
+        super().__post_init__()
+        # what the numbers must give together: a vehicle that can hover, and not a rocket (a thrust of 1e300 N
+        # flew 'successfully'; mass 1e-300 divided by zero after planning and optimising)
+        tw = 4 * self.thrust_max_per_rotor / (self.mass * G)
+        if not 1.05 <= tw <= 100.0:
+            raise FlightError(f"vehicle {self.name}: thrust-to-weight {tw:.3g} (4 x {self.thrust_max_per_rotor:.3g} "
+                              f"N against {self.mass:g} kg x g) is outside 1.05..100: it cannot hover and climb, "
+                              "or is no multirotor; check mass, kf and rotor_speed_max")
 
     @property
     def thrust_max_per_rotor(self) -> float:
@@ -101,8 +114,7 @@ def load_vehicle(name_or_path: str = "tello") -> Vehicle:
     d.setdefault("name", path.stem)
     if d.get("thrust_model") == "linear" and "thrust_max_per_rotor" in d:  # the linear model's constant
         d["kf"] = d.pop("thrust_max_per_rotor")
-    v = load(Vehicle, d, str(path))
-    if v.hover_command >= 1.0:
-        raise FlightError(f"{path}: the rotors cannot lift the mass (hover needs {v.hover_command:.2f} of full "
-                          "thrust)")
-    return v
+    try:
+        return load(Vehicle, d, str(path))
+    except FlightError as e:  # how the values relate (Vehicle.__post_init__): named with the file
+        raise FlightError(f"{path}: {e}") from None

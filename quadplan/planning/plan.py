@@ -188,6 +188,12 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     if out.status == "exact solution" and simplify and space == "r3":
         path = shortcut(path, checker, deadline)
     orient = out.orientations
+    if out.status == "approximate solution":
+        raw, path, orient, cut = _free_prefix(raw, path, orient, checker, space)
+        if len(path):
+            end = path[-1]
+            notes += (f"approximate: the path stops at ({end[0]:.3f}, {end[1]:.3f}, {end[2]:.3f}), "
+                      f"{float(np.linalg.norm(np.asarray(goal, float) - end)):.3f} m from the goal{cut}",)
     if out.status in ("exact solution", "approximate solution"):
         # an approximate path ends where the planner got to: no segment from there to the goal (it would cut
         # through whatever the planner could not get past)
@@ -206,6 +212,37 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         tree_edges=out.tree_edges, notes=notes, start_escape=head, goal_escape=tail,
         wall_time=time.perf_counter() - t_call, check_time=decomposition_time,
     )
+
+
+def _free_prefix(raw, path, orient, checker, space: str):
+    """An approximate result's collision-free prefix (the exact segment checker, R3; SE3's poses are checked by
+    its own motion validator during planning): the points up to the first segment that is not free, in both the
+    raw and the simplified path (AORRTC's approximate answer on a two-wall world was the straight start-goal
+    segment, 398 mm inside both walls). Returns raw, path, orientations and a note on the cut ('' if none)."""
+    cut = ""
+    if space != "r3":
+        return raw, path, orient, cut
+    keep = {}
+    for name, P in (("raw", raw), ("path", path)):
+        P = np.asarray(P, float).reshape(-1, 3)
+        if len(P) == 0:
+            keep[name] = P
+            continue
+        if not checker.point_valid(P[0]):
+            keep[name] = P[:0]
+            cut = cut or "; its first point is not free, so nothing of it is kept"
+            continue
+        ok = checker.segments_valid(P[:-1], P[1:]) if len(P) > 1 else np.ones(0, bool)
+        bad = np.flatnonzero(~ok)
+        if len(bad):
+            k = int(bad[0])
+            keep[name] = P[: k + 1]
+            if name == "path":
+                cut = (f"; cut at segment {k + 1} of {len(P) - 1}, which is not collision-free (only the free "
+                       "prefix is kept)")
+        else:
+            keep[name] = P
+    return keep["raw"], keep["path"], orient, cut
 
 
 def _solve(info, task: PlanTask, t_begin: float) -> PlannerOutput:

@@ -290,6 +290,9 @@ def parse_planner(text: str | PlannerSpec, extra: dict | None = None) -> Planner
             k, eq, v = item.partition("=")
             if not eq or not k.strip():
                 raise ConfigError(f"planner option {item!r} in {text!r}: write key=value")
+            if k.strip() in raw:
+                raise ConfigError(f"planner option {k.strip()!r} is given twice in {text!r} ({raw[k.strip()]} and "
+                                  f"{v.strip()}); give it once")
             raw[k.strip()] = v.strip()
     raw.update(extra or {})
     name = resolve_planner(name)

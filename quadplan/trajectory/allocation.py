@@ -99,6 +99,8 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
     if sol.X is None:
         return Allocation(T, None, count[0], timing[0], timing[1], (), w, sol.status)
     for _ in range(rescale_steps):
+        if count[0] >= max_resolves:
+            break
         u = np.clip(sol.ratio, 0.5, 2.0)
         if np.all(np.abs(u - 1.0) < 0.02):
             break
@@ -134,8 +136,9 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
             break
     status = info["status"]
     if status == "budget":
-        status = (f"stopped after {count[0]} re-solves (the budget), not converged: F fell "
-                  f"{info['decrease']:.1e} (relative) over its last 3 steps, projected gradient "
+        fell = "no step taken yet" if not np.isfinite(info["decrease"]) else \
+            f"F fell {info['decrease']:.1e} (relative) over its last 3 steps"
+        status = (f"stopped after {count[0]} re-solves (the budget), not converged: {fell}, projected gradient "
                   f"{info['pgrad']:.1e} (tolerances {rtol:g}, {gtol:g})")
     elif stages > 1:
         status = f"{status} (weight {w:g} by continuation, {stages} stages)"

@@ -23,6 +23,11 @@ from .quintic import quintic_trajectory
 from .solvers import BACKENDS, DEFAULT_SOLVER, ModelCache, check_capabilities, check_solver, solve_qp
 from .timing import dense_times, limits_ratio, scale_to_limits, slow_down_to_limits, trapezoid_times
 
+# physical ranges of a multirotor's limits: below 1 cm/s (1 cm/s^2) a map's trajectory lasts weeks (--amax 1e-12
+# gave a 160-day trajectory, then a 15 GiB flight log); above 1 km/s (100 g) no vehicle flies
+SpeedLimit = Annotated[float, Strict, Ge(0.01), Le(1000.0)]  # m/s
+AccelerationLimit = Annotated[float, Strict, Ge(0.01), Le(1000.0)]  # m/s^2
+
 
 @no_extra
 @dataclass(frozen=True)
@@ -35,13 +40,14 @@ class TrajectorySettings(Validated):
     the limits bind), or 'scaled' (trapezoid times per piece, optional refinement, then one uniform scaling that
     meets the tighter limit; the first build's method). None: 'optimised' for a QP back end with inequalities,
     'scaled' for kkt and quintic. solver_time: a wall-time limit (s) for each back-end solve, where the back end
-    has one. max_resolves: a guard on the outer loop's QP re-solves (None: 150, or 300 for 'min-time'); the loop
-    stops on its own convergence test first."""
+    has one. max_resolves: a guard on the allocation's QP solves, its start-cost solve included (None: 150, or 300
+    for 'min-time'); the loop stops on its own convergence test first, and the final solve with the chosen back
+    end comes after it (one more, up to three when it has to retry)."""
 
     qp: Annotated[QPSettings, Parsed(preset_fields)] = QPSettings()
     solver: Annotated[str, Parsed(check_solver), Strict] = DEFAULT_SOLVER
-    vmax: PositiveFloat = 2.0
-    amax: PositiveFloat = 2.0
+    vmax: SpeedLimit = 2.0
+    amax: AccelerationLimit = 2.0
     time_allocation: Literal[ALLOCATIONS] | None = None
     time_weight: PositiveFloat = DEFAULT_TIME_WEIGHT
     max_resolves: Annotated[int, Strict, Ge(2), Le(10_000)] | None = None
@@ -163,7 +169,24 @@ def corridor_for_path(path: np.ndarray, world: World, robot: Robot, head: int = 
     legs keep grown boxes for the bare robot). Returns the corridor and a boolean mask (N,) of relaxed (bare)
     pieces.
     """
-    path = np.asarray(path, float).reshape(-1, 3)
+    try:
+        path = np.array(path, dtype=float)
+    except (TypeError, ValueError):
+        raise TrajectoryError("a path is an (n, 3) array of x, y, z in m; got something that is not numbers") \
+            from None
+    if path.ndim != 2 or path.shape[1] != 3:
+        if path.size == 0:
+            path = path.reshape(0, 3)
+        else:
+            raise TrajectoryError(f"a path is an (n, 3) array of x, y, z in m; got shape {path.shape}")
+    if not np.all(np.isfinite(path)):
+        bad = int(np.argmax(~np.all(np.isfinite(path), axis=1)))
+        raise TrajectoryError(f"path point {bad} is not finite ({path[bad].tolist()})")
+    for name, k in (("head", head), ("tail", tail)):
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
+            raise TrajectoryError(f"{name}: a number of escape-leg segments, a whole number >= 0 (got {k!r})")
+    if len(path) >= 2 and head + tail > len(path) - 1:
+        raise TrajectoryError(f"head {head} + tail {tail} escape-leg segments exceed the path's {len(path) - 1}")
     if len(path) < 2:
         why = (" (an empty path: did planning fail? check PlanResult.status, e.g. 'timeout' or 'infeasible', "
                "and its notes before optimising)" if len(path) == 0 else "")
@@ -352,6 +375,9 @@ def check_settings(settings: TrajectorySettings) -> str:
                               f"end with inequalities")
     qp = settings.qp
     limits_in_qp = qp.vmax is not None or qp.amax is not None
+    if not BACKENDS[settings.solver].qp and qp.degree not in (5, QPSettings().degree):
+        raise ConfigError(f"quintic (the report's quintic per segment) is degree 5 by definition; --order "
+                          f"{qp.degree} cannot be honoured (drop --order, or use a QP back end)")
     if not BACKENDS[settings.solver].qp and (qp.corridor != "none" or qp.waypoints == "free" or limits_in_qp):
         raise ConfigError("quintic (the report's quintic per segment) solves no QP, so it keeps no corridor, free "
                           "waypoints or limits in a QP; use corridor 'none' (its corridor violation is still "

@@ -233,6 +233,10 @@ def parse_json_world(text: str, source: str = "<json>") -> World:
         raise WorldFormatError(source, None, "missing key 'bounds' ({\"extents\": [xmin, xmax, ...]})")
     if not isinstance(data["bounds"], dict) or "extents" not in data["bounds"]:
         raise WorldFormatError(source, None, "'bounds' must be an object with key 'extents'")
+    extra = set(data["bounds"]) - {"extents"}
+    if extra:
+        raise WorldFormatError(source, None, f"bounds: unknown key(s) {sorted(extra)}; a bounds object has only "
+                                             "'extents'")
     bounds = _json_extents(data["bounds"]["extents"], source, "bounds.extents")
     blocks_in = data.get("blocks", [])
     if not isinstance(blocks_in, list):
@@ -241,6 +245,15 @@ def parse_json_world(text: str, source: str = "<json>") -> World:
     for i, b in enumerate(blocks_in):
         if not isinstance(b, dict) or "extents" not in b:
             raise WorldFormatError(source, None, f"blocks[{i}] must be an object with key 'extents'")
+        extra = set(b) - {"extents", "color"}
+        if extra:
+            import difflib
+
+            near = [difflib.get_close_matches(k, ["extents", "color"], n=1, cutoff=0.6) for k in sorted(extra)]
+            hint = "".join(f"; did you mean {m[0]!r} for {k!r}?" for k, m in zip(sorted(extra), near, strict=True)
+                           if m)
+            raise WorldFormatError(source, None, f"blocks[{i}]: unknown key(s) {sorted(extra)}{hint} (a block has "
+                                                 "'extents' and optionally 'color')")
         lo, hi = _json_extents(b["extents"], source, f"blocks[{i}].extents")
         color = b.get("color", list(DEFAULT_COLOR))
         if not isinstance(color, list) or len(color) != 3:

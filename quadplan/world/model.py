@@ -26,8 +26,21 @@ class Query:
     goal_tolerance: float = 0.0
 
     def __post_init__(self):
-        object.__setattr__(self, "start", _frozen_array(self.start, ()).reshape(3))
-        object.__setattr__(self, "goal", _frozen_array(self.goal, ()).reshape(3))
+        from ..errors import QueryError
+
+        for name in ("start", "goal"):
+            try:
+                v = np.array(getattr(self, name), dtype=float)
+            except (TypeError, ValueError):
+                raise QueryError(f"Query: {name}: not 3 numbers (got {getattr(self, name)!r})") from None
+            if v.shape not in ((3,), (1, 3), (3, 1)) or not np.all(np.isfinite(v)):
+                raise QueryError(f"Query: {name}: 3 finite x, y, z in m (got {v.tolist()})")
+            object.__setattr__(self, name, _frozen_array(v, ()).reshape(3))
+        tol = self.goal_tolerance
+        if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating, np.integer)) \
+                or not np.isfinite(tol) or tol < 0:
+            raise QueryError(f"Query: goal_tolerance: a finite distance >= 0 m (got {tol!r})")
+        object.__setattr__(self, "goal_tolerance", float(tol))
 
 
 Margin = Annotated[float, Strict, finite, Ge(0), Le(1000)]  # m (a sweep's [sweep] margin takes the same type)
