@@ -43,7 +43,12 @@ def check_out(path: Path | None) -> None:
         raise ConfigError(f"--out {p}: is a file; give a directory")
     parent = p
     while not parent.exists():
+        if parent.is_symlink():  # a dangling link on the way: makedirs would fail after the work
+            raise ConfigError(f"--out {p}: {parent} is a link to {os.readlink(parent)}, which does not exist; "
+                              "give another directory")
         parent = parent.parent
+    if not parent.is_dir():
+        raise ConfigError(f"--out {p}: {parent} is a file, so nothing can be made under it; give a directory")
     _probe_writable(parent, f"--out {p}")
 
 

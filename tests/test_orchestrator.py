@@ -46,7 +46,7 @@ EXE = str(Path(sys.executable).parent / "quadplan")
     (lambda: Robot(margin=float("nan")), r"Robot: margin: must be a finite number"),
     (lambda: QPSettings(degree=0), r"QPSettings: degree: .*greater than or equal to 1"),
     (lambda: QPSettings(degree=5, minimize=6), r"QPSettings: minimize: .*less than or equal to 5"),
-    (lambda: TrajectorySettings(vmax=-1.0), r"TrajectorySettings: vmax: .*greater than 0"),
+    (lambda: TrajectorySettings(vmax=-1.0), r"TrajectorySettings: vmax: .*greater than or equal to 0.01"),
     (lambda: TrajectorySettings(solver="gurobi"), r"unknown solver 'gurobi'"),
     (lambda: QuerySettings(goal_tolerance=-1.0), r"QuerySettings: goal_tolerance"),
     (lambda: Scenario(world="x.txt", stages=("flight",)), r"each stage needs the ones before it"),

@@ -149,6 +149,23 @@ def _list(v):
     return v if isinstance(v, list) else [v]
 
 
+def _axis(v, what: str, source: str) -> list:
+    """A sweep axis as a list: one value or a list of distinct values (an empty list gave no runs at exit 0; a
+    value listed twice ran twice under one label)."""
+    vals = _list(v)
+    if not vals:
+        raise ConfigError(f"{source}: {what} = []: an axis needs at least one value (leave the key out for its "
+                          "default)")
+    seen = []
+    for x in vals:
+        key = json.dumps(x, sort_keys=True, default=str)
+        if key in seen:
+            raise ConfigError(f"{source}: {what}: {x!r} is listed twice; list each value once (repeat runs with "
+                              "[sweep] runs or seeds)")
+        seen.append(key)
+    return vals
+
+
 def _planner_grid(entry, source: str) -> list[str]:
     if isinstance(entry, str):
         return [parse_planner(entry).label()]
@@ -159,7 +176,8 @@ def _planner_grid(entry, source: str) -> list[str]:
     grid = entry.get("grid", {})
     keys = sorted(grid)
     out = []
-    for combo in itertools.product(*(_list(grid[k]) for k in keys)) if keys else [()]:
+    for combo in itertools.product(*(_axis(grid[k], f"planner {entry['name']} grid {k}", source) for k in keys)) \
+            if keys else [()]:
         params = {**base, **dict(zip(keys, combo, strict=True))}
         out.append(parse_planner(entry["name"], params).label())
     return out
@@ -245,9 +263,7 @@ def _grid_points(d: dict, source: str) -> tuple[list[dict], list[dict], list[dic
         if section not in ("robot", "query", "planning", "trajectory", "flight"):
             raise ConfigError(f"{source}: [grid] {key}: not a scenario key (sections: robot, query, planning, "
                               "trajectory, flight; e.g. \"planning.space\" = [\"r3\", \"se3\"])")
-        values = values if isinstance(values, list) else [values]
-        if not values:
-            raise ConfigError(f"{source}: [grid] {key} = []: an axis needs at least one value")
+        values = _axis(values, f"[grid] {key}", source)
         level = section if section in ("trajectory", "flight") else "run"
         axes[level][key] = values
 
@@ -279,6 +295,10 @@ def load_sweep(path: str | Path) -> SweepConfig:
         raise ConfigError(f"{source}: [sweep] maps is empty; list map files or globs")
     robot = Robot(tuple(v / 2 for v in sw.robot), sw.margin)
     planners = [lbl for e in d.get("planners", ["RRTstar"]) for lbl in _planner_grid(e, source)]
+    twice = sorted({lbl for lbl in planners if planners.count(lbl) > 1})
+    if twice:
+        raise ConfigError(f"{source}: [[planners]]: {', '.join(twice)} is listed twice (the same configuration); "
+                          "list each once (repeat runs with [sweep] runs or seeds)")
     time_limit, iterations = sw.time_limit, sw.iterations
     if time_limit is None and iterations is None:
         raise ConfigError(f"{source}: give [sweep] time_limit and/or iterations")
@@ -309,10 +329,9 @@ def load_sweep(path: str | Path) -> SweepConfig:
     if not isinstance(skip_incompatible, bool):
         raise ConfigError(f"{source}: [trajectory] skip_incompatible = {skip_incompatible!r}: true or false")
     if "trajectory" in stages:
-        grid = itertools.product(_list(tr.get("orders", [7])), _list(tr.get("minimize", ["snap"])),
-                                 _list(tr.get("continuity", [None])), _list(tr.get("solvers", [DEFAULT_SOLVER])),
-                                 _list(tr.get("corridor", ["bernstein"])), _list(tr.get("time_allocation", [None])),
-                                 _list(tr.get("time_weight", [DEFAULT_TIME_WEIGHT])))
+        grid = itertools.product(*(_axis(tr.get(k, dflt), f"[trajectory] {k}", source) for k, dflt in (
+            ("orders", [7]), ("minimize", ["snap"]), ("continuity", [None]), ("solvers", [DEFAULT_SOLVER]),
+            ("corridor", ["bernstein"]), ("time_allocation", [None]), ("time_weight", [DEFAULT_TIME_WEIGHT]))))
         for deg, mn, cont, sv, cor, alloc, tw in grid:
             # the scaled allocation has no time weight: one variant for it, whatever the weights listed
             tw = None if alloc == "scaled" else tw
@@ -345,8 +364,8 @@ def load_sweep(path: str | Path) -> SweepConfig:
         from ..flight import FlightSettings
         from ..pipeline import check_scenario
 
-        for veh, ctl in itertools.product(_list(fl.get("vehicles", ["tello"])), _list(fl.get("controllers",
-                                                                                             ["px4-pid"]))):
+        for veh, ctl in itertools.product(_axis(fl.get("vehicles", ["tello"]), "[flight] vehicles", source),
+                                          _axis(fl.get("controllers", ["px4-pid"]), "[flight] controllers", source)):
             for fp in flight_points:
                 f = load(FlightSettings, merge({"vehicle": veh, "controller": ctl}, fp.get("flight", {})),
                          f"{source} [flight]" + (" [grid]" if fp else ""))

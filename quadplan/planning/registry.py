@@ -298,6 +298,13 @@ def parse_planner(text: str | PlannerSpec, extra: dict | None = None) -> Planner
     name = resolve_planner(name)
     table = planner_params(name)
     params = {}
+    seen: dict[str, str] = {}
+    for k in raw:
+        key = _snake(k) if k not in table else k
+        if key in seen:
+            raise ConfigError(f"planner option {key!r} is given twice in {text!r} (as {seen[key]!r} and {k!r}); "
+                              "give it once")
+        seen[key] = k
     for k, v in raw.items():
         key = _snake(k) if k not in table else k
         if key not in table:

@@ -10,7 +10,7 @@ import numpy as np
 from annotated_types import Ge, Gt, Le
 
 from ..errors import ConfigError, TrajectoryError
-from ..schema import Bool, Parsed, PositiveFloat, Strict, Validated, no_extra
+from ..schema import Bool, Parsed, PositiveFloat, Strict, Validated, finite, no_extra
 from ..world.geometry import ExactChecker, make_checker
 from ..world.model import Robot, World
 from .allocation import ALLOCATIONS, DEFAULT_TIME_WEIGHT, Allocation, optimise_durations
@@ -25,8 +25,8 @@ from .timing import dense_times, limits_ratio, scale_to_limits, slow_down_to_lim
 
 # physical ranges of a multirotor's limits: below 1 cm/s (1 cm/s^2) a map's trajectory lasts weeks (--amax 1e-12
 # gave a 160-day trajectory, then a 15 GiB flight log); above 1 km/s (100 g) no vehicle flies
-SpeedLimit = Annotated[float, Strict, Ge(0.01), Le(1000.0)]  # m/s
-AccelerationLimit = Annotated[float, Strict, Ge(0.01), Le(1000.0)]  # m/s^2
+SpeedLimit = Annotated[float, Strict, finite, Ge(0.01), Le(1000.0)]  # m/s
+AccelerationLimit = Annotated[float, Strict, finite, Ge(0.01), Le(1000.0)]  # m/s^2
 
 
 @no_extra
@@ -365,6 +365,15 @@ def check_settings(settings: TrajectorySettings) -> str:
     """Refuse, before any work, what the back end or the allocation cannot honour; returns the allocation."""
     check_solver(settings.solver)  # the back end's own availability (its name was checked when built)
     mode = settings.allocation  # every range and choice was checked when the settings were built (schema)
+    if mode == "scaled":  # settings of the optimised allocation that this one would silently ignore
+        if settings.time_weight != DEFAULT_TIME_WEIGHT:
+            whose = f" (the default of {settings.solver})" if settings.time_allocation is None else ""
+            raise ConfigError(f"--time-weight {settings.time_weight:g} belongs to the optimised and min-time "
+                              f"allocations; the 'scaled' one{whose} has no time weight: drop it or choose "
+                              "--time-allocation optimised")
+        if settings.max_resolves is not None:
+            raise ConfigError(f"--max-resolves {settings.max_resolves} belongs to the optimised and min-time "
+                              "allocations; the 'scaled' one makes one solve: drop it")
     if mode != "scaled":
         if settings.refine_times:
             raise ConfigError("--refine-times belongs to the 'scaled' time allocation (the optimised one already "

@@ -72,6 +72,7 @@ class Robot(Validated):
         return Robot(self.half_extents, 0.0)
 
 
+MIN_SIZE = 1e-9  # m: the exact checks' resolution; a box (or the world) thinner than this is refused
 MAX_COORDINATE = 1e7  # m (10,000 km): float64 still resolves 2 nm there, which the exact checks' 1e-9 m need
 
 
@@ -91,6 +92,17 @@ def check_geometry(bounds_lo, bounds_hi, lo, hi) -> str | None:
     bad = np.flatnonzero(np.any(np.asarray(lo) >= np.asarray(hi), axis=1)) if len(lo) else []
     if len(bad):
         return f"box {int(bad[0])}: min >= max on an axis (lo {np.asarray(lo)[bad[0]]}, hi {np.asarray(hi)[bad[0]]})"
+    # below the exact checks' resolution a box or the world is no geometry they can decide on (a 2e-16 m sliver,
+    # a world of 5e-324 m)
+    if np.any(bounds_hi - bounds_lo < MIN_SIZE):
+        k = int(np.argmax(bounds_hi - bounds_lo < MIN_SIZE))
+        return (f"bounds: {bounds_hi[k] - bounds_lo[k]:g} m along {'xyz'[k]}, below the {MIN_SIZE:g} m the exact "
+                "checks resolve")
+    thin = np.flatnonzero(np.any(np.asarray(hi) - np.asarray(lo) < MIN_SIZE, axis=1)) if len(lo) else []
+    if len(thin):
+        i = int(thin[0])
+        return (f"box {i}: {float(np.min(np.asarray(hi)[i] - np.asarray(lo)[i])):g} m thick, below the {MIN_SIZE:g} m "
+                "the exact checks resolve; give it a real thickness or drop it")
     return None
 
 
