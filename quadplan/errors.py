@@ -38,3 +38,7 @@ class TrajectoryError(QuadplanError):
 
 class FlightError(QuadplanError):
     """The flight simulation could not run (bad vehicle or gains file, diverged set-up)."""
+
+
+class OutputError(QuadplanError):
+    """Results could not be written (a full disk, a quota, an I/O error); nothing partial is left."""

@@ -91,18 +91,37 @@ def check_output_file(path: Path, what: str = "output") -> None:
 
 @contextmanager
 def staged(out: Path) -> Iterator[Path]:
-    """A temporary directory whose files replace out's own only if the block succeeds."""
+    """A temporary directory whose files replace out's own only if the block succeeds. A write that fails (a full
+    disk, a quota, an I/O error) is one OutputError naming out and the reason: the staged files are removed, an
+    earlier run's files in out are kept, and a directory this call made is removed again."""
+    from .errors import OutputError
+
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".quadplan-", dir=out))
+    made = [p for p in (out, *out.parents) if not p.exists()]
+    tmp = None
     try:
+        out.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".quadplan-", dir=out))
         yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        for f in sorted(tmp.iterdir()):
+            os.replace(f, out / f.name)
+        tmp.rmdir()
+    except BaseException as e:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+        for p in made:  # innermost first: only directories this call made, and only if empty
+            try:
+                p.rmdir()
+            except OSError:
+                break
+        if isinstance(e, OSError):
+            # named by the directory the user gave (not a staging folder of a nested write)
+            shown = next((p for p in (out, *out.parents) if not p.name.startswith(".quadplan-")), out)
+            where = f" ({Path(e.filename).name})" if getattr(e, "filename", None) else ""
+            raise OutputError(f"{shown}: writing the results failed: {e.strerror or e}{where}; none of this run's "
+                              "files were written (earlier files there are kept); free some space or give another "
+                              "--out, and run it again") from None
         raise
-    for f in sorted(tmp.iterdir()):
-        os.replace(f, out / f.name)
-    tmp.rmdir()
 
 
 def final(files: list[Path], out: Path) -> list[Path]:

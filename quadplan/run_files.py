@@ -14,27 +14,19 @@ def write_run(res: RunResult, out: Path, rate: float = 100.0, video: bool = Fals
               body_scale: float | None = None, html: bool = False) -> list[Path]:
     """Every stage's files, run.json, the figures and (optionally) the animation of one run under out.
     figures: a viz.background.FigurePool started before the run, else they are drawn in this process."""
-    from .flight.files import write_flight
     from .outputs import final, staged
-    from .planning.files import write_plan
-    from .trajectory.files import write_traj
     from .viz.background import FigurePool
 
     with staged(out) as tmp:  # every file of the run, or (after an error) none of them
         drawing = (figures or FigurePool(workers=0)).submit(res, tmp, fmt)
-        files = []
-        if res.plan is not None:
-            files += write_plan(res.plan, tmp, {"map": res.world.source})
-        if res.trajectory is not None:
-            files += write_traj(res.trajectory, tmp, rate)
-        if res.flight is not None:
-            files += write_flight(res.flight, tmp)
-        (tmp / "run.json").write_text(json.dumps(res.summary(), indent=2, default=float) + "\n")
-        files.append(tmp / "run.json")
-        if html:  # interactive 3-D, one self-contained file (the [viz] extra: plotly)
-            from .viz.interactive import run_figure, save_html
-
-            files.append(save_html(run_figure(res), tmp / "run.html"))
+        try:
+            files = _write_stages(res, tmp, rate, html)
+        except BaseException:
+            try:  # the figure workers draw into tmp: let them finish before it is removed
+                drawing.result()
+            except Exception:  # noqa: BLE001  (the first error is the one to report)
+                pass
+            raise
         files += drawing.result()
         if video and res.flight is not None:
             from .viz import animate_flight
@@ -48,3 +40,25 @@ def write_run(res: RunResult, out: Path, rate: float = 100.0, video: bool = Fals
                 f, _ = animate_flight(res.world, res.flight, tmp / "flight.gif", **kw)
             files.append(f)
     return final(files, out)
+
+
+def _write_stages(res: RunResult, tmp: Path, rate: float, html: bool) -> list[Path]:
+    """Each stage's files, run.json and (html) run.html under tmp."""
+    from .flight.files import write_flight
+    from .planning.files import write_plan
+    from .trajectory.files import write_traj
+
+    files = []
+    if res.plan is not None:
+        files += write_plan(res.plan, tmp, {"map": res.world.source})
+    if res.trajectory is not None:
+        files += write_traj(res.trajectory, tmp, rate)
+    if res.flight is not None:
+        files += write_flight(res.flight, tmp)
+    (tmp / "run.json").write_text(json.dumps(res.summary(), indent=2, default=float) + "\n")
+    files.append(tmp / "run.json")
+    if html:  # interactive 3-D, one self-contained file (the [viz] extra: plotly)
+        from .viz.interactive import run_figure, save_html
+
+        files.append(save_html(run_figure(res), tmp / "run.html"))
+    return files

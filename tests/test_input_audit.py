@@ -532,3 +532,55 @@ def test_maps_convert_never_replaces_what_is_not_a_regular_file(tmp_path, capsys
     mode = os.stat(target).st_mode
     _refused(tmp_path, capsys, ["maps", "convert", MAP1, target], ["not a regular file"], out=False)
     assert os.stat(target).st_mode == mode and not stat.S_ISREG(mode)  # still the device, FIFO or directory
+
+
+# ---- a write that fails after the work (a full disk) ------------------------------------------------------
+def test_a_full_disk_while_writing_results_is_one_line_and_leaves_nothing(tmp_path, capsys, monkeypatch):
+    """The disk fills while run.json is written: one line naming --out and the reason (was a raw OSError
+    traceback), no staging folder or partial set left, an earlier run's files in --out kept."""
+    import errno
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "plan.json").write_text("earlier")
+    real = Path.write_text
+
+    def full(self, *a, **k):
+        if self.name == "run.json":
+            raise OSError(errno.ENOSPC, "No space left on device", str(self))
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(Path, "write_text", full)
+    rc = main(["run", MAP1, "--iterations", "300", "--seed", "1", "--time", "30", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "No space left on device" in err[0] and str(out) in err[0]
+    assert sorted(p.name for p in out.iterdir()) == ["plan.json"] and (out / "plan.json").read_text() == "earlier"
+
+
+def test_a_full_disk_mid_sweep_keeps_the_stored_runs(tmp_path, monkeypatch):
+    """The database fills after two runs: one QuadplanError saying how many are kept and how to resume (was
+    'cannot rollback - no transaction is active'); the two runs are there and the database passes its check."""
+    import sqlite3
+
+    from quadplan.bench import store, sweep
+    from quadplan.errors import QuadplanError
+
+    f = tmp_path / "s.toml"
+    f.write_text(f"[sweep]\nmaps = ['{MAP1}']\niterations = 200\ntime_limit = 30\nruns = 5\n\n[[planners]]\n"
+                 "name = 'RRTConnect'\n")
+    real, calls = store.write_run, []
+
+    def filling(conn, *a, **k):
+        calls.append(1)
+        if len(calls) > 2:
+            raise sqlite3.OperationalError("database or disk is full")
+        return real(conn, *a, **k)
+
+    monkeypatch.setattr(sweep, "write_run", filling)
+    db = tmp_path / "b.db"
+    with pytest.raises(QuadplanError, match=r"the 2 runs of this session stored before it are kept.*--resume"):
+        sweep.bench(f, db, workers=1, quiet=True)
+    c = sqlite3.connect(db)
+    assert c.execute("SELECT COUNT(*) FROM runs").fetchone() == (2,)
+    assert c.execute("PRAGMA integrity_check").fetchone() == ("ok",)
+    c.close()

@@ -322,6 +322,10 @@ def load_sweep(path: str | Path) -> SweepConfig:
     if stages != tuple(s for s in ("plan", "trajectory", "flight") if s in stages) or "plan" not in stages:
         raise ConfigError(f"{source}: [sweep] stages: 'plan', then optionally 'trajectory', then 'flight'; "
                           f"got {list(stages)}")
+    for table, stage in (("trajectory", "trajectory"), ("flight", "flight")):
+        if d.get(table) and stage not in stages:  # a table nothing would read (it was not even validated)
+            raise ConfigError(f"{source}: a [{table}] table is given but [sweep] stages = {list(stages)} leaves the "
+                              f"{stage} stage out; add '{stage}' to stages or drop the table")
     tr = d.get("trajectory", {})
     _check_keys(tr, _TRAJ, "[trajectory]", source)
     variants, skipped = [], []

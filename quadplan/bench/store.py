@@ -154,8 +154,22 @@ def connect(path: str | Path, any_thread: bool = False) -> sqlite3.Connection:
     busy handler, when two connections would otherwise deadlock on a lock upgrade)."""
     from ..errors import QuadplanError
 
+
     path = Path(path)
     check_database(path, create=True)
+    new = not path.exists()
+    try:
+        return _connect_retrying(path, any_thread)
+    except QuadplanError:
+        if new:  # a database this call began and could not set up (a full disk): not left behind
+            for suffix in ("", "-wal", "-shm", "-journal"):
+                Path(str(path) + suffix).unlink(missing_ok=True)
+        raise
+
+
+def _connect_retrying(path: Path, any_thread: bool) -> sqlite3.Connection:
+    from ..errors import QuadplanError
+
     deadline, pause = time.monotonic() + 60.0, 0.005
     while True:
         try:
@@ -212,13 +226,21 @@ def _open(path: Path, any_thread: bool) -> sqlite3.Connection:
         conn.close()
         if any(word in str(e) for word in ("locked", "busy", "readonly", "read-only")):
             raise
-        raise QuadplanError(f"{path}: not a quadplan benchmark database ({e}); give another --db") from None
+        raise QuadplanError(f"{path}: {_db_problem(e)}; give another --db") from None
     except sqlite3.DatabaseError as e:
         if conn.in_transaction:
             conn.execute("ROLLBACK")
         conn.close()
-        raise QuadplanError(f"{path}: not a quadplan benchmark database ({e}); give another --db") from None
+        raise QuadplanError(f"{path}: {_db_problem(e)}; give another --db") from None
     return conn
+
+
+def _db_problem(e: Exception) -> str:
+    """What an SQLite error means for the user: a full disk and an I/O error are not a foreign database."""
+    text = str(e)
+    if "full" in text or "disk I/O" in text:
+        return f"cannot write the database ({text}: the disk is full or failing); free some space"
+    return f"not a quadplan benchmark database ({text})"
 
 
 def _migrate_experiments(conn: sqlite3.Connection) -> None:
@@ -444,6 +466,7 @@ def write_run(conn: sqlite3.Connection, sweep: str, spec, outcome: dict) -> int:
                      (exp, outcome.get("wall") or 0.0))
         conn.execute("COMMIT")
     except BaseException:
-        conn.execute("ROLLBACK")
+        if conn.in_transaction:  # SQLite rolls back by itself on a full disk ('no transaction is active')
+            conn.execute("ROLLBACK")
         raise
     return runid

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import os
+import sqlite3
 import threading
 import time
 from pathlib import Path
 
-from ..errors import ConfigError
+from ..errors import ConfigError, QuadplanError
 from .config import load_sweep
 from .executors import pending, run_dask, run_local
 from .store import claim, connect, done_keys, owner_id, record_software, write_run
@@ -71,7 +72,13 @@ def bench(config: str | Path, db: str | Path, *, workers: int | None = None, sch
                 counts["elsewhere"] += 1
                 progress.update(task, advance=1)
                 return
-            write_run(conn, sweep.name, spec, out)
+            try:
+                write_run(conn, sweep.name, spec, out)
+            except sqlite3.OperationalError as e:  # a full disk or an I/O error mid-sweep: what is stored stays
+                raise QuadplanError(f"{db}: cannot store run {spec.key[:12]} ({e}); the {counts['done']} runs of this "
+                                    f"session stored before it are kept ({already + counts['done']} of "
+                                    f"{len(sweep.runs)}); free some space and run `quadplan bench {config} --db {db} "
+                                    "--resume`") from None
             counts["done"] += 1
             if out["outcome"] != "ok" or not out["result"]["plan"]["solved"]:
                 counts["failed"] += 1
@@ -86,6 +93,14 @@ def bench(config: str | Path, db: str | Path, *, workers: int | None = None, sch
                 counts["isolation"] = run_dask([s for s in todo if claim_run(s)], scheduler, workers, on_result)
             else:
                 counts["isolation"] = run_local(todo, workers, on_result, claim=claim_run)
+        except QuadplanError:
+            progress.stop()
+            try:
+                claims.execute("DELETE FROM quadplan_claims WHERE owner = ?", (owner,))
+            except sqlite3.Error:  # the disk that stopped the sweep may refuse this too; claims expire
+                pass
+            conn.close()
+            raise
         except KeyboardInterrupt:
             progress.stop()
             claims.execute("DELETE FROM quadplan_claims WHERE owner = ?", (owner,))
