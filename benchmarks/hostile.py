@@ -179,6 +179,65 @@ def cases() -> list[tuple[str, str, list[str], dict]]:
                        ('world = ["MAP"]\n', "a list as world"),
                        ('world = "MAP"\n[flight]\ndt = 0.5\n', "dt 0.5")):
         add("scenario files", what, ["run", "s.toml"], {"s.toml": body.replace("MAP", MAP)})
+    # batch 2, written after batch 1 was handled and run once before any fix (its first tally is in the issue's
+    # closing note)
+    for text in ("boundary 0 0 0 10 10 10\nblock 1 1 1 2 2 2\nblock 1 1 1 2 2 2\n",  # a box twice: fine
+                 "boundary 0 0 0 10 10 10\nblock 2 2 2 1e7 3 3\n", "boundary 0 0 0 10 10 10\nstart 5 5 5\n"
+                 "goal 5 5 5\n", "boundary 0 0 0 10 10 10\nblock 0 0 0 10 10 10\nstart 1 1 1\ngoal 2 2 2\n",
+                 "boundary 0 0 0 1e-8 1e-8 1e-8\n", "\ufeffboundary 0 0 0 10 10 10\n",
+                 "boundary 0 0 0 10 10 10\r\nblock 1 1 1 2 2 2\r\n"):
+        legit = "runs" if "goal 5 5 5" in text else "refuse"  # no start/goal, or a start inside: refused
+        add("crash signal", f"b2 world {text[:40]!r}", ["plan", "w.txt", "--time", "0.2"], {"w.txt": text}, legit)
+    add("writing where it should not", "b2 export --out /dev/stdout", ["export", "d.db", "--out", "/dev/stdout"],
+        {"d.db": "sqlite:appid"})
+    add("writing where it should not", "b2 --out a read-only /proc path", ["traj", MAP, "--time", "0.2", "--out",
+                                                                          "/proc/1/qp"])
+    add("writing where it should not", "b2 maps convert onto itself", ["maps", "convert", "w.txt", "w.txt"],
+        {"w.txt": "boundary 0 0 0 10 10 10\n"})
+    add("hangs", "b2 scenario world is a FIFO", ["run", "s.toml"], {"s.toml": 'world = "f.txt"\n', "f.txt": "fifo"})
+    add("hangs", "b2 sweep map is a FIFO", ["bench", "s.toml", "--db", "d.db"],
+        {"s.toml": '[sweep]\nmaps = ["f.txt"]\ntime_limit = 0.2\n', "f.txt": "fifo"})
+    add("hangs", "b2 --time 86400 with --iterations 1", ["plan", MAP, "--time", "86400", "--iterations", "1"],
+        expect="runs")
+    add("hangs", "b2 a 10^7-run sweep", ["bench", "s.toml", "--db", "d.db", "--dry-run"],
+        {"s.toml": _sweep("runs = 100000\n[[planners]]\nname = \"RRT\"\n[[planners]]\nname = \"PRM\"\n"
+                          "[grid]\n\"robot.margin\" = [" + ", ".join(f"0.{i:02d}" for i in range(1, 60)) + "]\n")})
+    for flags, what in ((["--goal-tolerance", "1e9"], "a goal tolerance of 1e9 m"),
+                        (["--continuity", "9"], "continuity above the degree"),
+                        (["--solver", "slsqp", "--solver-time", "1e9"], "solver time 1e9"),
+                        (["--time-weight", "1e300"], "time weight 1e300"),
+                        (["--corridor", "none", "--waypoints", "free"], "free waypoints without a corridor"),
+                        (["--planner", "RRTstar:range=-1"], "negative range"),
+                        (["--planner", "RRTstar:goal_bias=2"], "goal bias 2"),
+                        (["--planner", "PRM:max_nearest_neighbors=0"], "zero neighbours (OMPL's default)"),
+                        (["--robot", "1e-30,1e-30,1e-30"], "a robot of 1e-30 m (the margin keeps it real)")):
+        legit = "runs" if "default" in what or "margin" in what else "refuse"
+        add("silently accepted", f"b2 {what}", ["traj", MAP, "--time", "0.3", *flags], {}, legit)
+    add("silently accepted", "b2 sweep unknown [sweep] key", ["bench", "s.toml", "--db", "d.db", "--quiet"],
+        {"s.toml": _sweep('runz = 3\n[[planners]]\nname = "RRT"\n')})
+    add("silently accepted", "b2 sweep planner grid with an unknown key", ["bench", "s.toml", "--db", "d.db"],
+        {"s.toml": _sweep('[[planners]]\nname = "RRT"\n[planners.grid]\nrnage = [1, 2]\n')})
+    for key, value in (("mass", "-0.08"), ("arm", "nan"), ("kf", "0"), ("size", "[0.1, 0.1, 1e9]"),
+                       ("thrust_model", '"Quadratic"')):
+        add("physically meaningless", f"b2 vehicle {key} = {value}", ["fly", MAP, "--time", "0.3", "--vehicle",
+                                                                       "v.toml"], {"v.toml": _vehicle(key, value)})
+    for section, key, value in (("position", "ki", "[1e12, 0, 0]"), ("velocity", "kp", "[nan, 1, 1]"),
+                                ("rate", "kp", "[1, 1]")):
+        add("physically meaningless", f"b2 gains {section}.{key} = {value}",
+            ["fly", MAP, "--time", "0.3", "--gains", "g.toml"], {"g.toml": _gains(section, key, value)})
+    for content, what in ((b"SQLite format 3\x00" + bytes(84), "a bare header"),
+                          (b"SQLite format 3\x00" + b"\xff" * 4000, "a header then noise")):
+        add("databases", f"b2 bench on {what}", ["bench", "s.toml", "--db", "d.db", "--quiet"],
+            {"d.db": content, "s.toml": _sweep('[[planners]]\nname = "RRT"\n')})
+        add("databases", f"b2 report on {what}", ["report", "d.db", "--out", "rep"], {"d.db": content})
+    for out, what in (("-", "a dash"), ("a\nb", "a newline in the name"), ("out/../out/./x/..", "dots")):
+        legit = "runs" if what != "a dash" else "refuse"
+        add("output paths", f"b2 plan --out {what}", ["plan", MAP, "--time", "0.2", "--out", out], {}, legit)
+    for body, what in (('world = "MAP"\n[planning]\nseed = 0\n', "seed 0"),
+                       ('world = "MAP"\n[trajectory]\nsolver = "Clarabel"\n', "a solver in capitals"),
+                       ('world = "MAP"\n[flight]\nvehicle = "TELLO"\n', "a vehicle in capitals"),
+                       ('world = "MAP"\n[robot]\nmargin = "0.25"\n', "a margin as text")):
+        add("scenario files", f"b2 {what}", ["run", "s.toml"], {"s.toml": body.replace("MAP", MAP)})
     return C
 
 
@@ -253,11 +312,13 @@ def judge(case, timeout: float) -> tuple[str, str]:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--only", help="run the cases of one kind")
+    ap.add_argument("--batch", choices=["1", "2"], help="only batch 1 or batch 2 (names starting 'b2')")
     ap.add_argument("--timeout", type=float, default=60.0)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--verbose", action="store_true", help="print every case's verdict")
     a = ap.parse_args()
-    todo = [c for c in cases() if a.only is None or c[0] == a.only]
+    todo = [c for c in cases() if (a.only is None or c[0] == a.only)
+            and (a.batch is None or (a.batch == "2") == c[1].startswith("b2 "))]
     with ThreadPoolExecutor(a.jobs) as ex:
         verdicts = list(ex.map(lambda c: judge(c, a.timeout), todo))
     tally = defaultdict(lambda: defaultdict(int))

@@ -27,6 +27,9 @@ def check_out(path: Path | None) -> None:
         return
     if str(path).strip() == "":
         raise ConfigError("--out '': give a directory name (an empty one would write into the current directory)")
+    if str(path).strip() == "-":
+        raise ConfigError("--out -: results are files, not a stream to stdout; give a directory name (--json prints "
+                          "the summary)")
     p = Path(path)
     long = [c for c in p.parts if len(os.fsencode(c)) > NAME_MAX]
     if long:

@@ -134,7 +134,19 @@ FLAG_CASES = [
     (["--solver", "quintic", "--corridor", "none", "--order", "9"], "degree 5"),
     (["--amax", "1e-12"], "--amax"), (["--vmax", "1e-9"], "--vmax"), (["--vmax", "1e6"], "--vmax"),
     (["--amax", "5000"], "--amax"), (["--seed", "99999999999"], "--seed"),
+    (["--solver-time", "1e9"], "--solver-time"), (["--time-weight", "1e300"], "--time-weight"),
+    (["--corridor", "none", "--waypoints", "free"], "free waypoints"), (["--planner", "RRTstar:goal_bias=2"],
+                                                                        "goal_bias=2"),
+    (["--planner", "KPIECE1:border_fraction=1.5"], "border_fraction"), (["--time-weight", "9",
+                                                                         "--time-allocation", "scaled"],
+                                                                        "--time-weight"),
 ]
+
+
+def test_out_dash_is_refused(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    _refused(tmp_path, capsys, ["plan", MAP1, "--out", "-"], ["--out -"], out=False)
+    assert not (tmp_path / "-").exists()
 
 
 @pytest.mark.parametrize("flags, needle", FLAG_CASES, ids=[" ".join(f) for f, _ in FLAG_CASES])

@@ -261,7 +261,20 @@ def _coerce(value: str | float | int | bool, p: Param, planner: str):
         raise ConfigError(f"planner {planner}: {p.key}={value!r} must be a whole number")
     if v != v or v in (float("inf"), float("-inf")) or v < 0:
         raise ConfigError(f"planner {planner}: {p.key}={value!r} must be a finite number >= 0")
+    lo, hi, what = _RANGES.get(p.key, (0.0, float("inf"), ""))
+    if not lo <= v <= hi:
+        raise ConfigError(f"planner {planner}: {p.key}={value!r} is outside {lo:g}..{hi:g} ({what})")
     return v
+
+
+# ranges OMPL states for these keys (its ParamSet range suggestions; ParamSet is not bound in OMPL 2.0.1's
+# Python bindings, so they are written here): fractions and probabilities in 0..1, counts of at least 1
+_FRACTION = (0.0, 1.0, "a fraction")
+_COUNT = (1, float("inf"), "a count of at least 1")
+_RANGES = {"goal_bias": (0.0, 1.0, "a probability"), "border_fraction": _FRACTION,
+           "failed_expansion_cell_score_factor": _FRACTION, "min_valid_path_fraction": _FRACTION,
+           "prune_threshold": _FRACTION, "prune_threshold_fraction": _FRACTION, "num_samples": _COUNT,
+           "samples_per_batch": _COUNT, "batch_size": _COUNT, "num_sampling_attempts": _COUNT, "rounds": _COUNT}
 
 
 def resolve_planner(name: str) -> str:

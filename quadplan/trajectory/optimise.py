@@ -49,9 +49,9 @@ class TrajectorySettings(Validated):
     vmax: SpeedLimit = 2.0
     amax: AccelerationLimit = 2.0
     time_allocation: Literal[ALLOCATIONS] | None = None
-    time_weight: PositiveFloat = DEFAULT_TIME_WEIGHT
+    time_weight: Annotated[float, Strict, finite, Gt(0), Le(1e6)] = DEFAULT_TIME_WEIGHT  # min-time goes beyond
     max_resolves: Annotated[int, Strict, Ge(2), Le(10_000)] | None = None
-    solver_time: PositiveFloat | None = None
+    solver_time: Annotated[float, Strict, finite, Gt(0), Le(86400.0)] | None = None  # s
     refine_times: Bool = False
     scale_to_limits: Bool = True
     corridor_grow: PositiveFloat = 2.0
@@ -384,6 +384,9 @@ def check_settings(settings: TrajectorySettings) -> str:
                               f"end with inequalities")
     qp = settings.qp
     limits_in_qp = qp.vmax is not None or qp.amax is not None
+    if qp.corridor == "none" and qp.waypoints == "free":
+        raise ConfigError("free waypoints move inside the corridor's overlaps; with --corridor none nothing holds "
+                          "them to free space: give a corridor, or --waypoints fixed")
     if not BACKENDS[settings.solver].qp and qp.degree not in (5, QPSettings().degree):
         raise ConfigError(f"quintic (the report's quintic per segment) is degree 5 by definition; --order "
                           f"{qp.degree} cannot be honoured (drop --order, or use a QP back end)")
