@@ -99,7 +99,11 @@ def plugin_env(tmp_path):
 
 
 def _q(env, *args, cwd=None):
-    return subprocess.run([EXE, *map(str, args)], capture_output=True, text=True, env=env, cwd=cwd)
+    """The CLI in a fresh directory (a `run` without --out writes out/<map>-<time> there, not in the checkout)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        return subprocess.run([EXE, *map(str, args)], capture_output=True, text=True, env=env, cwd=cwd or tmp)
 
 
 def test_a_planner_registered_from_outside_is_listed_planned_with_and_swept(plugin_env, tmp_path):
@@ -482,3 +486,16 @@ def test_an_approximate_path_keeps_only_its_collision_free_prefix():
     assert len(p.path) == 2 and chk.path_valid(p.path) and chk.path_valid(p.raw_path)
     note = next(n for n in p.notes if n.startswith("approximate: the path stops at"))
     assert "(3.000, 2.000, 1.500)" in note and "6.000 m from the goal" in note and "cut at segment 2 of 2" in note
+
+
+def test_run_keeps_its_files_by_default_and_says_where(tmp_path):
+    """`run` without --out writes out/<map>-<date>-<time> and names it; --no-files writes nothing."""
+    r = _q(None, "run", "map1", *SEEDED, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    made = list((tmp_path / "out").iterdir())
+    assert len(made) == 1 and made[0].name.startswith("map1-") and (made[0] / "run.json").is_file()
+    assert f"under out/{made[0].name}" in r.stdout
+    r = _q(None, "run", "map1", *SEEDED, "--no-files", cwd=tmp_path)
+    assert r.returncode == 0 and len(list((tmp_path / "out").iterdir())) == 1 and "wrote" not in r.stdout
+    r = _q(None, "run", "map1", "--no-files", "--out", tmp_path / "x", cwd=tmp_path)
+    assert r.returncode == 2 and "give one" in r.stderr

@@ -214,5 +214,18 @@ def test_run_html_is_one_self_contained_interactive_file(tmp_path):
     p = subprocess.run([sys.executable, "-m", "quadplan.cli", "run", str(MAPS / "map4.txt"), *SEEDED,
                         "--html", "--out", tmp_path / "m"], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
-    names = [t["name"] for t in _html_parts(tmp_path / "m" / "run.html")[1]["data"]]
+    fig = _html_parts(tmp_path / "m" / "run.html")[1]
+    names = [t["name"] for t in fig["data"]]
     assert any(n.startswith("trajectory") for n in names) and "flown" in names and any("path" in n for n in names)
+    # start and goal marked where the query puts them, and the status in the title
+    marks = {t["name"]: (t["x"][0], t["y"][0], t["z"][0]) for t in fig["data"] if t["name"] in ("start", "goal")}
+    w4 = load_world(MAPS / "map4.txt")
+    assert np.allclose(marks["start"], w4.query.start) and np.allclose(marks["goal"], w4.query.goal)
+    assert fig["layout"]["title"]["text"].startswith("map4.txt: ok")
+    # a failed run says so in the title (it looked like a success)
+    p = subprocess.run([sys.executable, "-m", "quadplan.cli", "run", str(MAPS / "window.txt"), "--planner", "RRT",
+                        "--iterations", "5", "--time", "30", "--seed", "1", "--html", "--out", tmp_path / "f"],
+                       capture_output=True, text=True)
+    assert p.returncode == 1, p.stderr
+    title = _html_parts(tmp_path / "f" / "run.html")[1]["layout"]["title"]["text"]
+    assert title.startswith("window.txt: FAILED at plan: approximate solution"), title

@@ -107,7 +107,8 @@ def _write_report(db: str | Path, out: Path, baseline: str) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     H = ["<html><head><meta charset='utf-8'><title>quadplan benchmark report</title><style>body{font-family:"
          "sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse;margin:8px 0}td,th{border:1px "
-         "solid #ccc;padding:3px 8px;font-size:13px}th{background:#eee}</style></head><body>",
+         "solid #ccc;padding:3px 8px;font-size:13px}th{background:#eee}img{max-width:100%;height:auto}"
+         "</style></head><body>",
          f"<h1>quadplan benchmark report</h1><p>{html.escape(str(db))}: {len(runs)} runs, "
          f"{runs['experiment'].nunique()} experiments, planners: "
          f"{html.escape(', '.join(sorted(runs['planner'].unique())))}.</p>"]
@@ -147,11 +148,11 @@ def _write_report(db: str | Path, out: Path, baseline: str) -> list[Path]:
                          _fmt(np.nanmedian(t)) if n else "-", _fmt(np.median(c)) if len(c) else "-",
                          _fmt(np.percentile(c, 25)) + " - " + _fmt(np.percentile(c, 75)) if len(c) else "-",
                          n - len(c), crashed, hung])
-        h, m = _table(["planner", "runs", "solved", "95 % CI", "median time (s)", "median best cost",
+        h, m = _table(["planner", "runs", "solved", "95 % CI", "median time (s)", "median best cost (m)",
                        "cost IQR", "no cost (missing)", "crashed", "hung"], rows)
         H.append("<h3>Planning</h3>" + h)
         M.append("### Planning\n\n" + m)
-        fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+        fig, axes = plt.subplots(1, 2, figsize=(10.8, 4.5))  # 1,080 px at 100 dpi: fits the 1,100 px page
         for ax, col, label in ((axes[0], "time_s", "time (s)"), (axes[1], "best_cost", "best cost (m)")):
             data = [er.loc[(er["planner"] == p) & ((er["solved"] == 1) | (col == "time_s")), col].dropna()
                     .to_numpy(float) for p in planners]
@@ -241,7 +242,8 @@ def _write_report(db: str | Path, out: Path, baseline: str) -> list[Path]:
             h, m = _table(["degree", "minimise", "solver", "corridor", "time allocation", "time weight", "runs",
                            "certified optimal", "uncertified (not ranked)", "max relative gap",
                            "median duration (s)", "median QP solves", "median solver (ms)",
-                           "median modelling (ms)", "median cost", "max violation (mm)", "collisions"], rows)
+                           "median modelling (ms)", "median cost (m^2/s^(2r-1), r: minimise)",
+                           "max violation (mm)", "collisions"], rows)
             H.append("<h3>Trajectories</h3>" + h)
             M.append("### Trajectories\n\n" + m)
         f = flights[flights["experiment"] == exp_id]

@@ -192,6 +192,9 @@ def register_commands(sub) -> None:
     p.add_argument("--body-scale", type=float,
                    help="animation: draw the quadrotor this many times its real size (default: visible at map scale)")
     p.add_argument("--format", default="png", choices=["png", "svg", "pdf"], help="figure format")
+    p.add_argument("--no-files", action="store_true",
+                   help="write nothing, print the summary only (without it and without --out, the run's files go "
+                        "to out/<map>-<date>-<time>)")
     p.set_defaults(func=_cmd_run)
     p = sub.add_parser("demo", help="the four assignment maps end to end, with a summary table")
     p.add_argument("--out", type=out_dir, default=Path("out/demo"), help="output directory (default: out/demo)")

@@ -22,22 +22,40 @@ def _print_summary(args, text: str, data: dict) -> None:
         print(text)
 
 
+def default_out(source: str):
+    """out/<map or scenario stem>-<date>-<time> (a second's precision; -2, -3, ... when taken)."""
+    import time
+    from pathlib import Path
+
+    stem = Path(str(source)).stem or "run"
+    base = Path("out") / f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}"
+    out, k = base, 2
+    while out.exists():
+        out, k = base.with_name(f"{base.name}-{k}"), k + 1
+    return out
+
+
 def _given(args):
-    """The path (--path path.csv) or trajectory (--trajectory trajectory.json) the options give, or None."""
+    """What the options give instead of planning or optimising: a path (--path path.csv), a trajectory
+    (--trajectory trajectory.json) and/or the piece durations to solve at (--durations trajectory.json)."""
     path = getattr(args, "path", None)
     traj = getattr(args, "trajectory", None)
     if path and traj:
         raise ConfigError(f"--path {path} and --trajectory {traj}: give one (a path is optimised, a trajectory "
                           "flown)")
+    given = {}
     if path:
         from ..planning.files import read_path_csv
 
-        return {"path": read_path_csv(path)}
-    if traj:
+        given["path"] = read_path_csv(path)
+    if traj or getattr(args, "durations", None):
         from ..trajectory import Trajectory
 
-        return {"trajectory": Trajectory.load(traj)}
-    return {}
+        if traj:
+            given["trajectory"] = Trajectory.load(traj)
+        if getattr(args, "durations", None):
+            given["durations"] = Trajectory.load(args.durations).durations
+    return given
 
 
 def _execute(args, stages: tuple[str, ...] | None):
@@ -46,12 +64,7 @@ def _execute(args, stages: tuple[str, ...] | None):
 
     check_out(getattr(args, "out", None))
     scen = scenario_from_args(args, stages, getattr(args, "tree", True))
-    given = _given(args)
-    if getattr(args, "durations", None):
-        from ..trajectory import Trajectory
-
-        given["durations"] = Trajectory.load(args.durations).durations
-    return run(scen, isolate=True, **given)
+    return run(scen, isolate=True, **_given(args))
 
 
 def plan_text(res, source: str) -> str:
@@ -63,8 +76,11 @@ def plan_text(res, source: str) -> str:
 
 def trajectory_text(res, source: str) -> str:
     """One line of a trajectory's numbers, then its recovery log."""
+    from ..trajectory.optimise import cost_unit
+
     text = (f"{res.solver} on {source}: {res.status}, {res.corridor.n_boxes} pieces, "
-            + (f"duration {res.trajectory.duration:.2f} s, cost {res.cost:.4g}, max violation "
+            + (f"duration {res.trajectory.duration:.2f} s, cost {res.cost:.4g} {cost_unit(res.settings.qp.minimize)}, "
+               f"max violation "
                f"{res.max_violation_mm:.3g} mm, max speed {res.max_speed:.3f} m/s, max acc "
                f"{res.max_acceleration:.3f} m/s^2, solver {1e3 * res.solve_time:.1f} ms, modelling "
                f"{1e3 * res.model_time:.1f} ms" if res.ok else "no trajectory"))
@@ -129,13 +145,16 @@ def _cmd_fly(args) -> int:
 
 def run_summary_line(res, timings: bool = True) -> str:
     """One line per run for the terminal (timings=False: only what a seeded, iteration-bounded run repeats)."""
+    from ..trajectory.optimise import cost_unit
+
     s = res.summary()
     parts = []
     if res.plan is not None:
         parts.append((f"plan {s['plan_time']:.2f} s, " if timings else f"plan {res.plan.iterations} iterations, ")
                      + f"path {s['path_length']:.1f} m")
     if res.trajectory is not None and res.trajectory.ok:
-        parts.append(f"trajectory {s['traj_duration']:.1f} s, cost {s['traj_cost']:.3g}")
+        unit = cost_unit(res.trajectory.settings.qp.minimize)
+        parts.append(f"trajectory {s['traj_duration']:.1f} s, cost {s['traj_cost']:.3g} {unit}")
     if res.flight is not None:
         parts.append(f"RMSE {100 * s['rmse']:.2f} cm, max {100 * s['max_error']:.2f} cm, collided {s['collided']}")
     if res.failed_stage:
@@ -149,6 +168,10 @@ def _cmd_run(args) -> int:
     from ..viz.background import FigurePool
 
     rate = check_rate(args.rate)
+    if args.no_files and args.out:
+        raise ConfigError(f"--no-files and --out {args.out}: give one (files under --out, or none)")
+    if args.out is None and not args.no_files:  # a run keeps its files by default, in a new folder of its own
+        args.out = default_out(args.map)
     check_out(args.out)
     for name in ("speed", "follow", "body_scale"):
         v = getattr(args, name)

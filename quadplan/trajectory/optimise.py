@@ -143,6 +143,11 @@ class TrajectoryResult:
         }
 
 
+def cost_unit(r: int) -> str:
+    """The unit of the integral over time of the squared r-th derivative of position: m^2/s^(2r-1)."""
+    return f"m^2/s^{2 * int(r) - 1}" if int(r) > 1 else "m^2/s"
+
+
 def trajectory_cost(traj: Trajectory, r: int) -> float:
     """Exact integral over time of the squared r-th derivative, summed over axes (SI units)."""
     n = traj.degree

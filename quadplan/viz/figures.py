@@ -187,7 +187,9 @@ def plot_tracking(flight, title: str | None = None):
     if f.saturated.any():
         axes[3].fill_between(f.t, 0, 1, where=f.saturated, transform=axes[3].get_xaxis_transform(),
                              color="r", alpha=0.15, label="saturated")
-    axes[3].set_ylabel("rotor command")
+    # the quadratic model commands rotor speeds (hundreds of rad/s), the linear one the thrust fraction U
+    axes[3].set_ylabel("rotor speed (rad/s)" if np.nanmax(f.commands, initial=0.0) > 1.0 + 1e-9 else
+                       "rotor command U (0..1)")
     axes[3].set_xlabel("time (s)")
     for ax in axes:
         ax.grid(alpha=0.3)

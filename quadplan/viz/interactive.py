@@ -92,6 +92,12 @@ def run_figure(run_result, max_points: int = 3000, max_edges: int = 5000):
     if f is not None:
         step = max(1, len(f.states) // max_points)
         traces.append(_line(f.states[::step, :3], "flown", STYLE["ref"], 2, dash="dash"))
+    ends = _query_ends(run_result)
+    for name, point, colour, symbol in (("start", ends[0], "green", "circle"), ("goal", ends[1], "red", "diamond")):
+        if point is not None:
+            traces.append(go.Scatter3d(x=[point[0]], y=[point[1]], z=[point[2]], mode="markers+text", name=name,
+                                       text=[name], textposition="top center",
+                                       marker=dict(size=8, color=colour, symbol=symbol)))
     lo, hi = w.bounds_lo, w.bounds_hi
     ext = np.maximum(hi - lo, 1e-9)
     fig = go.Figure(traces)
@@ -100,9 +106,33 @@ def run_figure(run_result, max_points: int = 3000, max_edges: int = 5000):
                                  zaxis=dict(range=[lo[2], hi[2]], title="z (m)"),
                                  aspectmode="manual",  # true proportions, the longest side 1: the scene fits
                                  aspectratio=dict(x=ext[0] / ext.max(), y=ext[1] / ext.max(), z=ext[2] / ext.max())),
-                      title=f"{Path(w.source).name}: {run_result.summary().get('map')}",
+                      title=run_title(run_result),
                       margin=dict(l=0, r=0, t=40, b=0), legend=dict(x=0, y=1))
     return fig
+
+
+def _query_ends(run_result):
+    """The start and goal (m) to mark: the checked query's own (as given), else the trajectory's or the path's
+    ends, else the world's query; None where there is none."""
+    q = run_result.query
+    if q is not None:
+        return np.asarray(q.start.original), np.asarray(q.goal.original)
+    t = run_result.trajectory.trajectory if run_result.trajectory is not None and run_result.trajectory.ok else None
+    if t is not None:
+        return t.evaluate(np.array([0.0]))[0], t.evaluate(np.array([t.duration]))[0]
+    if run_result.plan is not None and len(run_result.plan.path):
+        return run_result.plan.path[0], run_result.plan.path[-1]
+    wq = run_result.world.query
+    return (None, None) if wq is None else (np.asarray(wq.start), np.asarray(wq.goal))
+
+
+def run_title(run_result) -> str:
+    """'map1.txt: ok' or 'map1.txt: FAILED at trajectory: <why>' (a failed run must not look like a success)."""
+    name = Path(run_result.world.source).name
+    if run_result.ok:
+        return f"{name}: ok ({', '.join(s for s in ('plan', 'trajectory', 'flight') if getattr(run_result, s))})"
+    why = str(run_result.error or "").removeprefix("failed: ")
+    return f"{name}: FAILED at {run_result.failed_stage}: {why[:160]}"
 
 
 _LOADER = """<!DOCTYPE html>
