@@ -6,11 +6,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from .errors import QuadplanError
 from .pipeline import RunResult
 
 
 def write_run(res: RunResult, out: Path, rate: float = 100.0, video: bool = False, fmt: str = "png",
-              figures=None, speed: float = 10.0, follow: float | None = None,
+              figures=None, speed: float = 4.0, follow: float | None = None,
               body_scale: float | None = None, html: bool = False) -> list[Path]:
     """Every stage's files, run.json, the figures and (optionally) the animation of one run under out.
     figures: a viz.background.FigurePool started before the run, else they are drawn in this process."""
@@ -29,10 +30,16 @@ def write_run(res: RunResult, out: Path, rate: float = 100.0, video: bool = Fals
             raise
         files += drawing.result()
         if video and res.flight is not None:
+            from .flight import load_vehicle
             from .viz import animate_flight
+            from .viz.animation import default_body_scale
 
             # the body at the vehicle's size times body_scale (default: visible at the map's scale)
-            scale = body_scale or (1.0 if follow else max(1.0, float(max(res.world.extent)) / 40.0))
+            try:
+                arm = load_vehicle(res.flight.vehicle or "tello").arm
+            except QuadplanError:  # a vehicle given as an object, not a name or file: a Tello's arm
+                arm = 0.06
+            scale = body_scale or (1.0 if follow else default_body_scale(res.world, arm))
             kw = dict(robot_scale=scale, speedup=speed, follow=follow)
             try:
                 f, _ = animate_flight(res.world, res.flight, tmp / "flight.mp4", **kw)

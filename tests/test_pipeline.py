@@ -229,3 +229,28 @@ def test_run_html_is_one_self_contained_interactive_file(tmp_path):
     assert p.returncode == 1, p.stderr
     title = _html_parts(tmp_path / "f" / "run.html")[1]["layout"]["title"]["text"]
     assert title.startswith("window.txt: FAILED at plan: approximate solution"), title
+
+
+def test_the_demo_video_shows_the_drone_at_least_20_pixels_across():
+    """At map scale with the default body scale (what `run --video` and the demo draw), the quadrotor's arms span
+    >= 20 pixels on the rendered frame: the frame with the body drawn differs from one without it over a region
+    that wide (it was a 3-pixel dot)."""
+    from quadplan.flight import fly, load_vehicle
+    from quadplan.trajectory.quintic import quintic_trajectory
+    from quadplan.viz.animation import FlightAnimator, default_body_scale
+    from quadplan.world import load_world
+
+    w = load_world(MAPS / "map1.txt")
+    traj = quintic_trajectory(np.array([[5.0, 17.5, 2.0], [6.0, 16.0, 2.5]]), np.array([2.0]))
+    f = fly(traj, "tello")
+    scale = default_body_scale(w, load_vehicle("tello").arm)
+    a = FlightAnimator(w, f, robot_scale=scale)
+    a.frame(len(f.t) // 2)
+    a.ghost.set_visible(False)
+    a.trail.set_visible(False)
+    with_body = a.image()
+    a.body.set_visible(False)
+    without = a.image()
+    a.close()
+    ys, xs = np.nonzero(np.any(with_body != without, axis=2))
+    assert len(xs) and max(xs.max() - xs.min(), ys.max() - ys.min()) >= 20, (scale, xs.ptp() if len(xs) else 0)

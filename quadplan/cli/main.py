@@ -187,7 +187,8 @@ def register_commands(sub) -> None:
     p.add_argument("--video", action="store_true", help="also render the flight animation (MP4, else GIF)")
     p.add_argument("--html", action="store_true",
                    help="also write run.html: the run in interactive 3-D, one self-contained file (needs plotly)")
-    p.add_argument("--speed", type=float, default=10.0, help="animation speed-up, 1 = real time (default 10)")
+    p.add_argument("--speed", type=float, default=4.0,
+                   help="animation speed-up, 1 = real time (default 4: a 20 s flight is a 5 s clip)")
     p.add_argument("--follow", type=float, help="animation: a follow camera of this size in m (default: whole map)")
     p.add_argument("--body-scale", type=float,
                    help="animation: draw the quadrotor this many times its real size (default: visible at map scale)")

@@ -30,6 +30,16 @@ def quad_segments(p, q, arm: float, scale: float = 1.0, rotor_points: int = 16) 
     return p + S @ R.T
 
 
+VISIBLE_FRACTION = 0.05  # the drawn quadrotor spans this fraction of the map's largest extent by default
+
+
+def default_body_scale(world, arm: float) -> float:
+    """How many times its real size the quadrotor is drawn at map scale: its span (2 arm) is VISIBLE_FRACTION of
+    the map's largest extent, never below 1 (at scale 1 a Tello is 3 pixels across in a 20 m map: the demo's
+    videos showed a dot)."""
+    return max(1.0, VISIBLE_FRACTION * float(np.max(world.extent)) / (2.0 * float(arm)))
+
+
 class FlightAnimator:
     """The animation's figure and its per-frame update (shared by animate_flight and tests): frame(k) draws
     the flight's step k; image() returns the rendered RGBA pixels."""
