@@ -499,3 +499,33 @@ def test_run_keeps_its_files_by_default_and_says_where(tmp_path):
     assert r.returncode == 0 and len(list((tmp_path / "out").iterdir())) == 1 and "wrote" not in r.stdout
     r = _q(None, "run", "map1", "--no-files", "--out", tmp_path / "x", cwd=tmp_path)
     assert r.returncode == 2 and "give one" in r.stderr
+
+
+def test_shell_completion_completes_commands_and_options(tmp_path):
+    """`quadplan completion bash` (shtab, from the parser itself): 'pl' completes to plan and planners, and
+    `plan --pla` to --planner, in a real bash."""
+    script = tmp_path / "qc.bash"
+    r = _q(None, "completion", "bash")
+    assert r.returncode == 0 and "_shtab_quadplan" in r.stdout
+    script.write_text(r.stdout)
+    probe = ('source {s}; COMP_WORDS=(quadplan pl); COMP_CWORD=1; _shtab_quadplan quadplan pl quadplan; '
+             'echo "${{COMPREPLY[@]}}"; COMP_WORDS=(quadplan plan --pla); COMP_CWORD=2; '
+             '_shtab_quadplan quadplan --pla plan; echo "${{COMPREPLY[@]}}"').format(s=script)
+    out = subprocess.run(["bash", "-c", probe], capture_output=True, text=True).stdout.splitlines()
+    assert set(out[0].split()) == {"plan", "planners"} and out[1].split() == ["--planner"]
+    assert _q(None, "completion", "zsh").returncode == 0
+
+
+def test_examples_are_copied_out_and_run_from_there(tmp_path):
+    """`quadplan examples DIR`: the sweeps and notebooks reach a user who installed the wheel; the sweeps name the
+    maps by their shipped names, so they expand from any directory; a second copy is refused without --force."""
+    r = _q(None, "examples", tmp_path / "ex")
+    assert r.returncode == 0, r.stderr
+    sweeps = sorted(p.name for p in (tmp_path / "ex" / "sweeps").iterdir())
+    assert "small.toml" in sweeps and len(list((tmp_path / "ex" / "notebooks").glob("*.ipynb"))) == 5
+    d = _q(None, "bench", tmp_path / "ex" / "sweeps" / "small.toml", "--db", tmp_path / "s.db", "--dry-run",
+           cwd=tmp_path)
+    assert d.returncode == 0 and "map1" in d.stdout, d.stderr
+    again = _q(None, "examples", tmp_path / "ex")
+    assert again.returncode == 2 and "--force" in again.stderr
+    assert _q(None, "examples", tmp_path / "ex", "--force").returncode == 0

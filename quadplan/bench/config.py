@@ -288,8 +288,13 @@ def load_sweep(path: str | Path) -> SweepConfig:
     maps = []
     for pattern in _list(list(sw.maps) if isinstance(sw.maps, tuple) else sw.maps):
         hits = sorted(glob.glob(str(path.parent / pattern))) or sorted(glob.glob(pattern))
+        if not hits:  # a shipped map by name ('map1.txt', 'city'): the example sweeps run from any directory
+            from ..world.shipped import shipped_or_path
+
+            shipped = shipped_or_path(pattern)
+            hits = [shipped] if Path(shipped).is_file() else []
         if not hits:
-            raise ConfigError(f"{source}: maps entry {pattern!r} matches no file")
+            raise ConfigError(f"{source}: maps entry {pattern!r} matches no file (nor a shipped map's name)")
         maps += hits
     if not maps:
         raise ConfigError(f"{source}: [sweep] maps is empty; list map files or globs")

@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import argparse
 import re
-from importlib.resources import files
 from pathlib import Path
 
 from ..errors import ConfigError
-
-MAPS_DIR = Path(str(files("quadplan") / "maps"))  # shipped with the package (importlib.resources)
+from ..world.shipped import SHIPPED_MAPS as MAPS_DIR  # noqa: F401  (shipped with the package)
+from ..world.shipped import shipped_or_path  # noqa: F401  (a world argument: a path or a shipped map)
 
 # option dest -> the scenario key it sets
 FLAGS = {
@@ -189,16 +188,7 @@ def _flag_label(path: tuple) -> str:
             ("query", "goal"): "--goal"}.get(tuple(path), ".".join(map(str, path)))
 
 
-def shipped_or_path(name) -> str:
-    """A world argument: the path as given when it exists, else a shipped map of that name (`map1`, `map1.txt`,
-    `city`), so the maps that come with the package work from any directory; else the path (refused later)."""
-    text = str(name)
-    if Path(text).exists() or "/" in text:
-        return text
-    for candidate in (MAPS_DIR / text, MAPS_DIR / f"{text}.txt", MAPS_DIR / f"{text}.json"):
-        if candidate.is_file():
-            return str(candidate)
-    return text
+
 
 
 def scenario_from_args(args, stages: tuple[str, ...] | None, tree: bool = True):

@@ -229,6 +229,35 @@ def register_commands(sub) -> None:
     p.add_argument("--format", default="csv", choices=["ompl-log", "csv", "parquet"])
     p.add_argument("--out", type=out_dir, default=Path("out/export"))
     p.set_defaults(func=_cmd_export)
+    p = sub.add_parser("examples", help="copy the example sweeps and notebooks to a directory (they run from there)")
+    p.add_argument("dir", type=out_dir, help="where: DIR/sweeps/*.toml and DIR/notebooks/*.ipynb")
+    p.add_argument("--force", action="store_true", help="replace files of the same names")
+    p.set_defaults(func=_cmd_examples)
+    p = sub.add_parser("completion", help="print a shell completion script: eval \"$(quadplan completion bash)\"")
+    p.add_argument("shell", choices=["bash", "zsh", "tcsh"])
+    p.set_defaults(func=_cmd_completion)
+
+
+def _cmd_examples(args) -> int:
+    from ..outputs import check_out
+    from ..world.shipped import copy_examples
+
+    check_out(args.dir)
+    files = copy_examples(args.dir, force=args.force)
+    sweeps = [f for f in files if f.suffix == ".toml"]
+    print(f"copied {len(sweeps)} sweeps and {len(files) - len(sweeps)} notebooks to {args.dir}; e.g.\n"
+          f"  quadplan bench {args.dir / 'sweeps' / 'small.toml'} --db {args.dir / 'small.db'}\n"
+          f"  jupyter lab {args.dir / 'notebooks'}")
+    return 0
+
+
+def _cmd_completion(args) -> int:
+    """The completion script for the shell, generated from this very parser by shtab (every subcommand and
+    option; a file argument completes file names)."""
+    import shtab
+
+    print(shtab.complete(build_parser(), shell=args.shell, root_prefix="quadplan"))
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
