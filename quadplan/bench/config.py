@@ -327,17 +327,15 @@ def load_sweep(path: str | Path) -> SweepConfig:
     if stages != tuple(s for s in ("plan", "trajectory", "flight") if s in stages) or "plan" not in stages:
         raise ConfigError(f"{source}: [sweep] stages: 'plan', then optionally 'trajectory', then 'flight'; "
                           f"got {list(stages)}")
-    for table, stage in (("trajectory", "trajectory"), ("flight", "flight")):
-        if d.get(table) and stage not in stages:  # a table nothing would read (it was not even validated)
-            raise ConfigError(f"{source}: a [{table}] table is given but [sweep] stages = {list(stages)} leaves the "
-                              f"{stage} stage out; add '{stage}' to stages or drop the table")
     tr = d.get("trajectory", {})
     _check_keys(tr, _TRAJ, "[trajectory]", source)
     variants, skipped = [], []
     skip_incompatible = tr.get("skip_incompatible", False)
     if not isinstance(skip_incompatible, bool):
         raise ConfigError(f"{source}: [trajectory] skip_incompatible = {skip_incompatible!r}: true or false")
-    if "trajectory" in stages:
+    # a table whose stage the sweep leaves out is checked all the same (it was silently ignored, even when
+    # invalid), and expands to nothing
+    if "trajectory" in stages or tr:
         grid = itertools.product(*(_axis(tr.get(k, dflt), f"[trajectory] {k}", source) for k, dflt in (
             ("orders", [7]), ("minimize", ["snap"]), ("continuity", [None]), ("solvers", [DEFAULT_SOLVER]),
             ("corridor", ["bernstein"]), ("time_allocation", [None]), ("time_weight", [DEFAULT_TIME_WEIGHT]))))
@@ -363,12 +361,14 @@ def load_sweep(path: str | Path) -> SweepConfig:
                                       "skip_incompatible = true to leave such combinations out)") from None
                 variants.append(replace(vp, degree=ts.qp.degree, minimize=mn if isinstance(mn, str) else str(mn),
                                         time_weight=None if tw is None else ts.time_weight))
+    if "trajectory" not in stages:
+        variants, skipped = [], []
     limits = (ts.vmax, ts.amax) if variants else (2.0, 2.0)
     fl = d.get("flight", {})
     _check_keys(fl, _FLIGHT, "[flight]", source)
     flights = []
-    if "flight" in stages:
-        if "trajectory" not in stages:
+    if "flight" in stages or fl:
+        if "flight" in stages and "trajectory" not in stages:
             raise ConfigError(f"{source}: the flight stage needs the trajectory stage")
         from ..flight import FlightSettings
         from ..pipeline import check_scenario
@@ -384,6 +384,8 @@ def load_sweep(path: str | Path) -> SweepConfig:
                     where = f" [grid] {grid_label(json.dumps(fp))}" if fp else ""
                     raise ConfigError(f"{source}: [flight] {veh}/{ctl}{where}: {e}") from None
                 flights.append((veh, ctl, json.dumps(fp["flight"], sort_keys=True) if fp else ""))
+    if "flight" not in stages:  # checked, not flown
+        flights = []
     queries, n_runs, seed0 = sw.queries, sw.runs, sw.seed
     timeout = sw.run_timeout or 3 * (time_limit or 10) + 120
     n_queries = 1 if queries == "map" else queries.random
