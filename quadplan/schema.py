@@ -186,6 +186,17 @@ def _section(kind, path) -> type | None:
     return kind if dataclasses.is_dataclass(kind) else None
 
 
+def _did_you_mean(given, choices) -> str:
+    """'; did you mean 'x'?' for the nearest of choices (difflib, case-insensitive), else ''."""
+    import difflib
+
+    if not isinstance(given, str) or not choices:
+        return ""
+    lower = {str(c).lower(): c for c in choices}
+    close = difflib.get_close_matches(given.lower(), list(lower), n=1, cutoff=0.6)
+    return f"; did you mean {lower[close[0]]!r}?" if close else ""
+
+
 def _describe(kind, err: dict, label=None) -> str:
     loc = [p for p in err["loc"] if not (isinstance(p, str) and (p.startswith(("function-", "literal[")) or
                                                                   p[:1].isupper()))]  # union tags: not keys
@@ -195,8 +206,14 @@ def _describe(kind, err: dict, label=None) -> str:
     shown = "" if isinstance(value, dict) else f" (got {value!r})"
     if err["type"] == "unexpected_keyword_argument":
         section = _section(kind, loc[:-1])
-        known = ", ".join(known_keys(section)) if section else "?"
-        msg, shown = "unknown key", f"; known keys here: {known}"
+        keys = list(known_keys(section)) if section else []
+        known = ", ".join(keys) if keys else "?"
+        msg, shown = "unknown key" + _did_you_mean(loc[-1] if loc else "", keys), f"; known keys here: {known}"
+    elif err["type"] == "literal_error":  # a misspelt choice: name the nearest
+        import re
+
+        choices = re.findall(r"'([^']*)'", err["msg"])
+        msg += _did_you_mean(value, choices)
     elif err["type"] in ("missing_argument", "missing") and loc and isinstance(loc[-1], int):  # a short tuple
         where = (label(tuple(loc[:-1])) if label else ".".join(str(p) for p in loc[:-1])) or "the top level"
         msg, shown = f"too few values (value {loc[-1] + 1} is missing)", ""

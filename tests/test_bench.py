@@ -202,6 +202,9 @@ def test_export_formats_read_back(tmp_path):
     csvs = export(db, "csv", tmp_path / "csv")
     runs = pd.read_csv([f for f in csvs if f.name == "runs.csv"][0])
     assert len(runs) == 6 and {"best_cost", "planner", "experiment"} <= set(runs.columns)
+    # the tidy tables of quadplan.results: units in the names, the status as text (not the raw columns)
+    assert {"time_s", "solution_length_m", "status", "map"} <= set(runs.columns) and "plannerid" not in runs
+    assert runs["status"].map(type).eq(str).all()
     pq = export(db, "parquet", tmp_path / "pq")
     assert len(pd.read_parquet([f for f in pq if f.name == "runs.parquet"][0])) == 6
     logs = export(db, "ompl-log", tmp_path / "log")

@@ -508,9 +508,9 @@ def test_shell_completion_completes_commands_and_options(tmp_path):
     r = _q(None, "completion", "bash")
     assert r.returncode == 0 and "_shtab_quadplan" in r.stdout
     script.write_text(r.stdout)
-    probe = ('source {s}; COMP_WORDS=(quadplan pl); COMP_CWORD=1; _shtab_quadplan quadplan pl quadplan; '
-             'echo "${{COMPREPLY[@]}}"; COMP_WORDS=(quadplan plan --pla); COMP_CWORD=2; '
-             '_shtab_quadplan quadplan --pla plan; echo "${{COMPREPLY[@]}}"').format(s=script)
+    probe = (f'source {script}; COMP_WORDS=(quadplan pl); COMP_CWORD=1; _shtab_quadplan quadplan pl quadplan; '
+             'echo "${COMPREPLY[@]}"; COMP_WORDS=(quadplan plan --pla); COMP_CWORD=2; '
+             '_shtab_quadplan quadplan --pla plan; echo "${COMPREPLY[@]}"')
     out = subprocess.run(["bash", "-c", probe], capture_output=True, text=True).stdout.splitlines()
     assert set(out[0].split()) == {"plan", "planners"} and out[1].split() == ["--planner"]
     assert _q(None, "completion", "zsh").returncode == 0
@@ -529,3 +529,23 @@ def test_examples_are_copied_out_and_run_from_there(tmp_path):
     again = _q(None, "examples", tmp_path / "ex")
     assert again.returncode == 2 and "--force" in again.stderr
     assert _q(None, "examples", tmp_path / "ex", "--force").returncode == 0
+
+
+def test_did_you_mean_for_choices_keys_and_options(tmp_path):
+    """Issue 23: a misspelt controller (a schema choice), scenario key and option name the nearest one."""
+    r = _q(None, "fly", "map1", "--controller", "px4pid", "--time", "0.2")
+    assert r.returncode == 2 and "did you mean 'px4-pid'?" in r.stderr
+    f = tmp_path / "typo.toml"
+    f.write_text('world = "map1"\n[planing]\ntime_limit = 1\n')
+    r = _q(None, "run", f)
+    assert r.returncode == 2 and "did you mean 'planning'?" in r.stderr
+    r = _q(None, "run", "map1", "--vehicel", "tello")
+    assert r.returncode == 2 and "did you mean '--vehicle'?" in r.stderr and len(r.stderr.splitlines()) == 1
+
+
+def test_controllers_listing_as_json():
+    from quadplan.flight.controllers import REGISTRY
+
+    rows = json.loads(_q(None, "controllers", "--json").stdout)
+    assert [r["name"] for r in rows] == list(REGISTRY)
+    assert all(r["default_gains"] and all(g["rates_hz"] for g in r["default_gains"].values()) for r in rows)

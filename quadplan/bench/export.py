@@ -24,8 +24,6 @@ def export(db: str | Path, fmt: str, out: str | Path) -> list[Path]:
 
 
 def _export(db: str | Path, fmt: str, out: Path) -> list[Path]:
-    import pandas as pd
-
     db, out = Path(db), Path(out)
     out.mkdir(parents=True, exist_ok=True)
     conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
@@ -37,14 +35,14 @@ def _export(db: str | Path, fmt: str, out: Path) -> list[Path]:
     try:
         if fmt == "ompl-log":
             return _ompl_logs(conn, out)
-        runs = pd.read_sql("SELECT runs.*, plannerConfigs.name AS planner, experiments.name AS experiment FROM runs "
-                           "JOIN plannerConfigs ON runs.plannerid = plannerConfigs.id JOIN experiments ON "
-                           "runs.experimentid = experiments.id", conn)
-        tables = {"runs": runs, "progress": pd.read_sql("SELECT * FROM progress", conn),
-                  "trajectories": pd.read_sql("SELECT * FROM trajectories", conn),
-                  "flights": pd.read_sql("SELECT * FROM flights", conn)}
     finally:
         conn.close()
+    # the tidy tables of quadplan.results (one row per run / trajectory / flight, units in the column names, the
+    # status as text, joined with the experiment and the planner), not the raw database columns
+    from ..results import load as load_results
+
+    res = load_results(db)
+    tables = {"runs": res.runs, "progress": res.progress, "trajectories": res.trajectories, "flights": res.flights}
     files = []
     for name, df in tables.items():
         path = out / f"{name}.{'csv' if fmt == 'csv' else 'parquet'}"

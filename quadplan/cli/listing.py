@@ -51,8 +51,17 @@ def _cmd_solvers(args) -> int:
 
 
 def _cmd_controllers(args) -> int:
+    import json
+
     from ..flight.controllers import REGISTRY, load_gains
 
+    if getattr(args, "json", False):
+        rows = [{"name": name, "loops": list(c.loops), "gains_type": c.gains_type.__name__,
+                 "sections": list(c.sections),
+                 "default_gains": {veh: {"file": gains, "rates_hz": dict(load_gains(gains, name).rates)}
+                                   for veh, gains in c.default_gains.items()}} for name, c in REGISTRY.items()]
+        print(json.dumps(rows, indent=2, default=str))
+        return 0
     for name, c in REGISTRY.items():
         print(name)
         print(f"    loops ([rates] keys, Hz)                {', '.join(c.loops)}")

@@ -116,6 +116,15 @@ class _Parser(argparse.ArgumentParser):
             close = difflib.get_close_matches(m.group(1), names, n=1, cutoff=0.6)
             if close:
                 message += f"; did you mean {close[0]!r}?"
+        m = re.search(r"unrecognized arguments: (--[\w-]+)", message)
+        if m:  # a misspelt option: the nearest of this command's own
+            options = [o for a in self._actions for o in a.option_strings if o.startswith("--")]
+            for sub in self._subparsers._group_actions if self._subparsers else []:
+                for parser in getattr(sub, "choices", {}).values():
+                    options += [o for a in parser._actions for o in a.option_strings if o.startswith("--")]
+            close = difflib.get_close_matches(m.group(1), sorted(set(options)), n=1, cutoff=0.6)
+            if close:
+                message += f"; did you mean {close[0]!r}?"
         sys.stderr.write(f"quadplan: error: {message} (see `{self.prog} --help`)\n")
         sys.exit(2)
 
@@ -167,6 +176,7 @@ def register_commands(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the registry as JSON")
     p.set_defaults(func=_cmd_solvers)
     p = sub.add_parser("controllers", help="list the flight controllers, their loops and default gains")
+    p.add_argument("--json", action="store_true", help="print the listing as JSON")
     p.set_defaults(func=_cmd_controllers)
     p = sub.add_parser("traj", help="plan, then optimise a minimum-snap (or other) trajectory")
     p.add_argument("map", help="world file (.txt or .json)")
