@@ -94,7 +94,8 @@ def test_dry_run_and_validation(tmp_path, capsys):
     assert not (tmp_path / "x.db").exists()
     bad = tmp_path / "bad.toml"
     bad.write_text('[sweep]\nmaps = ["' + str(MAPS / "map1.txt") + '"]\ntime_limt = 1\n')
-    with pytest.raises(ConfigError, match=r"\[sweep\]: time_limt: unknown key; did you mean 'time_limit'\?; known keys here: .*time_limit"):
+    with pytest.raises(ConfigError, match=r"\[sweep\]: time_limt: unknown key; did you mean 'time_limit'\?; "
+                       r"known keys here: .*time_limit"):
         load_sweep(bad)
     bad.write_text('[sweep]\nmaps = ["' + str(MAPS / "map1.txt") + '"]\n[[planners]]\nname = "RRTstr"\n')
     with pytest.raises(ConfigError, match=r"unknown planner 'RRTstr'; did you mean 'RRTstar'\? known planners"):

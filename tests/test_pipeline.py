@@ -111,7 +111,8 @@ def test_scenario_toml(tmp_path):
     f.write_text('world = "x.txt"\n[planning]\nplaner = "RRT"\n')
     from quadplan.errors import ConfigError
 
-    with pytest.raises(ConfigError, match=r"s.toml: planning.planer: unknown key; did you mean 'planner'\?; known keys here: planner, "):
+    with pytest.raises(ConfigError, match=r"s.toml: planning.planer: unknown key; did you mean 'planner'\?; "
+                       r"known keys here: planner, "):
         load_scenario(f)
 
 
