@@ -421,7 +421,21 @@ ALLOCATION_TOL = 1e-6  # the allocation loop's solver tolerance (its gradients a
 
 
 def _allocate(corridor, relaxed, T0, settings: TrajectorySettings, world, robot, cache) -> Allocation:
-    """The optimised durations for one corridor: the assembled QP with the limits as cones, re-solved."""
+    """The optimised durations for one corridor: the assembled QP with the limits as cones, re-solved (kept in
+    the cache: another back end with the same formulation gets the same allocation without re-running it)."""
+    key = (replace(settings, solver=DEFAULT_SOLVER), corridor.lo.tobytes(), corridor.hi.tobytes(),
+           corridor.waypoints.tobytes(), np.asarray(T0, float).tobytes(), world.bounds_lo.tobytes(),
+           world.bounds_hi.tobytes(), robot)
+    hit = cache.allocations.get(key)
+    if hit is None:
+        cache.allocations[key] = _run_allocation(corridor, relaxed, T0, settings, world, robot, cache)
+        return cache.allocations[key]
+    # its re-solves and solver time are reported as they were when it ran (the back ends' own final solves are
+    # what differs between them)
+    return replace(hit, status=f"{hit.status} (reused: this formulation's allocation, computed once)")
+
+
+def _run_allocation(corridor, relaxed, T0, settings: TrajectorySettings, world, robot, cache) -> Allocation:
     from .conic import conic_model
 
     qs = replace(settings.qp, vmax=settings.vmax, amax=settings.amax)

@@ -166,6 +166,10 @@ class ModelCache:
     def __init__(self):
         self._structures: dict = {}
         self._cvxpy: dict = {}
+        # time allocations by (formulation without the back end, corridor, start durations, world bounds):
+        # the allocation runs on Clarabel whatever the chosen back end, so every back end of a sweep's solver
+        # axis is solved at the same durations (one identical final instance) and the allocation runs once
+        self.allocations: dict = {}
 
     def structure(self, settings, n: int, with_inequalities: bool = True, free_joints=None) -> QPStructure:
         """The QPStructure for these settings, piece count and free joints (built on first use)."""
