@@ -359,3 +359,17 @@ def test_a_back_end_time_limit_is_a_status():
     res = optimise(PATH, zigzag_world(), Robot(), TrajectorySettings(solver="clarabel-direct", solver_time=1e-5,
                                                                       recover=False))
     assert not res.ok and "time limit" in res.status
+
+
+def test_back_ends_of_one_formulation_share_one_allocation():
+    """Issue 25: a sweep's solver axis solves every back end at the reference allocation's durations. The
+    allocation (always on Clarabel) is kept in the ModelCache: a second back end reuses it and, certified, solves
+    the identical final instance (the same instance key)."""
+    w = zigzag_world()
+    cache = ModelCache()
+    a = optimise(PATH, w, Robot(), TrajectorySettings(), cache=cache)
+    b = optimise(PATH, w, Robot(), TrajectorySettings(solver="clarabel"), cache=cache)
+    assert a.certified and b.certified and a.instance == b.instance
+    assert any("reused" in x for x in b.attempts) and not any("reused" in x for x in a.attempts)
+    assert np.allclose(a.trajectory.durations, b.trajectory.durations)
+    assert abs(a.certificate.objective - b.certificate.objective) <= 1e-6 * a.certificate.objective
