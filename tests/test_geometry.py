@@ -228,3 +228,28 @@ def test_forest_grid_matches_brute_force_points():
     c = make_checker(w, r)
     P = np.random.default_rng(6).uniform(w.bounds_lo, w.bounds_hi, size=(20000, 3))
     np.testing.assert_array_equal(c.points_valid(P), reference_points_free(P, w, r))
+
+
+def test_occupancy_of_a_large_world_is_an_estimate_that_says_so():
+    """Issue 24: more than 2e7 compression cells (here 1,000 boxes) is a Monte Carlo estimate, its points tested by
+    the compiled checker (a Python loop over 10^4 boxes took 3.5 min), labelled with its standard error; it agrees
+    with an independent estimate (a plain numpy test of every box) within 4 standard errors."""
+    from quadplan.world import World
+    from quadplan.world.model import occupancy
+
+    rng = np.random.default_rng(3)
+    lo = rng.uniform(0, 95, size=(1000, 3))
+    hi = lo + rng.uniform(0.5, 5, size=(1000, 3))
+    w = World([0, 0, 0], [100, 100, 100], lo, hi, np.full((1000, 3), 0.5))
+    vol, how = occupancy(w)
+    assert how.startswith("estimated (Monte Carlo, 200,000 points, +-")
+    p = np.random.default_rng(7).uniform(0, 100, size=(40_000, 3))
+    inside = np.zeros(len(p), bool)
+    for a, b in zip(lo, hi, strict=True):
+        inside |= np.all((p > a) & (p < b), axis=1)
+    f = inside.mean()
+    se = np.sqrt(f * (1 - f) / len(p)) + np.sqrt(f * (1 - f) / 200_000)
+    assert abs(vol / 1e6 - f) < 4 * se
+    small = World([0, 0, 0], [10, 10, 10], np.array([[1.0, 1, 1], [2, 2, 2]]), np.array([[3.0, 3, 3], [4, 4, 4]]),
+                  np.zeros((2, 3)))
+    assert occupancy(small) == (pytest.approx(8 + 8 - 1), "exact")  # two 2 m cubes overlapping in a 1 m cube

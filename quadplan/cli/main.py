@@ -44,11 +44,17 @@ def _cmd_maps_check(args) -> int:
     infeasible = 0
     for f in map(shipped_or_path, args.files):
         w = load_world(f, clip=args.clip)
+        import numpy as np
+
+        from ..world.model import occupancy
+
+        vol, how = occupancy(w)
         rep = {"file": str(f), "boxes": w.n_boxes, "bounds": [list(w.bounds_lo), list(w.bounds_hi)],
-               "occupied_fraction": round(w.occupied_fraction(), 6), "warnings": list(w.warnings)}
+               "occupied_fraction": round(vol / float(np.prod(w.extent)), 6), "occupancy_method": how,
+               "warnings": list(w.warnings)}
         query = query_from_args(args, w)
         lines = [f"{f}: {w.n_boxes} boxes, bounds {_fmt(w.bounds_lo)} - {_fmt(w.bounds_hi)}, "
-                 f"occupied {100 * rep['occupied_fraction']:.2f} %"]
+                 f"occupied {100 * rep['occupied_fraction']:.2f} %" + ("" if how == "exact" else f" ({how})")]
         lines += [f"  warning: {m}" for m in w.warnings]
         if query is None:
             lines.append("  no start/goal in the file (give --start/--goal to check one)")
