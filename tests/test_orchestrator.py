@@ -549,3 +549,21 @@ def test_controllers_listing_as_json():
     rows = json.loads(_q(None, "controllers", "--json").stdout)
     assert [r["name"] for r in rows] == list(REGISTRY)
     assert all(r["default_gains"] and all(g["rates_hz"] for g in r["default_gains"].values()) for r in rows)
+
+
+def test_every_option_of_every_command_has_a_help_text():
+    """Issue 23: bench/report/export options had none; walk the parser itself."""
+    import argparse
+
+    from quadplan.cli.main import build_parser
+
+    def walk(parser, where):
+        for a in parser._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                for name, sub in a.choices.items():
+                    yield from walk(sub, f"{where} {name}")
+            elif not isinstance(a, (argparse._HelpAction, argparse._VersionAction)):
+                yield where, a
+
+    missing = [f"{w}: {a.option_strings or a.dest}" for w, a in walk(build_parser(), "quadplan") if not a.help]
+    assert not missing, missing
