@@ -101,19 +101,29 @@ def check_database(path: str | Path, create: bool = True) -> None:
         raise QuadplanError(f"{p}: no such database (run `quadplan bench` to make one)")
     if not p.is_file():
         raise QuadplanError(f"{p}: not a regular file (a directory, device or FIFO); give a database file")
-    with open(p, "rb") as fh:
-        head = fh.read(100)
-    if not head.startswith(b"SQLite format 3\x00"):
-        raise QuadplanError(f"{p}: not an SQLite database (its header is not SQLite's); give another --db")
-    app = int.from_bytes(head[68:72], "big")  # the header's application id, read without opening
+    # read through SQLite only: a plain open() and close() of the file in this process would drop the POSIX locks
+    # of this process's own connections to it (fcntl locks are per process), and on Python 3.10 a sweep's commits
+    # then stayed invisible to other processes until it ended
     try:
         conn = sqlite3.connect(f"file:{p}?mode=ro", uri=True, timeout=10)
     except sqlite3.DatabaseError as e:
         raise QuadplanError(f"{p}: cannot open the database ({e}); give another --db") from None
     try:
         try:
-            names = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
-            check = conn.execute("PRAGMA quick_check").fetchone()[0]
+            app = int(conn.execute("PRAGMA application_id").fetchall()[0][0])
+        except sqlite3.DatabaseError as e:
+            if "locked" in str(e) or "busy" in str(e):
+                raise QuadplanError(f"{p}: the database is locked by another process ({e}); wait for it or give "
+                                    "another --db") from None
+            if "not a database" in str(e) or "encrypted" in str(e):
+                raise QuadplanError(f"{p}: not an SQLite database ({e}); give another --db") from None
+            raise QuadplanError(f"{p}: a corrupt database ({e}); nothing was written; give another --db") from None
+        try:
+            # every statement read to its end (fetchall): an unfinished one keeps a read transaction open in a
+            # closed connection on Python 3.10's sqlite3, and the sweep's commits then stayed invisible to
+            # other processes until it ended
+            names = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'").fetchall()}
+            check = conn.execute("PRAGMA quick_check").fetchall()[0][0]
         except sqlite3.OperationalError as e:
             if "locked" in str(e) or "busy" in str(e):
                 raise QuadplanError(f"{p}: the database is locked by another process ({e}); wait for it or give "
@@ -132,7 +142,8 @@ def check_database(path: str | Path, create: bool = True) -> None:
             raise QuadplanError(f"{p}: another application's SQLite database (tables {shown}; no quadplan_meta); "
                                 "give another --db")
         if "quadplan_meta" in names:
-            row = conn.execute("SELECT value FROM quadplan_meta WHERE key = 'schema_version'").fetchone()
+            rows = conn.execute("SELECT value FROM quadplan_meta WHERE key = 'schema_version'").fetchall()
+            row = rows[0] if rows else None
             try:
                 version = int(row[0]) if row else 0
             except (TypeError, ValueError):

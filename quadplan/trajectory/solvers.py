@@ -386,9 +386,12 @@ def _slsqp(st: QPStructure, num: QPNumbers, time_limit: float | None = None) -> 
             if time_limit is not None and time.perf_counter() - t1 > time_limit:
                 raise StopIteration
 
-        res = minimize(f, np.zeros(Z.shape[1]), jac=grad, constraints=cons, method="SLSQP",
-                       options={"maxiter": 1000, "ftol": 1e-12}, callback=stop)
-        if res.status == 99:  # the callback stopped it
+        try:
+            res = minimize(f, np.zeros(Z.shape[1]), jac=grad, constraints=cons, method="SLSQP",
+                           options={"maxiter": 1000, "ftol": 1e-12}, callback=stop)
+        except StopIteration:  # SciPy < 1.16 lets the callback's StopIteration through instead of stopping
+            return SolveOutput(None, "time limit", iters, time.perf_counter() - t1, model_time)
+        if res.status == 99:  # the callback stopped it (SciPy >= 1.16)
             return SolveOutput(None, "time limit", iters + int(res.nit), time.perf_counter() - t1, model_time)
         X[:, ax] = x0 + Z @ res.x
         iters += int(res.nit)
