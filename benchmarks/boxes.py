@@ -74,7 +74,7 @@ def main() -> None:
         sampler_table(args.seeds)
         return
     from quadplan import Robot, load_world, plan
-    from quadplan.world.freespace import _cached, free_space
+    from quadplan.world.freespace import clear_cache, free_space
 
     plan(load_world(MAPS / "window.txt"), Robot(), planner="boxes")  # warm: imports (cvxpy), kernels
     print("| world | margin (m) | free boxes | decomposition (ms) | boxes solved | boxes ms / run (warm) |"
@@ -84,7 +84,7 @@ def main() -> None:
         path = MAPS / name
         w = load_world(path)
         r = Robot(margin=margin)
-        _cached.cache_clear()
+        clear_cache()
         t0 = time.perf_counter()
         fs = free_space(w, r)
         dec = time.perf_counter() - t0
@@ -109,7 +109,7 @@ def main() -> None:
               f" {1e3 * np.median(infeasible) if infeasible else float('nan'):.1f} |")
     # the city: decomposition, boxes, and RRT* with a long budget
     w = load_world(MAPS / "city.json")
-    _cached.cache_clear()
+    clear_cache()
     t0 = time.perf_counter()
     fs = free_space(w, Robot())
     dec = time.perf_counter() - t0

@@ -25,8 +25,9 @@ from functools import lru_cache
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent
-KERNEL_FILES = ("world/geometry.py", "world/obb.py", "flight/dynamics.py", "flight/controllers/common.py",
-                "flight/controllers/px4_pid.py", "flight/controllers/se3.py", "flight/vehicle.py", "flight/simulate.py")
+KERNEL_FILES = ("world/geometry.py", "world/obb.py", "world/decompose.py", "flight/dynamics.py",
+                "flight/controllers/common.py", "flight/controllers/px4_pid.py", "flight/controllers/se3.py",
+                "flight/vehicle.py", "flight/simulate.py")
 
 
 def cache_root() -> Path:

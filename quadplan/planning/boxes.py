@@ -24,6 +24,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..world.decompose import clique_edges, nearest_on_faces
 from ..world.freespace import FreeSpace
 from .contract import PlannerOutput, PlanTask
 from .registry import BOXES_DEFAULTS
@@ -36,68 +37,28 @@ def _faces(fs: FreeSpace) -> tuple[np.ndarray, np.ndarray]:
 
 
 
-def _faces_by_box(fs: FreeSpace, ia: int, ib: int, m: int) -> list[list[int]]:
-    """The faces bounding each box (m = the start in box ia, m + 1 = the goal in box ib)."""
-    out: list[list[int]] = [[] for _ in range(fs.n_boxes)]
-    for k, (i, j) in enumerate(fs.edges):
-        out[i].append(k)
-        out[j].append(k)
-    out[ia].append(m)
-    out[ib].append(m + 1)
-    return out
-
-
-def _nearest_on_faces(flo: np.ndarray, fhi: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The point of each face (box lo, hi (m, 3)) nearest the segment a-b: (m, 3). dist(a + t (b - a), box) is
-    convex in t, so a ternary search over t (all faces at once) finds it."""
-    lo_t, hi_t = np.zeros(len(flo)), np.ones(len(flo))
-
-    def dist(t):
-        x = a[None] + t[:, None] * (b - a)[None]
-        return np.linalg.norm(np.clip(x, flo, fhi) - x, axis=1)
-
-    for _ in range(60):  # (2/3)^60 ~ 3e-11 of the segment
-        t1, t2 = lo_t + (hi_t - lo_t) / 3, hi_t - (hi_t - lo_t) / 3
-        left = dist(t1) <= dist(t2)
-        hi_t = np.where(left, t2, hi_t)
-        lo_t = np.where(left, lo_t, t1)
-    x = a[None] + ((lo_t + hi_t) / 2)[:, None] * (b - a)[None]
-    return np.clip(x, flo, fhi)
-
-
 class _PointGraph:
-    """Points on the shared faces (node 0 the start, node 1 the goal), joined within each box. Points can be
-    added; each is joined to every point already on a face of its boxes."""
+    """Points on the shared faces (node 0 the start, node 1 the goal), joined when a box holds both (the
+    segment then lies in that box). Points can be added; the edges are made when a shortest path is asked
+    for (decompose.clique_edges: compiled, every pair once)."""
 
     def __init__(self, fs: FreeSpace, flo, fhi, start, goal, ia: int, ib: int):
         m = len(flo)
-        self.boxes_of = [(int(i), int(j)) for i, j in fs.edges] + [(ia, ia), (ib, ib)]  # face -> its two boxes
-        self.members: list[list[int]] = [[] for _ in range(fs.n_boxes)]  # box -> the points on its faces
+        self.n_boxes = fs.n_boxes
+        # face -> its two boxes (the start's and the goal's 'faces' m, m + 1 lie in one box each)
+        self.box0 = np.concatenate([fs.edges[:, 0], [ia, ib]]).astype(np.int64)
+        self.box1 = np.concatenate([fs.edges[:, 1], [ia, ib]]).astype(np.int64)
         self.pts = np.zeros((0, 3))
         self.face = np.zeros(0, int)
-        self.rows: list[np.ndarray] = []
-        self.cols: list[np.ndarray] = []
-        self.wts: list[np.ndarray] = []
         self.add(np.vstack([start, goal]), np.array([m, m + 1]))
-        self.add(np.vstack([(flo + fhi) / 2, _nearest_on_faces(flo, fhi, start, goal)]), np.tile(np.arange(m), 2))
+        self.add(np.vstack([(flo + fhi) / 2, nearest_on_faces(np.ascontiguousarray(flo), np.ascontiguousarray(fhi),
+                                                              np.asarray(start, float), np.asarray(goal, float))]),
+                 np.tile(np.arange(m), 2))
 
     def add(self, points: np.ndarray, faces: np.ndarray) -> None:
         """Add points (k, 3) m lying on faces (k,) (m = start, m + 1 = goal)."""
-        base = len(self.pts)
         self.pts = np.vstack([self.pts, points])
         self.face = np.concatenate([self.face, faces])
-        for n, f in enumerate(faces.tolist(), start=base):
-            i, j = self.boxes_of[f]
-            old = self.members[i] if i == j else self.members[i] + self.members[j]
-            if old:
-                idx = np.asarray(old)
-                self.rows.append(np.full(len(idx), n))
-                self.cols.append(idx)
-                # a floor on the weight: the sparse graph reads a 0 as no edge (the placed length is recomputed)
-                self.wts.append(np.linalg.norm(self.pts[idx] - self.pts[n], axis=1) + 1e-9)
-            self.members[i].append(n)
-            if j != i:
-                self.members[j].append(n)
 
     def shortest(self) -> list[int] | None:
         """The faces (m = start, m + 1 = goal) along the shortest start-goal path, or None when none exists."""
@@ -105,10 +66,11 @@ class _PointGraph:
         from scipy.sparse.csgraph import dijkstra
 
         n = len(self.pts)
-        if not self.rows:
+        rows, cols, wts = clique_edges(np.ascontiguousarray(self.pts), self.box0[self.face], self.box1[self.face],
+                                       self.n_boxes)
+        if not len(rows):
             return None
-        g = coo_matrix((np.concatenate(self.wts), (np.concatenate(self.rows), np.concatenate(self.cols))),
-                       shape=(n, n)).tocsr()
+        g = coo_matrix((wts, (rows, cols)), shape=(n, n)).tocsr()
         dist, pred = dijkstra(g, directed=False, indices=0, return_predecessors=True)
         if not np.isfinite(dist[1]):
             return None
@@ -181,10 +143,46 @@ def _place(start, goal, flo, fhi, nodes: list[int], m: int) -> tuple[np.ndarray,
     return P, float(np.sum(np.linalg.norm(np.diff(P, axis=0), axis=1)))
 
 
+# Past PRUNE_AT free boxes the face graph (two points per face, every pair within a box joined: ~150 edges per
+# box) is built only on the PRUNE_AT boxes nearest the best route: a Dijkstra over the box graph (box centre ->
+# shared face centre -> box centre) from the start's box and from the goal's gives each box the length of the
+# best route through it, and the boxes with the smallest (at most 1 + PRUNE_SLACK x the shortest) are kept. Every
+# box of the shortest route has the smallest value, so the kept set holds that route and a path is still found
+# whenever the decomposition connects start and goal; paths outside the kept set are not searched.
+PRUNE_AT = 20_000
+PRUNE_SLACK = 0.5
+
+
+def _prune(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, ia: int, ib: int) -> FreeSpace | None:
+    """The free boxes near the best centre route (above), as a FreeSpace of their own; None when the box graph
+    does not connect start and goal."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    n = fs.n_boxes
+    c = (fs.lo + fs.hi) / 2
+    i, j = fs.edges[:, 0], fs.edges[:, 1]
+    f = (np.maximum(fs.lo[i], fs.lo[j]) + np.minimum(fs.hi[i], fs.hi[j])) / 2
+    w = np.linalg.norm(c[i] - f, axis=1) + np.linalg.norm(f - c[j], axis=1) + 1e-9
+    g = coo_matrix((w, (i, j)), shape=(n, n)).tocsr()
+    d = dijkstra(g, directed=False, indices=[ia, ib])
+    total = d[0] + np.linalg.norm(start - c[ia]) + d[1] + np.linalg.norm(goal - c[ib])
+    best = float(total.min())
+    if not np.isfinite(d[0, ib]):
+        return None
+    kth = float(np.partition(total, PRUNE_AT - 1)[PRUNE_AT - 1]) if n > PRUNE_AT else np.inf
+    keep = np.flatnonzero(total <= min((1.0 + PRUNE_SLACK) * best, max(kth, best * (1 + 1e-9))))
+    index = np.full(n, -1)
+    index[keep] = np.arange(len(keep))
+    ek = (index[i] >= 0) & (index[j] >= 0)
+    return FreeSpace(fs.lo[keep], fs.hi[keep], index[fs.edges[ek]], fs.areas[ek], fs.half_extents, fs.margin)
+
+
 def solve_boxes(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, params: dict,
-                want_tree: bool = False) -> PlannerOutput:
+                want_tree: bool = False, deadline: float | None = None) -> PlannerOutput:
     """Plan from start to goal (m) through the free boxes. The 'tree' (want_tree) is the face graph: vertices at
-    the shared faces' centres, edges within a box."""
+    the shared faces' centres, edges within a box. deadline (time.perf_counter()): no further round starts
+    after it (the path of the rounds done is returned: every round's path is exact and free)."""
     t0 = time.perf_counter()
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     ia, ib = fs.locate([start, goal])
@@ -195,6 +193,15 @@ def solve_boxes(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, params: dict
         L = float(np.linalg.norm(goal - start))
         return PlannerOutput("exact solution", raw=P, time=time.perf_counter() - t0, iterations=1, cost=L,
                              history=[[time.perf_counter() - t0, L]])
+    notes: tuple[str, ...] = ()
+    if fs.n_boxes > PRUNE_AT:
+        sub = _prune(fs, start, goal, int(ia), int(ib))
+        if sub is None:
+            return PlannerOutput("infeasible", time=time.perf_counter() - t0, iterations=0)
+        notes = (f"boxes: the face graph was built on the {sub.n_boxes} of {fs.n_boxes} free boxes nearest the "
+                 f"shortest route through box centres (the decomposition has more than {PRUNE_AT})",)
+        fs = sub
+        ia, ib = fs.locate([start, goal])
     flo, fhi = _faces(fs)
     m = len(flo)
     graph = _PointGraph(fs, flo, fhi, start, goal, int(ia), int(ib))
@@ -211,15 +218,16 @@ def solve_boxes(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, params: dict
             best, best_P = L, P
         else:
             break
+        if deadline is not None and time.perf_counter() > deadline:
+            break
         graph.add(P[1:-1], np.array([k for k in nodes if k < m], int))  # the placed points join the graph
     tree_v = tree_e = None
     if want_tree:  # the face graph at the faces' centres: faces joined when they bound a common box
         tree_v = np.vstack([(flo + fhi) / 2, start, goal])
-        pairs = [(x, y) for faces in _faces_by_box(fs, int(ia), int(ib), m) for a, x in enumerate(faces)
-                 for y in faces[a + 1:]]
-        tree_e = np.array(pairs, int).reshape(-1, 2)
+        rows, cols, _ = clique_edges(tree_v, graph.box0, graph.box1, fs.n_boxes)
+        tree_e = np.column_stack([cols, rows]).astype(int).reshape(-1, 2)
     return PlannerOutput("exact solution", raw=best_P, time=time.perf_counter() - t0, iterations=it, cost=best,
-                         history=history, tree_vertices=tree_v, tree_edges=tree_e)
+                         history=history, tree_vertices=tree_v, tree_edges=tree_e, notes=notes)
 
 
 def solve_task(task: PlanTask) -> PlannerOutput:
@@ -229,9 +237,10 @@ def solve_task(task: PlanTask) -> PlannerOutput:
 
     if task.reach is not None and task.reach.pinch:  # through the closed contact: boxes PINCH_TOL wider, exact
         out = solve_boxes_through_pinch(task.world, task.robot, task.checker, task.start, task.goal, task.params,
-                                        want_tree=task.want_tree)
+                                        want_tree=task.want_tree, deadline=task.deadline)
     else:
-        out = solve_boxes(free_space(task.world, task.robot), task.start, task.goal, task.params, task.want_tree)
+        out = solve_boxes(free_space(task.world, task.robot), task.start, task.goal, task.params, task.want_tree,
+                          task.deadline)
     return replace(out, time=out.time + task.check_time)
 
 
@@ -249,14 +258,14 @@ def _snap_to_faces(P: np.ndarray, world, robot, tol: float) -> np.ndarray:
 
 
 def solve_boxes_through_pinch(world, robot, checker, start, goal, params: dict,
-                              want_tree: bool = False) -> PlannerOutput:
+                              want_tree: bool = False, deadline: float | None = None) -> PlannerOutput:
     """solve_boxes where start and goal connect only through closed contact (a passage exactly as wide as the
     grown robot, freespace.Reachability.pinch): planned on the decomposition PINCH_TOL wider, its waypoints
     snapped onto the grown faces they are within a few PINCH_TOL of, and every segment then checked by the
     exact checker at the true margin; status 'abort' (with a note) if that check fails."""
     from ..world.freespace import PINCH_TOL, free_space
 
-    out = solve_boxes(free_space(world, robot, relax=PINCH_TOL), start, goal, params, want_tree)
+    out = solve_boxes(free_space(world, robot, relax=PINCH_TOL), start, goal, params, want_tree, deadline)
     if out.status != "exact solution":
         return out
     P = _snap_to_faces(out.raw, world, robot, 4 * PINCH_TOL)

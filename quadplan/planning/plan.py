@@ -63,24 +63,38 @@ def _join_posed(head: np.ndarray, raw: np.ndarray, orient: np.ndarray, tail: np.
     return rows[:, :3], rows[:, 3:]
 
 
-def _reach(world: World, robot: Robot, cq: CheckedQuery, name: str, settings: dict, seed):
+def _reach(world: World, robot: Robot, cq: CheckedQuery, name: str, settings: dict, seed, deadline=None):
     """The exact reachability verdict, and a PlanResult with status 'infeasible' when the free space does not
-    connect start and goal (else None)."""
+    connect start and goal (else None). deadline: when the decomposition is cut off there, (None, None)."""
     import time
 
-    from ..world.freespace import reachability
+    from ..world.freespace import DecompositionTimeout, reachability
 
     t0 = time.perf_counter()
-    r = reachability(world, robot, cq.start.position, cq.goal.position)
+    try:
+        r = reachability(world, robot, cq.start.position, cq.goal.position, deadline=deadline)
+    except DecompositionTimeout:
+        return None, None
     if r.connected:
         return r, None
     size = " x ".join(f"{2 * h:g}" for h in robot.half_extents)
     why = f"infeasible: for the {size} m box with margin {robot.margin:g} m, {r.describe()}"
+    return r, _empty_result("infeasible", name, settings, seed, cq, time.perf_counter() - t0, (why,))
+
+
+def _empty_result(status: str, name: str, settings: dict, seed, cq: CheckedQuery, seconds: float, notes: tuple):
+    """A PlanResult without a path (infeasible, or a timeout before any planner ran)."""
     empty = np.zeros((0, 3))
-    return r, PlanResult(status="infeasible", planner=name, settings=settings, space="r3", path=empty,
-                         raw_path=empty, time=time.perf_counter() - t0, iterations=0, cost=float("nan"),
-                         cost_history=np.zeros((0, 2)), state_checks=0, edge_checks=0, seed=seed, seeded=False,
-                         notes=(why,), start_escape=cq.start.escape, goal_escape=cq.goal.escape[::-1])
+    return PlanResult(status=status, planner=name, settings=settings, space="r3", path=empty, raw_path=empty,
+                      time=seconds, iterations=0, cost=float("nan"), cost_history=np.zeros((0, 2)),
+                      state_checks=0, edge_checks=0, seed=seed, seeded=False, notes=notes,
+                      start_escape=cq.start.escape, goal_escape=cq.goal.escape[::-1], wall_time=seconds,
+                      check_time=seconds)
+
+
+# the share of a time limit the exact infeasibility check may take before a sampling planner starts (the boxes
+# planner needs the decomposition itself, so it may take the whole limit)
+CHECK_SHARE = 0.5
 
 
 def _load_modules() -> None:
@@ -130,13 +144,26 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     checker = make_checker(world, robot)
     start, goal = cq.start.position, cq.goal.position
     params = {**{k: p.default for k, p in planner_params(spec.name).items()}, **spec.params}
-    decomposition_time, reach = 0.0, None
+    decomposition_time, reach, check_cut = 0.0, None, ""
     if space == "r3":  # exact for the axis-aligned box: no sampling planner can prove this
         t0 = time.perf_counter()
-        reach, infeasible = _reach(world, robot, cq, spec.name, params, seed)
+        needs = info.name == "boxes" or params.get("sampler") == "boxes"  # the decomposition is the planner's
+        check_deadline = None if time_limit is None else \
+            t_call + float(time_limit) * (1.0 if needs else CHECK_SHARE)
+        reach, infeasible = _reach(world, robot, cq, spec.name, params, seed, check_deadline)
         decomposition_time = time.perf_counter() - t0
         if infeasible is not None:
             return infeasible
+        if reach is None:  # cut off by the time limit
+            check_cut = (f"the exact free-space decomposition ({len(world.lo)} obstacles) did not finish in "
+                         f"{decomposition_time:.2f} s")
+            if needs:
+                who = spec.name if info.name == "boxes" else "sampler=boxes"
+                return _empty_result("timeout", spec.name, params, seed, cq, time.perf_counter() - t_call, (
+                    f"timeout: {check_cut}, the {time_limit:g} s time limit; {who} plans on it: give more time "
+                    "(--time)",))
+            check_cut += (f" ({CHECK_SHARE:.0%} of the {time_limit:g} s limit): {spec.name} planned without the "
+                          "infeasibility check (a failure then proves nothing)")
     # load (or compile) the numba kernels now; the time this takes (once per process) is given back to the budget
     t_kernels = time.perf_counter()
     checker.point_valid(start)
@@ -171,7 +198,8 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
                     exits_after=isolate and info.native)
     out = _solve(info, task, t_begin)
     head, tail = cq.start.escape, cq.goal.escape[::-1]
-    notes = tuple(e.describe() for e in (cq.start, cq.goal) if e.repaired) + out.notes
+    notes = tuple(e.describe() for e in (cq.start, cq.goal) if e.repaired) + out.notes + \
+        ((check_cut,) if check_cut else ())
     if reach is not None and reach.pinch:
         notes += (reach.describe(),)
     if box_draws is not None:

@@ -16,11 +16,13 @@ so tests compare against it with a box 1 nm smaller): boxes are closed, obstacle
 
 from __future__ import annotations
 
+import time
+from collections import OrderedDict
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
+from .decompose import adjacency, locate, merge, split
 from .model import Robot, World
 
 
@@ -43,11 +45,8 @@ class FreeSpace:
 
     def locate(self, points) -> np.ndarray:
         """Index of a free box containing each point (closed boxes), or -1: (k,)."""
-        P = np.atleast_2d(np.asarray(points, float))
-        inside = np.all((P[:, None, :] >= self.lo[None] - 1e-12) & (P[:, None, :] <= self.hi[None] + 1e-12),
-                        axis=2)
-        found = inside.any(axis=1)
-        return np.where(found, inside.argmax(axis=1), -1)
+        P = np.ascontiguousarray(np.atleast_2d(np.asarray(points, float)))
+        return locate(P, self.lo, self.hi, 1e-12)
 
     def components(self) -> np.ndarray:
         """Connected-component label of every box (n,)."""
@@ -70,105 +69,62 @@ class FreeSpace:
         return bool(lab[ia] == lab[ib])
 
 
-def _overlapping(lo, hi, olo, ohi):
-    return np.flatnonzero(np.all((olo < hi) & (ohi > lo), axis=1))
+class DecompositionTimeout(Exception):
+    """The decomposition was cut off at its deadline (seconds spent, free leaves found so far)."""
+
+    def __init__(self, seconds: float, leaves: int):
+        super().__init__(f"the free-space decomposition was cut off after {seconds:.2f} s ({leaves} free leaves "
+                         "found so far)")
+        self.seconds, self.leaves = seconds, leaves
 
 
-def _decompose(flo, fhi, olo, ohi) -> tuple[np.ndarray, np.ndarray]:
-    """Free leaves of the region [flo, fhi] among open obstacles (olo, ohi)."""
-    out_lo, out_hi = [], []
-    stack = [(flo, fhi, _overlapping(flo, fhi, olo, ohi))]
-    while stack:
-        lo, hi, idx = stack.pop()
-        if len(idx) == 0:
-            out_lo.append(lo)
-            out_hi.append(hi)
-            continue
-        a, b = olo[idx], ohi[idx]
-        if np.any(np.all((a <= lo) & (b >= hi), axis=1)):
-            continue  # inside one obstacle
-        best = None
-        for axis in range(3):
-            faces = np.concatenate([a[:, axis], b[:, axis]])
-            faces = faces[(faces > lo[axis]) & (faces < hi[axis])]
-            if len(faces) and (best is None or len(faces) > best[1]):
-                best = (axis, len(faces), faces)
-        if best is None:  # cannot happen: an overlapping obstacle that does not contain the region has a face in it
-            raise AssertionError("free-space decomposition: no split plane")
-        axis, _, faces = best
-        plane = float(np.sort(faces)[len(faces) // 2])
-        l_hi, r_lo = hi.copy(), lo.copy()
-        l_hi[axis] = plane
-        r_lo[axis] = plane
-        for s_lo, s_hi in ((lo, l_hi), (r_lo, hi)):
-            sub = idx[np.all((olo[idx] < s_hi) & (ohi[idx] > s_lo), axis=1)]
-            stack.append((s_lo, s_hi, sub))
-    return np.array(out_lo).reshape(-1, 3), np.array(out_hi).reshape(-1, 3)
+_CACHE: OrderedDict = OrderedDict()  # the last 16 decompositions, by world, robot and margin
+_CACHE_SIZE = 16
 
 
-def _merge(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Merge boxes that share a whole face (same extent on the other two axes), axis by axis, until stable."""
-    changed = True
-    while changed and len(lo) > 1:
-        changed = False
-        for axis in range(3):
-            o = [k for k in range(3) if k != axis]
-            key = np.column_stack([lo[:, o], hi[:, o]])
-            order = np.lexsort((lo[:, axis], *key.T[::-1]))
-            lo, hi, key = lo[order], hi[order], key[order]
-            keep_lo, keep_hi = [lo[0].copy()], [hi[0].copy()]
-            for i in range(1, len(lo)):
-                if np.array_equal(key[i], key[i - 1]) and lo[i, axis] == keep_hi[-1][axis]:
-                    keep_hi[-1][axis] = hi[i, axis]
-                    changed = True
-                else:
-                    keep_lo.append(lo[i].copy())
-                    keep_hi.append(hi[i].copy())
-            lo, hi = np.array(keep_lo), np.array(keep_hi)
-    return lo, hi
-
-
-def _adjacency(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pairs of boxes sharing a face of positive area, and that area (m^2)."""
-    pairs, areas = [], []
-    for axis in range(3):
-        o = [k for k in range(3) if k != axis]
-        by_hi: dict[float, list[int]] = {}
-        for i, v in enumerate(hi[:, axis]):
-            by_hi.setdefault(float(v), []).append(i)
-        for j, v in enumerate(lo[:, axis]):
-            for i in by_hi.get(float(v), ()):
-                w = np.minimum(hi[i, o], hi[j, o]) - np.maximum(lo[i, o], lo[j, o])
-                if np.all(w > 0):
-                    pairs.append((i, j))
-                    areas.append(float(w[0] * w[1]))
-    return np.array(pairs, int).reshape(-1, 2), np.array(areas, float)
-
-
-@lru_cache(maxsize=16)
-def _cached(flo: bytes, fhi: bytes, olo: bytes, ohi: bytes, n: int, half: tuple, margin: float) -> FreeSpace:
-    flo_, fhi_ = np.frombuffer(flo), np.frombuffer(fhi)
-    olo_, ohi_ = np.frombuffer(olo).reshape(n, 3), np.frombuffer(ohi).reshape(n, 3)
-    if np.any(flo_ > fhi_):
+def _build(flo, fhi, olo, ohi, half: tuple, margin: float, deadline: float) -> FreeSpace:
+    if np.any(flo > fhi):
         z = np.zeros((0, 3))
         return FreeSpace(z, z, np.zeros((0, 2), int), np.zeros(0), half, margin)
-    lo, hi = _decompose(flo_.copy(), fhi_.copy(), olo_, ohi_)
-    lo, hi = _merge(lo, hi) if len(lo) else (lo, hi)
-    edges, areas = _adjacency(lo, hi)
+    t0 = time.perf_counter()
+    lo, hi, done = split(flo, fhi, olo, ohi, float(deadline))
+    if not done:
+        raise DecompositionTimeout(time.perf_counter() - t0, len(lo))
+    lo, hi, done = merge(lo, hi, deadline) if len(lo) else (lo, hi, True)
+    if not done or time.perf_counter() > deadline:
+        raise DecompositionTimeout(time.perf_counter() - t0, len(lo))
+    edges, areas = adjacency(lo, hi)
     for a in (lo, hi, edges, areas):
         a.setflags(write=False)
     return FreeSpace(lo, hi, edges, areas, half, margin)
 
 
-def free_space(world: World, robot: Robot, relax: float = 0.0) -> FreeSpace:
+def clear_cache() -> None:
+    """Forget the cached decompositions (benchmarks time a cold one)."""
+    _CACHE.clear()
+
+
+def free_space(world: World, robot: Robot, relax: float = 0.0, deadline: float | None = None) -> FreeSpace:
     """The free space of the robot centre in world as free boxes and their adjacency (cached per world, robot
-    and margin); relax (m): obstacles and bounds grown by that much less (PINCH_TOL: closed contact)."""
+    and margin); relax (m): obstacles and bounds grown by that much less (PINCH_TOL: closed contact).
+    deadline: a time.perf_counter() value; past it the decomposition stops and raises DecompositionTimeout
+    (nothing is cached; a cached decomposition is returned whatever the deadline)."""
     infl = robot.inflation - float(relax)
     flo, fhi = world.bounds_lo + infl, world.bounds_hi - infl
     olo = np.ascontiguousarray(world.lo - infl, float)
     ohi = np.ascontiguousarray(world.hi + infl, float)
-    return _cached(flo.astype(float).tobytes(), fhi.astype(float).tobytes(), olo.tobytes(), ohi.tobytes(),
-                   len(olo), tuple(float(v) for v in robot.half_extents), float(robot.margin) - float(relax))
+    half, margin = tuple(float(v) for v in robot.half_extents), float(robot.margin) - float(relax)
+    key = (flo.astype(float).tobytes(), fhi.astype(float).tobytes(), olo.tobytes(), ohi.tobytes(), half, margin)
+    hit = _CACHE.get(key)
+    if hit is not None:
+        _CACHE.move_to_end(key)
+        return hit
+    fs = _build(flo.astype(float), fhi.astype(float), olo, ohi, half, margin,
+                np.inf if deadline is None else float(deadline))
+    _CACHE[key] = fs
+    while len(_CACHE) > _CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return fs
 
 
 @dataclass(frozen=True)
@@ -182,6 +138,7 @@ class Reachability:
     boxes: int
     connecting_margin: float | None = None
     pinch: bool = False  # connected only through closed contact: a passage exactly as wide as the grown robot
+    margin_cut: bool = False  # the search for the connecting margin was cut off by the deadline
 
     def describe(self) -> str:
         """One line for `maps check` and plan notes."""
@@ -194,7 +151,9 @@ class Reachability:
             return f"free space: {self.boxes} boxes; start and goal are connected"
         return (f"the free space ({self.boxes} boxes) does not connect start and goal at margin {self.margin:g} m; "
                 + (f"they connect with a margin up to {self.connecting_margin:.4f} m"
-                   if self.connecting_margin is not None else "not even the bare box (margin 0) gets through"))
+                   if self.connecting_margin is not None else
+                   "the search for a margin that would connect them was cut off by the time limit"
+                   if self.margin_cut else "not even the bare box (margin 0) gets through"))
 
 
 # Touching is allowed (closed contact), so a passage exactly as wide as the grown robot is a passage; its free
@@ -204,23 +163,29 @@ class Reachability:
 PINCH_TOL = 1e-9
 
 
-def reachability(world: World, robot: Robot, start, goal, tol: float = 1e-4) -> Reachability:
+def reachability(world: World, robot: Robot, start, goal, tol: float = 1e-4,
+                 deadline: float | None = None) -> Reachability:
     """Exact connectivity of start and goal in the free space (closed contact: a passage exactly as wide as the
     grown robot connects, `pinch`); when they are not connected, bisection on the margin (each step an exact
-    decomposition) finds the largest margin that connects them, to tol m."""
-    fs = free_space(world, robot)
+    decomposition) finds the largest margin that connects them, to tol m. deadline (time.perf_counter()): the
+    decompositions stop there: DecompositionTimeout before the verdict; a bisection cut off after it keeps the
+    verdict and the margin interval it had reached (`margin_cut`)."""
+    fs = free_space(world, robot, deadline=deadline)
     if fs.connected(start, goal):
         return Reachability(True, robot.margin, fs.n_boxes)
-    if free_space(world, robot, relax=PINCH_TOL).connected(start, goal):
+    if free_space(world, robot, relax=PINCH_TOL, deadline=deadline).connected(start, goal):
         return Reachability(True, robot.margin, fs.n_boxes, robot.margin, pinch=True)
 
     def ok(m: float) -> bool:
-        return free_space(world, Robot(robot.half_extents, m)).connected(start, goal)
+        return free_space(world, Robot(robot.half_extents, m), deadline=deadline).connected(start, goal)
 
-    if not ok(0.0):
-        return Reachability(False, robot.margin, fs.n_boxes)
-    a, b = 0.0, float(robot.margin)
-    while b - a > tol:
-        mid = (a + b) / 2
-        a, b = (mid, b) if ok(mid) else (a, mid)
+    try:
+        if not ok(0.0):
+            return Reachability(False, robot.margin, fs.n_boxes)
+        a, b = 0.0, float(robot.margin)
+        while b - a > tol:
+            mid = (a + b) / 2
+            a, b = (mid, b) if ok(mid) else (a, mid)
+    except DecompositionTimeout:  # the verdict stands (not connected); the margin search is left where it was
+        return Reachability(False, robot.margin, fs.n_boxes, None, margin_cut=True)
     return Reachability(False, robot.margin, fs.n_boxes, a)

@@ -82,3 +82,21 @@ def city(n_side: int = 34, block: float = 7.0, street: float = 5.0, seed: int = 
     lo, hi = np.round(lo, 2), np.round(hi, 2)
     return World([0, 0, 0], [extent, extent, 60.0], lo, hi, np.round(colors, 3), "city",
                  Query([street / 2, street / 2, 8.0], [extent - street / 2, extent - street / 2, 12.0]))
+
+
+def random_boxes(n: int = 10_000, size: float | None = None, seed: int = 5) -> World:
+    """n axis-aligned boxes (sides 0.4-2.4 m) at seeded random positions in a cube of side `size` m (default: the
+    side that gives a mean obstacle volume fraction of about 15 %), start and goal at opposite corners kept 2 m
+    clear."""
+    rng = np.random.default_rng(seed)
+    side = float(size) if size is not None else float((n * 1.4 ** 3 / 0.15) ** (1 / 3))
+    start, goal = np.full(3, 1.0), np.full(3, side - 1.0)
+    c = rng.uniform(0.0, side, size=(n, 3))
+    h = rng.uniform(0.2, 1.2, size=(n, 3))
+    lo, hi = np.clip(c - h, 0.0, side), np.clip(c + h, 0.0, side)
+    keep = np.all((hi - lo) > 1e-3, axis=1)
+    for p in (start, goal):  # boxes within 2 m (Chebyshev) of start or goal are dropped
+        keep &= np.any((lo > p + 2.0) | (hi < p - 2.0), axis=1)
+    lo, hi = np.round(lo[keep], 3), np.round(hi[keep], 3)
+    colors = np.tile([0.5, 0.5, 0.55], (len(lo), 1))
+    return World([0, 0, 0], [side] * 3, lo, hi, colors, f"random-{n}", Query(start, goal))

@@ -263,6 +263,45 @@ class ExactChecker:
         return bool(np.any(self.free_lo > self.free_hi))
 
 
+@numba.njit(cache=True)
+def _bin_boxes(ilo, ihi, origin, size, dims, pad, ext):
+    """The uniform grid's cell lists: starts (cells + 1,) and items, each cell's boxes in increasing order (a
+    counting sort; a box entirely outside the bounds is listed nowhere)."""
+    n = ilo.shape[0]
+    ncell = dims[0] * dims[1] * dims[2]
+    A = np.zeros((n, 3), dtype=np.int64)
+    B = np.full((n, 3), -1, dtype=np.int64)
+    counts = np.zeros(ncell + 1, dtype=np.int64)
+    for k in range(n):
+        out = False
+        for ax in range(3):
+            if ihi[k, ax] < origin[ax] or ilo[k, ax] > origin[ax] + ext[ax]:
+                out = True
+        if out:
+            continue
+        for ax in range(3):
+            a = np.floor((ilo[k, ax] - pad - origin[ax]) / size[ax])
+            b = np.floor((ihi[k, ax] + pad - origin[ax]) / size[ax])
+            A[k, ax] = int(min(max(a, 0.0), dims[ax] - 1))
+            B[k, ax] = int(min(max(b, 0.0), dims[ax] - 1))
+        for i in range(A[k, 0], B[k, 0] + 1):
+            for j in range(A[k, 1], B[k, 1] + 1):
+                base = (i * dims[1] + j) * dims[2]
+                for m in range(A[k, 2], B[k, 2] + 1):
+                    counts[base + m + 1] += 1
+    starts = np.cumsum(counts)
+    items = np.empty(starts[ncell], dtype=np.int64)
+    fill = starts[:ncell].copy()
+    for k in range(n):
+        for i in range(A[k, 0], B[k, 0] + 1):
+            for j in range(A[k, 1], B[k, 1] + 1):
+                base = (i * dims[1] + j) * dims[2]
+                for m in range(A[k, 2], B[k, 2] + 1):
+                    items[fill[base + m]] = k
+                    fill[base + m] += 1
+    return starts, items
+
+
 def make_checker(world: World, robot: Robot, *, cells_per_box: float = 4.0, max_cells: int = 1 << 18,
                  bounds_shrink=None) -> ExactChecker:
     """Build the exact checker: inflate the boxes, shrink the bounds, bin boxes into a uniform grid.
@@ -287,21 +326,9 @@ def make_checker(world: World, robot: Robot, *, cells_per_box: float = 4.0, max_
         dims = np.maximum(1, dims // 2)
     size = ext / dims
     pad = 1e-9 * float(np.max(ext))
-    per_cell: list[list[int]] = [[] for _ in range(int(np.prod(dims)))]
-    for k in range(n):
-        a = np.clip(np.floor((ilo[k] - pad - origin) / size), 0, dims - 1).astype(int)
-        b = np.clip(np.floor((ihi[k] + pad - origin) / size), 0, dims - 1).astype(int)
-        if np.any(ihi[k] < origin) or np.any(ilo[k] > origin + ext):
-            continue  # entirely outside the bounds: no valid state can touch it
-        for i in range(a[0], b[0] + 1):
-            for j in range(a[1], b[1] + 1):
-                base = (i * dims[1] + j) * dims[2]
-                for m in range(a[2], b[2] + 1):
-                    per_cell[base + m].append(k)
-    counts = np.array([len(c) for c in per_cell], dtype=np.int64)
-    starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-    items = np.array([k for c in per_cell for k in c], dtype=np.int64)
-    I = np.concatenate([dims, [n, len(per_cell)], starts, items]).astype(np.int64)
+    starts, items = _bin_boxes(np.ascontiguousarray(ilo, float), np.ascontiguousarray(ihi, float), origin,
+                               np.asarray(size, float), dims.astype(np.int64), pad, np.asarray(ext, float))
+    I = np.concatenate([dims, [n, int(np.prod(dims))], starts, items]).astype(np.int64)
     F = np.concatenate([flo, fhi, origin, size, ilo.ravel(), ihi.ravel()]).astype(float)
     for arr in (F, I, ilo, ihi, flo, fhi):
         arr.setflags(write=False)
@@ -366,6 +393,7 @@ def load_kernels() -> None:
     F.setflags(write=False)  # as make_checker leaves them: read-only arrays are their own numba type
     I.setflags(write=False)
     p = np.full((1, 3), 0.5)
+    _bin_boxes(np.zeros((1, 3)), np.ones((1, 3)), np.zeros(3), np.ones(3), np.ones(3, np.int64), 1e-9, np.ones(3))
     point_free(0.5, 0.5, 0.5, F, I)
     segment_free(0.5, 0.5, 0.5, 0.6, 0.6, 0.6, F, I)
     points_free(p, F, I)
