@@ -230,26 +230,48 @@ def test_forest_grid_matches_brute_force_points():
     np.testing.assert_array_equal(c.points_valid(P), reference_points_free(P, w, r))
 
 
-def test_occupancy_of_a_large_world_is_an_estimate_that_says_so():
-    """Issue 24: more than 2e7 compression cells (here 1,000 boxes) is a Monte Carlo estimate, its points tested by
-    the compiled checker (a Python loop over 10^4 boxes took 3.5 min), labelled with its standard error; it agrees
-    with an independent estimate (a plain numpy test of every box) within 4 standard errors."""
+def compressed_volume(lo, hi, bounds_lo, bounds_hi) -> float:
+    """Exact volume of a union of boxes clipped to the bounds by coordinate compression (independent reference)."""
+    lo, hi = np.maximum(lo, bounds_lo), np.minimum(hi, bounds_hi)
+    keep = np.all(hi > lo, axis=1)
+    lo, hi = lo[keep], hi[keep]
+    xs, ys, zs = (np.unique(np.concatenate([lo[:, k], hi[:, k]])) for k in range(3))
+    cx, cy, cz = ((v[:-1] + v[1:]) / 2 for v in (xs, ys, zs))
+    occ = np.zeros((len(cx), len(cy), len(cz)), bool)
+    for a, b in zip(lo, hi, strict=True):
+        occ[np.ix_((cx > a[0]) & (cx < b[0]), (cy > a[1]) & (cy < b[1]), (cz > a[2]) & (cz < b[2]))] = True
+    vol = np.diff(xs)[:, None, None] * np.diff(ys)[None, :, None] * np.diff(zs)[None, None, :]
+    return float(vol[occ].sum())
+
+
+def test_occupancy_is_exact_from_the_decomposition():
+    """Issue 24: the occupied volume is the bounds' less the free leaves' (was a Monte Carlo estimate past 2e7
+    compression cells, 3.5 min for 10^4 boxes): equal to coordinate compression on random worlds (boxes past the
+    bounds, overlapping, touching) and to an independent Monte Carlo estimate on a 1,000-box world."""
     from quadplan.world import World
     from quadplan.world.model import occupancy
 
+    for seed in range(5):
+        rng = np.random.default_rng(seed)
+        n = 60
+        lo = np.round(rng.uniform(-1, 9, size=(n, 3)), 1)
+        hi = lo + np.round(rng.uniform(0.1, 4, size=(n, 3)), 1)
+        w = World([0, 0, 0], [10, 10, 10], lo, hi, np.zeros((n, 3)))
+        vol, how = occupancy(w)
+        assert how == "exact" and vol == pytest.approx(compressed_volume(lo, hi, w.bounds_lo, w.bounds_hi),
+                                                       rel=1e-12, abs=1e-9)
     rng = np.random.default_rng(3)
     lo = rng.uniform(0, 95, size=(1000, 3))
     hi = lo + rng.uniform(0.5, 5, size=(1000, 3))
     w = World([0, 0, 0], [100, 100, 100], lo, hi, np.full((1000, 3), 0.5))
     vol, how = occupancy(w)
-    assert how.startswith("estimated (Monte Carlo, 200,000 points, +-")
+    assert how == "exact"
     p = np.random.default_rng(7).uniform(0, 100, size=(40_000, 3))
     inside = np.zeros(len(p), bool)
     for a, b in zip(lo, hi, strict=True):
         inside |= np.all((p > a) & (p < b), axis=1)
     f = inside.mean()
-    se = np.sqrt(f * (1 - f) / len(p)) + np.sqrt(f * (1 - f) / 200_000)
-    assert abs(vol / 1e6 - f) < 4 * se
+    assert abs(vol / 1e6 - f) < 4 * np.sqrt(f * (1 - f) / len(p))
     small = World([0, 0, 0], [10, 10, 10], np.array([[1.0, 1, 1], [2, 2, 2]]), np.array([[3.0, 3, 3], [4, 4, 4]]),
                   np.zeros((2, 3)))
     assert occupancy(small) == (pytest.approx(8 + 8 - 1), "exact")  # two 2 m cubes overlapping in a 1 m cube

@@ -48,18 +48,18 @@ def _cmd_maps_check(args) -> int:
 
         from ..world.model import occupancy
 
+        query = query_from_args(args, w)
+        cq = None if query is None else check_query(w, robot, query)  # the query first (the quick verdict)
         vol, how = occupancy(w)
         rep = {"file": str(f), "boxes": w.n_boxes, "bounds": [list(w.bounds_lo), list(w.bounds_hi)],
                "occupied_fraction": round(vol / float(np.prod(w.extent)), 6), "occupancy_method": how,
                "warnings": list(w.warnings)}
-        query = query_from_args(args, w)
         lines = [f"{f}: {w.n_boxes} boxes, bounds {_fmt(w.bounds_lo)} - {_fmt(w.bounds_hi)}, "
                  f"occupied {100 * rep['occupied_fraction']:.2f} %" + ("" if how == "exact" else f" ({how})")]
         lines += [f"  warning: {m}" for m in w.warnings]
         if query is None:
             lines.append("  no start/goal in the file (give --start/--goal to check one)")
         else:
-            cq = check_query(w, robot, query)
             for e in (cq.start, cq.goal):
                 lines.append("  " + e.describe())
                 rep[e.name] = {"original": list(e.original), "position": list(e.position),

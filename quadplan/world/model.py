@@ -180,63 +180,25 @@ class World:
                      self.query, ())
 
 
-MC_POINTS = 200_000  # Monte Carlo points where exact coordinate compression has too many cells
-
-
 def occupied_volume(world: World) -> float:
-    """Volume (m^3) of the union of the boxes clipped to the bounds: exact by coordinate compression, or (more than
-    2e7 cells) a Monte Carlo estimate (occupancy_method says which)."""
+    """Volume (m^3) of the union of the boxes clipped to the bounds, exact (occupancy)."""
     return occupancy(world)[0]
 
 
 def occupancy_method(world: World) -> str:
-    """How occupied_volume is computed for this world: 'exact' or 'estimated (Monte Carlo, N points, +-s %)'."""
+    """How occupied_volume is computed: 'exact' (from the free-space decomposition)."""
     return occupancy(world)[1]
 
 
 def occupancy(world: World) -> tuple[float, str]:
-    """(volume m^3, method): exact by coordinate compression when the cells fit (2e7), else a Monte Carlo
-    estimate with a fixed seed, its points tested by the compiled exact checker (a Python loop over 10^4 boxes
-    took 3.5 min), with its standard error in the method text."""
+    """(volume m^3, 'exact'): the bounds' volume less the free leaves' of the exact decomposition of the bounds
+    among the boxes (world/decompose.py's split, no inflation): the leaves partition the free space, so the
+    difference is the union's volume to round-off (0.2 s for 10^4 boxes; a Monte Carlo estimate before)."""
     if world.n_boxes == 0:
         return 0.0, "exact"
-    lo = np.maximum(world.lo, world.bounds_lo)
-    hi = np.minimum(world.hi, world.bounds_hi)
-    keep = np.all(hi > lo, axis=1)
-    if not np.any(keep):
-        return 0.0, "exact"
-    cells = np.prod([len(np.unique(np.concatenate([lo[keep, k], hi[keep, k]]))) for k in range(3)])
-    if cells <= 2e7:
-        return _compressed_volume(world), "exact"
-    from .geometry import make_checker
+    from .decompose import split
 
-    rng = np.random.default_rng(0)
-    p = rng.uniform(world.bounds_lo, world.bounds_hi, size=(MC_POINTS, 3))
-    chk = make_checker(world, Robot((0.0, 0.0, 0.0), 0.0), bounds_shrink=0.0)
-    frac = float(np.mean(~np.asarray(chk.points_valid(p), bool)))
-    se = float(np.sqrt(max(frac * (1 - frac), 0.0) / MC_POINTS))
-    return frac * float(np.prod(world.extent)), f"estimated (Monte Carlo, {MC_POINTS:,} points, +-{100 * se:.2f} %)"
-
-
-def _compressed_volume(world: World) -> float:
-    """Exact volume (m^3) of the union of the boxes clipped to the bounds (coordinate compression)."""
-    if world.n_boxes == 0:
-        return 0.0
-    lo = np.maximum(world.lo, world.bounds_lo)
-    hi = np.minimum(world.hi, world.bounds_hi)
-    keep = np.all(hi > lo, axis=1)
-    lo, hi = lo[keep], hi[keep]
-    if len(lo) == 0:
-        return 0.0
-    xs, ys, zs = (np.unique(np.concatenate([lo[:, k], hi[:, k]])) for k in range(3))
-    cx = (xs[:-1] + xs[1:]) / 2
-    cy = (ys[:-1] + ys[1:]) / 2
-    cz = (zs[:-1] + zs[1:]) / 2
-    occ = np.zeros((len(cx), len(cy), len(cz)), bool)
-    for a, b in zip(lo, hi, strict=True):
-        ix = (cx > a[0]) & (cx < b[0])
-        iy = (cy > a[1]) & (cy < b[1])
-        iz = (cz > a[2]) & (cz < b[2])
-        occ[np.ix_(ix, iy, iz)] = True
-    vol = np.diff(xs)[:, None, None] * np.diff(ys)[None, :, None] * np.diff(zs)[None, None, :]
-    return float(vol[occ].sum())
+    lo, hi, _ = split(world.bounds_lo.astype(float), world.bounds_hi.astype(float),
+                      np.ascontiguousarray(world.lo, float), np.ascontiguousarray(world.hi, float), np.inf)
+    free = float(np.prod(hi - lo, axis=1).sum()) if len(lo) else 0.0
+    return max(float(np.prod(world.extent)) - free, 0.0), "exact"
