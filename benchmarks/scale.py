@@ -109,19 +109,16 @@ def main() -> None:
         print(f"| {case} | {target} | {value}{extra} | {'met' if ok else 'MISSED'} |", flush=True)
 
     print("| case | target | measured | |\n|---|---|---|---|")
-    r = run("boxes", "", "grid")
-    row("10,000-building grid: decomposition + boxes plan", "<= 3 s, <= 1 GB", r,
-        f"{r.get('wall', float('nan')):.2f} s ({r.get('check', 0):.2f} s decomposition), "
-        f"{r.get('peak_mb', 0):.0f} MB, {r.get('free_boxes', 0)} free boxes, {r.get('status')}, samples exact "
-        f"{r.get('exact_samples')}, path free {r.get('path_free')}",
-        r.get("wall", 1e9) <= 3 and r.get("peak_mb", 1e9) <= 1024 and r.get("exact_samples", False))
+    big = [("grid", "10,000-building grid", 3.0, 1024, "<= 3 s, <= 1 GB")]
     if not a.skip_100k:
-        r = run("boxes", "", "r100k")
-        row("100,000 random boxes: decomposition + boxes plan", "<= 60 s, <= 4 GB", r,
+        big.append(("r100k", "100,000 random boxes", 60.0, 4096, "<= 60 s, <= 4 GB"))
+    for key, label, secs, mb, target in big:
+        r = run("boxes", "", key)
+        row(f"{label}: decomposition + boxes plan", target, r,
             f"{r.get('wall', float('nan')):.2f} s ({r.get('check', 0):.2f} s decomposition), "
             f"{r.get('peak_mb', 0):.0f} MB, {r.get('free_boxes', 0)} free boxes, {r.get('status')}, samples exact "
             f"{r.get('exact_samples')}, path free {r.get('path_free')}",
-            r.get("wall", 1e9) <= 60 and r.get("peak_mb", 1e9) <= 4096 and r.get("exact_samples", False))
+            r.get("wall", 1e9) <= secs and r.get("peak_mb", 1e9) <= mb and r.get("exact_samples", False))
     r = run("boxes", "", "city1600")
     row("1,600-building city, boxes", "<= 1 s", r, f"{r.get('wall', float('nan')):.2f} s, {r.get('status')}",
         r.get("wall", 1e9) <= 1.0)
