@@ -66,7 +66,8 @@ class ConicModel:
     """A resident Clarabel solver for every instance of one structure (built on first use, kept in st.extra)."""
 
     def __init__(self, st: QPStructure, num: QPNumbers, time_limit: float | None = None, slack: bool = False,
-                 tol: float = TOL, refine: bool = True, regularization: float | None = None):
+                 tol: float = TOL, refine: bool = True, regularization: float | None = None,
+                 equilibrate: bool = True):
         t0 = time.perf_counter()
         self.st = st
         nx, ny = st.n_vars, st.L.shape[0]
@@ -159,6 +160,9 @@ class ConicModel:
         if regularization is not None:
             self.settings.static_regularization_constant = float(regularization)
         self.retry = None  # the same model more regularised, for a solve that failed numerically
+        self.robust = None  # regularised, without equilibration: for an answer Clarabel calls almost solved
+        self.equilibrate = bool(equilibrate)
+        self.settings.equilibrate_enable = bool(equilibrate)
         self.args = (time_limit, slack, tol, refine)
         if time_limit is not None:
             self.settings.time_limit = float(time_limit)
@@ -225,6 +229,24 @@ class ConicModel:
         if not ok:
             return ConicSolution(None, _STATUS.get(status, status.lower()), int(sol.iterations), solve_time,
                                  model_time, float("nan"), None, float("nan"))
+        out = self._solution(sol, num, data, b, P, scale, gradient, solve_time, model_time, status)
+        if status == "AlmostSolved" and not self.slack and self.equilibrate:
+            # a long corridor (maps/city.json, 209 pieces): with Ruiz equilibration Clarabel stalls at 152
+            # iterations, its dual residual 2.9e-6, not certifiable; regularised 1e-7 without equilibration it
+            # gets there in 41 (gap 1.6e-9, dual residual 4e-11). The better of the two answers is kept.
+            if self.robust is None:
+                self.robust = ConicModel(self.st, num, *self.args, regularization=1e-7, equilibrate=False)
+            other = self.robust.solve(num, gradient, penalty, cost_ref)
+            spent = dict(solve_time=out.solve_time + other.solve_time, model_time=out.model_time + other.model_time)
+            if other.X is not None and max(other.gap, other.dual_residual) < max(out.gap, out.dual_residual):
+                return replace(other, **spent)
+            return replace(out, **spent)
+        return out
+
+    def _solution(self, sol, num: QPNumbers, data, b, P, scale: float, gradient: bool, solve_time: float,
+                  model_time: float, status: str) -> ConicSolution:
+        """The ConicSolution of a solved instance: control points, cost, gradient, gap, dual bound, slack,
+        limit ratios and piece costs (SI)."""
         x = np.asarray(sol.x)
         sigma = np.maximum(x[self.sig0:], 0.0) if self.slack else np.zeros(0)
         d = x[: 3 * self.nx].reshape(3, -1).T
