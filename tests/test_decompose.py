@@ -111,7 +111,7 @@ def test_boxes_planner_times_out_when_the_decomposition_does_not_finish_in_its_l
 def test_a_sampling_planner_plans_without_the_check_when_it_is_cut_off(monkeypatch):
     w = city(20, 6.0, 4.0)
     clear_cache()
-    monkeypatch.setattr(sys.modules["quadplan.planning.plan"], "CHECK_SHARE", 0.0)  # the check's share is used up at once
+    monkeypatch.setattr(sys.modules["quadplan.planning.plan"], "CHECK_SHARE", 0.0)  # its share: used up at once
     p = plan(w, Robot(), planner="RRTConnect", time_limit=30.0, iterations=20_000, seed=1)
     assert any("planned without the infeasibility check" in n for n in p.notes)
     assert p.status == "exact solution" and make_checker(w, Robot()).path_valid(p.path)

@@ -2,6 +2,7 @@
 cost, kkt vs clarabel, dense containment, and every back end at the same optimum."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -281,3 +282,56 @@ def test_an_inaccurate_infeasibility_is_not_a_certificate():
     from quadplan.trajectory.optimise import INFEASIBLE
 
     assert "infeasible_inaccurate" not in INFEASIBLE and "infeasible" in INFEASIBLE
+
+
+def test_subdivision_matrix_gives_each_sub_interval_s_control_points():
+    """The stacked control points of the restrictions evaluate to the original curve on each sub-interval
+    (evaluated through the Bernstein basis, an independent path), and their hull shrinks towards the curve."""
+    from quadplan.trajectory.bernstein import basis, subdivision_matrix
+
+    rng = np.random.default_rng(4)
+    for m in (3, 5, 6):
+        P = rng.normal(size=(m + 1, 3))
+        for parts in (1, 2, 3, 5):
+            Q = (subdivision_matrix(m, parts) @ P).reshape(parts, m + 1, 3)
+            u = np.linspace(0, 1, 17)
+            for i in range(parts):
+                a, b = i / parts, (i + 1) / parts
+                np.testing.assert_allclose(basis(m, u) @ Q[i], basis(m, a + (b - a) * u) @ P, atol=1e-12)
+        P[0] = P[-1] = 0.0  # rest at both ends (as a velocity curve): the largest norm is inside
+        curve = np.linalg.norm(basis(m, np.linspace(0, 1, 20_001)) @ P, axis=1).max()
+        excess = [np.linalg.norm(subdivision_matrix(m, k) @ P, axis=1).max() - curve for k in (1, 2, 4, 8)]
+        assert all(e >= -1e-12 for e in excess) and excess[3] < excess[0]
+
+
+def test_limits_on_sub_intervals_are_held_and_loosen_the_fixed_duration_optimum(planned):
+    """At fixed durations the sub-interval hulls are a superset of the piece's own (the same limits hold on a
+    larger set of curves), so the certified optimum can only fall, and the limits still hold densely."""
+    w, p = planned["map1"]
+    base = run(planned, "map1")
+    T = base.trajectory.durations * 1.05  # off the limits' edge: an instance both hulls solve cleanly
+    costs = []
+    for parts in (1, 2):
+        s = TrajectorySettings(qp=QPSettings(limit_parts=parts, vmax=2.0, amax=2.0))
+        r = optimise(p.path, w, Robot(), s, head=len(p.start_escape) - 1, tail=len(p.goal_escape) - 1,
+                     durations=T)
+        assert r.certified and r.status == "optimal"
+        t = np.linspace(0, r.trajectory.duration, 200_000)
+        assert np.linalg.norm(r.trajectory.evaluate(t, 1), axis=1).max() <= 2.0 * (1 + 1e-6)
+        assert np.linalg.norm(r.trajectory.evaluate(t, 2), axis=1).max() <= 2.0 * (1 + 1e-6)
+        costs.append(r.cost)
+    assert costs[1] <= costs[0] * (1 + 1e-6)
+
+
+def test_the_city_s_long_corridor_is_certified_at_its_allocated_durations():
+    """Issue 24: the 209-piece city trajectory's final solve (Clarabel stalled at 152 iterations, dual residual
+    2.9e-6, uncertified) is solved again regularised without equilibration and certified; here at the durations
+    the default allocation gives (tests/data/city/durations.json), one solve."""
+    w = load_world(MAPS / "city.json")
+    p = plan(w, Robot(), planner="boxes", time_limit=600.0)
+    T = json.loads((Path(__file__).parent / "data" / "city" / "durations.json").read_text())["durations"]
+    r = optimise(p.path, w, Robot(), TrajectorySettings(), head=len(p.start_escape) - 1,
+                 tail=len(p.goal_escape) - 1, durations=T)
+    assert r.corridor.n_boxes == len(T) > 200
+    assert r.certified and r.status == "optimal" and r.certificate.gap < 1e-6
+    assert not r.collides and r.max_violation_mm <= 1e-6

@@ -27,7 +27,8 @@ FLAGS = {
     "solver": ("trajectory", "solver"), "vmax": ("trajectory", "vmax"), "amax": ("trajectory", "amax"),
     "time_allocation": ("trajectory", "time_allocation"), "time_weight": ("trajectory", "time_weight"),
     "max_resolves": ("trajectory", "max_resolves"), "solver_time": ("trajectory", "solver_time"),
-    "refine_times": ("trajectory", "refine_times"),
+    "refine_times": ("trajectory", "refine_times"), "limit_parts": ("trajectory", "qp", "limit_parts"),
+    "max_piece": ("trajectory", "max_piece"),
     "vehicle": ("flight", "vehicle"), "controller": ("flight", "controller"), "gains": ("flight", "gains"),
     "dt": ("flight", "dt"),
 }
@@ -253,6 +254,11 @@ def add_traj_options(p: argparse.ArgumentParser) -> None:
                    help="corridor: bernstein (boxes grown around each segment), decomposition (the exact "
                         "free-space boxes the path passes through), sampled, none")
     p.add_argument("--waypoints", help="waypoints fixed or free inside the corridor")
+    p.add_argument("--max-piece", type=float,
+                   help="longest corridor piece in m (shorter pieces: closer to time-optimal, more to solve)")
+    p.add_argument("--limit-parts", type=int,
+                   help="enforce the v/a limits on the control points of this many sub-intervals of each piece "
+                        "(de Casteljau, 1..8): a tighter hull, more cones")
     p.add_argument("--vmax", type=float, help="speed limit in m/s")
     p.add_argument("--amax", type=float, help="acceleration limit in m/s^2")
     p.add_argument("--time-allocation",

@@ -79,3 +79,27 @@ def derivative_at_ends(n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
 def falling(n: int, k: int) -> float:
     """n! / (n-k)!."""
     return factorial(n) / factorial(n - k) if k <= n else 0.0
+
+
+@cache
+def subdivision_matrix(m: int, parts: int) -> np.ndarray:
+    """S (parts (m+1), m+1): the control points of a degree-m Bezier restricted to each of `parts` equal
+    sub-intervals of [0, 1] (de Casteljau), stacked: their convex hulls hold the curve more tightly than the
+    original control points (the hull's excess falls as the square of the interval)."""
+    def split(P, t):  # de Casteljau at t: (left, right) control points (m+1, k)
+        left, right = [P[0]], [P[-1]]
+        Q = P
+        while len(Q) > 1:
+            Q = (1 - t) * Q[:-1] + t * Q[1:]
+            left.append(Q[0])
+            right.append(Q[-1])
+        return np.array(left), np.array(right[::-1])
+
+    out, rest = [], np.eye(m + 1)
+    for i in range(parts - 1):
+        left, rest = split(rest, 1.0 / (parts - i))
+        out.append(left)
+    out.append(rest)
+    S = np.vstack(out)
+    S.setflags(write=False)
+    return S

@@ -206,7 +206,14 @@ class ConicModel:
             if not penalty > 0:
                 raise ValueError("a slack model needs a penalty > 0")
             P[3 * self.ny:] = 2.0 * penalty / scale
+        if self.solver is not None and not 0.1 <= scale / self._scale0 <= 10.0:
+            # Clarabel keeps the equilibration of the data it was set up with through later updates; an
+            # objective scaled very differently (a retry at another cost scale) gets a solver of its own (on
+            # map1's fixed-duration instance a retry on the old equilibration stayed uncertified, gap 5e-4; a
+            # fresh one certifies, gap 4e-10)
+            self.solver = None
         if self.solver is None:
+            self._scale0 = scale
             A = sp.csc_matrix((data, self.rows, self.indptr), shape=(self.m, self.n))
             Pm = sp.csc_matrix((P, self.P.indices, self.P.indptr), shape=self.P.shape)
             self.solver = clarabel.DefaultSolver(Pm, np.zeros(self.n), A, b, self.cones, self.settings)

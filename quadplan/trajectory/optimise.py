@@ -695,7 +695,8 @@ def instance_key(corridor: Corridor, T: np.ndarray, settings: TrajectorySettings
     import hashlib
 
     qp = settings.qp
-    parts = [repr((qp.degree, qp.minimize, qp.continuity, qp.corridor, qp.waypoints, qp.limits, qp.vmax, qp.amax)),
+    parts = [repr((qp.degree, qp.minimize, qp.continuity, qp.corridor, qp.waypoints, qp.limits, qp.vmax, qp.amax)
+                  + ((qp.limit_parts,) if qp.limit_parts != 1 else ())),
              np.round(corridor.lo, 9).tobytes(), np.round(corridor.hi, 9).tobytes(),
              np.round(corridor.waypoints, 9).tobytes(), np.round(np.asarray(T, float), 9).tobytes()]
     h = hashlib.sha1()

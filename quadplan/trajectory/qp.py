@@ -36,7 +36,7 @@ from annotated_types import Ge, Le
 
 from ..errors import ConfigError
 from ..schema import NonNegativeInt, Parsed, PositiveFloat, Strict, Validated, no_extra
-from .bernstein import basis, cost_factor, derivative_at_ends, difference_matrix, falling
+from .bernstein import basis, cost_factor, derivative_at_ends, difference_matrix, falling, subdivision_matrix
 
 PRESETS_NAMES = ("default", "report")  # the named formulations of preset() below
 DERIVATIVES = {"velocity": 1, "acceleration": 2, "jerk": 3, "snap": 4, "crackle": 5}
@@ -61,7 +61,8 @@ class QPSettings(Validated):
     """The formulation. degree n, minimised derivative r, continuity order k at interior waypoints, end
     derivatives set to zero (None: velocity, acceleration, and jerk where the degree allows), waypoint mode,
     corridor mode, samples per piece for sampled constraints, and optional limits in the QP (m/s, m/s^2) on
-    the derivative control points: Euclidean-norm cones (limits "norm") or per-axis bounds ("axis")."""
+    the derivative control points: Euclidean-norm cones (limits "norm") or per-axis bounds ("axis"), on the
+    control points of limit_parts equal sub-intervals of each piece (de Casteljau; 1: the piece's own)."""
 
     degree: Annotated[int, Strict, Ge(1), Le(20)] = 7
     minimize: Annotated[int, Parsed(_derivative), Strict, Ge(1), Le(5)] = 4
@@ -73,6 +74,7 @@ class QPSettings(Validated):
     vmax: PositiveFloat | None = None
     amax: PositiveFloat | None = None
     limits: Literal[LIMIT_MODES] = "norm"
+    limit_parts: Annotated[int, Strict, Ge(1), Le(8)] = 1  # the limits on the control points of this many pieces
     preset: Literal[PRESETS_NAMES] = "default"
 
     def __post_init__(self):
@@ -274,8 +276,11 @@ def build_structure(settings: QPSettings, n_pieces: int, *, with_inequalities: b
         for lim_kind, lim, j in ((2, s.vmax, 1), (3, s.amax, 2)):
             if lim is None:
                 continue
-            Dj = sp.block_diag([sp.csr_matrix(difference_matrix(n, j))] * N, format="csr")
-            rows = difference_matrix(n, j).shape[0]
+            Dm = difference_matrix(n, j)
+            if s.limit_parts > 1:  # the derivative's control points on each sub-interval (tighter hull)
+                Dm = subdivision_matrix(n - j, s.limit_parts) @ Dm
+            Dj = sp.block_diag([sp.csr_matrix(Dm)] * N, format="csr")
+            rows = Dm.shape[0]
             if s.limits == "axis":
                 blocks.append(Dj)
                 in_kind += [lim_kind] * (N * rows)
