@@ -192,6 +192,52 @@ def test_dask_local_cluster_gives_the_same_rows(tmp_path):
         assert x[5] == pytest.approx(y[5], rel=1e-9) and x[6] == pytest.approx(y[6], rel=1e-9)
 
 
+def test_a_scheduler_and_workers_in_other_processes_give_the_same_rows(tmp_path):
+    """The path a Slurm cluster (dask-jobqueue) takes: a scheduler reached by its address, workers in other
+    processes (here `dask scheduler` and `dask worker` on loopback); the rows equal a local run's, and a resume
+    on the same database adds nothing."""
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from dask.distributed import Client
+
+    dask = str(Path(sys.executable).parent / "dask")
+    sched = subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    work = None
+    try:
+        address = None
+        for _ in range(200):
+            m = re.search(r"Scheduler at:\s+(tcp://\S+)", sched.stderr.readline())
+            if m:
+                address = m.group(1)
+                break
+        assert address, "the scheduler did not say its address"
+        work = subprocess.Popen([dask, "worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard",
+                                 "--local-directory", str(tmp_path)], stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+        with Client(address) as c:
+            c.wait_for_workers(2, timeout=120)
+        f = sweep_file(tmp_path, tl="60", iters="iterations = 400")
+        a, b = tmp_path / "local.db", tmp_path / "remote.db"
+        bench(f, a, workers=2, quiet=True)
+        got = bench(f, b, scheduler=address, quiet=True)
+        assert got["done"] == 6
+        again = bench(f, b, scheduler=address, resume=True, quiet=True)
+        assert again["done"] == 0 and again["skipped"] == 6
+    finally:
+        for p in (work, sched):
+            if p is not None:
+                p.terminate()
+                p.wait(30)
+    ra, rb = rows(a), rows(b)
+    assert len(ra) == 6 and [r[:5] for r in ra] == [r[:5] for r in rb]
+    for x, y in zip(ra, rb, strict=True):
+        assert x[5] == pytest.approx(y[5], rel=1e-9) and x[6] == pytest.approx(y[6], rel=1e-9)
+
+
 def test_export_formats_read_back(tmp_path):
     import pandas as pd
     from ompl import tools
