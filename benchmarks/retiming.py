@@ -65,6 +65,9 @@ def main() -> None:
     for m in a.maps.split(","):
         w = load_world(ROOT / "maps" / m)
         p = plan(w, Robot(), planner="RRTstar", iterations=3000, time_limit=120, seed=1)
+        if p.status != "exact solution":  # the forest at this seed: an approximate path has no goal leg
+            print(f"| {m} | - | plan: {p.status} | | | | | | |")
+            continue
         head, tail = len(p.start_escape) - 1, len(p.goal_escape) - 1
         for alloc in a.allocations.split(","):
             s = TrajectorySettings(time_allocation=alloc)
