@@ -179,7 +179,7 @@ def quadplan_run(w, r, cq, fs, allocation: str) -> dict:
     c0 = time.process_time()  # from the points maps check reports (as the peers get them): no escape legs
     p = plan(w, r, Query(cq.start.position, cq.goal.position), "boxes", time_limit=60.0)
     res = optimise(p.path, w, r, TrajectorySettings(time_allocation=allocation),
-                   head=len(p.start_escape) - 1, tail=len(p.goal_escape) - 1)
+                   head=p.head, tail=p.tail)
     cpu = time.process_time() - c0
     if not res.ok:
         return {"error": res.status, "cpu": cpu}

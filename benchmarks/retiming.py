@@ -68,7 +68,7 @@ def main() -> None:
         if p.status != "exact solution":  # the forest at this seed: an approximate path has no goal leg
             print(f"| {m} | - | plan: {p.status} | | | | | | |")
             continue
-        head, tail = len(p.start_escape) - 1, len(p.goal_escape) - 1
+        head, tail = p.head, p.tail
         for alloc in a.allocations.split(","):
             s = TrajectorySettings(time_allocation=alloc)
             c0 = time.process_time()

@@ -73,7 +73,7 @@ CASE = textwrap.dedent('''
     elif kind == "traj":
         from quadplan.trajectory import TrajectorySettings, optimise
         p = plan(world, Robot(), planner="boxes", time_limit=60.0)
-        head, tail = len(p.start_escape) - 1, len(p.goal_escape) - 1
+        head, tail = p.head, p.tail
         t, c = time.perf_counter(), time.process_time()
         r = optimise(p.path, world, Robot(), TrajectorySettings(), head=head, tail=tail)
         out.update(wall=time.perf_counter() - t, cpu=time.process_time() - c, status=r.status,

@@ -78,7 +78,7 @@ import json, sys
 from quadplan import load_world, Robot, plan
 w = load_world(sys.argv[1]); p = plan(w, Robot(), planner="RRTstar", time_limit=30.0, iterations=int(sys.argv[2]),
                                       seed=1)
-print(json.dumps({"path": p.path.tolist(), "head": len(p.start_escape) - 1, "tail": len(p.goal_escape) - 1,
+print(json.dumps({"path": p.path.tolist(), "head": p.head, "tail": p.tail,
                   "length": p.length, "seeded": p.seeded}))
 """
 

@@ -149,8 +149,8 @@ def trajectory_stage(s: Scenario, world: World, pr: PlanResult, cache: ModelCach
                      durations=None) -> TrajectoryResult:
     """Optimise a trajectory through the plan's path (escape legs checked for the bare robot); durations: one
     solve at these piece durations (s) instead of an allocation."""
-    return optimise(pr.path, world, s.robot, s.trajectory, head=len(pr.start_escape) - 1,
-                    tail=len(pr.goal_escape) - 1, cache=cache, durations=durations)
+    return optimise(pr.path, world, s.robot, s.trajectory, head=pr.head, tail=pr.tail,
+                    cache=cache, durations=durations)
 
 
 def trajectory_failure(tr: TrajectoryResult) -> str | None:

@@ -306,3 +306,17 @@ def test_shortcut_stops_at_its_deadline_and_keeps_a_valid_path():
     late = shortcut(raw, c, deadline=time.perf_counter() - 1.0)  # out of time at once: the path as it is
     assert np.array_equal(late, raw) or len(late) == len(raw)
     assert all(c.segment_valid(a, b) for a, b in zip(late[:-1], late[1:], strict=True))
+
+
+def test_a_plan_says_how_many_segments_are_escape_legs():
+    """PlanResult.head / tail: the escape legs' segment counts that optimise() takes (map2's start and goal are
+    repaired: one segment each; map1's are not; an approximate path has no goal leg: tail 0, not -1)."""
+    w2 = load_world(MAPS / "map2.txt")
+    p = plan(w2, Robot(), planner="boxes")
+    assert (p.head, p.tail) == (len(p.start_escape) - 1, len(p.goal_escape) - 1) == (1, 1)
+    assert np.array_equal(p.margin_part(), p.path[1:-1])
+    p1 = plan(load_world(MAPS / "map1.txt"), Robot(), planner="boxes")
+    assert (p1.head, p1.tail) == (0, 0)
+    forest = load_world(MAPS / "forest.txt")
+    pa = plan(forest, Robot(), planner="RRTstar", iterations=3000, time_limit=None, seed=1)
+    assert pa.status == "approximate solution" and len(pa.goal_escape) == 0 and pa.tail == 0

@@ -56,12 +56,22 @@ class PlanResult:
     check_time: float = 0.0
     goal_escape: np.ndarray | None = None
 
+    @property
+    def head(self) -> int:
+        """How many leading segments of `path` are the start's escape leg (0 when the start needed none):
+        optimise(..., head=p.head, tail=p.tail)."""
+        return max(len(self.start_escape) - 1, 0) if self.start_escape is not None else 0
+
+    @property
+    def tail(self) -> int:
+        """How many trailing segments of `path` are the goal's escape leg (0 when none, and for an approximate
+        path, which stops short of the goal)."""
+        return max(len(self.goal_escape) - 1, 0) if self.goal_escape is not None else 0
+
     def margin_part(self, path: np.ndarray | None = None) -> np.ndarray:
         """The part of a path (default: self.path) between the escape legs, which keeps the full margin."""
         path = self.path if path is None else path
-        a = len(self.start_escape) - 1 if self.start_escape is not None else 0
-        b = len(self.goal_escape) - 1 if self.goal_escape is not None else 0
-        return path[a: len(path) - b]
+        return path[self.head: len(path) - self.tail]
 
     @property
     def solved(self) -> bool:
