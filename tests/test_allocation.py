@@ -94,7 +94,7 @@ def test_the_budget_is_a_guard_that_says_how_far_from_converged():
     w = zigzag_world()
     r = optimise(PATH, w, Robot(), TrajectorySettings(max_resolves=6))
     note = next(a for a in r.attempts if a.startswith("time allocation"))
-    assert "the budget), not converged" in note and "over its last 3 steps" in note and "projected gradient" in note
+    assert "the budget), not converged" in note and "Newton decrement" in note and "projected gradient" in note
     r = optimise(PATH, w, Robot(), TrajectorySettings())
     note = next(a for a in r.attempts if a.startswith("time allocation"))
     assert "budget" not in note and r.resolves < 150
@@ -148,6 +148,33 @@ def test_cost_gradient_matches_finite_differences(limits, slack):
         dn[i] -= h
         fd[i] = (model.solve(numbers(up), False, pen).cost - model.solve(numbers(dn), False, pen).cost) / (2 * h)
     np.testing.assert_allclose(sol.grad, fd, rtol=1e-4, atol=1e-6 * np.abs(fd).max())
+
+
+@pytest.mark.parametrize("limits,slack,factor", [(False, False, 1.0), (True, True, 1.0), (True, True, 0.6)])
+def test_cost_curvature_matches_finite_differences_of_the_gradient(limits, slack, factor):
+    """d^2 J*/d(log T)^2 from the KKT sensitivity (ConicModel.curvature) against central differences of the
+    duals' gradient at re-solved optima, in u = log T: corridor only, and the slack model with its limits
+    inactive (x1) and binding with slack (x0.6: the speed and acceleration cones active)."""
+    st, numbers, T = _instance(vmax=VMAX if limits else None)
+    T = T * factor
+    num = numbers(T)
+    model = ConicModel(st, num, slack=slack)
+    pen = 50.0
+    sol = model.solve(num, True, pen)
+    H = sol.curvature(smooth=0.0)  # the active set's own curvature (smooth > 0 spreads it over nearby limits)
+    assert H is not None and H.shape == (len(T), len(T))
+    if factor < 1:
+        assert sol.slack.max() > 0.05  # the limits bind
+    fd = np.zeros_like(H)
+    h = 1e-4
+    for k in range(len(T)):
+        up, dn = T.copy(), T.copy()
+        up[k] *= np.exp(h)
+        dn[k] *= np.exp(-h)
+        gu = up * model.solve(numbers(up), True, pen).grad
+        gd = dn * model.solve(numbers(dn), True, pen).grad
+        fd[:, k] = (gu - gd) / (2 * h)
+    np.testing.assert_allclose(H, fd, rtol=1e-3, atol=1e-4 * np.abs(fd).max())
 
 
 def test_local_coordinates_make_a_far_instance_solve_like_a_near_one():

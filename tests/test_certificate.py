@@ -9,6 +9,7 @@ import json
 import subprocess
 import sys
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,14 +24,18 @@ from quadplan.trajectory.solvers import BACKENDS, ModelCache, solver_names
 
 @lru_cache(maxsize=1)
 def _map1():
-    """map1's seeded, iteration-bounded RRT* path and the default allocation's piece durations."""
+    """map1's seeded, iteration-bounded RRT* path and piece durations the default allocation once gave, pinned
+    in tests/data/map1_durations.json (so these tests keep one instance when the allocation changes; it has
+    0.11 s pieces beside a 2.9 s one, a hard instance for the back ends)."""
     w = load_world(MAPS / "map1.txt")
     p = plan(w, Robot(), planner="RRTstar", iterations=3000, time_limit=60, seed=1)
     assert p.solved
     head, tail = len(p.start_escape) - 1, len(p.goal_escape) - 1
     ref = optimise(p.path, w, Robot(), head=head, tail=tail)
     assert ref.status == "optimal" and ref.certified
-    return w, p.path, head, tail, ref.trajectory.durations
+    T = np.array(json.loads((Path(__file__).parent / "data" / "map1_durations.json").read_text())["durations"])
+    assert T.shape == ref.trajectory.durations.shape
+    return w, p.path, head, tail, T
 
 
 def _instance(settings: TrajectorySettings):

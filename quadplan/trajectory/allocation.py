@@ -11,8 +11,9 @@ per cent of total time. The gradient dJ*/dT comes from the solution's duals (con
 
 The inner problem prices a relative slack of each piece's limits (an exact penalty, conic.py), so it is
 feasible and J* is finite for every T: no trial is lost to an infeasible QP and the gradient always exists.
-The outer loop is BFGS on z = log T (durations stay positive, steps are relative) with an Armijo backtracking
-line search. It stops when F falls by less than `rtol` relatively over 3 steps or the projected gradient is flat;
+The outer loop is a trust-region Newton method on z = log T (durations stay positive, steps are relative) with
+the curvature of J* from the KKT sensitivity (conic.py), smoothed over the limits about to bind. It stops when
+the Newton decrement or F's fall over 3 steps is below `rtol` (relative) or the projected gradient is flat;
 `max_resolves` solves is only a guard (the status then says how far from converged). A weight above the
 default is reached by continuation (x10 stages, each kept only if it does not lengthen the trajectory);
 'min-time' goes on with w x 10 until a stage gains < 0.1 % of the duration, so the limits bind.
@@ -73,8 +74,8 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
     Continuation: a weight above the default is reached through the default's optimum and steps of x10
     (50, 500, ..., w), each stage warm-started from the last and kept only if it is not longer, so a larger
     weight never gives a longer trajectory; 'min-time' goes on x10 until a stage gains < 0.1 % of the duration.
-    Each stage stops when F falls by less than rtol (relative) over its last 3 steps, or the projected gradient
-    (in log T, the floor's active bounds taken out) is below gtol; max_resolves is a guard, and when it stops
+    Each stage stops when the Newton decrement is below rtol / 10 of F, or F falls by less than rtol (relative)
+    over its last 3 steps, or the projected gradient (in log T, the floor's active bounds taken out) is below gtol; max_resolves is a guard, and when it stops
     the loop the status says so, with the last decrease and the projected gradient (how far from converged).
     The result's durations are scaled by (1 + the largest slack left) (1 + backoff), so that the limits hold
     strictly there for any back end. t_floor: no piece gets less than this (s); minimize: the derivative order
@@ -114,7 +115,7 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
         return float(T.sum()) * (1.0 + (float(sol.slack.max()) if sol.slack.size else 0.0))
 
     history: list[float] = []
-    T, sol, info = _bfgs(lambda t: run(t, w), T, sol, J0, S0, w, max_resolves - count[0], rtol, gtol, t_floor, r)
+    T, sol, info = _newton(lambda t: run(t, w), T, sol, J0, S0, w, max_resolves - count[0], rtol, gtol, t_floor, r)
     history += info["history"]
     stages = 1
     while count[0] < max_resolves and (w < w_goal or min_time) and w < 1e8:
@@ -122,7 +123,7 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
         s0 = run(T, w_next)  # the start again at this stage's slack price (F's cost term includes it)
         if s0.X is None:
             break
-        Tn, sn, info_n = _bfgs(lambda t, w=w_next: run(t, w), T, s0, J0, S0, w_next, max_resolves - count[0],
+        Tn, sn, info_n = _newton(lambda t, w=w_next: run(t, w), T, s0, J0, S0, w_next, max_resolves - count[0],
                                rtol, gtol, t_floor, r)
         history += info_n["history"]
         stages += 1
@@ -137,7 +138,7 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
     status = info["status"]
     if status == "budget":
         fell = "no step taken yet" if not np.isfinite(info["decrease"]) else \
-            f"F fell {info['decrease']:.1e} (relative) over its last 3 steps"
+            f"the Newton decrement {info['decrease']:.1e} of F"
         status = (f"stopped after {count[0]} re-solves (the budget), not converged: {fell}, projected gradient "
                   f"{info['pgrad']:.1e} (tolerances {rtol:g}, {gtol:g})")
     elif stages > 1:
@@ -148,17 +149,48 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
 
 
 def _model_hessian(sol, J0, r):
-    """A diagonal model of F's curvature in z = log T: each piece's cost scales as T_i^(1-2r), curvature
-    (2r-1)^2 J_i / J0. (The slack's own curvature is left out: it holds for a piece moved alone, and made the
-    first steps 100 x too short; BFGS learns the coupled directions.)"""
+    """A diagonal model of F's curvature in z = log T, for a solution whose exact curvature is not to be had: each
+    piece's cost scales as T_i^(1-2r), curvature (2r-1)^2 J_i / J0."""
     h = (2 * r - 1) ** 2 * sol.piece_cost / J0
-    return np.maximum(h, 1e-3 * max(float(h.max()), 1e-12))
+    return np.diag(np.maximum(h, 1e-3 * max(float(h.max()), 1e-12)))
 
 
-def _bfgs(run, T, sol, J0, S0, w, budget, rtol, gtol, t_floor, r):
-    """BFGS on z = log T from a diagonal curvature model, with Armijo backtracking. Returns T, the solution and
-    {status: converged / line search: no further decrease / budget, history of F, decrease: F's relative
-    decrease over the last 3 steps, pgrad: the projected gradient's largest entry}."""
+def _tr_step(H, g, radius):
+    """The step p minimising g'p + 1/2 p'Hp within ||p|| <= radius (the trust-region subproblem, by the
+    eigen-decomposition of H and a bisection on the shift; the hard case is left to the shift's floor)."""
+    lam, V = np.linalg.eigh(H)
+    c = V.T @ g
+    lo = max(0.0, -float(lam.min())) + 1e-12 * max(float(np.abs(lam).max()), 1e-300)
+
+    def step(shift):
+        return -V @ (c / (lam + shift))
+
+    p = step(lo)
+    if np.linalg.norm(p) <= radius:
+        return p
+    hi = lo + max(float(np.linalg.norm(g)) / radius, 1e-300)
+    while np.linalg.norm(step(hi)) > radius:
+        hi *= 2.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if np.linalg.norm(step(mid)) > radius:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-6 * hi:
+            break
+    return step(hi)
+
+
+def _newton(run, T, sol, J0, S0, w, budget, rtol, gtol, t_floor, r, radius=0.5):
+    """A trust-region Newton method on z = log T with the exact curvature of J* (ConicSolution.curvature: the
+    KKT sensitivity, one sparse factorisation per accepted iterate). J* is not convex in log T and its curvature
+    changes where a limit starts to bind, so the step is the model's minimiser within a radius (in log T) that
+    grows after a step the model predicted well and shrinks after one it did not. It stops when the Newton
+    decrement is below rtol / 10 of F, when F fell by less than rtol over the last 3 steps, or when the
+    projected gradient is flat. Returns T, the solution and {status: converged / trust region: no further
+    decrease / budget, history of F, decrease: the last Newton decrement (or 3-step fall), relative, pgrad: the
+    projected gradient's largest entry}."""
 
     def F(s, T):
         return s.cost / J0 + w * float(T.sum()) / S0
@@ -168,73 +200,55 @@ def _bfgs(run, T, sol, J0, S0, w, budget, rtol, gtol, t_floor, r):
 
     z = np.log(T)
     zmin = np.log(t_floor)
-
-    def projected(g, z):  # a piece at the floor that would shrink further is held there
-        return np.where((z <= zmin + 1e-12) & (g > 0), 0.0, g)
-
     f, g = F(sol, T), grad_z(sol, T)
-    H = np.diag(1.0 / _model_hessian(sol, J0, r))
     hist = [f]
     used = 0
     status = "converged"
-    fresh = True  # H is the diagonal model (not yet updated)
     rel = float("inf")
+    H = None
     while True:
-        pg = float(np.max(np.abs(projected(g, z)), initial=0.0))
+        held = (z <= zmin + 1e-12) & (g > 0)  # a piece at the floor that would shrink further is held there
+        free = ~held
+        pg = float(np.max(np.abs(np.where(held, 0.0, g)), initial=0.0))
         if pg < gtol:
             break
+        if H is None:
+            C = sol.curvature()
+            H = (C / J0 if C is not None else _model_hessian(sol, J0, r)) + np.diag(w * T / S0)
+        Hf, gf = H[np.ix_(free, free)], g[free]
+        lam, V = np.linalg.eigh(Hf)
+        lam = np.maximum(np.abs(lam), 1e-6 * max(float(np.abs(lam).max()), 1e-300))
+        rel = 0.5 * float(((V.T @ gf) ** 2 / lam).sum()) / max(abs(f), 1e-300)  # the Newton decrement, relative
+        if rel < 0.1 * rtol:
+            break
+        p = np.zeros_like(z)
+        p[free] = _tr_step(Hf, gf, radius)
+        zt = np.maximum(z + p, zmin)
+        p = zt - z
+        pred = -(float(g @ p) + 0.5 * float(p @ H @ p))
         if used >= budget:
             status = "budget"
             break
-        p = -H @ g
-        if not np.all(np.isfinite(p)) or g @ p >= 0:  # not a descent direction: restart from steepest descent
-            H = np.diag(1.0 / _model_hessian(sol, J0, r))
-            p = -H @ g
-        big = np.max(np.abs(p))
-        if big > 0.3:  # at most a factor e^0.3 per piece and step
-            p *= 0.3 / big
-        alpha, accepted = 1.0, False
-        for _ in range(8):
-            if used >= budget:
+        Tt = np.exp(zt)
+        st = run(Tt)
+        used += 1
+        ft = F(st, Tt) if st.X is not None and st.grad is not None else float("inf")
+        ratio = (f - ft) / pred
+        if ratio < 0.25:
+            radius = 0.25 * float(np.linalg.norm(p))
+        elif ratio > 0.75 and np.linalg.norm(p) > 0.9 * radius:
+            radius *= 2.0
+        if not ratio > 1e-4:
+            if radius < 1e-6:
+                status = "trust region: no further decrease (F flat to the solver's tolerance)"
                 break
-            zt = np.maximum(z + alpha * p, zmin)
-            Tt = np.exp(zt)
-            st = run(Tt)
-            used += 1
-            if st.X is not None and st.grad is not None:
-                ft = F(st, Tt)
-                if ft <= f + 1e-4 * float(g @ (zt - z)):  # Armijo on the step actually taken
-                    accepted = True
-                    break
-                # the minimum of the quadratic through f, the slope and this trial, kept in [0.1, 0.5] alpha
-                # (a step of 1 overshoots ~10x where the slack's curvature dominates: halving wasted 3 solves)
-                slope = float(g @ (zt - z)) / alpha
-                curv = 2.0 * (ft - f - slope * alpha) / alpha ** 2
-                alpha = float(np.clip(-slope / curv, 0.1 * alpha, 0.5 * alpha)) if curv > 0 else 0.5 * alpha
-                continue
-            alpha *= 0.5
-        if not accepted:
-            if used >= budget:
-                status = "budget"
-                break
-            if fresh:  # the model's own step failed too: as far as this loop goes
-                status = "line search: no further decrease"
-                break
-            H = np.diag(1.0 / _model_hessian(sol, J0, r))  # a stale quasi-Newton matrix: restart from the model
-            fresh = True
             continue
-        fresh = False
-        gt = grad_z(st, Tt)
-        s_, y_ = zt - z, gt - g
-        sy = float(s_ @ y_)
-        if sy > 1e-12:
-            rho = 1.0 / sy
-            I = np.eye(len(z))
-            H = (I - rho * np.outer(s_, y_)) @ H @ (I - rho * np.outer(y_, s_)) + rho * np.outer(s_, s_)
-        rel = (hist[max(0, len(hist) - 3)] - ft) / max(abs(ft), 1e-300)  # decrease over the last 3 steps
-        z, f, g, sol, T = zt, ft, gt, st, Tt
+        z, f, g, sol, T = zt, ft, grad_z(st, Tt), st, Tt
+        H = None
         hist.append(f)
-        if rel < rtol:
+        fell = (hist[max(0, len(hist) - 4)] - f) / max(abs(f), 1e-300)  # over the last 3 steps
+        if len(hist) > 3 and fell < rtol:
+            rel = fell
             break
-    pg = float(np.max(np.abs(projected(g, z)), initial=0.0))
+    pg = float(np.max(np.abs(np.where((z <= zmin + 1e-12) & (g > 0), 0.0, g)), initial=0.0))
     return T, sol, {"status": status, "history": hist, "decrease": rel, "pgrad": pg}

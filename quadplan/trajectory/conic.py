@@ -35,6 +35,9 @@ import scipy.sparse as sp
 from .qp import QPNumbers, QPStructure
 
 TOL = 1e-9
+SMOOTH = 3.0  # the curvature's smoothing (ConicModel.curvature); re-solves of the allocation on maps 1-4 and the
+# forest (boxes paths): 0 (the active set's own): 133 (map3 stopped at 24.8 s for 21.8); 1e-3: 142; 1e-1: 142;
+# 1: 109 (the forest 1 % longer); 3: 113; 10: 108
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,6 +63,15 @@ class ConicSolution:
     piece_cost: np.ndarray = field(default_factory=lambda: np.zeros(0))
     bound: float | None = None
     dual_residual: float = float("nan")
+    kkt: tuple | None = field(default=None, repr=False)  # (model, num, x, z, s, data, P, scale): for curvature()
+
+    def curvature(self, smooth: float = SMOOTH) -> np.ndarray | None:
+        """d^2 J* / d(log T)^2 (N, N) in SI cost units at this solution (the KKT sensitivity, ConicModel.curvature;
+        smooth: its smoothing over limits about to bind, 0 for the active set's own), or None when it cannot be
+        had (no gradient was asked for, or a singular KKT system)."""
+        if self.kkt is None:
+            return None
+        return self.kkt[0].curvature(*self.kkt[1:], smooth=smooth)
 
 
 class ConicModel:
@@ -100,6 +112,7 @@ class ConicModel:
                 put(row + M.row, ax * nx + M.col, M.data, self.one if base is None else base + M.row)
             row += m_eq
         n_zero = row
+        self.n_zero = n_zero
         # inequalities: keep the sides that are finite in this instance (the mask is part of the structure)
         self.up = np.isfinite(num.hi)
         self.dn = np.isfinite(num.lo)
@@ -277,9 +290,159 @@ class ConicModel:
             np.maximum.at(ratio, self.st.cone_ref, norms)
         y = x[3 * self.nx: 3 * (self.nx + self.ny)].reshape(3, -1)
         piece_cost = np.bincount(self.st.cost_rows, weights=np.sum(y**2, axis=0), minlength=self.st.n_pieces)
+        kkt = (self, num, x, z, np.asarray(sol.s), data, P, scale) if gradient else None
         return ConicSolution(X, "optimal" if status == "Solved" else "optimal_inaccurate", int(sol.iterations),
                              solve_time, model_time, obj * scale, grad, gap, sigma, ratio,
-                             piece_cost * num.cost_scale, bound, dual_res)
+                             piece_cost * num.cost_scale, bound, dual_res, kkt)
+
+    def _dependence(self, num: QPNumbers):
+        """How the T-dependent numbers depend on u = log T: every one is a constant times exp(c' u) with at most
+        two pieces in c. For the multipliers of A (the vector _data gathers): pieces (n_mult, 2) and
+        coefficients (n_mult, 2); for the entries of b: rows, values, pieces and coefficients."""
+        st = self.st
+        T = num.durations
+        r = st.settings.minimize
+        n_mult = self.off_t + st.n_cones
+        mp = np.zeros((n_mult, 2), int)
+        mc = np.zeros((n_mult, 2))
+        mp[: self.ny, 0] = st.cost_rows  # sqrt(T^(1-2r) / s)
+        mc[: self.ny, 0] = 0.5 * (1 - 2 * r)
+        cont = st.eq_kind == 2
+        if np.any(cont):
+            e = np.flatnonzero(cont)
+            i, j = st.eq_ref[e], st.eq_ord[e].astype(float)
+            big = (T[i] / T[i + 1]) ** j > 1
+            # a = rho^-j where rho^j > 1, b = rho^j where rho^j <= 1 (else the constant 1); rho = T_i / T_{i+1}
+            for off, on, sign in ((self.off_a, big, -1.0), (self.off_b, ~big, 1.0)):
+                q = off + e[on]
+                mp[q, 0], mp[q, 1] = i[on], i[on] + 1
+                mc[q, 0], mc[q, 1] = sign * j[on], -sign * j[on]
+        if st.n_cones:
+            q = self.off_t + np.arange(st.n_cones)
+            mp[q, 0] = st.cone_ref
+            mc[q, 0] = np.where(st.cone_kind == 3, 2.0, 1.0)
+        rows, vals, pieces, coef = [], [], [], []
+        if st.n_cones:  # cone bounds t_k
+            rows.append(self.cone_row0 + 4 * np.arange(st.n_cones))
+            vals.append(num.cone_t)
+            pieces.append(st.cone_ref)
+            coef.append(np.where(st.cone_kind == 3, 2.0, 1.0))
+        lim = np.isin(st.in_kind, (2, 3))
+        if np.any(lim):  # per-axis limit rows: hi = bound(T), -lo = bound(T)
+            pos = self.eq_row0 + 3 * len(num.a)
+            bound = np.where(st.in_kind == 2, st.settings.vmax or 0.0,
+                             (st.settings.amax or 0.0) * T[st.in_ref]) * T[st.in_ref]
+            for ax in range(3):
+                for mask in (self.up[:, ax], self.dn[:, ax]):
+                    sel = lim[mask]
+                    rows.append(pos + np.flatnonzero(sel))
+                    vals.append(bound[mask][sel])
+                    pieces.append(st.in_ref[mask][sel])
+                    coef.append(np.where(st.in_kind[mask][sel] == 3, 2.0, 1.0))
+                    pos += int(mask.sum())
+        cat = (lambda v, t: np.concatenate(v).astype(t) if v else np.zeros(0, t))
+        return mp, mc, (cat(rows, int), cat(vals, float), cat(pieces, int), cat(coef, float))
+
+    def curvature(self, num: QPNumbers, x, z, s, data, P, scale: float, smooth: float = SMOOTH) -> np.ndarray | None:
+        """The Hessian of the optimal value J*(u), u = log T (N, N), SI cost units, at a solution (x, z, s).
+
+        J*(u) = l(w(u), u) with the Lagrangian l = 1/2 x'Px + z'(A(u) x - b(u)) and w = (x, z) solving the KKT
+        conditions G(w, u) = 0: Px + A'z = 0, Ax + s - b = 0 and the complementarity of s and z, linearised as
+        ds = -H dz (below). Then d^2 J*/du^2 = l_uu - R' K^-1 R with K = [[P, A'], [A, -H]] and
+        R = dG/du = [dA'/du z; dA/du x - db/du]; every T-dependent number is a constant times exp(c'u)
+        (_dependence), so the derivatives of A and b are exact. With smooth = 0 this is the active set's own
+        curvature (checked against central differences of the duals' gradient in tests/test_allocation.py);
+        smooth > 0 spreads it over the limits within reach (below). One sparse LU of K, N right-hand sides."""
+        from scipy.sparse.linalg import splu
+
+        N = self.st.n_pieces
+        mp, mc, (br, bv, bp, bc) = self._dependence(num)
+        e_src = self.src
+        zx = z[self.rows] * data * x[self.cols]  # per entry of A: z_row A_e x_col
+        # l_uu: sum over entries q c c' (A) and - z_row b_row c c' (b)
+        Luu = np.zeros((N, N))
+        for a_ in range(2):
+            for b_ in range(2):
+                np.add.at(Luu, (mp[e_src, a_], mp[e_src, b_]), zx * mc[e_src, a_] * mc[e_src, b_])
+        np.add.at(Luu, (bp, bp), -z[br] * bv * bc * bc)
+        # R = [dA'/du z (n rows); dA/du x - db/du (m rows)]
+        rr, cc, vv = [], [], []
+        for a_ in range(2):
+            c = mc[e_src, a_]
+            nz = c != 0
+            k = mp[e_src[nz], a_]
+            rr += [self.cols[nz], self.n + self.rows[nz]]
+            cc += [k, k]
+            vv += [z[self.rows[nz]] * data[nz] * c[nz], data[nz] * x[self.cols[nz]] * c[nz]]
+        rr.append(self.n + br)
+        cc.append(bp)
+        vv.append(-bv * bc)
+        R = sp.csc_matrix((np.concatenate(vv), (np.concatenate(rr), np.concatenate(cc))), shape=(self.n + self.m, N))
+        # The linearised complementarity, ds = -H dz, smoothed: each complementary pair of eigenvalues (alpha of
+        # s, beta of z; one pair per nonnegative row, two per second-order cone in the Jordan frame of s) is
+        # moved to the point of the central path alpha beta = mu_bar with the same alpha - beta, and H has
+        # eigenvalues alpha / beta there (the frame's two directions) and sqrt(alpha1 alpha2 / (beta1 beta2))
+        # on a cone's tangents (Nesterov-Todd's W^2 on that central path point). mu_bar = `smooth` x |the
+        # objective| / (the number of blocks): the curvature of J* smoothed over the limits that are about to
+        # bind or let go, which a step of a few per cent in T crosses (the exact active-set curvature, mu -> 0,
+        # is one-sided there: a limit that starts to bind puts a kink in J*'s curvature, and its Newton steps
+        # run into those; the numbers at SMOOTH).
+        lo, c0 = self.n_zero, self.cone_row0
+        nc = self.st.n_cones
+        mu = max(smooth, 1e-24) * abs(0.5 * float(x @ (sp.csc_matrix((P, self.P.indices, self.P.indptr),
+                                                          shape=self.P.shape) @ x))) / max(1, c0 - lo + nc)
+
+        def central(a, b):  # the larger of the two from the root, the other as mu / it (no cancellation)
+            d = a - b
+            big = 0.5 * (np.abs(d) + np.sqrt(d * d + 4.0 * mu))
+            small = mu / big
+            return np.where(d >= 0, big, small), np.where(d >= 0, small, big)
+
+        A = sp.csc_matrix((data, self.rows, self.indptr), shape=(self.m, self.n)).tocsr()
+        Rd = R.toarray()
+        Rx, Rz = Rd[: self.n], Rd[self.n:]
+        an, bn = central(s[lo:c0], z[lo:c0])
+        rows_A, rows_R, h = [A[lo:c0]], [Rz[lo:c0]], [an / bn]
+        if nc:  # each cone's rows turned into the Jordan frame of s: e1 = (1, u)/sqrt 2, e2 = (1, -u)/sqrt 2, t1, t2
+            sc = s[c0:].reshape(-1, 4)
+            zc = z[c0:].reshape(-1, 4)
+            r1 = np.linalg.norm(sc[:, 1:], axis=1)
+            u = np.where(r1[:, None] > 0, sc[:, 1:] / np.maximum(r1, 1e-300)[:, None], np.eye(3)[0])
+            ref = np.eye(3)[np.argmin(np.abs(u), axis=1)]  # the axis u is least aligned with
+            t1 = np.cross(u, ref)
+            t1 /= np.linalg.norm(t1, axis=1)[:, None]
+            t2 = np.cross(u, t1)
+            Q = np.zeros((nc, 4, 4))
+            Q[:, 0, 0] = Q[:, 1, 0] = 1.0 / np.sqrt(2.0)
+            Q[:, 0, 1:], Q[:, 1, 1:] = u / np.sqrt(2.0), -u / np.sqrt(2.0)
+            Q[:, 2, 1:], Q[:, 3, 1:] = t1, t2
+            zu = np.sum(zc[:, 1:] * u, axis=1)
+            a1, b1 = central(sc[:, 0] + r1, zc[:, 0] + zu)
+            a2, b2 = central(sc[:, 0] - r1, zc[:, 0] - zu)
+            ht = a1 / b2  # = sqrt(h1 h2) on the central path (a1 b1 = a2 b2 = mu), without its 0 x infinity
+            Qb = sp.block_diag(list(Q), format="csr")
+            rows_A.append(Qb @ A[c0:])
+            rows_R.append(Qb @ Rz[c0:])
+            h.append(np.column_stack([a1 / b1, a2 / b2, ht, ht]).ravel())
+        # the rows that let go (h > 1: s beyond z) are eliminated, dz_I = (A_I dx - b_I) / h; the others stay
+        # in the system with -h on the diagonal (eliminating those would put 1/h ~ 1/mu_bar into it)
+        AQ, RQ, h = sp.vstack(rows_A, format="csr"), np.vstack(rows_R), np.concatenate(h)
+        keep = h <= 1.0
+        AE = sp.vstack([A[:lo], AQ[keep]], format="csr")
+        AI, hi_inv = AQ[~keep], 1.0 / h[~keep]
+        RzE, RzI = np.vstack([Rz[:lo], RQ[keep]]), RQ[~keep]
+        Pm = sp.csc_matrix((P, self.P.indices, self.P.indptr), shape=self.P.shape)
+        K = sp.bmat([[Pm + AI.T @ sp.diags(hi_inv) @ AI, AE.T], [AE, -sp.diags(np.r_[np.zeros(lo), h[keep]])]],
+                    format="csc")
+        try:
+            Y = splu(K).solve(np.vstack([-Rx - AI.T @ (hi_inv[:, None] * RzI), -RzE]))
+        except RuntimeError:  # singular
+            return None
+        dx, dzE = Y[: self.n], Y[self.n:]
+        dzI = hi_inv[:, None] * (AI @ dx + RzI)
+        H = Luu + Rx.T @ dx + RzE.T @ dzE + RzI.T @ dzI
+        H = 0.5 * (H + H.T)
+        return H * scale if np.all(np.isfinite(H)) else None
 
     def _gradient(self, num: QPNumbers, x: np.ndarray, z: np.ndarray) -> np.ndarray:
         """d(objective)/dT_i = z' (dA/dT_i x - db/dT_i) of the solver's (scaled) objective, with the weights'

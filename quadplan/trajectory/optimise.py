@@ -452,11 +452,14 @@ def _run_allocation(corridor, relaxed, T0, settings: TrajectorySettings, world, 
         return Allocation(T0, None, 1, first.solve_time, first.model_time, (), settings.time_weight, first.status)
 
     def solve(T, penalty):
-        # scaled by the largest weight: at the loop's tolerance (1e-6) this takes 16-20 interior point
-        # iterations where the cost-normalised objective takes 40-150 (measured on map1 and map3)
+        # the cost rows scaled by the largest weight (sqrt_w <= 1), the objective by 10 J0 (floored) so that it
+        # is ~0.1: Clarabel's gap test is relative to max(1, |objective|), and divided by the largest weight (a
+        # short piece's T^-7) the objective was ~1e-6, its gap test absolute, and F off by up to 16 %
+        # (maps/city.json: F jumped 0.5 % between durations 1e-5 apart; the allocation stopped at 330.6 s, not
+        # 301.4 s)
         num = numbers(st, T, float(np.max(T ** (1.0 - 2 * qs.minimize))))
         model = conic_model(st, num, settings.solver_time, slack=True, tol=ALLOCATION_TOL, refine=False)
-        sol = model.solve(num, True, penalty)
+        sol = model.solve(num, True, penalty, cost_ref=10.0 * max(first.cost, j_floor))
         if sol.X is None and sol.status in ("numerical error", "insufficient progress"):
             # the other scaling (objective of order 1): slower, but it gets through where this one stalls
             again = model.solve(numbers(st, T, first.cost), True, penalty)
