@@ -399,8 +399,8 @@ class ConicModel:
             return np.where(d >= 0, big, small), np.where(d >= 0, small, big)
 
         A = sp.csc_matrix((data, self.rows, self.indptr), shape=(self.m, self.n)).tocsr()
-        Rd = R.toarray()
-        Rx, Rz = Rd[: self.n], Rd[self.n:]
+        R = R.tocsr()
+        Rx, Rz = R[: self.n].toarray(), R[self.n:]
         an, bn = central(s[lo:c0], z[lo:c0])
         rows_A, rows_R, h = [A[lo:c0]], [Rz[lo:c0]], [an / bn]
         if nc:  # each cone's rows turned into the Jordan frame of s: e1 = (1, u)/sqrt 2, e2 = (1, -u)/sqrt 2, t1, t2
@@ -420,27 +420,30 @@ class ConicModel:
             a1, b1 = central(sc[:, 0] + r1, zc[:, 0] + zu)
             a2, b2 = central(sc[:, 0] - r1, zc[:, 0] - zu)
             ht = a1 / b2  # = sqrt(h1 h2) on the central path (a1 b1 = a2 b2 = mu), without its 0 x infinity
-            Qb = sp.block_diag(list(Q), format="csr")
+            ij = 4 * np.arange(nc)[:, None, None] + np.zeros((1, 4, 4), int)
+            Qb = sp.csr_matrix((Q.ravel(), ((ij + np.arange(4)[:, None]).ravel(), (ij + np.arange(4)).ravel())),
+                               shape=(4 * nc, 4 * nc))
             rows_A.append(Qb @ A[c0:])
             rows_R.append(Qb @ Rz[c0:])
             h.append(np.column_stack([a1 / b1, a2 / b2, ht, ht]).ravel())
         # the rows that let go (h > 1: s beyond z) are eliminated, dz_I = (A_I dx - b_I) / h; the others stay
         # in the system with -h on the diagonal (eliminating those would put 1/h ~ 1/mu_bar into it)
-        AQ, RQ, h = sp.vstack(rows_A, format="csr"), np.vstack(rows_R), np.concatenate(h)
+        AQ, RQ, h = sp.vstack(rows_A, format="csr"), sp.vstack(rows_R, format="csr"), np.concatenate(h)
         keep = h <= 1.0
         AE = sp.vstack([A[:lo], AQ[keep]], format="csr")
-        AI, hi_inv = AQ[~keep], 1.0 / h[~keep]
-        RzE, RzI = np.vstack([Rz[:lo], RQ[keep]]), RQ[~keep]
+        Dinv = sp.diags(1.0 / h[~keep])
+        AI, RzI = AQ[~keep], RQ[~keep]  # (sparse: most rows let go, and R has at most 2 entries per row)
+        RzE = sp.vstack([Rz[:lo], RQ[keep]], format="csr").toarray()
         Pm = sp.csc_matrix((P, self.P.indices, self.P.indptr), shape=self.P.shape)
-        K = sp.bmat([[Pm + AI.T @ sp.diags(hi_inv) @ AI, AE.T], [AE, -sp.diags(np.r_[np.zeros(lo), h[keep]])]],
-                    format="csc")
+        K = sp.bmat([[Pm + AI.T @ Dinv @ AI, AE.T], [AE, -sp.diags(np.r_[np.zeros(lo), h[keep]])]], format="csc")
+        M = (AI.T @ (Dinv @ RzI)).toarray()  # A_I' D^-1 R_I (n, N)
         try:
-            Y = splu(K).solve(np.vstack([-Rx - AI.T @ (hi_inv[:, None] * RzI), -RzE]))
+            Y = splu(K).solve(np.vstack([-Rx - M, -RzE]))
         except RuntimeError:  # singular
             return None
         dx, dzE = Y[: self.n], Y[self.n:]
-        dzI = hi_inv[:, None] * (AI @ dx + RzI)
-        H = Luu + Rx.T @ dx + RzE.T @ dzE + RzI.T @ dzI
+        # R_I' dz_I with dz_I = D^-1 (A_I dx + R_I), without forming dz_I (n_I x N)
+        H = Luu + Rx.T @ dx + RzE.T @ dzE + M.T @ dx + (RzI.T @ (Dinv @ RzI)).toarray()
         H = 0.5 * (H + H.T)
         return H * scale if np.all(np.isfinite(H)) else None
 
