@@ -360,20 +360,26 @@ class ConicModel:
         e_src = self.src
         zx = z[self.rows] * data * x[self.cols]  # per entry of A: z_row A_e x_col
         # l_uu: sum over entries q c c' (A) and - z_row b_row c c' (b)
-        Luu = np.zeros((N, N))
+        on = np.flatnonzero(np.any(mc[e_src] != 0, axis=1))  # the entries of A that depend on T
+        src, zx = e_src[on], zx[on]
+        idx, val = [], []
         for a_ in range(2):
             for b_ in range(2):
-                np.add.at(Luu, (mp[e_src, a_], mp[e_src, b_]), zx * mc[e_src, a_] * mc[e_src, b_])
-        np.add.at(Luu, (bp, bp), -z[br] * bv * bc * bc)
+                idx.append(mp[src, a_] * N + mp[src, b_])
+                val.append(zx * mc[src, a_] * mc[src, b_])
+        idx.append(bp * N + bp)
+        val.append(-z[br] * bv * bc * bc)
+        Luu = np.bincount(np.concatenate(idx), np.concatenate(val), minlength=N * N).reshape(N, N)
         # R = [dA'/du z (n rows); dA/du x - db/du (m rows)]
         rr, cc, vv = [], [], []
+        rows, cols, dat = self.rows[on], self.cols[on], data[on]
         for a_ in range(2):
-            c = mc[e_src, a_]
+            c = mc[src, a_]
             nz = c != 0
-            k = mp[e_src[nz], a_]
-            rr += [self.cols[nz], self.n + self.rows[nz]]
+            k = mp[src[nz], a_]
+            rr += [cols[nz], self.n + rows[nz]]
             cc += [k, k]
-            vv += [z[self.rows[nz]] * data[nz] * c[nz], data[nz] * x[self.cols[nz]] * c[nz]]
+            vv += [z[rows[nz]] * dat[nz] * c[nz], dat[nz] * x[cols[nz]] * c[nz]]
         rr.append(self.n + br)
         cc.append(bp)
         vv.append(-bv * bc)
