@@ -16,7 +16,7 @@ the curvature of J* from the KKT sensitivity (conic.py), smoothed over the limit
 the Newton decrement or F's fall over 3 steps is below `rtol` (relative) or the projected gradient is flat;
 `max_resolves` solves is only a guard (the status then says how far from converged). A weight above the
 default is reached by continuation (x10 stages, each kept only if it does not lengthen the trajectory);
-'min-time' goes on with w x 10 until a stage gains < 0.1 % of the duration, so the limits bind.
+'min-time' goes on with w x 10 until a stage gains < 0.01 % of the duration, so the limits bind.
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
 
     Continuation: a weight above the default is reached through the default's optimum and steps of x10
     (50, 500, ..., w), each stage warm-started from the last and kept only if it is not longer, so a larger
-    weight never gives a longer trajectory; 'min-time' goes on x10 until a stage gains < 0.1 % of the duration.
+    weight never gives a longer trajectory; 'min-time' goes on x10 until a stage gains < 0.01 % of the duration.
     Each stage stops when the Newton decrement is below rtol / 10 of F, or F falls by less than rtol (relative)
     over its last 3 steps, or the projected gradient (in log T, the floor's active bounds taken out) is below gtol; max_resolves is a guard, and when it stops
     the loop the status says so, with the last decrease and the projected gradient (how far from converged).
@@ -133,7 +133,7 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
             T, sol, info = Tn, sn, info_n
         else:
             info = {**info_n, "status": info["status"]}
-        if min_time and w >= w_goal and gain < 1e-3 * final(T, sol):
+        if min_time and w >= w_goal and gain < 1e-4 * final(T, sol):
             break
     status = info["status"]
     if status == "budget":
