@@ -131,7 +131,12 @@ def test_default_trajectory_stays_in_corridor_and_limits(planned, name):
     t = np.linspace(0, traj.duration, 200_000)
     assert np.linalg.norm(traj.evaluate(t, 1), axis=1).max() <= 2.0 * (1 + 1e-4)
     assert np.linalg.norm(traj.evaluate(t, 2), axis=1).max() <= 2.0 * (1 + 1e-4)
-    assert res.continuity.max() < 1e-8
+    # derivative k's jump at a joint to round-off: control points of a piece's size (<= 2 x max_piece m) with
+    # relative error eps give d!/(d-k)! eps L / T^k (a 0.05 s piece: 1.6e-8 m/s^4 of snap at k = 4)
+    d, L, tmin = 7, 2 * 3.0, float(traj.durations.min())
+    fall = np.array([np.prod(np.arange(d - k + 1, d + 1)) for k in range(len(res.continuity))], float)
+    assert np.all(res.continuity <= np.maximum(1e-8, 10 * np.finfo(float).eps * L * fall / tmin ** np.arange(
+        len(res.continuity)))), (res.continuity, tmin)
     np.testing.assert_allclose(traj.evaluate([0.0])[0], planned[name][0].query.start, atol=1e-9)
     np.testing.assert_allclose(traj.evaluate([traj.duration])[0], planned[name][0].query.goal, atol=1e-9)
     np.testing.assert_allclose(traj.evaluate([0.0, traj.duration], 1), 0, atol=1e-9)
