@@ -75,8 +75,9 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
     (50, 500, ..., w), each stage warm-started from the last and kept only if it is not longer, so a larger
     weight never gives a longer trajectory; 'min-time' goes on x10 until a stage gains < 0.01 % of the duration.
     Each stage stops when the Newton decrement is below rtol / 10 of F, or F falls by less than rtol (relative)
-    over its last 3 steps, or the projected gradient (in log T, the floor's active bounds taken out) is below gtol; max_resolves is a guard, and when it stops
-    the loop the status says so, with the last decrease and the projected gradient (how far from converged).
+    over its last 3 steps, or the projected gradient (in log T, the floor's active bounds taken out) is below
+    gtol; max_resolves is a guard, and when it stops the loop the status says so, with the last Newton
+    decrement and the projected gradient (how far from converged).
     The result's durations are scaled by (1 + the largest slack left) (1 + backoff), so that the limits hold
     strictly there for any back end. t_floor: no piece gets less than this (s); minimize: the derivative order
     of the cost (its curvature model)."""

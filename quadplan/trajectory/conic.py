@@ -340,7 +340,9 @@ class ConicModel:
                     pieces.append(st.in_ref[mask][sel])
                     coef.append(np.where(st.in_kind[mask][sel] == 3, 2.0, 1.0))
                     pos += int(mask.sum())
-        cat = (lambda v, t: np.concatenate(v).astype(t) if v else np.zeros(0, t))
+        def cat(v, t):
+            return np.concatenate(v).astype(t) if v else np.zeros(0, t)
+
         return mp, mc, (cat(rows, int), cat(vals, float), cat(pieces, int), cat(coef, float))
 
     def curvature(self, num: QPNumbers, x, z, s, data, P, scale: float, smooth: float = SMOOTH) -> np.ndarray | None:
