@@ -38,7 +38,8 @@ goal = [8.0, 0.5, 2.0]
 goal_tolerance = 0.05
 [planning]
 planner = "RRTstar:range=2"
-time_limit = 0.4
+time_limit = 60.0
+iterations = 2000
 seed = 7
 space = "r3"
 objective = "length"
@@ -73,7 +74,8 @@ def test_scenario_toml_with_every_section_runs_and_run_json_echoes_it(tmp_path):
     assert echoed["robot"] == {"half_extents": [0.06, 0.05, 0.03], "margin": 0.2}
     assert echoed["query"] == {"start": [5.0, 17.5, 2.0], "goal": [8.0, 0.5, 2.0], "goal_tolerance": 0.05}
     assert echoed["planning"]["planner"] == {"name": "RRTstar", "params": {"range": 2.0}}
-    assert echoed["planning"]["seed"] == 7 and echoed["planning"]["time_limit"] == 0.4
+    assert echoed["planning"]["seed"] == 7 and echoed["planning"]["time_limit"] == 60.0
+    assert echoed["planning"]["iterations"] == 2000  # seeded and bounded by iterations: the same on any machine
     assert echoed["trajectory"]["vmax"] == 1.5 and echoed["trajectory"]["max_resolves"] == 30
     assert echoed["trajectory"]["qp"]["minimize"] == 4 and echoed["flight"]["controller"] == "se3"
     assert echoed["flight"]["dt"] == 0.002

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 if TYPE_CHECKING:
     from .conic import ConicSolution
@@ -56,6 +57,10 @@ class Allocation:
         return self.solution is not None and self.solution.X is not None
 
 
+# one BLAS thread: the loop's dense algebra (N x N eigen-decompositions, the curvature's N right-hand sides) is
+# small, and OpenBLAS's threads doubled its CPU for no wall time (the forest: 2.99 s CPU for 1.62 s wall; one
+# thread 1.13 s CPU, 2.22 s wall against 4.73 s on a loaded machine)
+@threadpool_limits.wrap(limits=1, user_api="blas")
 def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: np.ndarray, J0: float, *,
                        time_weight: float = DEFAULT_TIME_WEIGHT, min_time: bool = False, max_resolves: int = 150,
                        rtol: float = 1e-4, gtol: float = 1e-5, t_floor: float = 1e-2, backoff: float = 1e-3,
