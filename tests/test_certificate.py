@@ -184,3 +184,32 @@ def test_time_limits_are_statuses_naming_the_solve_that_ran_out():
     assert r.status in ("time limit", "failed: time limit") and trajectory_failure(r).startswith("time limit")
     r = optimise(path, w, Robot(), TrajectorySettings(solver="osqp", solver_time=0.001), head=head, tail=tail)
     assert not r.ok and r.status == "failed: the time allocation's Clarabel solve: time limit"
+
+
+def test_cost_reference_is_the_cost_of_box_sized_derivatives():
+    """cost_reference = sum_i diag_i^2 T_i^(1-2r), written out for the instance's own boxes and durations."""
+    from quadplan.trajectory.certificate import cost_reference
+
+    st, num = _instance(TrajectorySettings())
+    w, path, head, tail, T = _map1()
+    corridor, _ = corridor_for_path(path, w, Robot(), head, tail)
+    diag = np.linalg.norm(corridor.hi - corridor.lo, axis=1)
+    assert cost_reference(st, num) == pytest.approx(float(np.sum(diag ** 2 * T ** (1 - 2 * 4))), rel=1e-12)
+
+
+def test_a_zero_cost_optimum_is_certified_by_the_absolute_floor():
+    """map4 (RRT* seed 1) at degree 5 with a snap cost: a zero-snap spline fits (optimum ~1e-23), Clarabel's
+    bound is -4.5e-13, and the solve's own objective scale (0.008) made the floor 8e-15: every answer was
+    "inaccurate" (exit 1). The floor now has the instance's own scale too; the certificate still needs the
+    difference to be within it (a worse answer fails, as test_certificate_detects_... checks)."""
+    from quadplan.trajectory import QPSettings
+
+    w = load_world(MAPS / "map4.txt")
+    p = plan(w, Robot(), planner="RRTstar", iterations=3000, time_limit=60, seed=1)
+    assert p.solved
+    d5 = optimise(p.path, w, Robot(), TrajectorySettings(qp=QPSettings(degree=5)), head=p.head, tail=p.tail)
+    d7 = optimise(p.path, w, Robot(), TrajectorySettings(), head=p.head, tail=p.tail)
+    assert d5.status == "optimal" and d5.certified and d7.certified
+    c = d5.certificate
+    assert abs(c.objective - c.bound) < 1e-9 and c.gap <= GAP_TOL
+    assert d5.trajectory.duration <= 1.1 * d7.trajectory.duration  # the issue's degree-5 target

@@ -18,8 +18,12 @@ For one QP instance (QPStructure + QPNumbers) and an answer X (nx, 3, local coor
 
 An answer is certified when every residual is within its tolerance and the gap is below GAP_TOL (1e-6), or the
 difference is below an absolute floor of ABS_FLOOR x the instance's cost scale (a cost that is itself ~0, such as
-a zero-snap spline that fits its corridor). A back end's "optimal" becomes the pipeline's "optimal" only then;
-otherwise the trajectory is "inaccurate", with these numbers (traj.json, the database, the report).
+a zero-snap spline that fits its corridor). That scale is the larger of the solve's objective scale and the
+instance's own, `cost_reference`: the cost of pieces whose r-th derivative is their box's diagonal / T^r (the
+solve's scale alone is arbitrary there: map4 at degree 5 was solved at 0.008, its optimum ~1e-23 and Clarabel's
+bound -4.5e-13, so a floor of 8e-15 left a zero-cost optimum uncertified). A back end's "optimal" becomes the
+pipeline's "optimal" only then; otherwise the trajectory is "inaccurate", with these numbers (traj.json, the
+database, the report).
 """
 
 from __future__ import annotations
@@ -180,6 +184,19 @@ def kkt_optimum(st: QPStructure, num: QPNumbers, X: np.ndarray, act_tol: float =
     return out
 
 
+def cost_reference(st: QPStructure, num: QPNumbers) -> float:
+    """The instance's own cost scale (SI): sum over pieces of diag_i^2 T_i^(1-2r), the cost of pieces whose r-th
+    derivative is the diagonal of their corridor box (m) over T_i^r; 0 when the instance has no boxes."""
+    box = st.in_kind == 0
+    if not np.any(box):
+        return 0.0
+    size = np.linalg.norm(num.hi[box] - num.lo[box], axis=1)
+    diag = np.zeros(st.n_pieces)
+    np.maximum.at(diag, st.in_ref[box], np.where(np.isfinite(size), size, 0.0))
+    T = num.durations
+    return float(np.sum(diag ** 2 * T ** (1.0 - 2 * st.settings.minimize)))
+
+
 def certify(st: QPStructure, num: QPNumbers, X: np.ndarray, bound: DualBound | None = None) -> Certificate:
     """Check X (nx, 3, local coordinates) against the instance: its residuals, and its objective against the
     instance's optimum. Without cones the optimum is exact (kkt_optimum from X's own active set, else from a
@@ -212,7 +229,7 @@ def certify(st: QPStructure, num: QPNumbers, X: np.ndarray, bound: DualBound | N
     diff = abs(f - best)
     denom = max(abs(f), abs(best))
     gap = diff / denom if denom > 0 else 0.0
-    floor = ABS_FLOOR * num.cost_scale
+    floor = ABS_FLOOR * max(num.cost_scale, cost_reference(st, num))
     if diff <= floor:
         gap = min(gap, diff / max(denom, floor / GAP_TOL))  # a cost that is ~0: the floor decides
     ok = gap <= GAP_TOL and eq <= EQ_TOL and ineq <= INEQ_TOL and cone <= CONE_TOL and dual_res <= DUAL_TOL
