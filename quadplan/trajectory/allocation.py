@@ -161,6 +161,12 @@ def _model_hessian(sol, J0, r):
     return np.diag(np.maximum(h, 1e-3 * max(float(h.max()), 1e-12)))
 
 
+def _accuracy(sol, J0):
+    """How well a solve knows its F (relative to J0): |cost - its dual bound| / J0 (0 when it has no bound)."""
+    b = sol.bound
+    return abs(sol.cost - b) / J0 if b is not None and np.isfinite(b) else 0.0
+
+
 def _tr_step(H, g, radius):
     """The step p minimising g'p + 1/2 p'Hp within ||p|| <= radius (the trust-region subproblem, by the
     eigen-decomposition of H and a bisection on the shift; the hard case is left to the shift's floor)."""
@@ -245,7 +251,11 @@ def _newton(run, T, sol, J0, S0, w, budget, rtol, gtol, t_floor, r, radius=0.5):
         elif ratio > 0.75 and np.linalg.norm(p) > 0.9 * radius:
             radius *= 2.0
         if not ratio > 1e-4:
-            if radius < 1e-6:
+            # F is known to |cost - dual bound| / J0 (the solve's own accuracy: an answer Clarabel calls almost
+            # solved is off by up to 0.5 % on the city); a step that predicts less than that cannot be told
+            # from noise, and neither can a radius below 1e-6
+            noise = _accuracy(sol, J0) + (_accuracy(st, J0) if np.isfinite(ft) else 0.0)
+            if radius < 1e-6 or pred < noise:
                 status = "trust region: no further decrease (F flat to the solver's tolerance)"
                 break
             continue
