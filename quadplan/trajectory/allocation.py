@@ -73,7 +73,7 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
     J0 (SI cost units): the cost that normalises F (the corridor-only optimum at T0), never below j_floor (a
     cost of the limits' own scale: a zero-snap spline that fits its corridor has J0 ~ 1e-22, and a price
     proportional to it let the slack stretch every piece x17). The slack price is price x (1 + w) x J0.
-    Before the quasi-Newton loop, `rescale_steps` local steps set each piece's duration so that its own limits
+    Before the Newton loop, `rescale_steps` local steps set each piece's duration so that its own limits
     just bind (T_i x its largest limit ratio, from the control points), a cheap warm start.
 
     Continuation: a weight above the default is reached through the default's optimum and steps of x10
