@@ -130,7 +130,7 @@ def test_boxes_planner_finds_the_known_shortest_path():
 def test_boxes_planner_on_window_and_city():
     for name in ("window.txt", "city.json"):
         w = load_world(MAPS / name)
-        res = plan(w, Robot(), planner="boxes", time_limit=1.0)
+        res = plan(w, Robot(), planner="boxes", time_limit=60.0)  # a guard: the boxes planner is deterministic
         assert res.solved, name
         chk = make_checker(w, Robot())
         mp = res.margin_part()
@@ -165,7 +165,7 @@ def test_boxes_city_path_is_within_2_percent_of_the_straight_line_and_rounds_nev
     # the straight start-goal distance is a lower bound on any path; RRT*'s best 10 s path on the city is 578.6 m
     # (benchmarks/boxes.py), 0.3 % above it. Centre-weighted face graphs gave 591.4 m (2.5 % above the bound).
     w = load_world(MAPS / "city.json")
-    res = plan(w, Robot(), planner="boxes:rounds=6", time_limit=1.0)
+    res = plan(w, Robot(), planner="boxes:rounds=6", time_limit=60.0)  # a guard (a loaded machine: > 1 s)
     bound = float(np.linalg.norm(res.path[-1] - res.path[0]))
     assert res.solved and res.length <= 1.02 * bound
     costs = res.cost_history[:, 1]

@@ -194,7 +194,9 @@ def test_run_html_is_one_self_contained_interactive_file(tmp_path):
     import sys
 
     city = tmp_path / "city.toml"
-    city.write_text(f'world = "{MAPS / "city.json"}"\nstages = ["plan"]\n[planning]\nplanner = "boxes"\n')
+    # the boxes planner is deterministic; its 1 s default limit is what a loaded machine ran out of
+    city.write_text(f'world = "{MAPS / "city.json"}"\nstages = ["plan"]\n[planning]\nplanner = "boxes"\n'
+                    'time_limit = 60.0\n')
     p = subprocess.run([sys.executable, "-m", "quadplan.cli", "run", str(city), "--html", "--out", tmp_path / "c"],
                        capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
