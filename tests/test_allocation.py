@@ -400,3 +400,68 @@ def test_back_ends_of_one_formulation_share_one_allocation():
     assert any("reused" in x for x in b.attempts) and not any("reused" in x for x in a.attempts)
     assert np.allclose(a.trajectory.durations, b.trajectory.durations)
     assert abs(a.certificate.objective - b.certificate.objective) <= 1e-6 * a.certificate.objective
+
+
+def test_per_piece_limit_sub_intervals_are_the_uniform_rows_and_hold_the_curve_densely():
+    """build_structure(limit_parts=...): a piece with k sub-intervals carries exactly the rows the uniform
+    k-part structure gives it; each of its cones bounds the derivative curve (dense samples never exceed the
+    refined control points' largest norm) and is no looser than the piece's own hull."""
+    from quadplan.trajectory.bernstein import basis
+    from quadplan.trajectory.qp import build_structure
+
+    qs = QPSettings(vmax=VMAX, amax=AMAX)
+    N, parts = 3, (1, 4, 2)
+    mixed = build_structure(qs, N, limit_parts=parts)
+    assert build_structure(qs, N, limit_parts=(1, 1, 1)).K.shape == build_structure(qs, N).K.shape
+    rng = np.random.default_rng(7)
+    X = rng.normal(size=(mixed.n_vars, 3))
+    n = qs.degree
+    for i, k in enumerate(parts):
+        uni = build_structure(replace_parts(qs, k), N)
+        for kind, j in ((2, 1), (3, 2)):
+            rows_m = (mixed.cone_ref == i) & (mixed.cone_kind == kind)
+            rows_u = (uni.cone_ref == i) & (uni.cone_kind == kind)
+            np.testing.assert_allclose((mixed.K[rows_m] @ X), (uni.K[rows_u] @ X), atol=1e-12)
+            own = build_structure(qs, N)
+            rows_o = (own.cone_ref == i) & (own.cone_kind == kind)
+            hull = np.linalg.norm(mixed.K[rows_m] @ X, axis=1).max()
+            # the j-th derivative of piece i in its unit parameter, by numerical differentiation of the curve
+            u = np.linspace(0, 1, 20_001)
+            D = basis(n, u) @ X[i * (n + 1):(i + 1) * (n + 1)]
+            for _ in range(j):
+                D = np.gradient(D, u, axis=0, edge_order=2)
+            assert np.linalg.norm(D, axis=1).max() <= hull * (1 + 1e-5)
+            assert hull <= np.linalg.norm(own.K[rows_o] @ X, axis=1).max() * (1 + 1e-12)
+
+
+def replace_parts(qs, k):
+    from dataclasses import replace
+
+    return replace(qs, limit_parts=k)
+
+
+def test_refined_limits_where_they_bind_shorten_the_trajectory_and_keep_every_constraint():
+    """limit_refine: once converged, the binding pieces' limits go on 4 sub-intervals (a tighter hull) and the
+    allocation goes on: never longer than without, limits still exact at 10 kHz, corridor and continuity
+    dense-checked, the final solve certified, and the instance key tells the two formulations apart."""
+    w = zigzag_world()
+    base = optimise(PATH, w, Robot(), TrajectorySettings())
+    fine = optimise(PATH, w, Robot(), TrajectorySettings(limit_refine=4))
+    assert base.certified and fine.certified and fine.status == "optimal"
+    dense_check(fine, w)
+    # 10.23 s against 10.78 s here (the speed limit binds on every piece, and the piece's own hull of a turning
+    # velocity curve lies outside the limit's ball where the curve does not)
+    assert fine.trajectory.duration <= 0.98 * base.trajectory.duration
+    note = next(a for a in fine.attempts if a.startswith("time allocation"))
+    assert "limits refined where they bind" in note
+    assert "sub-intervals on" in fine.limits and fine.instance != base.instance
+
+
+@pytest.mark.parametrize("settings, says", [
+    (dict(limit_refine=4, time_allocation="scaled"), "'scaled' one has no such loop"),
+    (dict(limit_refine=2, qp=QPSettings(limit_parts=2)), "not finer than --limit-parts 2"),
+    (dict(limit_refine=4, qp=QPSettings(limits="axis")), "per-axis limits use --limit-parts"),
+])
+def test_limit_refine_it_cannot_honour_is_refused_before_any_work(settings, says):
+    with pytest.raises(ConfigError, match=says):
+        optimise(PATH, zigzag_world(), Robot(), TrajectorySettings(**settings))

@@ -28,6 +28,7 @@ FLAGS = {
     "time_allocation": ("trajectory", "time_allocation"), "time_weight": ("trajectory", "time_weight"),
     "max_resolves": ("trajectory", "max_resolves"), "solver_time": ("trajectory", "solver_time"),
     "refine_times": ("trajectory", "refine_times"), "limit_parts": ("trajectory", "qp", "limit_parts"),
+    "limit_refine": ("trajectory", "limit_refine"),
     "max_piece": ("trajectory", "max_piece"),
     "vehicle": ("flight", "vehicle"), "controller": ("flight", "controller"), "gains": ("flight", "gains"),
     "dt": ("flight", "dt"),
@@ -259,6 +260,9 @@ def add_traj_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--limit-parts", type=int,
                    help="enforce the v/a limits on the control points of this many sub-intervals of each piece "
                         "(de Casteljau, 1..8): a tighter hull, more cones")
+    p.add_argument("--limit-refine", type=int,
+                   help="optimised / min-time allocation: once converged, put the limits of the pieces where they "
+                        "bind on this many sub-intervals and go on (2..8; closer to time-optimal, 2-4 x the CPU)")
     p.add_argument("--vmax", type=float, help="speed limit in m/s")
     p.add_argument("--amax", type=float, help="acceleration limit in m/s^2")
     p.add_argument("--time-allocation",

@@ -50,6 +50,7 @@ class Allocation:
     weight: float = DEFAULT_TIME_WEIGHT
     status: str = "converged"
     slack: float = 0.0
+    limit_parts: tuple[int, ...] | None = None  # per piece, the sub-intervals whose control points carry the limits
 
     @property
     def ok(self) -> bool:
@@ -65,7 +66,8 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
                        time_weight: float = DEFAULT_TIME_WEIGHT, min_time: bool = False, max_resolves: int = 150,
                        rtol: float = 1e-4, gtol: float = 1e-5, t_floor: float = 1e-2, backoff: float = 1e-3,
                        rescale_steps: int = 3, price: float = 3.0, minimize: int = 4,
-                       j_floor: float = 0.0) -> Allocation:
+                       j_floor: float = 0.0, refine: Callable[[ConicSolution], bool] | None = None,
+                       refine_rounds: int = 2) -> Allocation:
     """Durations (N,) s minimising F (module docstring) from the start T0 (N,) s.
 
     solve(T, penalty) re-solves the assembled slack model (conic.py) for durations T, pricing the squared
@@ -75,6 +77,11 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
     proportional to it let the slack stretch every piece x17). The slack price is price x (1 + w) x J0.
     Before the Newton loop, `rescale_steps` local steps set each piece's duration so that its own limits
     just bind (T_i x its largest limit ratio, from the control points), a cheap warm start.
+
+    refine(sol) -> bool: called once the loop (and the continuation) has converged; it may switch solve's model
+    to a tighter formulation of the limits (one whose feasible set contains the last one's) and says whether it
+    did; the Newton loop then goes on there (to 10 rtol), up to refine_rounds times, each round kept only if it
+    does not lengthen the trajectory.
 
     Continuation: a weight above the default is reached through the default's optimum and steps of x10
     (50, 500, ..., w), each stage warm-started from the last and kept only if it is not longer, so a larger
@@ -141,6 +148,22 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
             info = {**info_n, "status": info["status"]}
         if min_time and w >= w_goal and gain < 1e-4 * final(T, sol):
             break
+    # a tighter formulation of the limits where they bind (refine: switches solve's model and says whether it
+    # changed; its feasible set contains the last one's, so T stays feasible), then the Newton loop again there,
+    # to 10 rtol: from a near-optimal start F creeps down ~1e-4 a step (map2: 27 more solves at rtol, 10 at
+    # 10 rtol, and 0.06 % shorter)
+    rounds = 0
+    while refine is not None and rounds < refine_rounds and count[0] < max_resolves and refine(sol):
+        rounds += 1
+        s0 = run(T, w)
+        if s0.X is None:
+            break
+        Tn, sn, info_n = _newton(lambda t: run(t, w), T, s0, J0, S0, w, max_resolves - count[0],
+                                 10 * rtol, gtol, t_floor, r)
+        history += info_n["history"]
+        if final(Tn, sn) <= final(T, sol):
+            T, sol, info = Tn, sn, {**info_n, "status": info_n["status"] if info_n["status"] == "budget"
+                                    else info["status"]}
     status = info["status"]
     if status == "budget":
         fell = "no step taken yet" if not np.isfinite(info["decrease"]) else \
@@ -149,6 +172,8 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
                   f"{info['pgrad']:.1e} (tolerances {rtol:g}, {gtol:g})")
     elif stages > 1:
         status = f"{status} (weight {w:g} by continuation, {stages} stages)"
+    if rounds:
+        status = f"{status}; limits refined where they bind ({rounds} round{'s' if rounds > 1 else ''})"
     left = float(sol.slack.max()) if sol.slack.size else 0.0
     T = T * (1.0 + left) * (1.0 + backoff)
     return Allocation(T, sol, count[0], timing[0], timing[1], tuple(history), w, status, left)

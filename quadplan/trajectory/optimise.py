@@ -42,7 +42,10 @@ class TrajectorySettings(Validated):
     'scaled' for kkt and quintic. solver_time: a wall-time limit (s) for each back-end solve, where the back end
     has one. max_resolves: a guard on the allocation's QP solves, its start-cost solve included (None: 150, or 300
     for 'min-time'); the loop stops on its own convergence test first, and the final solve with the chosen back
-    end comes after it (one more, up to three when it has to retry)."""
+    end comes after it (one more, up to three when it has to retry). limit_refine: when > 1, once the
+    allocation has converged, the pieces whose limits bind (a control point within 10 % of a limit) get them on
+    this many sub-intervals (de Casteljau: a tighter hull, more cones) and the allocation goes on from there, up
+    to two rounds; the final solve keeps those pieces' sub-intervals (1: off)."""
 
     qp: Annotated[QPSettings, Parsed(preset_fields)] = QPSettings()
     solver: Annotated[str, Parsed(check_solver), Strict] = DEFAULT_SOLVER
@@ -59,6 +62,7 @@ class TrajectorySettings(Validated):
     recover: Bool = True
     max_piece: PositiveFloat = 3.0
     min_time_ratio: Annotated[float, Strict, Gt(0), Le(1)] = 0.2
+    limit_refine: Annotated[int, Strict, Ge(1), Le(8)] = 1
 
     @property
     def resolve_budget(self) -> int:
@@ -278,9 +282,11 @@ class _Solved:
     instance: str = ""
 
 
-def _solve(corridor, relaxed, T, settings: TrajectorySettings, world, robot, cache, cost_scale=None) -> _Solved:
+def _solve(corridor, relaxed, T, settings: TrajectorySettings, world, robot, cache, cost_scale=None,
+           limit_parts=None) -> _Solved:
     """One solve at fixed durations T with settings.solver. cost_scale: the expected cost (SI), if known, so
-    that the back end sees an objective of order 1 (qp_numbers)."""
+    that the back end sees an objective of order 1 (qp_numbers); limit_parts (N,): per piece, the sub-intervals
+    carrying the limits (None: the settings' own on every piece)."""
     qs = settings.qp
     backend = BACKENDS[settings.solver]
     if not backend.qp:  # the report's quintic per segment
@@ -291,7 +297,8 @@ def _solve(corridor, relaxed, T, settings: TrajectorySettings, world, robot, cac
     # kkt is the classic unconstrained optimum through *every* waypoint: with no corridor to hold them, free
     # inserted joints would leave the problem (near) singular, so it fixes them all
     free = corridor.free_joints if backend.inequalities else (False,) * (corridor.n_boxes - 1)
-    st = cache.structure(qs, corridor.n_boxes, with_inequalities=backend.inequalities, free_joints=free)
+    st = cache.structure(qs, corridor.n_boxes, with_inequalities=backend.inequalities, free_joints=free,
+                         limit_parts=limit_parts if qs.has_limits else None)
     num = corridor_numbers(st, corridor, T, world, robot, cost_scale)
     out = solve_qp(settings.solver, st, num, cache, settings.solver_time)
     traj, cert, status = None, None, out.status
@@ -307,7 +314,7 @@ def _solve(corridor, relaxed, T, settings: TrajectorySettings, world, robot, cac
         status = "time limit" if settings.solver_time is not None and \
             out.solve_time >= 0.9 * settings.solver_time else "iteration limit"
     return _Solved(traj, status, out.iterations, out.solve_time, out.model_time, out.gap, cert, out.status,
-                   instance_key(corridor, T, settings))
+                   instance_key(corridor, T, settings, st.extra.get("limit_parts")))
 
 
 def polish_equalities(st, num, X: np.ndarray) -> np.ndarray:
@@ -379,6 +386,18 @@ def check_settings(settings: TrajectorySettings) -> str:
         if settings.max_resolves is not None:
             raise ConfigError(f"--max-resolves {settings.max_resolves} belongs to the optimised and min-time "
                               "allocations; the 'scaled' one makes one solve: drop it")
+    if settings.limit_refine > 1:
+        if mode == "scaled":
+            raise ConfigError(f"--limit-refine {settings.limit_refine} refines the limits where the optimised or "
+                              "min-time allocation finds them binding; the 'scaled' one has no such loop: drop it "
+                              "or use --limit-parts")
+        if settings.qp.limits != "norm":
+            raise ConfigError("--limit-refine refines the Euclidean-norm cones (limits 'norm'); with per-axis "
+                              "limits use --limit-parts")
+        if settings.limit_refine <= settings.qp.limit_parts:
+            raise ConfigError(f"--limit-refine {settings.limit_refine} is not finer than --limit-parts "
+                              f"{settings.qp.limit_parts} (every piece already has that many sub-intervals): "
+                              "raise it or drop it")
     if mode != "scaled":
         if settings.refine_times:
             raise ConfigError("--refine-times belongs to the 'scaled' time allocation (the optimised one already "
@@ -418,6 +437,7 @@ def _recovery_steps(qs: QPSettings):
 # certificate without reaching its tolerance) is not one, so it does not start recovery; it is reported as it is
 INFEASIBLE = ("infeasible", "primal infeasible")
 ALLOCATION_TOL = 1e-6  # the allocation loop's solver tolerance (its gradients agree to ~1e-7 relative)
+REFINE_RATIO = 0.9  # limit_refine: a piece whose largest limit ratio (control points / limit) is above this binds
 
 
 def _allocate(corridor, relaxed, T0, settings: TrajectorySettings, world, robot, cache) -> Allocation:
@@ -471,11 +491,26 @@ def _run_allocation(corridor, relaxed, T0, settings: TrajectorySettings, world, 
     # a cost of about N amax^2 tau^(5-2r) (a corridor that a zero-cost spline fits gives J0 ~ 1e-22)
     N, tau = len(T0), float(np.mean(T0))
     j_floor = 1e-2 * N * settings.amax ** 2 * tau ** (5.0 - 2 * qs.minimize)
+    parts = np.full(corridor.n_boxes, qs.limit_parts)
+    fine = settings.limit_refine
+
+    def refine(sol):
+        # the pieces whose limits bind (or nearly) get them on `fine` sub-intervals: a tighter hull there, and
+        # the loop goes on with that structure (solve() reads st)
+        nonlocal st
+        bind = (sol.ratio >= REFINE_RATIO) & (parts < fine) if sol.ratio.size else np.zeros(len(parts), bool)
+        if not bind.any():
+            return False
+        parts[bind] = fine
+        st = cache.structure(qs, corridor.n_boxes, free_joints=corridor.free_joints, limit_parts=parts)
+        return True
+
     alloc = optimise_durations(solve, T0, first.cost, time_weight=settings.time_weight,
                                min_time=settings.allocation == "min-time", max_resolves=settings.resolve_budget - 1,
-                               t_floor=max(1e-2, 0.02 * float(np.max(T0))), minimize=qs.minimize, j_floor=j_floor)
+                               t_floor=max(1e-2, 0.02 * float(np.max(T0))), minimize=qs.minimize, j_floor=j_floor,
+                               refine=refine if fine > 1 else None)
     return replace(alloc, resolves=alloc.resolves + 1, solve_time=alloc.solve_time + first.solve_time,
-                   model_time=alloc.model_time + first.model_time)
+                   model_time=alloc.model_time + first.model_time, limit_parts=tuple(int(p) for p in parts))
 
 
 @dataclass(frozen=True, eq=False)
@@ -513,6 +548,9 @@ def _solve_optimised(corridor, relaxed, T0, settings: TrajectorySettings, world,
         limits = "cones in the QP (Euclidean norm, Bernstein hull)" if qs.limits == "norm" else \
             "per-axis bounds in the QP"
         final = replace(settings, qp=replace(qs, vmax=settings.vmax, amax=settings.amax))
+        fine = [k for k in (alloc.limit_parts or ()) if k != qs.limit_parts]
+        if fine:
+            limits = limits[:-1] + f"; {max(fine)} sub-intervals on {len(fine)} of {len(T)} pieces, where they bind)"
     else:  # the allocation had the cones; this back end cannot, so its answer is slowed down where it must be
         limits = f"uniform slow-down ({settings.solver} has no cones)"
         final = replace(settings, qp=replace(qs, vmax=None, amax=None))
@@ -528,7 +566,7 @@ def _solve_optimised(corridor, relaxed, T0, settings: TrajectorySettings, world,
         tries = [(1.0, None), (1.01, None)]
     best = None
     for factor, scale in tries:
-        out = _solve(corridor, relaxed, T * factor, final, world, robot, cache, scale)
+        out = _solve(corridor, relaxed, T * factor, final, world, robot, cache, scale, alloc.limit_parts)
         solve_t, model_t = solve_t + out.solve_time, model_t + out.model_time
         if out.traj is not None and best is None:
             best = out
@@ -545,7 +583,8 @@ def _solve_optimised(corridor, relaxed, T0, settings: TrajectorySettings, world,
     if traj is None and settings.solver == "clarabel-direct":
         # the allocation's own last answer: its control points with the durations scaled by (1 + slack)
         # (1 + backoff) meet every constraint (corridor and continuity unchanged, limits strictly)
-        st = cache.structure(final.qp, corridor.n_boxes, free_joints=corridor.free_joints)
+        st = cache.structure(final.qp, corridor.n_boxes, free_joints=corridor.free_joints,
+                             limit_parts=alloc.limit_parts)
         num = corridor_numbers(st, corridor, T, world, robot)
         X = polish_equalities(st, num, alloc.solution.X)
         traj = Trajectory(T, X.reshape(corridor.n_boxes, qs.degree + 1, 3), "bernstein", num.piece_origin)
@@ -692,14 +731,17 @@ def _at_durations(corridor, relaxed, durations, settings: TrajectorySettings, wo
         instance=o.instance)
 
 
-def instance_key(corridor: Corridor, T: np.ndarray, settings: TrajectorySettings) -> str:
+def instance_key(corridor: Corridor, T: np.ndarray, settings: TrajectorySettings, limit_parts=None) -> str:
     """A short key of one QP instance: formulation, corridor boxes, waypoints and durations (to 1e-9), so that
-    rows solved on the same instance can be matched (the database's trajectories.instance)."""
+    rows solved on the same instance can be matched (the database's trajectories.instance). limit_parts (N,):
+    per-piece limit sub-intervals where they differ from the settings' own (limit_refine)."""
     import hashlib
 
     qp = settings.qp
+    own = limit_parts is None or not qp.has_limits or all(int(k) == qp.limit_parts for k in limit_parts)
     parts = [repr((qp.degree, qp.minimize, qp.continuity, qp.corridor, qp.waypoints, qp.limits, qp.vmax, qp.amax)
-                  + ((qp.limit_parts,) if qp.limit_parts != 1 else ())),
+                  + ((qp.limit_parts,) if qp.limit_parts != 1 else ())
+                  + (() if own else (tuple(int(k) for k in limit_parts),))),
              np.round(corridor.lo, 9).tobytes(), np.round(corridor.hi, 9).tobytes(),
              np.round(corridor.waypoints, 9).tobytes(), np.round(np.asarray(T, float), 9).tobytes()]
     h = hashlib.sha1()

@@ -179,12 +179,18 @@ class QPStructure:
 
 
 def build_structure(settings: QPSettings, n_pieces: int, *, with_inequalities: bool = True,
-                    free_joints: tuple[bool, ...] | None = None) -> QPStructure:
+                    free_joints: tuple[bool, ...] | None = None,
+                    limit_parts: tuple[int, ...] | None = None) -> QPStructure:
     """Assemble the constant matrices for N pieces. free_joints (N-1,): interior joints whose position is free
-    whatever the waypoint mode (points the corridor inserted, not the path's own waypoints)."""
+    whatever the waypoint mode (points the corridor inserted, not the path's own waypoints). limit_parts (N,):
+    per piece, the number of equal sub-intervals whose derivative control points carry the limits (None:
+    settings.limit_parts on every piece; the allocation refines the pieces whose limits bind)."""
     s = settings
     free_joints = tuple(free_joints) if free_joints is not None else (False,) * max(n_pieces - 1, 0)
     n, r, k, N = s.degree, s.minimize, s.continuity, n_pieces
+    parts = tuple(int(p) for p in limit_parts) if limit_parts is not None else (s.limit_parts,) * N
+    if len(parts) != N or min(parts, default=1) < 1:
+        raise ValueError(f"limit_parts: {len(parts)} values >= 1 for {N} pieces")
     m = n + 1
     nx = N * m
 
@@ -276,24 +282,24 @@ def build_structure(settings: QPSettings, n_pieces: int, *, with_inequalities: b
         for lim_kind, lim, j in ((2, s.vmax, 1), (3, s.amax, 2)):
             if lim is None:
                 continue
-            Dm = difference_matrix(n, j)
-            if s.limit_parts > 1:  # the derivative's control points on each sub-interval (tighter hull)
-                Dm = subdivision_matrix(n - j, s.limit_parts) @ Dm
-            Dj = sp.block_diag([sp.csr_matrix(Dm)] * N, format="csr")
-            rows = Dm.shape[0]
+            D1 = difference_matrix(n, j)
+            # the derivative's control points on each sub-interval (de Casteljau: a tighter hull)
+            Dm = {p: subdivision_matrix(n - j, p) @ D1 if p > 1 else D1 for p in set(parts)}
+            Dj = sp.block_diag([sp.csr_matrix(Dm[p]) for p in parts], format="csr")
+            rows = np.array([Dm[p].shape[0] for p in parts])
             if s.limits == "axis":
                 blocks.append(Dj)
-                in_kind += [lim_kind] * (N * rows)
+                in_kind += [lim_kind] * int(rows.sum())
                 in_ref += list(np.repeat(np.arange(N), rows))
             else:
                 cone_blocks.append(Dj)
-                cone_kind += [lim_kind] * (N * rows)
+                cone_kind += [lim_kind] * int(rows.sum())
                 cone_ref += list(np.repeat(np.arange(N), rows))
     G = sp.vstack(blocks, format="csr") if blocks else sp.csr_matrix((0, nx))
     K = sp.vstack(cone_blocks, format="csr") if cone_blocks else sp.csr_matrix((0, nx))
     return QPStructure(s, N, L, cost_rows, A_C, A_L, A_R, np.array(kind), np.array(ref), np.array(order), G,
                        np.array(in_kind, dtype=int), np.array(in_ref, dtype=int), K, np.array(cone_kind, dtype=int),
-                       np.array(cone_ref, dtype=int), {"free_joints": free_joints})
+                       np.array(cone_ref, dtype=int), {"free_joints": free_joints, "limit_parts": parts})
 
 
 @dataclass(frozen=True, eq=False)

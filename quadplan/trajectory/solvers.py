@@ -171,20 +171,25 @@ class ModelCache:
         # axis is solved at the same durations (one identical final instance) and the allocation runs once
         self.allocations: dict = {}
 
-    def structure(self, settings, n: int, with_inequalities: bool = True, free_joints=None) -> QPStructure:
-        """The QPStructure for these settings, piece count and free joints (built on first use)."""
+    def structure(self, settings, n: int, with_inequalities: bool = True, free_joints=None,
+                  limit_parts=None) -> QPStructure:
+        """The QPStructure for these settings, piece count, free joints and per-piece limit sub-intervals
+        (build_structure; built on first use)."""
         from .qp import build_structure
 
         free_joints = tuple(bool(f) for f in free_joints) if free_joints is not None else None
-        key = (settings, n, with_inequalities, free_joints)
+        if limit_parts is not None and all(int(p) == settings.limit_parts for p in limit_parts):
+            limit_parts = None  # the uniform case: the same structure as the settings' own
+        limit_parts = tuple(int(p) for p in limit_parts) if limit_parts is not None else None
+        key = (settings, n, with_inequalities, free_joints, limit_parts)
         if key not in self._structures:
             self._structures[key] = build_structure(settings, n, with_inequalities=with_inequalities,
-                                                    free_joints=free_joints)
+                                                    free_joints=free_joints, limit_parts=limit_parts)
         return self._structures[key]
 
     def cvxpy(self, st: QPStructure) -> CvxpyModel:
         """The cvxpy model of a structure (built on first use)."""
-        key = (st.settings, st.n_pieces, st.G.shape[0], st.extra.get("free_joints"))
+        key = (st.settings, st.n_pieces, st.G.shape[0], st.extra.get("free_joints"), st.extra.get("limit_parts"))
         if key not in self._cvxpy:
             self._cvxpy[key] = CvxpyModel(st)
         return self._cvxpy[key]
