@@ -169,7 +169,7 @@ def problem(name: str):
     return w, r, cq, fs
 
 
-def quadplan_run(w, r, cq, fs, allocation: str) -> dict:
+def quadplan_run(w, r, cq, fs, allocation: str, **settings) -> dict:
     import time
 
     from quadplan import plan
@@ -178,7 +178,7 @@ def quadplan_run(w, r, cq, fs, allocation: str) -> dict:
 
     c0 = time.process_time()  # from the points maps check reports (as the peers get them): no escape legs
     p = plan(w, r, Query(cq.start.position, cq.goal.position), "boxes", time_limit=60.0)
-    res = optimise(p.path, w, r, TrajectorySettings(time_allocation=allocation),
+    res = optimise(p.path, w, r, TrajectorySettings(time_allocation=allocation, **settings),
                    head=p.head, tail=p.tail)
     cpu = time.process_time() - c0
     if not res.ok:
@@ -218,7 +218,8 @@ def main() -> None:
     if missing:
         sys.exit(f"benchmarks/peers.py needs the peers extra ({', '.join(missing)} missing): "
                  "pip install -e '.[peers]'")
-    systems = ["quadplan", "quadplan-min-time", "gcs-cones", "gcs-euclid-safe", "gcs-per-axis", "fpp"]
+    systems = ["quadplan", "quadplan-min-time", "quadplan --limit-refine 4", "gcs-cones", "gcs-euclid-safe",
+               "gcs-per-axis", "fpp"]
     table: dict[str, dict[str, dict]] = {s: {} for s in systems}
     for m in a.maps.split(","):
         w, r, cq, fs = problem(m)
@@ -229,6 +230,7 @@ def main() -> None:
             for _ in range(a.rounds):  # interleaved: each round runs every system once
                 runs["quadplan"].append(quadplan_run(w, r, cq, fs, "optimised"))
                 runs["quadplan-min-time"].append(quadplan_run(w, r, cq, fs, "min-time"))
+                runs["quadplan --limit-refine 4"].append(quadplan_run(w, r, cq, fs, "optimised", limit_refine=4))
                 for s in ("gcs-cones", "gcs-euclid-safe", "gcs-per-axis", "fpp"):
                     if runs[s] and "error" in runs[s][-1]:
                         continue  # a peer that failed or ran out is not run again

@@ -8,10 +8,13 @@ sum 2 ds / (sqrt(b_k) + sqrt(b_k+1)); posed in cvxpy and solved with Clarabel. T
 second of the curve (the limits hold at the grid points; the ratio converges as the grid is refined, reported
 at two densities). Paths: RRT* seed 1, 3,000 iterations (iteration-bounded, so every run optimises the same).
 
-Prints per map and allocation: the duration, the re-timing's duration, their ratio (target <= 1.03, issue 25),
-the allocation's status and re-solves and its CPU time.
+Prints per map, allocation and limit_refine (the binding pieces' limits on that many sub-intervals once the
+allocation has converged; 1: off): the duration, the re-timing's duration, their ratio (target <= 1.03, issue
+25), the allocation's status and re-solves and its CPU time. The forest's RRT* path (seed 1) is approximate:
+its row uses the boxes planner's path.
 
-Run: .venv/bin/python benchmarks/retiming.py [--maps map1.txt,...] [--allocations optimised,min-time] [--grid 40]
+Run: .venv/bin/python benchmarks/retiming.py [--maps map1.txt,...] [--allocations optimised,min-time]
+     [--limit-refine 1,4] [--grid 40]
 """
 
 from __future__ import annotations
@@ -57,34 +60,42 @@ def main() -> None:
     ap.add_argument("--maps", default="map1.txt,map2.txt,map3.txt,map4.txt,forest.txt")
     ap.add_argument("--allocations", default="optimised,min-time")
     ap.add_argument("--grid", type=float, default=40.0, help="re-timing grid points per second of the curve")
+    ap.add_argument("--limit-refine", default="1,4",
+                    help="comma-separated limit_refine values, each run with every allocation (1: off)")
     a = ap.parse_args()
-    print("| map | allocation | duration (s) | re-timed (s), grid g | re-timed, grid 2g | ratio (2g) | status | "
-          "re-solves | CPU (s) |")
-    print("|---|---|---:|---:|---:|---:|---|---:|---:|")
-    worst = 0.0
+    print("| map | allocation | limit_refine | duration (s) | re-timed (s), grid g | re-timed, grid 2g | ratio (2g) |"
+          " status | re-solves | CPU (s) |")
+    print("|---|---|---:|---:|---:|---:|---:|---|---:|---:|")
+    worst: dict[str, float] = {}
     for m in a.maps.split(","):
         w = load_world(ROOT / "maps" / m)
         p = plan(w, Robot(), planner="RRTstar", iterations=3000, time_limit=120, seed=1)
+        label = m
         if p.status != "exact solution":  # the forest at this seed: an approximate path has no goal leg
-            print(f"| {m} | - | plan: {p.status} | | | | | | |")
-            continue
+            p = plan(w, Robot(), planner="boxes", time_limit=120)
+            label = f"{m} (boxes path: RRT* seed 1 is approximate)"
         head, tail = p.head, p.tail
         for alloc in a.allocations.split(","):
-            s = TrajectorySettings(time_allocation=alloc)
-            c0 = time.process_time()
-            r = optimise(p.path, w, Robot(), s, head=head, tail=tail)
-            cpu = time.process_time() - c0
-            if not r.ok:
-                print(f"| {m} | {alloc} | failed: {r.status} | | | | | | |")
-                continue
-            t1 = retime(r.trajectory, s.vmax, s.amax, a.grid)
-            t2 = retime(r.trajectory, s.vmax, s.amax, 2 * a.grid)
-            ratio = r.trajectory.duration / t2
-            worst = max(worst, ratio)
-            st = next((x for x in r.attempts if x.startswith("time allocation")), "")
-            print(f"| {m} | {alloc} | {r.trajectory.duration:.3f} | {t1:.3f} | {t2:.3f} | {ratio:.3f} | "
-                  f"{st.removeprefix('time allocation: ')[:60]} | {r.resolves} | {cpu:.2f} |", flush=True)
-    print(f"\nworst ratio {worst:.3f} (target <= 1.03)")
+            for refine in (int(k) for k in a.limit_refine.split(",")):
+                s = TrajectorySettings(time_allocation=alloc, limit_refine=refine)
+                c0 = time.process_time()
+                r = optimise(p.path, w, Robot(), s, head=head, tail=tail)
+                cpu = time.process_time() - c0
+                if not r.ok:
+                    print(f"| {label} | {alloc} | {refine} | failed: {r.status} | | | | | | |")
+                    continue
+                t1 = retime(r.trajectory, s.vmax, s.amax, a.grid)
+                t2 = retime(r.trajectory, s.vmax, s.amax, 2 * a.grid)
+                ratio = r.trajectory.duration / t2
+                key = f"{alloc}, limit_refine {refine}"
+                worst[key] = max(worst.get(key, 0.0), ratio)
+                st = next((x for x in r.attempts if x.startswith("time allocation")), "")
+                print(f"| {label} | {alloc} | {refine} | {r.trajectory.duration:.3f} | {t1:.3f} | {t2:.3f} |"
+                      f" {ratio:.3f} | {st.removeprefix('time allocation: ')[:60]} | {r.resolves} | {cpu:.2f} |",
+                      flush=True)
+    print()
+    for key, v in worst.items():
+        print(f"worst ratio, {key}: {v:.3f} (target <= 1.03)")
 
 
 if __name__ == "__main__":
