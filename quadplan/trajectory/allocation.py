@@ -32,7 +32,7 @@ if TYPE_CHECKING:
     from .conic import ConicSolution
 
 ALLOCATIONS = ("optimised", "min-time", "scaled")
-DEFAULT_TIME_WEIGHT = 50.0
+DEFAULT_TIME_WEIGHT = 200.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,7 +84,7 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
     does not lengthen the trajectory.
 
     Continuation: a weight above the default is reached through the default's optimum and steps of x10
-    (50, 500, ..., w), each stage warm-started from the last and kept only if it is not longer, so a larger
+    (200, 2000, ..., w), each stage warm-started from the last and kept only if it is not longer, so a larger
     weight never gives a longer trajectory; 'min-time' goes on x10 until a stage gains < 0.01 % of the duration.
     Each stage stops when the Newton decrement is below rtol / 10 of F, or F falls by less than rtol (relative)
     over its last 3 steps, or the projected gradient (in log T, the floor's active bounds taken out) is below
