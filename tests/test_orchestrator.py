@@ -185,7 +185,10 @@ def test_a_planning_failure_exits_1_from_every_command(command, tmp_path):
 
 @pytest.mark.parametrize("command", COMMANDS)
 def test_an_infeasible_query_exits_1_without_advice_to_plan_longer(command, tmp_path):
-    r = _q(None, command, MAPS / "map1.txt", "--margin", "1.2", "--planner", "RRTConnect", "--time", "1")
+    # the exact check proves it before any planner runs; the limit is a guard (at --time 1 its 0.5 s share ran
+    # out on a loaded machine, the planner ran, and the failure advised more --time)
+    r = _q(None, command, MAPS / "map1.txt", "--margin", "1.2", "--planner", "RRTConnect", "--time", "60",
+           "--iterations", "2000", "--seed", "1")
     assert r.returncode == 1, (r.stdout, r.stderr)
     assert "infeasible" in r.stdout and "--time" not in r.stdout
 
