@@ -64,10 +64,10 @@ class Allocation:
 @threadpool_limits.wrap(limits=1, user_api="blas")
 def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: np.ndarray, J0: float, *,
                        time_weight: float = DEFAULT_TIME_WEIGHT, min_time: bool = False, max_resolves: int = 150,
-                       rtol: float = 1e-4, gtol: float = 1e-5, t_floor: float = 1e-2, backoff: float = 1e-3,
+                       rtol: float = 1e-3, gtol: float = 1e-5, t_floor: float = 1e-2, backoff: float = 1e-3,
                        rescale_steps: int = 3, price: float = 3.0, minimize: int = 4,
                        j_floor: float = 0.0, refine: Callable[[ConicSolution], bool] | None = None,
-                       refine_rounds: int = 2) -> Allocation:
+                       refine_rounds: int = 2, refine_rtol: float = 1e-3) -> Allocation:
     """Durations (N,) s minimising F (module docstring) from the start T0 (N,) s.
 
     solve(T, penalty) re-solves the assembled slack model (conic.py) for durations T, pricing the squared
@@ -80,7 +80,7 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
 
     refine(sol) -> bool: called once the loop (and the continuation) has converged; it may switch solve's model
     to a tighter formulation of the limits (one whose feasible set contains the last one's) and says whether it
-    did; the Newton loop then goes on there (to 10 rtol), up to refine_rounds times, each round kept only if it
+    did; the Newton loop then goes on there (to refine_rtol), up to refine_rounds times, each round kept only if it
     does not lengthen the trajectory.
 
     Continuation: a weight above the default is reached through the default's optimum and steps of x10
@@ -150,8 +150,8 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
             break
     # a tighter formulation of the limits where they bind (refine: switches solve's model and says whether it
     # changed; its feasible set contains the last one's, so T stays feasible), then the Newton loop again there,
-    # to 10 rtol: from a near-optimal start F creeps down ~1e-4 a step (map2: 27 more solves at rtol, 10 at
-    # 10 rtol, and 0.06 % shorter)
+    # to refine_rtol: from a near-optimal start F creeps down ~1e-4 a step (map2: 27 more solves at 1e-4, 10 at
+    # 1e-3, and 0.06 % shorter)
     rounds = 0
     while refine is not None and rounds < refine_rounds and count[0] < max_resolves and refine(sol):
         rounds += 1
@@ -159,7 +159,7 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
         if s0.X is None:
             break
         Tn, sn, info_n = _newton(lambda t: run(t, w), T, s0, J0, S0, w, max_resolves - count[0],
-                                 10 * rtol, gtol, t_floor, r)
+                                 refine_rtol, gtol, t_floor, r)
         history += info_n["history"]
         if final(Tn, sn) <= final(T, sol):
             T, sol, info = Tn, sn, {**info_n, "status": info_n["status"] if info_n["status"] == "budget"
