@@ -241,9 +241,11 @@ class ConicModel:
         if not ok and self.regularization is None and status in ("NumericalError", "InsufficientProgress"):
             # many speed cones active at once (a straight run at v_max: every velocity control point on the
             # cone's rim) leave the KKT system nearly singular; static regularisation 1e-7 (Clarabel's default
-            # 1e-8) gets through (maps/city.json)
+            # 1e-8) gets through (maps/city.json); a final solve's retry is also not equilibrated (the
+            # configuration an almost-solved answer goes to below: on the city the equilibrated retry stalled
+            # almost solved and went on to it, 3.5 s for the final solve, 1.9 s straight to it)
             if self.retry is None:
-                self.retry = ConicModel(self.st, num, *self.args, regularization=1e-7)
+                self.retry = ConicModel(self.st, num, *self.args, regularization=1e-7, equilibrate=bool(self.slack))
             out = self.retry.solve(num, gradient, penalty, cost_ref)
             return replace(out, solve_time=out.solve_time + solve_time, model_time=out.model_time + model_time)
         if not ok:
