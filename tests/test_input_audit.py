@@ -23,7 +23,7 @@ NUMERIC = {  # section.key -> a valid value (the bad ones are derived)
     "trajectory.vmax": 2.0, "trajectory.amax": 2.0, "trajectory.time_weight": 50.0,
     "trajectory.max_resolves": 40, "trajectory.solver_time": 1.0, "trajectory.corridor_grow": 2.0,
     "trajectory.check_samples": 1000, "trajectory.max_piece": 3.0, "trajectory.min_time_ratio": 0.2,
-    "trajectory.limit_refine": 4,
+    "trajectory.limit_refine": 4, "trajectory.max_pieces": 64,
     "trajectory.qp.degree": 7, "trajectory.qp.continuity": 3, "trajectory.qp.samples": 25,
     "trajectory.qp.end_derivatives": 2, "trajectory.qp.vmax": 2.0, "trajectory.qp.amax": 2.0,
     "flight.dt": 0.001, "flight.hover_time": 5.0, "flight.goal_position": 0.05, "flight.goal_speed": 0.05,
@@ -47,7 +47,8 @@ def _toml(key: str, value: str) -> str:
 def _scenario_cases():
     for key in NUMERIC:
         for what, value in BAD_NUMBERS.items():
-            if what == "huge" and key in ("planning.seed", "planning.iterations", "trajectory.max_resolves"):
+            if what == "huge" and key in ("planning.seed", "planning.iterations", "trajectory.max_resolves",
+                                          "trajectory.max_pieces"):
                 value = "99999999999999999999"
             if what == "negative" and key == "query.goal_tolerance":
                 value = "-0.5"

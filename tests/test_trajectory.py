@@ -7,6 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import ASSIGNMENT, BOUNDED, MAPS
+from hypothesis import given
+from hypothesis import settings as hsettings
+from hypothesis import strategies as hst
 from scipy.integrate import quad
 
 from quadplan.errors import ConfigError
@@ -331,12 +334,56 @@ def test_limits_on_sub_intervals_are_held_and_loosen_the_fixed_duration_optimum(
 def test_the_city_s_long_corridor_is_certified_at_its_allocated_durations():
     """Issue 24: the 209-piece city trajectory's final solve (Clarabel stalled at 152 iterations, dual residual
     2.9e-6, uncertified) is solved again regularised without equilibration and certified; here at the durations
-    the default allocation gives (tests/data/city/durations.json), one solve."""
+    the default allocation gave (tests/data/city/durations.json), one solve. The corridor of 3 m pieces
+    (max_pieces None): the default's 64-piece cap now gives the city 9.1 m pieces, and this keeps the hard
+    instance."""
     w = load_world(MAPS / "city.json")
     p = plan(w, Robot(), planner="boxes", time_limit=600.0)
     T = json.loads((Path(__file__).parent / "data" / "city" / "durations.json").read_text())["durations"]
-    r = optimise(p.path, w, Robot(), TrajectorySettings(), head=len(p.start_escape) - 1,
+    r = optimise(p.path, w, Robot(), TrajectorySettings(max_pieces=None), head=len(p.start_escape) - 1,
                  tail=len(p.goal_escape) - 1, durations=T)
     assert r.corridor.n_boxes == len(T) > 200
     assert r.certified and r.status == "optimal" and r.certificate.gap < 1e-6
     assert not r.collides and r.max_violation_mm <= 1e-6
+
+
+def test_a_long_path_s_pieces_grow_with_it_and_a_short_one_s_do_not():
+    """max_pieces: on a path longer than max_pieces x max_piece the pieces grow to its length / max_pieces (the
+    allocation's size stays bounded); a path shorter than that is split as before, and None never grows them.
+    Every corridor still contains its path (each piece's segment lies in its box, checked densely)."""
+    from quadplan.trajectory import corridor_for_path
+
+    w = World([0, 0, 0], [400, 40, 10], np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
+    path = np.array([[2.0, 2, 2], [200, 30, 5], [390, 5, 8]])  # 388 m, no obstacles
+    length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+    fixed, _ = corridor_for_path(path, w, Robot(), max_piece=3.0, max_pieces=None)
+    capped, _ = corridor_for_path(path, w, Robot(), max_piece=3.0, max_pieces=16)
+    seg_len = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    assert fixed.n_boxes == int(np.sum(np.ceil(seg_len / 3.0)))
+    seg = np.linalg.norm(np.diff(capped.waypoints, axis=0), axis=1)
+    assert capped.n_boxes <= 16 + 1 and seg.max() <= length / 16 * (1 + 1e-9) and seg.min() > 3.0
+    short = path[:2] * 0.05 + 1.0  # 10.0 m: below 16 x 3 m, so 3 m pieces whatever the cap
+    a, _ = corridor_for_path(short, w, Robot(), max_piece=3.0, max_pieces=16)
+    b, _ = corridor_for_path(short, w, Robot(), max_piece=3.0, max_pieces=None)
+    np.testing.assert_array_equal(a.waypoints, b.waypoints)
+    s = np.linspace(0, 1, 101)[:, None]
+    for c in (fixed, capped):
+        for i in range(c.n_boxes):
+            P = c.waypoints[i] + s * (c.waypoints[i + 1] - c.waypoints[i])
+            assert np.all(P >= c.lo[i] - 1e-12) and np.all(P <= c.hi[i] + 1e-12)
+
+
+@hsettings(max_examples=60, deadline=None)
+@given(hst.lists(hst.tuples(*[hst.floats(0.5, 9.5)] * 3), min_size=2, max_size=6, unique=True))
+def test_every_path_point_stays_a_fixed_waypoint_of_the_corridor(points):
+    """A path point is never an inserted (free) joint: the last end of a split segment is the path point itself
+    (a + (b - a) x 1 is not always b; on 0b52755 one path point of map1's RRT* path, seed 1, and one of map4's
+    were free joints of the QP)."""
+    from quadplan.trajectory import corridor_for_path
+
+    w = World([0, 0, 0], [10, 10, 10], np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
+    P = np.array(points)
+    c, _ = corridor_for_path(P, w, Robot(), max_piece=1.0)
+    for q in P:
+        i = int(np.argmin(np.linalg.norm(c.waypoints - q, axis=1)))
+        assert np.array_equal(c.waypoints[i], q) and not c.inserted[i]

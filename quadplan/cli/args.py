@@ -29,7 +29,7 @@ FLAGS = {
     "max_resolves": ("trajectory", "max_resolves"), "solver_time": ("trajectory", "solver_time"),
     "refine_times": ("trajectory", "refine_times"), "limit_parts": ("trajectory", "qp", "limit_parts"),
     "limit_refine": ("trajectory", "limit_refine"),
-    "max_piece": ("trajectory", "max_piece"),
+    "max_piece": ("trajectory", "max_piece"), "max_pieces": ("trajectory", "max_pieces"),
     "vehicle": ("flight", "vehicle"), "controller": ("flight", "controller"), "gains": ("flight", "gains"),
     "dt": ("flight", "dt"),
 }
@@ -257,6 +257,9 @@ def add_traj_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--waypoints", help="waypoints fixed or free inside the corridor")
     p.add_argument("--max-piece", type=float,
                    help="longest corridor piece in m (shorter pieces: closer to time-optimal, more to solve)")
+    p.add_argument("--max-pieces", type=int,
+                   help="on a path longer than this many --max-piece lengths, pieces grow to its length / this "
+                        "(default 64: a long trajectory's allocation stays bounded)")
     p.add_argument("--limit-parts", type=int,
                    help="enforce the v/a limits on the control points of this many sub-intervals of each piece "
                         "(de Casteljau, 1..8): a tighter hull, more cones")

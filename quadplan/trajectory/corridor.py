@@ -173,7 +173,9 @@ def build_corridor(path: np.ndarray, checker: ExactChecker, *, max_grow: float =
             raise TrajectoryError(f"path segment {a.round(3).tolist()} -> {b.round(3).tolist()} is not "
                                   "collision-free for this robot and margin; plan it with the same settings")
         k = max(1, int(np.ceil(np.linalg.norm(b - a) / max_piece))) if max_piece else 1
-        ends = [a + (b - a) * (j / k) for j in range(k + 1)]
+        # the last end is b itself: a + (b - a) x 1 is not always b, and a point that is not a path point is an
+        # inserted (free) joint (on HEAD 0b52755 one path point of map1's and one of map4's RRT* paths were)
+        ends = [a + (b - a) * (j / k) for j in range(k)] + [b]
         for p, q in zip(ends[:-1], ends[1:], strict=True):
             pts += _merge_splits(_split_until_free(p, q, checker), checker, max_piece)[1:]
     wp = np.array(pts)

@@ -45,7 +45,10 @@ class TrajectorySettings(Validated):
     end comes after it (one more, up to three when it has to retry). limit_refine: when > 1, once the
     allocation has converged, the pieces whose limits bind (a control point within 10 % of a limit) get them on
     this many sub-intervals (de Casteljau: a tighter hull, more cones) and the allocation goes on from there, up
-    to two rounds; the final solve keeps those pieces' sub-intervals (1: off)."""
+    to two rounds; the final solve keeps those pieces' sub-intervals (1: off). max_piece: the longest corridor
+    piece (m); max_pieces: on a path longer than max_pieces x max_piece the pieces may grow to its length /
+    max_pieces (the shipped city, 583.7 m: 9.1 m pieces, 79 of them instead of 209, certified at weights 200,
+    500 and 2,000 and 0.2-0.3 % shorter; its allocation 3-4 x faster); None: max_piece on every path."""
 
     qp: Annotated[QPSettings, Parsed(preset_fields)] = QPSettings()
     solver: Annotated[str, Parsed(check_solver), Strict] = DEFAULT_SOLVER
@@ -61,6 +64,7 @@ class TrajectorySettings(Validated):
     check_samples: Annotated[int, Strict, Ge(10), Le(1_000_000)] = 1000
     recover: Bool = True
     max_piece: PositiveFloat = 3.0
+    max_pieces: Annotated[int, Strict, Ge(1), Le(1_000_000)] | None = 64
     min_time_ratio: Annotated[float, Strict, Gt(0), Le(1)] = 0.2
     limit_refine: Annotated[int, Strict, Ge(1), Le(8)] = 1
 
@@ -169,9 +173,12 @@ def segment_checkers(world: World, robot: Robot) -> tuple[ExactChecker, ExactChe
 
 
 def corridor_for_path(path: np.ndarray, world: World, robot: Robot, head: int = 0, tail: int = 0,
-                      grow: float = 2.0, mode: str = "bernstein", max_piece: float | None = 3.0
-                      ) -> tuple[Corridor, np.ndarray]:
+                      grow: float = 2.0, mode: str = "bernstein", max_piece: float | None = 3.0,
+                      max_pieces: int | None = None) -> tuple[Corridor, np.ndarray]:
     """Corridor for a path whose first `head` and last `tail` segments are escape legs (bare robot).
+
+    Pieces are at most max_piece m long, or the path's length / max_pieces where that is longer (a long path's
+    pieces grow with it, so the allocation's size stays bounded; None: max_piece always).
 
     mode 'none' (no corridor, the report's formulation): one piece per path segment, its 'box' the free
     bounds; 'decomposition': the free boxes of the exact decomposition the path passes through (the escape
@@ -200,6 +207,8 @@ def corridor_for_path(path: np.ndarray, world: World, robot: Robot, head: int = 
         why = (" (an empty path: did planning fail? check PlanResult.status, e.g. 'timeout' or 'infeasible', "
                "and its notes before optimising)" if len(path) == 0 else "")
         raise TrajectoryError(f"a trajectory needs a path of at least 2 points, got {len(path)}{why}")
+    if max_piece and max_pieces:
+        max_piece = max(max_piece, float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) / max_pieces)
     full, bare = segment_checkers(world, robot)
     parts, mask = [], []
     n_seg = len(path) - 1
@@ -612,7 +621,7 @@ def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
         raise ConfigError("given durations re-solve the QP at them; quintic solves no QP")
     cache = cache or ModelCache()
     corridor, relaxed = corridor_for_path(path, world, robot, head, tail, settings.corridor_grow,
-                                          settings.qp.corridor, settings.max_piece)
+                                          settings.qp.corridor, settings.max_piece, settings.max_pieces)
     if durations is not None:
         return _at_durations(corridor, relaxed, durations, settings, world, robot, cache)
     T = trapezoid_times(corridor.waypoints, settings.vmax, settings.amax)
