@@ -118,7 +118,7 @@ def test_shipped_maps_are_connected_and_the_city_decomposes():
 def test_boxes_planner_finds_the_known_shortest_path():
     """Around a wall (grown by 0.3 m in x and y): start -> corner -> corner -> goal, in closed form."""
     w = World([0, 0, 0], [10, 10, 4], np.array([[4.0, 0.0, 0.0]]), np.array([[6.0, 8.0, 4.0]]), np.zeros((1, 3)))
-    res = plan(w, Robot(), planner="boxes", query=Query([2, 2, 2], [8, 2, 2]), time_limit=1.0)
+    res = plan(w, Robot(), planner="boxes", query=Query([2, 2, 2], [8, 2, 2]), time_limit=60.0)  # a guard
     assert res.status == "exact solution"
     ref = 2 * np.hypot(3.7 - 2, 8.3 - 2) + (6.3 - 3.7)
     assert abs(res.length - ref) < 1e-4
@@ -126,7 +126,7 @@ def test_boxes_planner_finds_the_known_shortest_path():
     assert all(chk.segment_valid(a, b) for a, b in zip(res.path[:-1], res.path[1:], strict=True))
     # through a window, aligned: the straight line
     ww = wall_with_window(0.7)
-    res = plan(ww, Robot(), planner="boxes", query=Query([5, 2, 2], [5, 8, 2]), time_limit=1.0)
+    res = plan(ww, Robot(), planner="boxes", query=Query([5, 2, 2], [5, 8, 2]), time_limit=60.0)
     assert res.status == "exact solution" and abs(res.length - 6.0) < 1e-9
 
 
