@@ -3,7 +3,9 @@ processes on loopback (`dask scheduler`, then `dask worker --nworkers W --nthrea
 once and resumed; then `quadplan report` and `quadplan.results.load` on a database of 100,000 rows.
 
 Measured side by side in this run:
-1. the machine's own two-process scaling (the same CPU-bound loop in 1 and in 2 processes: benchmarks/sweeps.py);
+1. the machine's own two-process scaling (the same CPU-bound loop in 1, 2, then 1 process: benchmarks/sweeps.py),
+   read twice before, twice between and twice after the sweeps, the median the reference (this machine is
+   shared: single readings ranged 1.3-2.5 x within minutes);
 2. the sweep's throughput on 1 worker (a `--subset` of the runs) and on 2 workers (all N, interrupted by SIGINT
    after `--interrupt` s and finished with `--resume`), and their ratio beside (1);
 3. the stored rows (every run exactly once), and the report and load times on 10^5 rows (the sweep's rows copied
@@ -29,7 +31,10 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parent.parent
+SPIN = 12_000_000  # loop length of one machine-scaling reading (~1 s per process on this machine)
 BIN = Path(sys.executable).parent
 
 
@@ -140,8 +145,11 @@ def main() -> None:
     sys.path.insert(0, str(ROOT / "benchmarks"))
     from sweeps import machine_scaling
 
-    scaling = machine_scaling()
-    print(f"machine's own two-process scaling: {scaling:.2f} x", flush=True)
+    # the machine's own scaling, twice before, between and after the sweeps (a shared machine's neighbours come
+    # and go: single readings here ranged 1.3-2.5 x within minutes); the median is the reference
+    scalings = [machine_scaling(SPIN), machine_scaling(SPIN)]
+    print(f"machine's own two-process scaling: {scalings[0]:.2f} / {scalings[1]:.2f} x (before the sweeps)",
+          flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
         one, full = d / "one.toml", d / "full.toml"
@@ -155,6 +163,9 @@ def main() -> None:
         per1 = t1 / a.subset
         print(f"1 worker: {a.subset} runs in {t1:.1f} s ({1e3 * per1:.1f} ms per run), exit {rc1}: {last1[0]}",
               flush=True)
+        scalings += [machine_scaling(SPIN), machine_scaling(SPIN)]
+        print(f"machine's own two-process scaling: {scalings[-2]:.2f} / {scalings[-1]:.2f} x (between them)",
+              flush=True)
         c2 = Cluster(2, d)
         try:
             ta, rca, lasta = bench(full, d / "full.db", c2.address, interrupt=a.interrupt)
@@ -164,6 +175,8 @@ def main() -> None:
             tb, rcb, lastb = bench(full, d / "full.db", c2.address, resume=True)
         finally:
             c2.close()
+        scalings += [machine_scaling(SPIN), machine_scaling(SPIN)]
+        scaling = float(np.median(scalings))
         n, distinct = rows(d / "full.db")
         t2 = ta + tb
         per2 = t2 / a.runs
@@ -171,7 +184,9 @@ def main() -> None:
         print(f"2 workers: resumed, {tb:.1f} s more (exit {rcb}): {lastb[0]}")
         print(f"stored: {n} runs, {distinct} distinct seeds (each run once: {n == distinct == a.runs})")
         print(f"throughput: 2 workers {1e3 * per2:.1f} ms per run vs 1 worker {1e3 * per1:.1f}: {speed:.2f} x; "
-              f"the machine's own 2-process scaling {scaling:.2f} x: {speed / scaling:.2f} of it (target >= 0.9)")
+              f"the machine's own 2-process scaling {scaling:.2f} x (median of "
+              f"{' / '.join(f'{x:.2f}' for x in scalings)}: 2 before, 2 between, 2 after): {speed / scaling:.2f} of it "
+              "(target >= 0.9)")
         big = grow(d / "full.db", 100_000)
         t0 = time.perf_counter()
         r = subprocess.run([str(BIN / "quadplan"), "report", str(d / "full.db"), "--out", str(d / "report")],

@@ -54,17 +54,22 @@ def _spin(n: int) -> float:
 
 
 def machine_scaling(n: int = 6_000_000) -> float:
-    """Throughput of 2 processes over 1 on the same CPU-bound loop (2.0 on two idle cores)."""
+    """Throughput of 2 processes over 1 on the same CPU-bound loop (2.0 on two idle cores): 1 process, then 2,
+    then 1 again, the two 1-process times averaged (a neighbour's load that comes or goes between them would
+    otherwise read as super-linear or as no scaling at all)."""
     ctx = mp.get_context("fork" if hasattr(mp, "get_context") else None)
-    with ctx.Pool(1) as p:
-        t0 = time.perf_counter()
-        p.map(_spin, [n, n])
-        one = time.perf_counter() - t0
-    with ctx.Pool(2) as p:
-        t0 = time.perf_counter()
-        p.map(_spin, [n, n])
-        two = time.perf_counter() - t0
-    return one / two
+
+    def timed(procs: int) -> float:
+        with ctx.Pool(procs) as p:
+            p.map(_spin, [1000] * procs)  # the pool's processes are up before the clock starts
+            t0 = time.perf_counter()
+            p.map(_spin, [n, n], chunksize=1)
+            return time.perf_counter() - t0
+
+    one_a = timed(1)
+    two = timed(2)
+    one_b = timed(1)
+    return 0.5 * (one_a + one_b) / two
 
 
 def overhead(specs, n: int) -> list[tuple[str, float, float, int]]:

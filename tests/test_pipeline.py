@@ -103,7 +103,7 @@ def test_animation_frame_count(tmp_path):
 def test_scenario_toml(tmp_path):
     f = tmp_path / "s.toml"
     f.write_text(f'world = "{MAPS / "map4.txt"}"\nstages = ["plan", "trajectory"]\n[planning]\n'
-                 'planner = "RRTConnect"\ntime_limit = 0.3\n[trajectory.qp]\ndegree = 9\n')
+                 'planner = "RRTConnect"\ntime_limit = 60\niterations = 3000\n[trajectory.qp]\ndegree = 9\n')
     s = load_scenario(f)
     assert s.planning.planner.name == "RRTConnect" and s.trajectory.qp.degree == 9
     res = run(s)

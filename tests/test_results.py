@@ -77,7 +77,8 @@ def test_load_a_sweep_database(tmp_path):
         [sweep]
         maps = ["{MAPS / 'map4.txt'}"]
         runs = 2
-        time_limit = 0.2
+        iterations = 1500
+        time_limit = 60
         stages = ["plan", "trajectory", "flight"]
     """))
     bench(cfg, tmp_path / "b.db", workers=2, quiet=True)

@@ -71,6 +71,44 @@ def test_retry_failed_reruns_crashed_runs_and_replaces_their_rows(tmp_path, monk
     assert c["done"] == 2 and c["skipped"] == 2
     rows = conn.execute("SELECT q.outcome, COUNT(*) FROM quadplan_runs q GROUP BY q.outcome").fetchall()
     assert rows == [("ok", 4)] and conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == 4
+    _kept_counts_agree(conn)  # the replaced crash rows (their own planner configuration rows) are counted out
+
+
+def _kept_counts_agree(conn):
+    """quadplan_run_counts and the experiments' runcount (runs per planner configuration, OMPL's meaning) and seed
+    equal a recount of the runs."""
+    kept = sorted(conn.execute("SELECT experimentid, plannerid, runs FROM quadplan_run_counts WHERE runs > 0"))
+    assert kept == sorted(conn.execute("SELECT experimentid, plannerid, COUNT(*) FROM runs GROUP BY experimentid, "
+                                       "plannerid")) and kept
+    for eid, runcount, seed in conn.execute("SELECT id, runcount, seed FROM experiments").fetchall():
+        assert runcount == conn.execute("SELECT MAX(n) FROM (SELECT COUNT(*) AS n FROM runs WHERE experimentid = ? "
+                                        "GROUP BY plannerid)", (eid,)).fetchone()[0]
+        assert int(seed) == conn.execute("SELECT MIN(seed) FROM runs WHERE experimentid = ?", (eid,)).fetchone()[0]
+
+
+def test_an_older_database_gains_its_run_counts_and_stays_counted(tmp_path):
+    """Schema 7 keeps the runs per experiment and planner (write_run recounted every experiment's runs at each
+    stored run: 5.5 ms a run at 10,000 runs, 54 ms at 100,000). A version 6 file gets them from its runs when
+    opened, and a resumed sweep keeps them."""
+    from quadplan.bench.store import SCHEMA_VERSION, connect
+
+    db = tmp_path / "o.db"
+    f = sweep(tmp_path, "old", runs=3)
+    bench(f, db, workers=2, quiet=True)
+    conn = sqlite3.connect(db)
+    _kept_counts_agree(conn)
+    conn.execute("DROP TABLE quadplan_run_counts")  # what a version 6 quadplan wrote
+    conn.execute("UPDATE quadplan_meta SET value = '6' WHERE key = 'schema_version'")
+    conn.execute("PRAGMA user_version = 6")
+    conn.execute("DELETE FROM runs WHERE id = (SELECT MAX(runid) FROM quadplan_runs)")  # one run to do again
+    conn.execute("DELETE FROM quadplan_runs WHERE runid NOT IN (SELECT id FROM runs)")
+    conn.commit()
+    connect(db).close()
+    assert conn.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION
+    _kept_counts_agree(conn)
+    c = bench(f, db, workers=2, quiet=True, resume=True)
+    assert c["done"] == 1
+    _kept_counts_agree(conn)
 
 
 def test_two_sweeps_on_one_database_share_the_work(tmp_path):

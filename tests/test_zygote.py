@@ -124,3 +124,55 @@ def test_kill_9_of_the_sweep_leaves_no_process_behind(tmp_path):
     while time.time() - t0 < 3.0 and any(_alive(x) for x in [zpid, *kids]):
         time.sleep(0.05)
     assert not any(_alive(x) for x in [zpid, *kids]), "a zygote or run outlived its sweep by 3 s"
+
+
+WARM_PROBE = """
+import gc, json, sys
+from dataclasses import asdict
+from quadplan.bench import load_sweep, zygote
+
+zygote.warm()
+gc.collect()
+gc.freeze()
+
+def kernels():
+    import numba.core.registry
+    out = {}
+    for name, mod in list(sys.modules.items()):
+        if name.startswith("quadplan"):
+            for attr, obj in list(vars(mod).items()):
+                if isinstance(obj, numba.core.registry.CPUDispatcher):
+                    out[f"{name}.{attr}"] = len(obj.overloads)
+    return out
+
+def target(spec):
+    from quadplan.bench.child import run_spec
+    before = kernels()
+    res = run_spec(spec)
+    after = kernels()
+    return {"status": res["plan"]["status"], "iterations": res["plan"]["iterations"],
+            "loaded": sorted(k for k, n in after.items() if n > before.get(k, 0))}
+
+spec = asdict(load_sweep(sys.argv[1]).runs[0])
+print(json.dumps(zygote.run_forked(spec, 60.0, target=target)))
+"""
+
+
+def test_a_forked_run_loads_no_compiled_kernel_of_its_own(tmp_path):
+    """The zygote pays every first call of the planning stage: a fork that loaded the exact decomposition's
+    kernels from numba's cache itself spent 30-60 ms on it, so at a 0.05 s limit 830 of 1,000 RRTConnect runs
+    on map1 timed out before their planner started (benchmarks/dask_scale.py). Counted, not timed: no kernel
+    gains a loaded overload inside the forked run."""
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(f'[sweep]\nmaps = ["{ROOT / "maps/map1.txt"}"]\nseed = 1\niterations = 300\ntime_limit = 60\n'
+                   'stages = ["plan"]\n\n[[planners]]\nname = "RRTConnect"\n')
+    probe = tmp_path / "probe.py"
+    probe.write_text(WARM_PROBE)
+    p = subprocess.run([sys.executable, str(probe), str(cfg)], capture_output=True, text=True, timeout=300,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert p.returncode == 0, p.stderr[-2000:]
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    assert out["outcome"] == "ok", out["error"]
+    res = out["result"]
+    assert res["status"] == 6 and res["iterations"] > 0  # exact solution, the planner ran
+    assert res["loaded"] == [], f"the forked run loaded these kernels itself: {res['loaded']}"

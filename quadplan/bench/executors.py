@@ -40,19 +40,31 @@ def run_local(specs: list[RunSpec], workers: int, on_result: Callable[[RunSpec, 
     return pool.mode
 
 
-def _execute_on_dask_worker(spec: RunSpec) -> dict:
+def _execute_on_dask_worker(specs: list[RunSpec]) -> list[dict]:
+    """One Dask task: a batch of runs, each forked from this worker's warm zygote in turn."""
     from dask.distributed import get_worker
 
     from .dask_plugin import ZygotePlugin
 
-    return get_worker().plugins[ZygotePlugin.name].pool.execute(spec)
+    pool = get_worker().plugins[ZygotePlugin.name].pool
+    return [pool.execute(s) for s in specs]
+
+
+def batch_size(runs: int, workers: int) -> int:
+    """Runs per Dask task: a run of a plan-only sweep is 30-80 ms, and each task costs the scheduler, the worker
+    and this client some 20 ms of CPU besides (measured: 1 worker used 1.19 cores at one run per task), so runs
+    go in batches of up to 16, with at least 8 tasks per worker so that the work still spreads evenly and the
+    progress moves. 1 for a small sweep."""
+    return max(1, min(16, runs // (8 * max(1, workers))))
 
 
 def run_dask(specs: list[RunSpec], scheduler: str, workers: int, on_result: Callable[[RunSpec, dict], None],
              mode: str | None = None) -> str:
     """Run specs on Dask: scheduler 'local' starts a LocalCluster on loopback with `workers` processes, else
     the address of a running scheduler (tcp://HOST:PORT, e.g. one started by dask-jobqueue on Slurm). Every
-    Dask worker hosts a warm zygote (ZygotePlugin). Returns the isolation mode."""
+    Dask worker hosts a warm zygote (ZygotePlugin); a task is a batch of runs (batch_size: by the cluster's
+    worker threads), each still isolated in its own fork and stored as its batch returns. Returns the
+    isolation mode."""
     from dask.distributed import Client, LocalCluster
     from dask.distributed import as_completed as dask_completed
 
@@ -69,10 +81,12 @@ def run_dask(specs: list[RunSpec], scheduler: str, workers: int, on_result: Call
     plugin = ZygotePlugin(mode)
     try:
         client.register_plugin(plugin, name=ZygotePlugin.name)
-        futures = client.map(_execute_on_dask_worker, specs, pure=False)
+        n = batch_size(len(specs), sum(client.nthreads().values()) or workers)
+        batches = [specs[i:i + n] for i in range(0, len(specs), n)]
+        futures = client.map(_execute_on_dask_worker, batches, pure=False)
         for f in dask_completed(futures):
-            out = f.result()
-            on_result(by_key[out["key"]], out)
+            for out in f.result():
+                on_result(by_key[out["key"]], out)
     finally:
         client.close()
         if cluster is not None:

@@ -13,7 +13,7 @@ from pathlib import Path
 from .. import __version__
 from ..planning.result import STATUS_CODES
 
-SCHEMA_VERSION = 6  # 2: trajectories.time_allocation, time_weight, resolves, allocation_time; 3: experiments keyed
+SCHEMA_VERSION = 7  # 2: trajectories.time_allocation, time_weight, resolves, allocation_time; 3: experiments keyed
 # by their problem (experiments.setup), quadplan_runs.stage, quadplan_claims; 4: experiments keep OMPL's 12 columns
 # only (Planner Arena's Progress tab filters the progress rows by every experiment column past the 12th, which
 # its progress query does not carry: 'unable to find column "map"'), the problem's map, margin, robot size, start
@@ -23,6 +23,9 @@ SCHEMA_VERSION = 6  # 2: trajectories.time_allocation, time_weight, resolves, al
 # 6: certificates: trajectories.certified, rel_gap, primal_residual (the final QP answer checked against its model,
 # trajectory/certificate.py), solver_status (what the back end said), instance (the QP instance's key: rows with
 # one key solved the identical problem)
+# 7: quadplan_run_counts, the runs per experiment and planner configuration, kept by write_run (the experiment's
+# runcount and seed were recounted over all its runs at every stored run: 5.5 ms a run at 10,000 runs, 54 ms at
+# 100,000, quadratic in a sweep); an older quadplan refuses a version 7 file, so no writer leaves them stale
 ADDED_COLUMNS = {"quadplan_runs": [("stage", "TEXT"), ("grid", "TEXT")], "flights": [("settings", "TEXT")]}
 RUN_ATTRIBUTES = [  # (name, type) after id, experimentid, plannerid; Planner Arena plots runs.columns[3:]
     ("time", "REAL"), ("memory", "REAL"), ("status", "INTEGER"), ("solved", "INTEGER"),
@@ -69,6 +72,8 @@ CREATE TABLE IF NOT EXISTS quadplan_runs (runid INTEGER PRIMARY KEY, sweep TEXT,
   error TEXT, stage TEXT, FOREIGN KEY(runid) REFERENCES runs(id) ON DELETE CASCADE);
 CREATE TABLE IF NOT EXISTS quadplan_meta (key TEXT PRIMARY KEY, value TEXT);
 CREATE TABLE IF NOT EXISTS quadplan_claims (key TEXT PRIMARY KEY, owner TEXT, claimed REAL);
+CREATE TABLE IF NOT EXISTS quadplan_run_counts (experimentid INTEGER, plannerid INTEGER, runs INTEGER NOT NULL,
+  PRIMARY KEY (experimentid, plannerid));
 CREATE TABLE IF NOT EXISTS quadplan_software (id INTEGER PRIMARY KEY AUTOINCREMENT, sweep TEXT, started TEXT,
   host TEXT, cpu TEXT, python TEXT, platform TEXT, packages TEXT);
 CREATE VIEW IF NOT EXISTS bestPlannerConfigsPerExperiment AS SELECT plannerid, experimentid,
@@ -219,6 +224,7 @@ def _open(path: Path, any_thread: bool) -> sqlite3.Connection:
         # BEGIN is part of the script)
         conn.executescript("BEGIN IMMEDIATE;\n" + _SCHEMA)
         _migrate_experiments(conn)
+        _count_runs(conn)
         # an older database gains the new columns (NULL for its old rows)
         for table, cols in {"trajectories": TRAJ_COLUMNS, **ADDED_COLUMNS}.items():
             have = {r[1] for r in conn.execute(f"PRAGMA table_info({table})")}
@@ -244,6 +250,17 @@ def _open(path: Path, any_thread: bool) -> sqlite3.Connection:
         conn.close()
         raise QuadplanError(f"{path}: {_db_problem(e)}; give another --db") from None
     return conn
+
+
+def _count_runs(conn: sqlite3.Connection) -> None:
+    """quadplan_run_counts from the runs themselves when it does not add up to them (a database older than
+    version 7, inside the set-up transaction); one COUNT per connection, none per stored run."""
+    n, counted = conn.execute("SELECT (SELECT COUNT(*) FROM runs), (SELECT COALESCE(SUM(runs), 0) FROM "
+                              "quadplan_run_counts)").fetchone()
+    if n != counted:
+        conn.execute("DELETE FROM quadplan_run_counts")
+        conn.execute("INSERT INTO quadplan_run_counts SELECT experimentid, plannerid, COUNT(*) FROM runs GROUP BY "
+                     "experimentid, plannerid")
 
 
 def _db_problem(e: Exception) -> str:
@@ -431,6 +448,8 @@ def write_run(conn: sqlite3.Connection, sweep: str, spec, outcome: dict) -> int:
             conn.execute("ROLLBACK")
             return old[0]
         if old:  # --retry-failed: the new attempt replaces the crashed or timed-out one
+            conn.execute("UPDATE quadplan_run_counts SET runs = runs - 1 WHERE (experimentid, plannerid) = "
+                         "(SELECT experimentid, plannerid FROM runs WHERE id = ?)", (old[0],))
             conn.execute("DELETE FROM runs WHERE id = ?", (old[0],))
             conn.execute("DELETE FROM quadplan_runs WHERE runid = ?", (old[0],))
         exp = _experiment(conn, spec, spec.time_limit or 0.0)
@@ -470,11 +489,15 @@ def write_run(conn: sqlite3.Connection, sweep: str, spec, outcome: dict) -> int:
                      "(?, ?, ?, ?, ?, ?, ?)", (runid, sweep, spec.key, outcome["outcome"], outcome.get("error"),
                                               outcome.get("stage"), getattr(spec, "grid", "") or None))
         conn.execute("DELETE FROM quadplan_claims WHERE key = ?", (spec.key,))
-        # OMPL's runcount is the runs per planner (configuration); the seed, the experiment's smallest run seed
-        conn.execute("UPDATE experiments SET runcount = (SELECT MAX(n) FROM (SELECT COUNT(*) AS n FROM runs WHERE "
-                     "experimentid = ?1 GROUP BY plannerid)), seed = COALESCE((SELECT CAST(MIN(seed) AS TEXT) FROM "
-                     "runs WHERE experimentid = ?1), seed), totaltime = totaltime + ?2 WHERE id = ?1",
-                     (exp, outcome.get("wall") or 0.0))
+        # OMPL's runcount is the runs per planner (configuration), from the kept counts (not a recount of the
+        # experiment's runs: quadratic in a sweep); the seed, the experiment's smallest run seed (a replaced run
+        # had this run's seed)
+        conn.execute("INSERT INTO quadplan_run_counts VALUES (?, ?, 1) ON CONFLICT (experimentid, plannerid) DO "
+                     "UPDATE SET runs = runs + 1", (exp, pid))
+        conn.execute("UPDATE experiments SET runcount = (SELECT MAX(runs) FROM quadplan_run_counts WHERE "
+                     "experimentid = ?1), seed = CASE WHEN ?3 IS NOT NULL AND (seed IS NULL OR CAST(seed AS INTEGER) "
+                     "> ?3) THEN CAST(?3 AS TEXT) ELSE seed END, totaltime = totaltime + ?2 WHERE id = ?1",
+                     (exp, outcome.get("wall") or 0.0, spec.seed))
         conn.execute("COMMIT")
     except BaseException:
         if conn.in_transaction:  # SQLite rolls back by itself on a full disk ('no transaction is active')

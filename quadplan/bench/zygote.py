@@ -59,18 +59,36 @@ def warm() -> float:
     from ..flight.simulate import warm_kernels
     from ..pipeline import Scenario
     from ..planning import ompl_plan  # noqa: F401  (imports ompl; builds nothing)
+    from ..planning.plan import load_planning
     from ..planning.registry import describe_planners
     from ..schema import _adapter
     from ..trajectory import TrajectorySettings, conic, solvers  # noqa: F401
-    from ..world.geometry import load_kernels
     from . import child  # noqa: F401
 
     for kind in (Scenario, TrajectorySettings, FlightSettings):  # the settings loaders a run builds
         _adapter(kind)
     describe_planners()  # every planner's parameter table, read in a fork: children inherit them, RNG untouched
-    load_kernels()  # collision kernels
+    load_planning()  # OMPL's modules, the collision and the exact decomposition's kernels
+    _warm_plan()  # every first-call cost of the planning stage besides
     warm_kernels()  # flight kernels
     return time.perf_counter() - t0
+
+
+def _warm_plan() -> None:
+    """One plan on a small wall world with the boxes planner, which draws no random numbers (OMPL's RNG stays
+    untouched, so a child's seed still takes): the query check, the exact decomposition and its search, the
+    shortcut. Without it every fork paid their first calls itself, 60-110 ms per run (measured: RRTConnect on
+    map1 at a 0.05 s limit timed out before its planner started in 830 of 1,000 runs; 0 of 1,000 after)."""
+    import numpy as np
+
+    from ..planning.plan import plan
+    from ..world.freespace import clear_cache
+    from ..world.model import Query, Robot, World
+
+    world = World(np.zeros(3), np.full(3, 10.0), np.array([[4.0, 0.0, 0.0]]), np.array([[6.0, 10.0, 6.0]]),
+                  np.full((1, 3), 0.5), source="<zygote warm-up>")
+    plan(world, Robot(), Query([2.0, 5.0, 2.0], [8.0, 5.0, 2.0]), "boxes", time_limit=60.0)
+    clear_cache()  # the warm-up's decomposition is no run's
 
 
 def _child(spec: dict, timeout: float, wfd: int, log: int, target) -> None:

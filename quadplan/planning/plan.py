@@ -97,16 +97,20 @@ def _empty_result(status: str, name: str, settings: dict, seed, cq: CheckedQuery
 CHECK_SHARE = 0.5
 
 
-def _load_modules() -> None:
-    """Import and load what a plan needs (OMPL's modules, the decomposition's graph code, the compiled collision
-    kernels) so that the first plan of a process is not charged for it, and an isolated solve's fork inherits
-    them (fast after the first call: modules and loaded kernels are kept)."""
+def load_planning() -> None:
+    """Import and load what a plan needs (OMPL's modules, the decomposition's graph code and compiled kernels,
+    the compiled collision kernels) so that the first plan of a process is not charged for it, and a fork
+    (an isolated solve, a sweep's warm zygote) inherits them; fast after the first call (modules and loaded
+    kernels are kept). Loading the decomposition's kernels from numba's cache costs 30-60 ms per process: a
+    fork that loaded them itself spent a 0.05 s time limit before its planner started."""
     import scipy.sparse.csgraph  # noqa: F401
     from ompl import base, geometric, util  # noqa: F401
 
+    from ..world import decompose
     from ..world.geometry import load_kernels
 
     load_kernels()  # the collision kernels (the query check uses them before the checker is built)
+    decompose.load()  # the exact free-space check's split, adjacency and search kernels
 
 
 def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | None = None,
@@ -131,7 +135,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         settings = PlanningSettings(planner=settings, **fields)
     elif fields:
         settings = replace(settings, **fields)
-    _load_modules()  # once per process, not charged to the time limit
+    load_planning()  # once per process, not charged to the time limit
     t_call = time.perf_counter()  # a time limit bounds the whole call (less loading compiled kernels, below)
     st = settings
     spec, space, objective, seed = st.planner, st.space, st.objective, st.seed
