@@ -94,13 +94,19 @@ def bench(cfg: Path, db: Path, address: str, resume: bool = False, interrupt: fl
     if resume:
         cmd.append("--resume")
     t0 = time.perf_counter()
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    # SIGINT back to its default in the sweep: a benchmark started in the background (`cmd &`, nohup) has it
+    # ignored, the sweep would inherit that and never see the interrupt (it then ran to its end with exit 0)
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     if interrupt is not None:
         try:
             p.wait(interrupt)
         except subprocess.TimeoutExpired:
             p.send_signal(signal.SIGINT)
     out = p.communicate()[0]
+    if interrupt is not None and p.returncode == 0:
+        print(f"note: the sweep was not interrupted (it finished in {time.perf_counter() - t0:.1f} s, before or "
+              "despite the SIGINT)", flush=True)
     return time.perf_counter() - t0, p.returncode, out.strip().splitlines()[-1:] or [""]
 
 
