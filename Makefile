@@ -4,12 +4,12 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test docs lint bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[dev,solvers,dask,viz]"
+	$(PY) -m pip install --quiet -e ".[dev,solvers,dask,viz,docs]"
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -19,6 +19,9 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(VENV)/bin/ruff check quadplan tests benchmarks
 	$(PY) -m pytest -q -n 2 tests
+
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir out/site
 
 bench: $(STAMP)
 	$(PY) benchmarks/collision.py

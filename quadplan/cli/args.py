@@ -41,6 +41,14 @@ _NUMBER_LIST = re.compile(r"^-?[\d.]+(e[-+]?\d+)?([, ]+-?[\d.]+(e[-+]?\d+)?)*$",
 def schema_note(path: tuple[str, ...]) -> str:
     """' (default D; one of a, b)' for the scenario key at path, read from the settings dataclasses (their
     defaults and Literal choices) and the registries (planners, back ends): the one place they are written."""
+    shown, choices = schema_default(path)
+    text = f"default {shown}" + (f"; one of {', '.join(map(str, choices))}" if choices else "")
+    return f" ({text})"
+
+
+def schema_default(path: tuple[str, ...]) -> tuple[str, list]:
+    """(the default as the user spells it, the allowed choices or []) of the scenario key at path (a tuple of
+    keys from Scenario), read from the settings dataclasses and the registries that own the names."""
     import dataclasses
     import typing
 
@@ -69,8 +77,7 @@ def schema_note(path: tuple[str, ...]) -> str:
         default = next((k for k, v in DERIVATIVES.items() if v == default), default)
         choices = list(DERIVATIVES)
     shown = "none" if default is None else "true" if default is True else "false" if default is False else default
-    text = f"default {shown}" + (f"; one of {', '.join(map(str, choices))}" if choices else "")
-    return f" ({text})"
+    return str(shown), choices
 
 
 class SchemaHelpFormatter(argparse.HelpFormatter):

@@ -124,7 +124,7 @@ def animate_flight(world, flight, path: Path, *, speedup: float = 10.0, fps: int
 
     The quadrotor is drawn at the vehicle's arm length (`arm`, default from the flight's vehicle preset) times
     `robot_scale` (it is tiny at map scale). follow (m): a follow camera of that size instead of the whole map.
-    half_extents is accepted for callers of the box-drawing version and unused. .mp4 or .gif by extension."""
+    half_extents (m) is accepted and not used. .mp4 or .gif by extension."""
     from matplotlib import animation
 
     path = Path(path)

@@ -3,8 +3,8 @@
 the CSV and JSON files.
 
     figures = FigurePool()          # before the work: forks now, before OMPL or any thread is started
-    res = run(scenario)             # meanwhile the workers import matplotlib (~0.4 s, off the critical path)
-    pending = figures.submit(res, out, "png")   # the RunResult is pickled to them (~4 MB, ~5 ms)
+    res = run(scenario)             # meanwhile the workers import matplotlib (off the critical path)
+    pending = figures.submit(res, out, "png")   # the RunResult is pickled to them
     ...write files...
     files = pending.result()
 

@@ -9,7 +9,8 @@ A straight segment is valid when its two ends are valid (the free bounds are con
 grown box's interior (slab test on open intervals: a segment that grazes a face, or passes exactly
 between two boxes that share a face, is decided exactly).
 
-Everything is packed into one float64 and one int64 array so a compiled call costs ~0.3 us of dispatch.
+Everything is packed into one float64 and one int64 array, so a compiled call passes two arrays (its dispatch
+cost: docs/notes/measurements.md).
 """
 
 from __future__ import annotations
@@ -55,8 +56,8 @@ def point_free(x, y, z, F, I):
 
 @numba.njit(cache=True, inline="always")
 def _segment_hits_box(ax, ay, az, dx, dy, dz, F, k, n):
-    """Open-box slab test for the segment a + t d, t in [0, 1]. Unrolled per axis on purpose: a loop with
-    per-axis selection ran 6 x slower in the brute-force kernel (benchmarks/collision.py)."""
+    """Open-box slab test: True when the segment a + t d, t in [0, 1] (m), meets the open interior of the
+    k-th of the n grown boxes packed in F. Unrolled per axis on purpose (docs/notes/measurements.md)."""
     b = _F_HEADER + 3 * k
     t = _F_HEADER + 3 * n + 3 * k
     lo_t = 0.0

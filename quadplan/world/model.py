@@ -193,7 +193,7 @@ def occupancy_method(world: World) -> str:
 def occupancy(world: World) -> tuple[float, str]:
     """(volume m^3, 'exact'): the bounds' volume less the free leaves' of the exact decomposition of the bounds
     among the boxes (world/decompose.py's split, no inflation): the leaves partition the free space, so the
-    difference is the union's volume to round-off (0.2 s for 10^4 boxes; a Monte Carlo estimate before)."""
+    difference is the union's volume to round-off."""
     if world.n_boxes == 0:
         return 0.0, "exact"
     from .decompose import split

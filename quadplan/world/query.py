@@ -157,12 +157,12 @@ def rotation_room(end: Endpoint, robot: Robot, checker: ExactChecker) -> Endpoin
     """For SE3 planning: the endpoint moved, axis by axis, away from the faces it lies on or near, so that the
     grown box can turn there. At a point on the margin's surface (a repaired start or goal) any turn but about
     the face's normal leaves the free space, so a sampling planner meets it only from the few directions whose
-    translation outruns the turn (RRT* on map2: 53 of 1,228 valid nearby poses reach the repaired goal, 524
-    once it is 0.2 m inside). On each axis the point moves towards the middle of its free interval (the grown
-    obstacles and the shrunk bounds along that axis) until it is |h + margin| - (h_i + margin) from both ends,
-    the room every turn needs, or to the middle where the interval is narrower; each move is a straight leg at
-    the axis-aligned attitude, checked exactly for the grown robot (so it keeps the full margin). Returns the
-    endpoint with those legs added to its escape (towards the planner), or unchanged when it has that room."""
+    translation outruns the turn (how few: docs/notes/measurements.md). On each axis the point moves towards the
+    middle of its free interval (the grown obstacles and the shrunk bounds along that axis) until it is
+    |h + margin| - (h_i + margin) from both ends, the room every turn needs, or to the middle where the interval
+    is narrower; each move is a straight leg at the axis-aligned attitude, checked exactly for the grown robot
+    (so it keeps the full margin). Returns the endpoint with those legs added to its escape (towards the
+    planner), or unchanged when it has that room."""
     grown = np.asarray(robot.inflation, float)
     need = float(np.linalg.norm(grown)) - grown
     p = np.array(end.position, float)

@@ -114,7 +114,7 @@ class PX4Rates(Validated):
 @no_extra
 @dataclass(frozen=True)
 class PX4File(_Header):
-    """A px4-pid gains file: [position] [velocity] [attitude] [rate], optional [rates]."""
+    """A px4-pid gains file: tables `[position]`, `[velocity]`, `[attitude]`, `[rate]`, optional `[rates]`."""
 
     position: PX4Position | None = None
     velocity: PX4Velocity | None = None
