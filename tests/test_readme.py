@@ -1,5 +1,5 @@
-"""The README's worked Python example runs as written (from a directory holding the shipped maps; the Slurm
-recipe needs a Slurm cluster and is not run)."""
+"""The worked examples of the README and the documentation pages run as written (from a directory holding the
+shipped maps; the Slurm recipe needs a Slurm cluster and is not run)."""
 
 from __future__ import annotations
 
@@ -10,11 +10,21 @@ import sys
 
 from conftest import MAPS, ROOT
 
+# the README, then every page of the documentation (each page's commands in its order)
+PAGES = ("README.md", *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs").rglob("*.md")))
+
+
+def _unique(items):
+    """items in order, each once (the tutorial repeats the README's example)."""
+    return list(dict.fromkeys(items))
+
 
 def test_the_readme_python_example_runs(tmp_path):
-    text = (ROOT / "README.md").read_text()
-    blocks = [b for b in re.findall(r"```python\n(.*?)```", text, re.S) if "from quadplan import" in b]
+    text = "\n".join((ROOT / page).read_text() for page in PAGES)
+    blocks = _unique(b for b in re.findall(r"```python\n(.*?)```", text, re.S) if "from quadplan import" in b)
     assert blocks, "the README has a Python example"
+    assert any("from quadplan import" in b for b in re.findall(r"```python\n(.*?)```",
+                                                                (ROOT / "README.md").read_text(), re.S))
     (tmp_path / "maps").symlink_to(MAPS)
     env = {**os.environ, "MPLBACKEND": "Agg"}
     for code in blocks:
@@ -24,19 +34,20 @@ def test_the_readme_python_example_runs(tmp_path):
 
 
 def _readme_commands() -> list[str]:
-    """Every `quadplan ...` line of the README's indented command blocks, comments stripped."""
-    text = (ROOT / "README.md").read_text()
+    """Every `quadplan ...` line of the indented command blocks of the README and the documentation's pages,
+    comments stripped, each once."""
     out = []
-    for line in text.splitlines():
-        if line.startswith("    quadplan "):
-            out.append(line.strip().split("  #")[0].strip())
-    return out
+    for page in PAGES:
+        for line in (ROOT / page).read_text().splitlines():
+            if line.startswith("    quadplan "):
+                out.append(line.strip().split("  #")[0].strip())
+    return _unique(out)
 
 
 def test_every_readme_command_runs_as_written(tmp_path):
-    """The README's commands, run in order as a user would type them (from a directory holding the maps and the
-    benchmarks folder), each exits 0; the one sweep that takes an hour runs as the small ready sweep instead (the
-    only change), so its --resume, report and export lines run on a real database."""
+    """The README's and the documentation's commands, run in order as a user would type them (from a directory
+    holding the maps and the benchmarks folder), each exits 0; the one sweep that takes an hour runs as the small
+    ready sweep instead (the only change), so its --resume, report and export lines run on a real database."""
     import shutil
 
     cmds = _readme_commands()
