@@ -41,15 +41,15 @@ class Section:
 
 @dataclass(frozen=True)
 class Sources:
-    """What the reference is generated from: the settings sections; flags, each key path's CLI option
-    ('--order'); axes, each dotted key's sweep spelling where it has an axis of its own ('[trajectory]
-    orders'); grid_sections, the scenario sections a sweep's [grid] takes as dotted keys; parser, the
-    `quadplan` argument parser; default(path), the default and choices of a scenario key as the CLI's help
-    shows them; notes, {dotted key: (unit, help)} for the fields whose unit and meaning the code does not state
-    beside them (neither a flag's help nor the dataclass's docstring names them)."""
+    """What the reference is generated from: the settings sections; flag(path), the CLI option that sets a
+    scenario key path ('--order'; '' for none); axes, each dotted key's sweep spelling where it has an axis of
+    its own ('[trajectory] orders'); grid_sections, the scenario sections a sweep's [grid] takes as dotted keys;
+    parser, the `quadplan` argument parser; default(path), the default and choices of a scenario key as the
+    CLI's help shows them; notes, {dotted key: (unit, help)} for the fields whose unit and meaning the code does
+    not state beside them (neither a flag's help nor the dataclass's docstring says them)."""
 
     sections: tuple[Section, ...]
-    flags: Mapping[tuple[str, ...], str]
+    flag: typing.Callable[[tuple[str, ...]], str]
     axes: Mapping[str, str]
     grid_sections: tuple[str, ...]
     parser: argparse.ArgumentParser
@@ -61,21 +61,25 @@ def sources() -> Sources:
     """The current code's tables (quadplan.schema's dataclasses, cli/args.FLAGS, bench/config's sweep axes):
     the one place the reference reads them."""
     from .bench.config import _OWN_AXIS, RandomQueries, SweepSection
-    from .cli.args import FLAGS, schema_default
+    from .cli.args import _flag_label, schema_default
     from .cli.main import build_parser
     from .pipeline import Scenario
 
-    flags = {tuple(path): "--" + dest.replace("_", "-") for dest, path in FLAGS.items()}
-    flags.update({("robot", "half_extents"): "--robot", ("query", "start"): "--start", ("query", "goal"): "--goal"})
+    def flag(path: tuple[str, ...]) -> str:
+        label = _flag_label(path)
+        return label if label.startswith("--") else ""
+
     sections = (*_scenario_sections(Scenario, ()),
                 Section(SweepSection, ("sweep",), "sweep"), Section(RandomQueries, ("sweep", "queries"), "sweep"))
-    return Sources(sections, flags, dict(_OWN_AXIS), ("robot", "query", "planning", "trajectory", "flight"),
+    return Sources(sections, flag, dict(_OWN_AXIS), ("robot", "query", "planning", "trajectory", "flight"),
                    build_parser(), schema_default, FIELD_NOTES)
 
 
 # what the code says of these fields only where it uses them (trajectory/optimise.py, trajectory/qp.py,
-# flight/simulate.py, bench/config.py): their unit and meaning, until each field carries its own record
+# flight/simulate.py, bench/config.py), or, for half_extents, what its flag's help does not: their unit and
+# meaning, until each field carries its own record
 FIELD_NOTES = {
+    "robot.half_extents": ("m", "half the robot box's size on each axis (--robot takes the full size)"),
     "trajectory.scale_to_limits": ("", "scaled allocation: slow the solved trajectory down uniformly until it meets "
                                        "vmax and amax (false: keep it as solved)"),
     "trajectory.corridor_grow": ("m", "how far a corridor box may grow beyond its segment on each side"),
@@ -158,10 +162,10 @@ def settings_rows(src: Sources | None = None) -> list[SettingRow]:
                 continue
             path = (*sec.prefix, f.name)
             key = ".".join(path)
-            flag = src.flags.get(path, "") if sec.file == "scenario" else ""
+            flag = src.flag(path) if sec.file == "scenario" else ""
             note_unit, note = src.notes.get(key, ("", ""))
             clause = _docstring_clause(sec.cls, f.name)
-            help_text = option_help.get(flag, "") or note or clause or comments.get(f.name, "")
+            help_text = note or option_help.get(flag, "") or clause or comments.get(f.name, "")
             shown, choices = _default_and_choices(src, sec, path, default)
             rows.append(SettingRow(
                 key=key, section=sec.cls.__name__, file=sec.file, type=_type_name(hints[f.name]),
@@ -483,7 +487,8 @@ def cli_markdown(rows: list[OptionRow] | None = None, src: Sources | None = None
         elif p.description:
             out += [" ".join(p.description.split()), ""]
         usage = " ".join(p.format_usage().split()).removeprefix("usage: ")
-        out += ["```text", textwrap.fill(usage, 100, subsequent_indent="    "), "```", ""]
+        usage = textwrap.fill(usage, 100, subsequent_indent="    ", break_long_words=False, break_on_hyphens=False)
+        out += ["```text", usage, "```", ""]
         mine = [r for r in rows if r.command == prog]
         if mine:
             out += ["| option | value | help |", "|---|---|---|"]
