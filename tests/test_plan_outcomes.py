@@ -192,11 +192,12 @@ def test_se3_default_planner_reaches_a_goal_repaired_into_a_corner():
     assert all(solved), solved
 
 
-@pytest.mark.parametrize("world_name", ["map1.txt", "map3.txt", "map4.txt", "city.json"])
+@pytest.mark.parametrize("world_name", ["map1.txt", "map2.txt", "map3.txt", "map4.txt", "city.json"])
 def test_se3_default_planner_on_shipped_maps(world_name):
     """The default planner (RRT*) over SE3 with the default settings and each map's own query, bounded by
     6,000 iterations (about its 1 s default on an idle machine) instead of the clock: exact and free for the
-    oriented box (python-fcl at dense samples of every segment, slerped attitude)."""
+    oriented box (python-fcl at dense samples of every segment, slerped attitude). map2 (its goal 8 m down a 1 m
+    gap) was approximate at 6,000 to 58,833 iterations before the goal leg (ompl_plan.se3_goal_leg)."""
     from quadplan.world import FclScene, load_world
     from quadplan.world.fcl_scene import quat_slerp
     from quadplan.world.shipped import SHIPPED_MAPS
@@ -211,3 +212,28 @@ def test_se3_default_planner_on_shipped_maps(world_name):
         n = max(2, int(np.linalg.norm(P[i + 1] - P[i]) / 0.05))
         for s in np.linspace(0, 1, n):
             assert scene.pose_valid(P[i] + s * (P[i + 1] - P[i]), quat_slerp(Q[i], Q[i + 1], s)), (i, s)
+
+
+def test_se3_goal_leg_picks_the_least_total_valid_vertex():
+    """se3_goal_leg against brute force on a random tree: of the vertices whose motion to the goal is accepted,
+    the one with the least (length to come along the tree + distance to the goal), and its chain from the root."""
+    from quadplan.planning.ompl_plan import se3_goal_leg
+
+    rng = np.random.default_rng(5)
+    n = 60
+    pos = rng.uniform(0, 10, (n, 3))
+    parent = np.array([-1] + [int(rng.integers(0, k)) for k in range(1, n)])
+    edges = np.array([[parent[k], k] for k in range(1, n)])
+    goal = np.array([10.0, 10.0, 10.0])
+    accepted = set(rng.choice(n, 12, replace=False).tolist())
+    come = np.zeros(n)
+    for k in range(1, n):  # parents come first
+        come[k] = come[parent[k]] + np.linalg.norm(pos[k] - pos[parent[k]])
+    best = min(accepted, key=lambda k: come[k] + np.linalg.norm(pos[k] - goal))
+    chain, checks = se3_goal_leg(pos, np.tile([1.0, 0, 0, 0], (n, 1)), edges, [0], goal,
+                                 lambda p, q, g, qg: any(np.array_equal(p, pos[k]) for k in accepted))
+    ref = [best]
+    while parent[ref[-1]] >= 0:
+        ref.append(int(parent[ref[-1]]))
+    assert chain == ref[::-1] and checks >= 1
+    assert se3_goal_leg(pos, np.tile([1.0, 0, 0, 0], (n, 1)), edges, [0], goal, lambda *a: False)[0] == []

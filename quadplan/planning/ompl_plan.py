@@ -8,6 +8,13 @@ generator even after the first sample (it logs "Random number generation already
 same), so every RNG a solve creates afterwards (the planner's, its samplers', the simplifier's) follows the
 seed: measured, the same path and cost in a fresh process and after other plans in the same one, for RRT,
 RRTConnect, RRT*, Informed RRT*, SORRT*, AORRTC, BIT*, FMT*, KPIECE1 and BKPIECE1 (tests/test_planning.py).
+
+The se3 goal is orientation-free at the end of a solve: a goal region subclassed in Python gets only distanceGoal,
+sampleGoal and maxSampleCount called from C++ (isSatisfied is OMPL's own), and RRT* counts a region vertex's cost
+to come only, so a region reached from afar stops it optimising (map4 44 -> 48-51 m, the city 581 -> 594-624 m).
+Instead the solve keeps the exact goal pose, and when it ends without reaching it the planner's graph is searched
+(se3_goal_leg) for the vertex with the least length to come + distance whose straight motion to the goal pose is
+valid (map2: the goal 8 m down a 1 m gap, where rotations barely fit, is seen from the gap's mouth).
 """
 
 from __future__ import annotations
@@ -19,7 +26,8 @@ import time
 import numpy as np
 
 from ..errors import PlanningError
-from ..world.geometry import ExactChecker, point_clearance, point_free, segment_free
+from ..world.geometry import ExactChecker, make_checker, point_clearance, point_free, segment_free
+from ..world.model import Robot
 from ..world.obb import ObbChecker
 from .contract import OBJECTIVES, SPACES, PlannerOutput, PlanTask, cut_budget_note
 from .registry import THREADED, PlannerSpec, planner_params
@@ -28,6 +36,8 @@ from .samplers import BoxSampling, ompl_box_sampler_allocator
 _ABANDONED: list = []  # OMPL objects of solves with teardown=False (only ever filled in a child about to exit)
 SIMPLIFY_RESERVE = 0.05  # s of a time limit kept for OMPL's path simplifier (at most 10 % of the limit)
 NO_TREE = ("BITstar",)
+SE3_LEG_CHECKS = 2000  # vertices tried for the se3 goal leg (se3_goal_leg), best first
+SE3_LEG_RESERVE = 0.05  # s of a time limit kept for the se3 goal leg (at most 10 % of the limit)
 
 
 class _Counters:
@@ -221,13 +231,17 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
             ompl_box_sampler_allocator(ob, ou, box_draws, _r3_state_checker(F, I, counters), counters))
     si.setup()
 
-    def to_state(p):
+    def to_state(p, q=None):
         s = si.allocState()
         if space == "r3":
             s[0], s[1], s[2] = float(p[0]), float(p[1]), float(p[2])
         else:
             s.setXYZ(float(p[0]), float(p[1]), float(p[2]))
-            s.rotation().setIdentity()
+            r = s.rotation()
+            if q is None:
+                r.setIdentity()
+            else:
+                r.w, r.x, r.y, r.z = (float(v) for v in q)
         return s
 
     pdef = ob.ProblemDefinition(si)
@@ -253,7 +267,8 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
     if time_limit is not None and deadline is None:
         deadline = t0 + float(time_limit)
     reserve = 0.0 if time_limit is None or not simplify else min(SIMPLIFY_RESERVE, 0.1 * float(time_limit))
-    limit_t = math.inf if time_limit is None else max(deadline - reserve - t0, 0.0)
+    leg_reserve = 0.0 if time_limit is None or space != "se3" else min(SE3_LEG_RESERVE, 0.1 * float(time_limit))
+    limit_t = math.inf if time_limit is None else max(deadline - reserve - leg_reserve - t0, 0.0)
     limit_i = math.inf if iterations is None else int(iterations)
 
     def done() -> bool:
@@ -281,18 +296,36 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
         status = planner.solve(ptc)
     except Exception as e:
         raise PlanningError(f"{spec.name} failed inside OMPL: {e}") from None
-    elapsed = time.perf_counter() - t0
     if counters.error is not None:
         raise PlanningError(f"the validity checker raised {counters.error}")
     status_text = str(status).lower()
     exact = pdef.hasExactSolution()
     approx = pdef.hasApproximateSolution()
+    notes = []
+    leg_path = None
+    if space == "se3" and not exact and spec.name not in NO_TREE:
+        pos, quat, edges, starts = _tree_poses(ob, si, planner)
+        core = make_checker(world, Robot((float(np.min(checker.robot.inflation)) / math.sqrt(3.0),) * 3, 0.0))
+        chain, checks = se3_goal_leg(pos, quat, edges, starts, goal, scene.motion_valid, core.segment_valid,
+                                     late=lambda: deadline is not None and time.perf_counter() > deadline - reserve)
+        counters.edges += checks
+        if chain:
+            leg_path = og.PathGeometric(si)
+            for k in chain:
+                leg_path.append(to_state(pos[k], quat[k]))
+            leg_path.append(to_state(goal))
+            exact = True
+            v = pos[chain[-1]]
+            notes.append(f"se3: the goal reached by a straight motion (slerped attitude, checked) from the planner's "
+                         f"vertex at ({v[0]:.3f}, {v[1]:.3f}, {v[2]:.3f}), {math.dist(v, goal):.3f} m away; the "
+                         "planner had not reached the goal pose itself")
+    elapsed = time.perf_counter() - t0
     raw = simplified = np.zeros((0, 3))
     orient = None
     simplify_time = 0.0
     cost = math.inf
     if exact or approx:
-        path = pdef.getSolutionPath()
+        path = pdef.getSolutionPath() if leg_path is None else leg_path
         raw, orient = _path_array(path, space)
         cost = float(path.cost(obj).value())
         if simplify:
@@ -307,7 +340,7 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
         else:
             simplified = raw
         if has_best and exact:
-            history.append((elapsed, float(planner.bestCost().value())))
+            history.append((elapsed, cost if leg_path is not None else float(planner.bestCost().value())))
     if exact:
         status_text = "exact solution"
     elif approx:
@@ -315,7 +348,6 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
     elif "timeout" in status_text or "not found" in status_text or "unknown" in status_text:
         status_text = "timeout"
     tree_v = tree_e = None
-    notes = []
     if state["timed"] and iterations is not None:
         notes.append(cut_budget_note(spec.name, time_limit, max(state["it"] - 1, 0), iterations))
     if want_tree and spec.name in NO_TREE:
@@ -329,10 +361,10 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
         state_checks=counters.states, edge_checks=counters.edges, samples=counters.samples, seeded=seeded,
         simplify_time=simplify_time, tree_vertices=tree_v, tree_edges=tree_e, notes=tuple(notes))
     if not teardown:  # the process ends with os._exit: nothing to free, and no time spent freeing it
-        _ABANDONED.append((planner, pdef, obj, ptc, mv, si, sp, b))
+        _ABANDONED.append((planner, pdef, obj, ptc, mv, si, sp, b, leg_path))
         return out
     # drop every OMPL object before returning (no cycles, nothing alive at exit)
-    planner = pdef = obj = ptc = mv = si = sp = b = None
+    planner = pdef = obj = ptc = mv = si = sp = b = leg_path = path = None
     gc.collect(1)  # the young generations hold this call's objects; a full pass costs ~50 ms in a big heap
     return out
 
@@ -350,6 +382,60 @@ def _tree(ob, si, planner, space: str) -> tuple[np.ndarray, np.ndarray]:
         for j in pd.getEdges(i):
             edges.append((i, int(j)))
     return verts, np.array(edges, dtype=np.int64).reshape(-1, 2)
+
+
+def _tree_poses(ob, si, planner):
+    """The planner's graph over se3: positions (v, 3) m, quaternions (v, 4) (w, x, y, z), edges (e, 2) as vertex
+    indices, and the start vertices' indices."""
+    pd = ob.PlannerData(si)
+    planner.getPlannerData(pd)
+    nv = pd.numVertices()
+    pos, quat = np.empty((nv, 3)), np.empty((nv, 4))
+    edges = []
+    for i in range(nv):
+        pos[i], quat[i] = _se3_pose(pd.getVertex(i).getState())
+        edges.extend((i, int(j)) for j in pd.getEdges(i))
+    starts = [i for i in range(nv) if pd.isStartVertex(i)]
+    return pos, quat, np.array(edges, dtype=np.int64).reshape(-1, 2), starts
+
+
+def se3_goal_leg(pos: np.ndarray, quat: np.ndarray, edges: np.ndarray, starts: list[int], goal, motion_valid,
+                 necessary=lambda p, g: True, late=lambda: False,
+                 max_checks: int = SE3_LEG_CHECKS) -> tuple[list[int], int]:
+    """The orientation-free goal over se3, applied to a planner's graph when its solve ended without reaching the
+    goal pose: the graph's vertex v, joined to a start, with the least length to come (m, positions, along the
+    graph) + |v - goal| whose straight motion (translation with slerped attitude) to the goal at the
+    axis-aligned attitude motion_valid(p0, q0, p1, q1) accepts. Vertices are tried in that order, at most
+    max_checks of them, and only while late() is False; necessary(p, goal), a cheap test every valid motion
+    passes, skips the others. Returns the vertex chain from the start to v ([] if none) and the motion checks
+    made."""
+    n = len(pos)
+    if n == 0 or not starts:
+        return [], 0
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    i, j = edges[:, 0], edges[:, 1]
+    w = np.linalg.norm(pos[i] - pos[j], axis=1) + 1e-12  # (a zero weight would read as no edge)
+    g = coo_matrix((w, (i, j)), shape=(n, n)).tocsr()
+    come, pred, _ = dijkstra(g, directed=False, indices=starts, return_predecessors=True, min_only=True)
+    goal = np.asarray(goal, float)
+    total = come + np.linalg.norm(pos - goal, axis=1)
+    order = [int(k) for k in np.argsort(total, kind="stable") if np.isfinite(total[k])][:max_checks]
+    identity = (1.0, 0.0, 0.0, 0.0)
+    checks = 0
+    for k in order:
+        if late():
+            break
+        if not necessary(pos[k], goal):
+            continue
+        checks += 1
+        if motion_valid(pos[k], quat[k], goal, identity):
+            chain = [k]
+            while pred[chain[-1]] >= 0:
+                chain.append(int(pred[chain[-1]]))
+            return chain[::-1], checks
+    return [], checks
 
 
 def _path_array(path, space: str):
