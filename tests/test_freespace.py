@@ -130,6 +130,40 @@ def test_boxes_planner_finds_the_known_shortest_path():
     assert res.status == "exact solution" and abs(res.length - 6.0) < 1e-9
 
 
+def test_boxes_planner_on_a_large_decomposition_gives_the_whole_graphs_path():
+    """Past prune_at free boxes the face graph is built on the boxes near the best route first, then certified
+    against (or grown by) the boxes left out: on a generated world of 2,771 free boxes with prune_at = 500 the
+    path is the one the whole face graph gives (bit for bit), collision-free at dense samples, and the note
+    says which boxes were searched and why the rest cannot hold a shorter path."""
+    from quadplan.planning.boxes import detour_bound, solve_boxes
+    from quadplan.planning.registry import BOXES_DEFAULTS
+    from quadplan.world.generate import random_boxes
+
+    w, r = random_boxes(300), Robot()
+    fs = free_space(w, r)
+    assert fs.n_boxes > 2000
+    start, goal = np.asarray(w.query.start, float), np.asarray(w.query.goal, float)
+    whole = solve_boxes(fs, start, goal, dict(BOXES_DEFAULTS), prune_at=10**9)
+    part = solve_boxes(fs, start, goal, dict(BOXES_DEFAULTS), prune_at=500)
+    assert whole.status == part.status == "exact solution"
+    np.testing.assert_array_equal(part.raw, whole.raw)
+    assert part.cost == whole.cost
+    note = part.notes[-1]
+    assert "the whole face graph gives the same path" in note and "grown 1 time" in note, note
+    assert not whole.notes
+    checker = make_checker(w, r)
+    P = part.raw
+    dense = np.concatenate([P[i] + np.linspace(0, 1, 200)[:, None] * (P[i + 1] - P[i]) for i in range(len(P) - 1)])
+    assert all(checker.point_valid(p) for p in dense)
+    # the bound against brute force: no point of a box is closer (start -> point -> goal) than it says
+    rng = np.random.default_rng(0)
+    bound = detour_bound(fs, start, goal)
+    for k in rng.choice(fs.n_boxes, 50, replace=False):
+        pts = fs.lo[k] + rng.random((500, 3)) * (fs.hi[k] - fs.lo[k])
+        via = np.linalg.norm(pts - start, axis=1) + np.linalg.norm(pts - goal, axis=1)
+        assert via.min() >= bound[k] - 1e-9
+
+
 def test_boxes_planner_on_window_and_city():
     for name in ("window.txt", "city.json"):
         w = load_world(MAPS / name)

@@ -9,7 +9,9 @@ faces; (2) a small convex program (an SOCP for Clarabel) places one point on eac
 that the polyline start -> faces -> goal is as short as possible, each segment inside one box; (3) up to
 `rounds` times, the placed points join the graph and (1)-(2) repeat while the path shortens (the graph then
 holds the last path, so a round never makes it longer). It is complete for the decomposition: it returns a
-path whenever the free space connects start and goal and says 'infeasible' otherwise.
+path whenever the free space connects start and goal and says 'infeasible' otherwise, at any size (a large
+decomposition is searched on the boxes near the best route first, and the answer certified against the rest:
+PRUNE_AT below).
 
 Why these points: with face centres alone routes are biased towards the middles of big boxes (on
 maps/city.json the sequence placed at 598 m where RRT*'s own box sequence places at 578 m, and a distance
@@ -60,9 +62,9 @@ class _PointGraph:
         self.pts = np.vstack([self.pts, points])
         self.face = np.concatenate([self.face, faces])
 
-    def shortest(self, late=lambda: False) -> list[int] | None:
-        """The faces (m = start, m + 1 = goal) along the shortest start-goal path, or None when none exists (or
-        when late() says the deadline passed after the edges were made)."""
+    def shortest(self, late=lambda: False) -> tuple[list[int], float] | None:
+        """The faces (m = start, m + 1 = goal) along the shortest start-goal path and its length (m), or None when
+        none exists (or when late() says the deadline passed after the edges were made)."""
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import dijkstra
 
@@ -79,7 +81,7 @@ class _PointGraph:
         while nodes[-1] != 0:
             nodes.append(int(pred[nodes[-1]]))
         faces = [int(self.face[k]) for k in nodes[::-1]]
-        return [f for k, f in enumerate(faces) if k == 0 or f != faces[k - 1]]
+        return [f for k, f in enumerate(faces) if k == 0 or f != faces[k - 1]], float(dist[1])
 
 
 def _place(start, goal, flo, fhi, nodes: list[int], m: int) -> tuple[np.ndarray, float]:
@@ -145,18 +147,23 @@ def _place(start, goal, flo, fhi, nodes: list[int], m: int) -> tuple[np.ndarray,
 
 
 # Past PRUNE_AT free boxes the face graph (two points per face, every pair within a box joined: ~150 edges per
-# box) is built only on the PRUNE_AT boxes nearest the best route: a Dijkstra over the box graph (box centre ->
+# box) is built first on the PRUNE_AT boxes nearest the best route: a Dijkstra over the box graph (box centre ->
 # shared face centre -> box centre) from the start's box and from the goal's gives each box the length of the
 # best route through it, and the boxes with the smallest (at most 1 + PRUNE_SLACK x the shortest) are kept. Every
-# box of the shortest route has the smallest value, so the kept set holds that route and a path is still found
-# whenever the decomposition connects start and goal; paths outside the kept set are not searched.
+# box of that route is kept, so the kept boxes connect start and goal whenever the decomposition does (a path is
+# always found). The answer is then certified against the boxes left out: no path touching box k is shorter than
+# |start - box k| + |box k - goal| (distances to the closed box), so when every box left out is farther than the
+# first round's shortest graph path, the full face graph's shortest paths lie in the kept boxes and the rounds
+# give the same answer on both; otherwise the boxes left out that are not that far join and the plan is made
+# again (the kept set only grows, up to the whole decomposition).
 PRUNE_AT = 20_000
 PRUNE_SLACK = 0.5
 
 
-def _prune(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, ia: int, ib: int) -> FreeSpace | None:
-    """The free boxes near the best centre route (above), as a FreeSpace of their own; None when the box graph
-    does not connect start and goal."""
+def _prune(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, ia: int, ib: int,
+           prune_at: int = PRUNE_AT) -> np.ndarray | None:
+    """The indices of the free boxes near the best centre route (above); None when the box graph does not
+    connect start and goal."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
 
@@ -171,22 +178,38 @@ def _prune(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, ia: int, ib: int)
     best = float(total.min())
     if not np.isfinite(d[0, ib]):
         return None
-    kth = float(np.partition(total, PRUNE_AT - 1)[PRUNE_AT - 1]) if n > PRUNE_AT else np.inf
-    keep = np.flatnonzero(total <= min((1.0 + PRUNE_SLACK) * best, max(kth, best * (1 + 1e-9))))
-    index = np.full(n, -1)
+    kth = float(np.partition(total, prune_at - 1)[prune_at - 1]) if n > prune_at else np.inf
+    return np.flatnonzero(total <= min((1.0 + PRUNE_SLACK) * best, max(kth, best * (1 + 1e-9))))
+
+
+def _subset(fs: FreeSpace, keep: np.ndarray) -> FreeSpace:
+    """The boxes keep (indices) of fs, with the adjacency edges between them, as a FreeSpace of their own."""
+    index = np.full(fs.n_boxes, -1)
     index[keep] = np.arange(len(keep))
-    ek = (index[i] >= 0) & (index[j] >= 0)
+    ek = (index[fs.edges[:, 0]] >= 0) & (index[fs.edges[:, 1]] >= 0)
     return FreeSpace(fs.lo[keep], fs.hi[keep], index[fs.edges[ek]], fs.areas[ek], fs.half_extents, fs.margin)
 
 
+def detour_bound(fs: FreeSpace, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """A lower bound (m, one per box) on the length of any path from start to goal that touches the box: the
+    distance from start to the closed box plus the box's distance to goal."""
+    def dist(p):
+        return np.linalg.norm(p - np.clip(p, fs.lo, fs.hi), axis=1)
+
+    return dist(np.asarray(start, float)) + dist(np.asarray(goal, float))
+
+
 def solve_boxes(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, params: dict,
-                want_tree: bool = False, deadline: float | None = None, first_round: float = 0.0) -> PlannerOutput:
+                want_tree: bool = False, deadline: float | None = None, first_round: float = 0.0,
+                prune_at: int = PRUNE_AT) -> PlannerOutput:
     """Plan from start to goal (m) through the free boxes. The 'tree' (want_tree) is the face graph: vertices at
     the shared faces' centres, edges within a box. deadline (time.perf_counter()): no further round starts
     once it would end after it, and a plan whose rounds were not all done (or converged) by then is 'timeout', so
     the path returned is the same whatever the machine's speed or load. first_round (s): what the first round is
     expected to take (solve_task: the decomposition's own time; on the city a first round took 1.0-1.3 x it):
-    with less time left it is not started (timeout), since none of a round's steps can be interrupted."""
+    with less time left it is not started (timeout), since none of a round's steps can be interrupted.
+    prune_at: above this many free boxes the face graph is built on the boxes near the best route first, and
+    certified against the others (PRUNE_AT above)."""
     t0 = time.perf_counter()
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     ia, ib = fs.locate([start, goal])
@@ -197,15 +220,49 @@ def solve_boxes(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, params: dict
         L = float(np.linalg.norm(goal - start))
         return PlannerOutput("exact solution", raw=P, time=time.perf_counter() - t0, iterations=1, cost=L,
                              history=[[time.perf_counter() - t0, L]])
-    notes: tuple[str, ...] = ()
-    if fs.n_boxes > PRUNE_AT:
-        sub = _prune(fs, start, goal, int(ia), int(ib))
-        if sub is None:
-            return PlannerOutput("infeasible", time=time.perf_counter() - t0, iterations=0)
-        notes = (f"boxes: the face graph was built on the {sub.n_boxes} of {fs.n_boxes} free boxes nearest the "
-                 f"shortest route through box centres (the decomposition has more than {PRUNE_AT})",)
-        fs = sub
-        ia, ib = fs.locate([start, goal])
+    if fs.n_boxes <= prune_at:
+        return _rounds(fs, start, goal, int(ia), int(ib), params, want_tree, deadline, first_round, t0)[0]
+    return _solve_pruned(fs, start, goal, int(ia), int(ib), params, want_tree, deadline, first_round, t0, prune_at)
+
+
+def _solve_pruned(fs: FreeSpace, start, goal, ia: int, ib: int, params: dict, want_tree: bool, deadline,
+                  first_round: float, t0: float, prune_at: int) -> PlannerOutput:
+    """solve_boxes on a decomposition of more than prune_at boxes: on the boxes near the best route, grown until
+    every box left out is certified farther than the first round's shortest graph path (PRUNE_AT above)."""
+    keep = _prune(fs, start, goal, ia, ib, prune_at)
+    if keep is None:
+        return PlannerOutput("infeasible", time=time.perf_counter() - t0, iterations=0)
+    bound = detour_bound(fs, start, goal)
+    passes, expect = 0, first_round
+    while True:
+        passes += 1
+        sub = _subset(fs, keep)
+        sa, sb = sub.locate([start, goal])
+        t_pass = time.perf_counter()
+        out, first = _rounds(sub, start, goal, int(sa), int(sb), params, want_tree, deadline, expect, t0)
+        expect = time.perf_counter() - t_pass
+        left = np.ones(fs.n_boxes, bool)
+        left[keep] = False
+        near = np.flatnonzero(left & (bound <= first))
+        where = (f"boxes: the face graph was built on {len(keep)} of the decomposition's {fs.n_boxes} free boxes "
+                 f"(more than {prune_at}: those nearest the shortest route through box centres"
+                 + (f", grown {passes - 1} time(s)" if passes > 1 else "") + ")")
+        if out.status != "exact solution":
+            return replace(out, time=time.perf_counter() - t0, notes=out.notes + (
+                f"{where}; the plan on them did not end, so nothing is said of the boxes left out",))
+        if not len(near):
+            lo = float(bound[left].min()) if left.any() else np.inf
+            return replace(out, time=time.perf_counter() - t0, notes=out.notes + (
+                f"{where}; every box left out is at least {lo:.3f} m of path away (start -> box -> goal), more "
+                f"than the first round's shortest graph path ({first:.3f} m), so the whole face graph gives the "
+                "same path",))
+        keep = np.union1d(keep, near)
+
+
+def _rounds(fs: FreeSpace, start, goal, ia: int, ib: int, params: dict, want_tree: bool, deadline,
+            first_round: float, t0: float) -> tuple[PlannerOutput, float]:
+    """The rounds of solve_boxes on fs (start in box ia, goal in box ib, different boxes): the PlannerOutput and
+    the first round's shortest graph path (m; inf when no round ran)."""
     flo, fhi = _faces(fs)
     m = len(flo)
     rounds = max(1, int(params.get("rounds", BOXES_DEFAULTS["rounds"])))
@@ -214,17 +271,19 @@ def solve_boxes(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, params: dict
         return deadline is not None and time.perf_counter() > deadline
 
     hopeless = deadline is not None and time.perf_counter() + first_round > deadline
-    graph = None if hopeless or late() else _PointGraph(fs, flo, fhi, start, goal, int(ia), int(ib))
-    best, best_P, history = np.inf, None, []
+    graph = None if hopeless or late() else _PointGraph(fs, flo, fhi, start, goal, ia, ib)
+    best, best_P, history, first = np.inf, None, [], np.inf
     it = 0
     converged = False
     for it in range(1, rounds + 1):
         t_round = time.perf_counter()
-        nodes = None if graph is None or late() else graph.shortest(late)
+        found = None if graph is None or late() else graph.shortest(late)
         if graph is None or late():
             break
-        if nodes is None:
-            return PlannerOutput("infeasible", time=time.perf_counter() - t0, iterations=it)
+        if found is None:
+            return PlannerOutput("infeasible", time=time.perf_counter() - t0, iterations=it), first
+        nodes, dist = found
+        first = min(first, dist)
         P, L = _place(start, goal, flo, fhi, nodes, m)
         now = time.perf_counter()
         history.append((now - t0, min(best, L)))
@@ -245,14 +304,14 @@ def solve_boxes(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, params: dict
         return PlannerOutput("timeout", time=time.perf_counter() - t0, iterations=it, history=history, notes=(
             f"timeout: the time limit ended the boxes planner in round {it} of up to {rounds}" +
             (f" (its path, {best:.3f} m, was still shortening)" if np.isfinite(best) else "") +
-            "; a path cut by the clock would differ with the machine's load: give more time (--time)",) + notes)
+            "; a path cut by the clock would differ with the machine's load: give more time (--time)",)), first
     tree_v = tree_e = None
     if want_tree:  # the face graph at the faces' centres: faces joined when they bound a common box
         tree_v = np.vstack([(flo + fhi) / 2, start, goal])
         rows, cols, _ = clique_edges(tree_v, graph.box0, graph.box1, fs.n_boxes)
         tree_e = np.column_stack([cols, rows]).astype(int).reshape(-1, 2)
     return PlannerOutput("exact solution", raw=best_P, time=time.perf_counter() - t0, iterations=it, cost=best,
-                         history=history, tree_vertices=tree_v, tree_edges=tree_e, notes=notes)
+                         history=history, tree_vertices=tree_v, tree_edges=tree_e), first
 
 
 def solve_task(task: PlanTask) -> PlannerOutput:
