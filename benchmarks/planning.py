@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import math
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -34,8 +35,8 @@ def one_run(map_name: str, planner: str, seed: int, time_limit: float, always_va
         free = make_checker(empty, Robot(), bounds_shrink=-1e9)
         original = ompl_plan._solve_ompl
 
-        def with_free_space(*a, **k):
-            return original(*a, **{**k, "validity": free})
+        def with_free_space(request):
+            return original(replace(request, validity=free))
 
         ompl_plan._solve_ompl = with_free_space
     r = plan(world, Robot(), planner=planner, time_limit=time_limit, seed=seed)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import gc
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -149,55 +150,98 @@ def solve_task(task: PlanTask) -> PlannerOutput:
     PRM's, set explicitly, stopped finding paths on map1)."""
     table = planner_params(task.name)
     given = {k: v for k, v in task.params.items() if k in table and v != table[k].default}
-    return solve_ompl(task.checker, task.start, task.goal, PlannerSpec(task.name, given),
-                      time_limit=task.time_limit, iterations=task.iterations, seed=task.seed, space=task.space,
-                      objective=task.objective, goal_tolerance=task.goal_tolerance, want_tree=task.want_tree,
-                      simplify=task.simplify, box_draws=task.box_draws, deadline=task.deadline,
-                      teardown=not task.exits_after)
+    return solve_ompl(OmplRequest(task.checker, task.start, task.goal, PlannerSpec(task.name, given),
+                                  time_limit=task.time_limit, iterations=task.iterations, seed=task.seed,
+                                  space=task.space, objective=task.objective, goal_tolerance=task.goal_tolerance,
+                                  want_tree=task.want_tree, simplify=task.simplify, box_draws=task.box_draws,
+                                  deadline=task.deadline, teardown=not task.exits_after))
+
+
+@dataclass(frozen=True, eq=False)
+class OmplRequest:
+    """One OMPL solve: from start to goal (3,) m for the robot of checker (an ExactChecker, whose free bounds
+    bound the r3 state space; over se3 the world's bounds), planner spec (its parameters: those to set),
+    time_limit (s) and/or iterations, seed (> 0 or None), space ('r3', 'se3'), objective ('length' or
+    'length+clearance', weighted by clearance_weight), goal_tolerance (m), want_tree, simplify, log_level
+    (OMPL's: debug, info, warn, error, none).
+
+    validity: the checker whose compiled kernels decide state and motion validity (default: `checker`); a
+    benchmark passes an empty world's to time the planner alone with the same call overhead. box_draws: the
+    free-space decomposition's draw tables when spec says sampler=boxes (r3, PRM and PRM* only: samplers.py).
+
+    deadline (time.perf_counter() s): when the time limit ends, counted from the caller's start (plan() starts
+    it before checking the query and building the checker), default now + time_limit. The solve stops
+    SIMPLIFY_RESERVE (and over se3 SE3_LEG_RESERVE) before it, and OMPL's simplifier gets what is left (a
+    time-bounded simplify, not simplifyMax), so the whole planning stage ends within a few ms of the limit.
+
+    teardown=False (a forked child that exits right after, planning/isolate.py): OMPL's objects are kept
+    alive instead of destroyed, since freeing a large planner's structures can take 0.1-0.3 s."""
+
+    checker: ExactChecker
+    start: np.ndarray
+    goal: np.ndarray
+    spec: PlannerSpec
+    time_limit: float | None
+    iterations: int | None
+    seed: int | None
+    space: str = "r3"
+    objective: str = "length"
+    clearance_weight: float = 0.5
+    goal_tolerance: float = 0.0
+    want_tree: bool = False
+    simplify: bool = True
+    log_level: str = "warn"
+    validity: ExactChecker | None = None
+    deadline: float | None = None
+    box_draws: BoxSampling | None = None
+    teardown: bool = True
 
 
 def solve_ompl(*args, **kwargs) -> PlannerOutput:
     """Run one OMPL planner from start to goal (m); returns plain data (paths, counts, history, tree).
 
-    Arguments as _solve_ompl. A failure is re-raised only after the failed call's frame (and every OMPL object
-    in it) is gone, so a caught error leaves nothing alive for nanobind to report at exit.
+    Arguments: an OmplRequest, or its fields. A failure is re-raised only after the failed call's frame (and
+    every OMPL object in it) is gone, so a caught error leaves nothing alive for nanobind to report at exit.
     """
+    request = args[0] if len(args) == 1 and not kwargs and isinstance(args[0], OmplRequest) else \
+        OmplRequest(*args, **kwargs)
     message = None
     try:
-        return _solve_ompl(*args, **kwargs)
+        return _solve_ompl(request)
     except PlanningError as e:
         message = str(e)
     gc.collect()
     raise PlanningError(message)
 
 
-def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec: PlannerSpec, *,
-               time_limit: float | None, iterations: int | None, seed: int | None, space: str = "r3",
-               objective: str = "length", clearance_weight: float = 0.5, goal_tolerance: float = 0.0,
-               want_tree: bool = False, simplify: bool = True, log_level: str = "warn",
-               validity: ExactChecker | None = None, deadline: float | None = None,
-               box_draws: BoxSampling | None = None, teardown: bool = True) -> PlannerOutput:
-    """The OMPL run itself (see solve_ompl). validity: the checker whose compiled kernels decide state and
-    motion validity (default: `checker`, which also gives the state space's bounds); a benchmark passes an
-    empty world's to time the planner alone with the same call overhead. box_draws: the free-space
-    decomposition's draw tables when spec says sampler=boxes (r3, PRM and PRM* only: samplers.py).
+@dataclass(frozen=True)
+class _Budget:
+    """A solve's clock: t0 (time.perf_counter() s at the solve's start), deadline (None: no time limit), the
+    reserve (s) kept before the deadline for simplification, and the limits the termination condition applies:
+    limit_t (s from t0; over se3 it also keeps SE3_LEG_RESERVE for the goal leg) and limit_i (iterations)."""
 
-    deadline (time.perf_counter() s): when the time limit ends, counted from the caller's start (plan() starts
-    it before checking the query and building the checker), default now + time_limit. The solve stops
-    SIMPLIFY_RESERVE before it, and OMPL's simplifier gets what is left (a time-bounded simplify, not
-    simplifyMax), so the whole planning stage ends within a few ms of the limit.
+    t0: float
+    deadline: float | None
+    reserve: float
+    limit_t: float
+    limit_i: float
 
-    teardown=False (a forked child that exits right after, planning/isolate.py): OMPL's objects are kept
-    alive instead of destroyed, since freeing a large planner's structures can take 0.1-0.3 s."""
-    from ompl import base as ob
-    from ompl import geometric as og
-    from ompl import util as ou
+    @classmethod
+    def start(cls, req: OmplRequest) -> _Budget:
+        t0 = time.perf_counter()
+        tl = req.time_limit
+        deadline = req.deadline if req.deadline is not None or tl is None else t0 + float(tl)
+        reserve = 0.0 if tl is None or not req.simplify else min(SIMPLIFY_RESERVE, 0.1 * float(tl))
+        leg = 0.0 if tl is None or req.space != "se3" else min(SE3_LEG_RESERVE, 0.1 * float(tl))
+        limit_t = math.inf if tl is None else max(deadline - reserve - leg - t0, 0.0)
+        return cls(t0, deadline, reserve, limit_t, math.inf if req.iterations is None else int(req.iterations))
 
-    ou.setLogLevel({"debug": ou.LOG_DEBUG, "info": ou.LOG_INFO, "warn": ou.LOG_WARN,
-                    "error": ou.LOG_ERROR, "none": ou.LOG_NONE}[log_level])
-    seeded = seed_ompl(seed) if seed is not None else False
-    world = checker.world
-    counters = _Counters()
+
+def _space_information(ob, ou, req: OmplRequest, counters: _Counters):
+    """The state space (r3 or se3) bounded, its SpaceInformation with the validity checker, the motion validator
+    and (sampler=boxes) the box sampler, set up. Returns (space, bounds, si, motion validator, se3 scene or
+    None); the caller keeps them all alive for the solve."""
+    checker, space, world = req.checker, req.space, req.checker.world
     if space == "r3":
         sp = ob.RealVectorStateSpace(3)
     elif space == "se3":
@@ -213,24 +257,30 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
         b.setHigh(k, max(hi, lo))
     sp.setBounds(b)
     si = ob.SpaceInformation(sp)
-    F, I = (validity or checker).F, (validity or checker).I
+    F, I = (req.validity or checker).F, (req.validity or checker).I
+    scene = None
     if space == "r3":
         si.setStateValidityChecker(_r3_state_checker(F, I, counters))
         mv = _make_r3_motion_validator(ob, si, F, I, counters)
     else:
         scene = ObbChecker(world, checker.robot)  # compiled separating axes; python-fcl is the tests' reference
-        scene.pose_valid(start, (1.0, 0.0, 0.0, 0.0))  # load the kernels before the clock matters
-        scene.motion_valid(start, (1.0, 0.0, 0.0, 0.0), start, (1.0, 0.0, 0.0, 0.0))
+        scene.pose_valid(req.start, (1.0, 0.0, 0.0, 0.0))  # load the kernels before the clock matters
+        scene.motion_valid(req.start, (1.0, 0.0, 0.0, 0.0), req.start, (1.0, 0.0, 0.0, 0.0))
         si.setStateValidityChecker(_se3_state_checker(scene, counters))
         mv = _make_se3_motion_validator(ob, si, scene, counters)
     si.setMotionValidator(mv)
-    if spec.params.get("sampler", "uniform") == "boxes":
-        if space != "r3" or box_draws is None:
+    if req.spec.params.get("sampler", "uniform") == "boxes":
+        if space != "r3" or req.box_draws is None:
             raise PlanningError("sampler=boxes needs the r3 space and the free-space decomposition's boxes")
         si.setValidStateSamplerAllocator(
-            ompl_box_sampler_allocator(ob, ou, box_draws, _r3_state_checker(F, I, counters), counters))
+            ompl_box_sampler_allocator(ob, ou, req.box_draws, _r3_state_checker(F, I, counters), counters))
     si.setup()
+    return sp, b, si, mv, scene
 
+
+def _state_maker(si, space: str):
+    """to_state(p, q=None): a new state of si at p (3,) m, over se3 at quaternion q (w, x, y, z), default the
+    axis-aligned attitude."""
     def to_state(p, q=None):
         s = si.allocState()
         if space == "r3":
@@ -244,124 +294,169 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
                 r.w, r.x, r.y, r.z = (float(v) for v in q)
         return s
 
+    return to_state
+
+
+def _problem(ob, og, si, req: OmplRequest, to_state):
+    """The problem definition (start, goal, tolerance, objective) and the planner with its parameters set, set
+    up. Returns (pdef, objective, planner)."""
     pdef = ob.ProblemDefinition(si)
-    pdef.setStartAndGoalStates(to_state(start), to_state(goal), max(goal_tolerance, 1e-6))
-    if objective == "length":
+    pdef.setStartAndGoalStates(to_state(req.start), to_state(req.goal), max(req.goal_tolerance, 1e-6))
+    if req.objective == "length":
         obj = ob.PathLengthOptimizationObjective(si)
-    elif objective == "length+clearance":
-        obj = _make_clearance_objective(ob, si, F, I, clearance_weight)
+    elif req.objective == "length+clearance":
+        F, I = (req.validity or req.checker).F, (req.validity or req.checker).I
+        obj = _make_clearance_objective(ob, si, F, I, req.clearance_weight)
     else:
-        raise PlanningError(f"unknown objective {objective!r}; use one of {', '.join(OBJECTIVES)}")
+        raise PlanningError(f"unknown objective {req.objective!r}; use one of {', '.join(OBJECTIVES)}")
     pdef.setOptimizationObjective(obj)
-    planner = getattr(og, spec.name)(si)
-    table = planner_params(spec.name)
-    for key, value in spec.params.items():
+    planner = getattr(og, req.spec.name)(si)
+    table = planner_params(req.spec.name)
+    for key, value in req.spec.params.items():
         if table[key].setter:  # '' = ours (sampler), not an OMPL setter
             getattr(planner, table[key].setter)(value)
     planner.setProblemDefinition(pdef)
     planner.setup()
+    return pdef, obj, planner
+
+
+def _termination(ob, planner, req: OmplRequest, budget: _Budget, counters: _Counters, history: list, state: dict):
+    """The solve's termination condition: a Python one that counts iterations (state['it']), records the best
+    cost over time into history and notes when the clock, not the budget, ended it (state['timed']); OMPL's
+    timed one for the THREADED planners."""
     has_best = hasattr(planner, "bestCost")
-    history: list[tuple[float, float]] = []
-    state = {"it": 0, "best": math.inf, "timed": False}
-    t0 = time.perf_counter()
-    if time_limit is not None and deadline is None:
-        deadline = t0 + float(time_limit)
-    reserve = 0.0 if time_limit is None or not simplify else min(SIMPLIFY_RESERVE, 0.1 * float(time_limit))
-    leg_reserve = 0.0 if time_limit is None or space != "se3" else min(SE3_LEG_RESERVE, 0.1 * float(time_limit))
-    limit_t = math.inf if time_limit is None else max(deadline - reserve - leg_reserve - t0, 0.0)
-    limit_i = math.inf if iterations is None else int(iterations)
 
     def done() -> bool:
         state["it"] += 1
-        t = time.perf_counter() - t0
+        t = time.perf_counter() - budget.t0
         if has_best:
             c = planner.bestCost().value()
             if c < state["best"]:
                 state["best"] = c
                 history.append((t, c))
-        if t > limit_t and state["it"] <= limit_i:
+        if t > budget.limit_t and state["it"] <= budget.limit_i:
             state["timed"] = True  # the time limit, not the iteration budget, ended the solve
-        return state["it"] > limit_i or t > limit_t or counters.error is not None
+        return state["it"] > budget.limit_i or t > budget.limit_t or counters.error is not None
 
-    if spec.name in THREADED:
+    if req.spec.name in THREADED:
         # A Python termination condition deadlocks these planners (their roadmap thread evaluates it while
         # the solving thread holds the GIL): they get OMPL's own timed condition, and no iteration bound.
-        if time_limit is None:
-            raise PlanningError(f"{spec.name} grows its roadmap in a second thread and only takes a time "
+        if req.time_limit is None:
+            raise PlanningError(f"{req.spec.name} grows its roadmap in a second thread and only takes a time "
                                 "limit; give --time")
-        ptc = ob.timedPlannerTerminationCondition(max(limit_t, 1e-3))
-    else:
-        ptc = ob.PlannerTerminationCondition(done)
+        return ob.timedPlannerTerminationCondition(max(budget.limit_t, 1e-3))
+    return ob.PlannerTerminationCondition(done)
+
+
+def _goal_leg_path(ob, og, si, planner, scene: ObbChecker, req: OmplRequest, budget: _Budget, counters: _Counters,
+                   to_state):
+    """Over se3, after a solve that did not reach the goal pose: the planner's path to its vertex that sees the
+    goal (se3_goal_leg) followed by the goal, as an OMPL path, and a note; (None, None) if no vertex does."""
+    pos, quat, edges, starts = _planner_graph(ob, si, planner, "se3")
+    robot = req.checker.robot
+    core = make_checker(req.checker.world, Robot((float(np.min(robot.inflation)) / math.sqrt(3.0),) * 3, 0.0))
+    deadline = budget.deadline
+    chain, checks = se3_goal_leg(pos, quat, edges, starts, req.goal, scene.motion_valid, core.segment_valid,
+                                 late=lambda: deadline is not None and time.perf_counter() > deadline - budget.reserve)
+    counters.edges += checks
+    if not chain:
+        return None, None
+    path = og.PathGeometric(si)
+    for k in chain:
+        path.append(to_state(pos[k], quat[k]))
+    path.append(to_state(req.goal))
+    v = pos[chain[-1]]
+    return path, (f"se3: the goal reached by a straight motion (slerped attitude, checked) from the planner's "
+                  f"vertex at ({v[0]:.3f}, {v[1]:.3f}, {v[2]:.3f}), {math.dist(v, req.goal):.3f} m away; the "
+                  "planner had not reached the goal pose itself")
+
+
+def _solution(og, si, path, obj, req: OmplRequest, budget: _Budget):
+    """The found path's points, before and after OMPL's simplifier (which gets what is left of the time limit,
+    or simplifies until nothing improves without one): raw (n, 3), simplified (k, 3), orientations of raw
+    (n, 4) or None, cost (the objective's), simplify_time (s)."""
+    raw, orient = _path_array(path, req.space)
+    cost = float(path.cost(obj).value())
+    if not req.simplify:
+        return raw, raw, orient, cost, 0.0
+    ts = time.perf_counter()
+    ps = og.PathSimplifier(si)
+    if budget.deadline is None:  # an iteration budget only: simplify until nothing improves
+        ps.simplifyMax(path)
+    else:  # what is left of the time limit, at least the reserve's share
+        ps.simplify(path, max(budget.deadline - ts, 1e-3), False)
+    simplified, _ = _path_array(path, req.space)
+    return raw, simplified, orient, cost, time.perf_counter() - ts
+
+
+def _status_text(status, exact: bool, approx: bool) -> str:
+    """OMPL's planner status as ours: exact / approximate solution, timeout, or OMPL's own words."""
+    text = str(status).lower()
+    if exact:
+        return "exact solution"
+    if approx:
+        return "approximate solution"
+    if "timeout" in text or "not found" in text or "unknown" in text:
+        return "timeout"
+    return text
+
+
+def _solve_ompl(req: OmplRequest) -> PlannerOutput:
+    """The OMPL run itself (see solve_ompl and OmplRequest)."""
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    ou.setLogLevel({"debug": ou.LOG_DEBUG, "info": ou.LOG_INFO, "warn": ou.LOG_WARN,
+                    "error": ou.LOG_ERROR, "none": ou.LOG_NONE}[req.log_level])
+    seeded = seed_ompl(req.seed) if req.seed is not None else False
+    name = req.spec.name
+    counters = _Counters()
+    sp, b, si, mv, scene = _space_information(ob, ou, req, counters)
+    to_state = _state_maker(si, req.space)
+    pdef, obj, planner = _problem(ob, og, si, req, to_state)
+    history: list[tuple[float, float]] = []
+    state = {"it": 0, "best": math.inf, "timed": False}
+    budget = _Budget.start(req)
+    ptc = _termination(ob, planner, req, budget, counters, history, state)
     try:
         status = planner.solve(ptc)
     except Exception as e:
-        raise PlanningError(f"{spec.name} failed inside OMPL: {e}") from None
+        raise PlanningError(f"{name} failed inside OMPL: {e}") from None
     if counters.error is not None:
         raise PlanningError(f"the validity checker raised {counters.error}")
-    status_text = str(status).lower()
-    exact = pdef.hasExactSolution()
-    approx = pdef.hasApproximateSolution()
+    exact, approx = pdef.hasExactSolution(), pdef.hasApproximateSolution()
     notes = []
     leg_path = None
-    if space == "se3" and not exact and spec.name not in NO_TREE:
-        pos, quat, edges, starts = _tree_poses(ob, si, planner)
-        core = make_checker(world, Robot((float(np.min(checker.robot.inflation)) / math.sqrt(3.0),) * 3, 0.0))
-        chain, checks = se3_goal_leg(pos, quat, edges, starts, goal, scene.motion_valid, core.segment_valid,
-                                     late=lambda: deadline is not None and time.perf_counter() > deadline - reserve)
-        counters.edges += checks
-        if chain:
-            leg_path = og.PathGeometric(si)
-            for k in chain:
-                leg_path.append(to_state(pos[k], quat[k]))
-            leg_path.append(to_state(goal))
+    if req.space == "se3" and not exact and name not in NO_TREE:
+        leg_path, leg_note = _goal_leg_path(ob, og, si, planner, scene, req, budget, counters, to_state)
+        if leg_path is not None:
             exact = True
-            v = pos[chain[-1]]
-            notes.append(f"se3: the goal reached by a straight motion (slerped attitude, checked) from the planner's "
-                         f"vertex at ({v[0]:.3f}, {v[1]:.3f}, {v[2]:.3f}), {math.dist(v, goal):.3f} m away; the "
-                         "planner had not reached the goal pose itself")
-    elapsed = time.perf_counter() - t0
+            notes.append(leg_note)
+    elapsed = time.perf_counter() - budget.t0
     raw = simplified = np.zeros((0, 3))
-    orient = None
-    simplify_time = 0.0
-    cost = math.inf
+    orient, cost, simplify_time, path = None, math.inf, 0.0, None
     if exact or approx:
         path = pdef.getSolutionPath() if leg_path is None else leg_path
-        raw, orient = _path_array(path, space)
-        cost = float(path.cost(obj).value())
-        if simplify:
-            ts = time.perf_counter()
-            ps = og.PathSimplifier(si)
-            if deadline is None:  # an iteration budget only: simplify until nothing improves
-                ps.simplifyMax(path)
-            else:  # what is left of the time limit, at least the reserve's share
-                ps.simplify(path, max(deadline - ts, 1e-3), False)
-            simplified, _ = _path_array(path, space)
-            simplify_time = time.perf_counter() - ts
-        else:
-            simplified = raw
-        if has_best and exact:
+        raw, simplified, orient, cost, simplify_time = _solution(og, si, path, obj, req, budget)
+        if hasattr(planner, "bestCost") and exact:
             history.append((elapsed, cost if leg_path is not None else float(planner.bestCost().value())))
-    if exact:
-        status_text = "exact solution"
-    elif approx:
-        status_text = "approximate solution"
-    elif "timeout" in status_text or "not found" in status_text or "unknown" in status_text:
-        status_text = "timeout"
     tree_v = tree_e = None
-    if state["timed"] and iterations is not None:
-        notes.append(cut_budget_note(spec.name, time_limit, max(state["it"] - 1, 0), iterations))
-    if want_tree and spec.name in NO_TREE:
-        notes.append(f"{spec.name}: no tree; reading its planner data pins OMPL objects until exit in the 2.0.1 "
+    if state["timed"] and req.iterations is not None:
+        notes.append(cut_budget_note(name, req.time_limit, max(state["it"] - 1, 0), req.iterations))
+    if req.want_tree and name in NO_TREE:
+        notes.append(f"{name}: no tree; reading its planner data pins OMPL objects until exit in the 2.0.1 "
                      "bindings (nanobind then reports leaks)")
-    elif want_tree:
-        tree_v, tree_e = _tree(ob, si, planner, space)
+    elif req.want_tree:
+        tree_v, _, tree_e, _ = _planner_graph(ob, si, planner, req.space)
     out = PlannerOutput(
-        status=status_text, raw=raw, simplified=simplified, orientations=orient, time=elapsed,
-        iterations=max(state["it"] - 1, 0), cost=cost, history=np.array(history, dtype=float).reshape(-1, 2),
-        state_checks=counters.states, edge_checks=counters.edges, samples=counters.samples, seeded=seeded,
-        simplify_time=simplify_time, tree_vertices=tree_v, tree_edges=tree_e, notes=tuple(notes))
-    if not teardown:  # the process ends with os._exit: nothing to free, and no time spent freeing it
-        _ABANDONED.append((planner, pdef, obj, ptc, mv, si, sp, b, leg_path))
+        status=_status_text(status, exact, approx), raw=raw, simplified=simplified, orientations=orient,
+        time=elapsed, iterations=max(state["it"] - 1, 0), cost=cost,
+        history=np.array(history, dtype=float).reshape(-1, 2), state_checks=counters.states,
+        edge_checks=counters.edges, samples=counters.samples, seeded=seeded, simplify_time=simplify_time,
+        tree_vertices=tree_v, tree_edges=tree_e, notes=tuple(notes))
+    if not req.teardown:  # the process ends with os._exit: nothing to free, and no time spent freeing it
+        _ABANDONED.append((planner, pdef, obj, ptc, mv, si, sp, b, path))
         return out
     # drop every OMPL object before returning (no cycles, nothing alive at exit)
     planner = pdef = obj = ptc = mv = si = sp = b = leg_path = path = None
@@ -369,31 +464,21 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
     return out
 
 
-def _tree(ob, si, planner, space: str) -> tuple[np.ndarray, np.ndarray]:
-    """The planner's graph: vertices (v, 3) m and edges (e, 2) as vertex indices."""
+def _planner_graph(ob, si, planner, space: str):
+    """The planner's graph: positions (v, 3) m, quaternions (v, 4) (w, x, y, z) over se3 (else None), edges
+    (e, 2) as vertex indices, and the start vertices' indices."""
     pd = ob.PlannerData(si)
     planner.getPlannerData(pd)
     nv = pd.numVertices()
-    verts = np.empty((nv, 3))
+    pos = np.empty((nv, 3))
+    quat = np.empty((nv, 4)) if space == "se3" else None
     edges = []
     for i in range(nv):
         st = pd.getVertex(i).getState()
-        verts[i] = (st[0], st[1], st[2]) if space == "r3" else (st.getX(), st.getY(), st.getZ())
-        for j in pd.getEdges(i):
-            edges.append((i, int(j)))
-    return verts, np.array(edges, dtype=np.int64).reshape(-1, 2)
-
-
-def _tree_poses(ob, si, planner):
-    """The planner's graph over se3: positions (v, 3) m, quaternions (v, 4) (w, x, y, z), edges (e, 2) as vertex
-    indices, and the start vertices' indices."""
-    pd = ob.PlannerData(si)
-    planner.getPlannerData(pd)
-    nv = pd.numVertices()
-    pos, quat = np.empty((nv, 3)), np.empty((nv, 4))
-    edges = []
-    for i in range(nv):
-        pos[i], quat[i] = _se3_pose(pd.getVertex(i).getState())
+        if space == "r3":
+            pos[i] = (st[0], st[1], st[2])
+        else:
+            pos[i], quat[i] = _se3_pose(st)
         edges.extend((i, int(j)) for j in pd.getEdges(i))
     starts = [i for i in range(nv) if pd.isStartVertex(i)]
     return pos, quat, np.array(edges, dtype=np.int64).reshape(-1, 2), starts
