@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -142,50 +142,106 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     load_planning()  # once per process, not charged to the time limit
     t_call = time.perf_counter()  # a time limit bounds the whole call (less loading compiled kernels, below)
     st = settings
-    spec, space, objective, seed = st.planner, st.space, st.objective, st.seed
-    time_limit, iterations, tree = st.time_limit, st.iterations, st.tree
+    spec, space = st.planner, st.space
     info = planner_info(spec.name)
     q = query.query if isinstance(query, CheckedQuery) else query
-    check_capabilities(spec, iterations=iterations, space=space, objective=objective,
+    check_capabilities(spec, iterations=st.iterations, space=space, objective=st.objective,
                        goal_tolerance=q.goal_tolerance if q is not None else 0.0)
-    cq = cq0 = query if isinstance(query, CheckedQuery) else check_query(world, robot, query)
+    cq0 = query if isinstance(query, CheckedQuery) else check_query(world, robot, query)
     checker = make_checker(world, robot)
-    turn_notes = ()
-    if space == "se3":  # the planner's ends where the grown box can turn (world.query.rotation_room)
-        ends = [rotation_room(e, robot, checker) for e in (cq.start, cq.goal)]
-        turn_notes = tuple(
-            f"se3: the {e.name}'s leg continues at the axis-aligned attitude to ({e.position[0]:.3f}, "
-            f"{e.position[1]:.3f}, {e.position[2]:.3f}), where the grown box can turn (on the margin's surface "
-            "only turns about the face's normal fit)" for e, e0 in zip(ends, (cq.start, cq.goal), strict=True)
-            if e is not e0)
-        cq = CheckedQuery(cq.query, ends[0], ends[1])
-    start, goal = cq.start.position, cq.goal.position
+    cq, turn_notes = _se3_ends(cq0, robot, checker) if space == "se3" else (cq0, ())
     params = {**{k: p.default for k, p in planner_params(spec.name).items()}, **spec.params}
-    decomposition_time, reach, check_cut = 0.0, None, ""
+    check = _ExactCheck(0.0, None, "")
     if space == "r3":  # exact for the axis-aligned box: no sampling planner can prove this
-        t0 = time.perf_counter()
-        needs = info.name == "boxes" or params.get("sampler") == "boxes"  # the decomposition is the planner's
-        check_deadline = None if time_limit is None else \
-            t_call + float(time_limit) * (1.0 if needs else CHECK_SHARE)
-        reach, infeasible = _reach(world, robot, cq, spec.name, params, seed, check_deadline)
-        decomposition_time = time.perf_counter() - t0
-        if infeasible is not None:
-            return infeasible
-        if reach is None:  # cut off by the time limit
-            check_cut = (f"the exact free-space decomposition ({len(world.lo)} obstacles) did not finish in "
-                         f"{decomposition_time:.2f} s")
-            if needs:
-                who = spec.name if info.name == "boxes" else "sampler=boxes"
-                return _empty_result("timeout", spec.name, params, seed, cq, time.perf_counter() - t_call, (
-                    f"timeout: {check_cut}, the {time_limit:g} s time limit; {who} plans on it: give more time "
-                    "(--time)",))
-            check_cut += (f" ({CHECK_SHARE:.0%} of the {time_limit:g} s limit): {spec.name} planned without the "
-                          "infeasibility check (a failure then proves nothing)")
-    # load (or compile) the numba kernels now; the time this takes (once per process) is given back to the budget
+        check, early = _exact_check(world, robot, cq, st, info, params, t_call)
+        if early is not None:
+            return early
     t_kernels = time.perf_counter()
+    _load_kernels(world, robot, checker, cq, space, st.objective)
+    # the time limit counts from the call: the query check, the exact infeasibility check above (also reported
+    # as its own time), the planner's set-up, solve and simplification; not loading the compiled kernels
+    t_begin = time.perf_counter()
+    t_call += t_begin - t_kernels
+    deadline = None if st.time_limit is None else t_call + float(st.time_limit)
+    box_draws = _box_draws(world, robot) if params.get("sampler") == "boxes" else None
+    task = PlanTask(world=world, robot=robot, checker=checker, start=cq.start.position, goal=cq.goal.position,
+                    name=spec.name, params=params, space=space, objective=st.objective,
+                    goal_tolerance=cq.query.goal_tolerance, time_limit=st.time_limit, deadline=deadline,
+                    iterations=st.iterations, seed=st.seed, want_tree=st.tree, simplify=simplify,
+                    box_draws=box_draws, reach=check.reach, check_time=check.seconds,
+                    exits_after=isolate and info.native)
+    out = _solve(info, task, t_begin)
+    notes = tuple(e.describe() for e in (cq0.start, cq0.goal) if e.repaired) + turn_notes + out.notes + \
+        _run_notes(out, st, info, check, box_draws)
+    head, tail = cq.start.escape, cq.goal.escape[::-1]
+    raw, path, orient, cost, tail, more = _finish_path(out, task, head, tail, checker, simplify, deadline)
+    return PlanResult(
+        status=out.status, planner=spec.name, settings=params, space=space, path=path, raw_path=raw,
+        time=out.time, iterations=out.iterations, cost=cost if np.isfinite(cost) else float("nan"),
+        cost_history=out.history, state_checks=out.state_checks, edge_checks=out.edge_checks, seed=st.seed,
+        seeded=out.seeded, simplify_time=out.simplify_time, orientations=orient, tree_vertices=out.tree_vertices,
+        tree_edges=out.tree_edges, notes=notes + more, start_escape=head, goal_escape=tail,
+        wall_time=time.perf_counter() - t_call, check_time=check.seconds,
+    )
+
+
+def _se3_ends(cq: CheckedQuery, robot: Robot, checker) -> tuple[CheckedQuery, tuple[str, ...]]:
+    """Over se3: the planner's ends moved on to where the grown box can turn (world.query.rotation_room), and a
+    note for each end that moved."""
+    ends = [rotation_room(e, robot, checker) for e in (cq.start, cq.goal)]
+    notes = tuple(
+        f"se3: the {e.name}'s leg continues at the axis-aligned attitude to ({e.position[0]:.3f}, "
+        f"{e.position[1]:.3f}, {e.position[2]:.3f}), where the grown box can turn (on the margin's surface "
+        "only turns about the face's normal fit)" for e, e0 in zip(ends, (cq.start, cq.goal), strict=True)
+        if e is not e0)
+    return CheckedQuery(cq.query, ends[0], ends[1]), notes
+
+
+@dataclass(frozen=True)
+class _ExactCheck:
+    """The r3 exact reachability check's outcome: seconds it took, its verdict (freespace.Reachability, None
+    when not made or cut off), and the note when the time limit cut it off ('' if not)."""
+
+    seconds: float
+    reach: object
+    cut: str
+
+
+def _exact_check(world: World, robot: Robot, cq: CheckedQuery, st: PlanningSettings, info, params: dict,
+                 t_call: float) -> tuple[_ExactCheck, PlanResult | None]:
+    """The exact free-space decomposition's verdict before any planner runs (r3), within CHECK_SHARE of the time
+    limit (all of it for a planner that plans on the decomposition). Returns the check and, when the plan ends
+    here ('infeasible', or 'timeout' for a planner that needs the decomposition), its PlanResult."""
+    import time
+
+    spec, time_limit = st.planner, st.time_limit
+    t0 = time.perf_counter()
+    needs = info.name == "boxes" or params.get("sampler") == "boxes"  # the decomposition is the planner's
+    check_deadline = None if time_limit is None else t_call + float(time_limit) * (1.0 if needs else CHECK_SHARE)
+    reach, infeasible = _reach(world, robot, cq, spec.name, params, st.seed, check_deadline)
+    seconds = time.perf_counter() - t0
+    if infeasible is not None:
+        return _ExactCheck(seconds, reach, ""), infeasible
+    if reach is not None:
+        return _ExactCheck(seconds, reach, ""), None
+    cut = f"the exact free-space decomposition ({len(world.lo)} obstacles) did not finish in {seconds:.2f} s"
+    if needs:
+        who = spec.name if info.name == "boxes" else "sampler=boxes"
+        return _ExactCheck(seconds, None, cut), _empty_result(
+            "timeout", spec.name, params, st.seed, cq, time.perf_counter() - t_call,
+            (f"timeout: {cut}, the {time_limit:g} s time limit; {who} plans on it: give more time (--time)",))
+    cut += (f" ({CHECK_SHARE:.0%} of the {time_limit:g} s limit): {spec.name} planned without the infeasibility "
+            "check (a failure then proves nothing)")
+    return _ExactCheck(seconds, None, cut), None
+
+
+def _load_kernels(world: World, robot: Robot, checker, cq: CheckedQuery, space: str, objective: str) -> None:
+    """Load (or compile) the numba kernels the solve uses, so that the time this takes (once per process) is not
+    charged to the time limit (and an isolated solve's fork inherits them loaded)."""
+    start, goal = cq.start.position, cq.goal.position
     checker.point_valid(start)
     checker.segment_valid(start, goal)
-    if space == "se3":  # the oriented-box kernels too (so an isolated solve's fork inherits them loaded)
+    if space == "se3":  # the oriented-box kernels too
         from ..world.obb import ObbChecker
 
         obb, identity = ObbChecker(world, robot), (1.0, 0.0, 0.0, 0.0)
@@ -195,50 +251,51 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         from ..world.geometry import point_clearance
 
         point_clearance(*map(float, start), checker.F, checker.I)
-    # the time limit counts from the call: the query check, the exact infeasibility check above (also reported
-    # as its own time), the planner's set-up, solve and simplification; not loading the compiled kernels
-    t_begin = time.perf_counter()
-    t_call += t_begin - t_kernels
-    deadline = None if time_limit is None else t_call + float(time_limit)
-    box_draws = None
-    if params.get("sampler") == "boxes":  # the decomposition was made (and cached) by the check above
-        from ..world.freespace import free_space
-        from .samplers import box_sampling
 
-        box_draws = box_sampling(free_space(world, robot))
-        if box_draws is None:
-            raise ConfigError("sampler=boxes: the free space has no volume to draw from; use sampler=uniform")
-    task = PlanTask(world=world, robot=robot, checker=checker, start=start, goal=goal, name=spec.name,
-                    params=params, space=space, objective=objective, goal_tolerance=cq.query.goal_tolerance,
-                    time_limit=time_limit, deadline=deadline, iterations=iterations, seed=seed, want_tree=tree,
-                    simplify=simplify, box_draws=box_draws, reach=reach, check_time=decomposition_time,
-                    exits_after=isolate and info.native)
-    out = _solve(info, task, t_begin)
-    head, tail = cq.start.escape, cq.goal.escape[::-1]
-    notes = tuple(e.describe() for e in (cq0.start, cq0.goal) if e.repaired) + turn_notes + out.notes + \
-        ((check_cut,) if check_cut else ())
-    if reach is not None and reach.pinch:
-        notes += (reach.describe(),)
+
+def _box_draws(world: World, robot: Robot):
+    """sampler=boxes: the draw tables of the decomposition (made and cached by the exact check)."""
+    from ..world.freespace import free_space
+    from .samplers import box_sampling
+
+    draws = box_sampling(free_space(world, robot))
+    if draws is None:
+        raise ConfigError("sampler=boxes: the free space has no volume to draw from; use sampler=uniform")
+    return draws
+
+
+def _run_notes(out: PlannerOutput, st: PlanningSettings, info, check: _ExactCheck, box_draws) -> tuple[str, ...]:
+    """The notes on how the plan ran: a cut-off exact check, a pinch, the box sampler's draws, what a seed does."""
+    name = st.planner.name
+    notes = (check.cut,) if check.cut else ()
+    if check.reach is not None and check.reach.pinch:
+        notes += (check.reach.describe(),)
     if box_draws is not None:
         notes += (f"sampler=boxes: {out.samples} samples drawn from {len(box_draws.lo)} free boxes",)
-    if seed is not None and info.deterministic:
-        notes += (f"{spec.name} is deterministic and draws no random numbers: the same world and query give the "
+    if st.seed is not None and info.deterministic:
+        notes += (f"{name} is deterministic and draws no random numbers: the same world and query give the "
                   "same path with any seed (the seed is recorded, it changes nothing)",)
-    elif seed is not None and iterations is None and out.status != "crash":
-        notes += (f"seeded, but bounded by time only: how far {spec.name} gets in {time_limit:g} s depends on the "
+    elif st.seed is not None and st.iterations is None and out.status != "crash":
+        notes += (f"seeded, but bounded by time only: how far {name} gets in {st.time_limit:g} s depends on the "
                   "machine's speed and load; give an iteration budget (--iterations) for the same result on every "
                   "run and machine",)
-    raw = out.raw
-    path = out.simplified
-    if out.status == "exact solution" and simplify and space == "r3":
+    return notes
+
+
+def _finish_path(out: PlannerOutput, task: PlanTask, head, tail, checker, simplify: bool, deadline):
+    """The solve's path made the plan's: shortcut (an exact r3 answer), an approximate one cut to its free prefix
+    (its cost then its length), and the escape legs joined on (an approximate one ends where the planner got to).
+    Returns raw, path, orientations, cost, the goal's leg as joined and the notes it adds."""
+    raw, path, orient, cost = out.raw, out.simplified, out.orientations, out.cost
+    start, goal = task.start, task.goal
+    notes: tuple[str, ...] = ()
+    if out.status == "exact solution" and simplify and task.space == "r3":
         path = shortcut(path, checker, deadline)
-    orient = out.orientations
-    cost = out.cost
     if out.status == "approximate solution":
-        raw, path, orient, cut = _free_prefix(raw, path, orient, checker, space, start)
+        raw, path, orient, cut = _free_prefix(raw, path, orient, checker, task.space, start)
         # the part reached is from the start to the prefix's end: its cost is its length (OMPL's was the whole
         # answer's: AORRTC's goal-tree vertex had cost 0.0)
-        cost = path_length(raw) if objective == "length" and len(raw) else float("nan")
+        cost = path_length(raw) if task.objective == "length" and len(raw) else float("nan")
         end = path[-1] if len(path) else np.asarray(start, float)
         notes += (f"approximate: the path stops at ({end[0]:.3f}, {end[1]:.3f}, {end[2]:.3f}), "
                   f"{float(np.linalg.norm(np.asarray(goal, float) - end)):.3f} m from the goal{cut}",)
@@ -252,14 +309,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         else:
             raw = _join(head, raw, tail)
         path = _join(head, path, tail)
-    return PlanResult(
-        status=out.status, planner=spec.name, settings=params, space=space, path=path, raw_path=raw,
-        time=out.time, iterations=out.iterations, cost=cost if np.isfinite(cost) else float("nan"),
-        cost_history=out.history, state_checks=out.state_checks, edge_checks=out.edge_checks, seed=seed,
-        seeded=out.seeded, simplify_time=out.simplify_time, orientations=orient, tree_vertices=out.tree_vertices,
-        tree_edges=out.tree_edges, notes=notes, start_escape=head, goal_escape=tail,
-        wall_time=time.perf_counter() - t_call, check_time=decomposition_time,
-    )
+    return raw, path, orient, cost, tail, notes
 
 
 def _free_prefix(raw, path, orient, checker, space: str, start):
