@@ -46,6 +46,77 @@ def _grow_i(a, n):
 
 
 @numba.njit(cache=True)
+def _overlapping(flo, fhi, olo, ohi, pool):
+    """Write into pool the indices of the open boxes (olo, ohi) that overlap the region [flo, fhi]; their count."""
+    c = 0
+    for k in range(olo.shape[0]):
+        if olo[k, 0] < fhi[0] and olo[k, 1] < fhi[1] and olo[k, 2] < fhi[2] and \
+                ohi[k, 0] > flo[0] and ohi[k, 1] > flo[1] and ohi[k, 2] > flo[2]:
+            pool[c] = k
+            c += 1
+    return c
+
+
+@numba.njit(cache=True)
+def _covered(lo, hi, olo, ohi, pool, s0, cnt):
+    """True when one of the region's obstacles pool[s0: s0 + cnt] holds the whole region [lo, hi]."""
+    for q in range(cnt):
+        k = pool[s0 + q]
+        if olo[k, 0] <= lo[0] and olo[k, 1] <= lo[1] and olo[k, 2] <= lo[2] and \
+                ohi[k, 0] >= hi[0] and ohi[k, 1] >= hi[1] and ohi[k, 2] >= hi[2]:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def _split_plane(lo, hi, olo, ohi, pool, s0, cnt, faces):
+    """The region's split: the axis with the most obstacle faces strictly inside [lo, hi] and the median of
+    those faces (in the reference's order: all lower faces, then all upper faces); faces is scratch space."""
+    best_axis, best_n = -1, 0
+    for axis in range(3):
+        m = 0
+        for q in range(cnt):
+            k = pool[s0 + q]
+            if lo[axis] < olo[k, axis] < hi[axis]:
+                m += 1
+            if lo[axis] < ohi[k, axis] < hi[axis]:
+                m += 1
+        if m > best_n:
+            best_axis, best_n = axis, m
+    if best_axis < 0:
+        raise AssertionError("free-space decomposition: no split plane")
+    axis = best_axis
+    m = 0
+    for q in range(cnt):
+        v = olo[pool[s0 + q], axis]
+        if lo[axis] < v < hi[axis]:
+            faces[m] = v
+            m += 1
+    for q in range(cnt):
+        v = ohi[pool[s0 + q], axis]
+        if lo[axis] < v < hi[axis]:
+            faces[m] = v
+            m += 1
+    return axis, np.sort(faces[:m])[m // 2]
+
+
+@numba.njit(cache=True)
+def _partition(olo, ohi, pool, s0, cnt, axis, plane, tmp_l, tmp_r):
+    """The region's obstacles that reach into its left child (below plane on axis) into tmp_l and those that
+    reach into its right child into tmp_r; their counts."""
+    nl = nr = 0
+    for q in range(cnt):
+        k = pool[s0 + q]
+        if olo[k, axis] < plane:
+            tmp_l[nl] = k
+            nl += 1
+        if ohi[k, axis] > plane:
+            tmp_r[nr] = k
+            nr += 1
+    return nl, nr
+
+
+@numba.njit(cache=True)
 def split(flo, fhi, olo, ohi, deadline):
     """Free leaves (lo, hi) (k, 3) m of the region [flo, fhi] among the open boxes (olo, ohi) (n, 3), and
     whether the split finished before `deadline` (perf_counter seconds)."""
@@ -62,17 +133,10 @@ def split(flo, fhi, olo, ohi, deadline):
     out_lo = np.empty((256, 3))
     out_hi = np.empty((256, 3))
     n_out = 0
-    # the root's overlapping obstacles
-    c = 0
-    for k in range(n):
-        if olo[k, 0] < fhi[0] and olo[k, 1] < fhi[1] and olo[k, 2] < fhi[2] and \
-                ohi[k, 0] > flo[0] and ohi[k, 1] > flo[1] and ohi[k, 2] > flo[2]:
-            pool[c] = k
-            c += 1
     st_lo[0] = flo
     st_hi[0] = fhi
     st_start[0] = 0
-    st_count[0] = c
+    st_count[0] = _overlapping(flo, fhi, olo, ohi, pool)  # the root's overlapping obstacles
     top = 1
     visited = 0
     done = True
@@ -96,52 +160,11 @@ def split(flo, fhi, olo, ohi, deadline):
             out_hi[n_out] = hi
             n_out += 1
             continue
-        inside = False
-        for q in range(cnt):
-            k = pool[s0 + q]
-            if olo[k, 0] <= lo[0] and olo[k, 1] <= lo[1] and olo[k, 2] <= lo[2] and \
-                    ohi[k, 0] >= hi[0] and ohi[k, 1] >= hi[1] and ohi[k, 2] >= hi[2]:
-                inside = True
-                break
-        if inside:
+        if _covered(lo, hi, olo, ohi, pool, s0, cnt):
             continue
-        best_axis, best_n = -1, 0
-        for axis in range(3):
-            m = 0
-            for q in range(cnt):
-                k = pool[s0 + q]
-                if lo[axis] < olo[k, axis] < hi[axis]:
-                    m += 1
-                if lo[axis] < ohi[k, axis] < hi[axis]:
-                    m += 1
-            if m > best_n:
-                best_axis, best_n = axis, m
-        if best_axis < 0:
-            raise AssertionError("free-space decomposition: no split plane")
-        axis = best_axis
-        # the faces strictly inside, in the reference's order (all lower faces, then all upper faces)
-        m = 0
-        for q in range(cnt):
-            v = olo[pool[s0 + q], axis]
-            if lo[axis] < v < hi[axis]:
-                faces[m] = v
-                m += 1
-        for q in range(cnt):
-            v = ohi[pool[s0 + q], axis]
-            if lo[axis] < v < hi[axis]:
-                faces[m] = v
-                m += 1
-        plane = np.sort(faces[:m])[m // 2]
-        nl = nr = 0
-        for q in range(cnt):
-            k = pool[s0 + q]
-            # left child [lo, hi with hi[axis] = plane], right child [lo with lo[axis] = plane, hi]
-            if olo[k, axis] < plane:
-                tmp_l[nl] = k
-                nl += 1
-            if ohi[k, axis] > plane:
-                tmp_r[nr] = k
-                nr += 1
+        axis, plane = _split_plane(lo, hi, olo, ohi, pool, s0, cnt, faces)
+        # left child [lo, hi with hi[axis] = plane], right child [lo with lo[axis] = plane, hi]
+        nl, nr = _partition(olo, ohi, pool, s0, cnt, axis, plane, tmp_l, tmp_r)
         if s0 + nl + nr > pool.shape[0]:
             pool = _grow_i(pool, s0 + nl + nr)
         pool[s0: s0 + nl] = tmp_l[:nl]
