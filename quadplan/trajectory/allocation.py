@@ -93,90 +93,114 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
     The result's durations are scaled by (1 + the largest slack left) (1 + backoff), so that the limits hold
     strictly there for any back end. t_floor: no piece gets less than this (s); minimize: the derivative order
     of the cost (its curvature model)."""
-    count = [0]
-    timing = [0.0, 0.0]
-    r = int(minimize)
     T = np.maximum(np.asarray(T0, float), t_floor)
     S0 = float(T.sum())
     w_goal = float(time_weight)
     J0 = max(float(J0), float(j_floor), 1e-300)
+    runs = _Runs(solve, price, J0)
 
-    def run(T, w):
-        count[0] += 1
-        sol = solve(T, price * (1.0 + w) * J0)
-        timing[0] += sol.solve_time
-        timing[1] += sol.model_time
-        return sol
+    def newton(T, sol, w, tol):  # one Newton stage at weight w, within what is left of the budget
+        return _newton(lambda t: runs(t, w), T, sol, J0, S0, w, max_resolves - runs.count, tol, gtol, t_floor,
+                       int(minimize))
 
     w = min(w_goal, DEFAULT_TIME_WEIGHT)
-    sol = run(T, w)
+    sol = runs(T, w)
     if sol.X is None:
-        return Allocation(T, None, count[0], timing[0], timing[1], (), w, sol.status)
-    for _ in range(rescale_steps):
-        if count[0] >= max_resolves:
-            break
-        u = np.clip(sol.ratio, 0.5, 2.0)
-        if np.all(np.abs(u - 1.0) < 0.02):
-            break
-        Tn = np.maximum(T * u, t_floor)
-        sn = run(Tn, w)
-        if sn.X is None:
-            break
-        T, sol = Tn, sn
-
-    def final(T, sol):  # the duration the allocation would hand on (slack taken out by scaling)
-        return float(T.sum()) * (1.0 + (float(sol.slack.max()) if sol.slack.size else 0.0))
-
-    history: list[float] = []
-    T, sol, info = _newton(lambda t: run(t, w), T, sol, J0, S0, w, max_resolves - count[0], rtol, gtol, t_floor, r)
-    history += info["history"]
+        return Allocation(T, None, runs.count, runs.solve_time, runs.model_time, (), w, sol.status)
+    T, sol = _rescale(runs, T, sol, w, rescale_steps, max_resolves, t_floor)
+    T, sol, info = newton(T, sol, w, rtol)
+    history = list(info["history"])
     stages = 1
-    while count[0] < max_resolves and (w < w_goal or min_time) and w < 1e8:
+    while runs.count < max_resolves and (w < w_goal or min_time) and w < 1e8:
         w_next = min(w * 10.0, w_goal) if w < w_goal else w * 10.0
-        s0 = run(T, w_next)  # the start again at this stage's slack price (F's cost term includes it)
+        s0 = runs(T, w_next)  # the start again at this stage's slack price (F's cost term includes it)
         if s0.X is None:
             break
-        Tn, sn, info_n = _newton(lambda t, w=w_next: run(t, w), T, s0, J0, S0, w_next, max_resolves - count[0],
-                               rtol, gtol, t_floor, r)
+        Tn, sn, info_n = newton(T, s0, w_next, rtol)
         history += info_n["history"]
         stages += 1
-        gain = final(T, sol) - final(Tn, sn)
+        gain = _final(T, sol) - _final(Tn, sn)
         w = w_next
         if gain >= 0:  # a stage that would lengthen the trajectory is not taken (monotone in the weight)
             T, sol, info = Tn, sn, info_n
         else:
             info = {**info_n, "status": info["status"]}
-        if min_time and w >= w_goal and gain < 1e-4 * final(T, sol):
+        if min_time and w >= w_goal and gain < 1e-4 * _final(T, sol):
             break
     # a tighter formulation of the limits where they bind (refine: switches solve's model and says whether it
     # changed; its feasible set contains the last one's, so T stays feasible), then the Newton loop again there,
     # to refine_rtol: from a near-optimal start F creeps down ~1e-4 a step (map2: 27 more solves at 1e-4, 10 at
     # 1e-3, and 0.06 % shorter)
     rounds = 0
-    while refine is not None and rounds < refine_rounds and count[0] < max_resolves and refine(sol):
+    while refine is not None and rounds < refine_rounds and runs.count < max_resolves and refine(sol):
         rounds += 1
-        s0 = run(T, w)
+        s0 = runs(T, w)
         if s0.X is None:
             break
-        Tn, sn, info_n = _newton(lambda t: run(t, w), T, s0, J0, S0, w, max_resolves - count[0],
-                                 refine_rtol, gtol, t_floor, r)
+        Tn, sn, info_n = newton(T, s0, w, refine_rtol)
         history += info_n["history"]
-        if final(Tn, sn) <= final(T, sol):
+        if _final(Tn, sn) <= _final(T, sol):
             T, sol, info = Tn, sn, {**info_n, "status": info_n["status"] if info_n["status"] == "budget"
                                     else info["status"]}
+    status = _status(info, runs.count, stages, w, rounds, rtol, gtol)
+    left = float(sol.slack.max()) if sol.slack.size else 0.0
+    T = T * (1.0 + left) * (1.0 + backoff)
+    return Allocation(T, sol, runs.count, runs.solve_time, runs.model_time, tuple(history), w, status, left)
+
+
+class _Runs:
+    """The allocation's solves: solve(T, penalty) at a weight's slack price (price x (1 + w) x J0), counted, with
+    their solver and loading times (s) summed."""
+
+    def __init__(self, solve: Callable[[np.ndarray, float], ConicSolution], price: float, J0: float):
+        self.solve, self.price, self.J0 = solve, price, J0
+        self.count, self.solve_time, self.model_time = 0, 0.0, 0.0
+
+    def __call__(self, T: np.ndarray, w: float) -> ConicSolution:
+        self.count += 1
+        sol = self.solve(T, self.price * (1.0 + w) * self.J0)
+        self.solve_time += sol.solve_time
+        self.model_time += sol.model_time
+        return sol
+
+
+def _rescale(runs: _Runs, T: np.ndarray, sol: ConicSolution, w: float, steps: int, max_resolves: int,
+             t_floor: float) -> tuple[np.ndarray, ConicSolution]:
+    """The warm start: up to `steps` local steps setting each piece's duration (s) so that its own limits just
+    bind (T_i x its largest limit ratio, clipped to [0.5, 2]); stops when every ratio is within 2 % of 1."""
+    for _ in range(steps):
+        if runs.count >= max_resolves:
+            break
+        u = np.clip(sol.ratio, 0.5, 2.0)
+        if np.all(np.abs(u - 1.0) < 0.02):
+            break
+        Tn = np.maximum(T * u, t_floor)
+        sn = runs(Tn, w)
+        if sn.X is None:
+            break
+        T, sol = Tn, sn
+    return T, sol
+
+
+def _final(T: np.ndarray, sol: ConicSolution) -> float:
+    """The duration (s) the allocation would hand on at T (the slack taken out by scaling)."""
+    return float(T.sum()) * (1.0 + (float(sol.slack.max()) if sol.slack.size else 0.0))
+
+
+def _status(info: dict, count: int, stages: int, w: float, rounds: int, rtol: float, gtol: float) -> str:
+    """How the allocation ended, in words: the last stage's status, the budget's note (how far from converged),
+    the continuation's weight and stages, the limits' refinement rounds."""
     status = info["status"]
     if status == "budget":
         fell = "no step taken yet" if not np.isfinite(info["decrease"]) else \
             f"the Newton decrement {info['decrease']:.1e} of F"
-        status = (f"stopped after {count[0]} re-solves (the budget), not converged: {fell}, projected gradient "
+        status = (f"stopped after {count} re-solves (the budget), not converged: {fell}, projected gradient "
                   f"{info['pgrad']:.1e} (tolerances {rtol:g}, {gtol:g})")
     elif stages > 1:
         status = f"{status} (weight {w:g} by continuation, {stages} stages)"
     if rounds:
         status = f"{status}; limits refined where they bind ({rounds} round{'s' if rounds > 1 else ''})"
-    left = float(sol.slack.max()) if sol.slack.size else 0.0
-    T = T * (1.0 + left) * (1.0 + backoff)
-    return Allocation(T, sol, count[0], timing[0], timing[1], tuple(history), w, status, left)
+    return status
 
 
 def _model_hessian(sol, J0, r):

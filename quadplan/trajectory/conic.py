@@ -85,13 +85,47 @@ class ConicModel:
         nx, ny = st.n_vars, st.L.shape[0]
         self.nx, self.ny = nx, ny
         m_eq = st.A_C.shape[0]
-        N = st.n_pieces
         self.slack = bool(slack and st.n_cones)
-        ns = N if self.slack else 0
+        ns = st.n_pieces if self.slack else 0
         self.sig0 = 3 * (nx + ny)  # first slack variable
         # multiplier vector: [sqrt_w (ny), a (m_eq), b (m_eq), 1, cone bounds (n_cones)]
         self.off_a, self.off_b, self.one = ny, ny + m_eq, ny + 2 * m_eq
         self.off_t = self.one + 1
+        # inequalities: keep the sides that are finite in this instance (the mask is part of the structure)
+        self.up = np.isfinite(num.hi)
+        self.dn = np.isfinite(num.lo)
+        rows, cols, vals, src, n_nonneg = self._entries(ns)
+        order = np.lexsort((rows, cols))
+        self.rows, self.cols, self.vals, self.src = rows[order], cols[order], vals[order], src[order]
+        if np.any((np.diff(self.cols) == 0) & (np.diff(self.rows) == 0)):
+            raise AssertionError("conic model: an entry of A has two sources")
+        n = 3 * (nx + ny) + ns
+        self.n = n
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(self.cols, minlength=n))])
+        import clarabel
+
+        self.cones = [clarabel.ZeroConeT(self.n_zero)]
+        if n_nonneg:
+            self.cones.append(clarabel.NonnegativeConeT(n_nonneg))
+        self.cones += [clarabel.SecondOrderConeT(4)] * st.n_cones
+        ys = np.arange(3 * nx, n)  # y then sigma: P = diag(2 (y), 2 penalty / cost_scale (sigma))
+        self.P = sp.csc_matrix((np.full(len(ys), 2.0), (ys, ys)), shape=(n, n))
+        self.settings = _clarabel_settings(tol, refine, regularization, equilibrate, time_limit)
+        self.refine = bool(refine)
+        self.regularization = regularization
+        self.retry = None  # the same model more regularised, for a solve that failed numerically
+        self.robust = None  # regularised, without equilibration: for an answer Clarabel calls almost solved
+        self.equilibrate = bool(equilibrate)
+        self.args = (time_limit, slack, tol, refine)
+        self.solver = None
+        self.build_time = time.perf_counter() - t0
+
+    def _entries(self, ns: int):
+        """The entries of A in coordinates, each with its source in the multiplier vector (_data), in row blocks:
+        the zero cone (cost rows, then equalities: sets n_zero and eq_row0), the nonnegative rows (finite
+        inequality sides, sigma >= 0), the cones (sets cone_row0 and m). Returns rows, cols, vals, src and the
+        number of nonnegative rows."""
+        st, nx, ny = self.st, self.nx, self.ny
         rows, cols, vals, src = [], [], [], []
         row = 0
 
@@ -110,12 +144,8 @@ class ConicModel:
         for ax in range(3):  # A_C + diag(a) A_L + diag(b) A_R
             for M, base in ((st.A_C.tocoo(), None), (st.A_L.tocoo(), self.off_a), (st.A_R.tocoo(), self.off_b)):
                 put(row + M.row, ax * nx + M.col, M.data, self.one if base is None else base + M.row)
-            row += m_eq
-        n_zero = row
-        self.n_zero = n_zero
-        # inequalities: keep the sides that are finite in this instance (the mask is part of the structure)
-        self.up = np.isfinite(num.hi)
-        self.dn = np.isfinite(num.lo)
+            row += st.A_C.shape[0]
+        self.n_zero = row
         Gc = st.G.tocoo()
         n_nonneg = 0
         for ax in range(3):
@@ -139,48 +169,8 @@ class ConicModel:
             put(row + 4 * k, self.sig0 + st.cone_ref, -np.ones(st.n_cones), self.off_t + k)
         row += 4 * st.n_cones
         self.m = row
-        rows, cols = np.concatenate(rows), np.concatenate(cols)
-        vals, src = np.concatenate(vals), np.concatenate(src).astype(int)
-        order = np.lexsort((rows, cols))
-        self.rows, self.cols, self.vals, self.src = rows[order], cols[order], vals[order], src[order]
-        if np.any((np.diff(self.cols) == 0) & (np.diff(self.rows) == 0)):
-            raise AssertionError("conic model: an entry of A has two sources")
-        n = 3 * (nx + ny) + ns
-        self.n = n
-        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(self.cols, minlength=n))])
-        import clarabel
-
-        self.cones = [clarabel.ZeroConeT(n_zero)]
-        if n_nonneg:
-            self.cones.append(clarabel.NonnegativeConeT(n_nonneg))
-        self.cones += [clarabel.SecondOrderConeT(4)] * st.n_cones
-        ys = np.arange(3 * nx, n)  # y then sigma: P = diag(2 (y), 2 penalty / cost_scale (sigma))
-        self.P = sp.csc_matrix((np.full(len(ys), 2.0), (ys, ys)), shape=(n, n))
-        self.settings = clarabel.DefaultSettings()
-        self.settings.verbose = False
-        self.settings.presolve_enable = False  # keeps data updates allowed
-        self.settings.input_sparse_dropzeros = False
-        self.settings.tol_gap_abs = self.settings.tol_gap_rel = tol
-        # primal feasibility to 1e-8: continuity rows between a 0.05 s and a 2 s piece carry factors 1 and 5e-7,
-        # and Clarabel's primal residual then stalls at a few 1e-9 (map4); the equalities are polished to
-        # round-off afterwards and the corridor is checked densely
-        self.settings.tol_feas = max(tol, 1e-8)
-        # iterative refinement of every KKT solve: half the solve time on these problems; the allocation's
-        # loop (tol 1e-6) gets the same answers to 1e-8 without it
-        self.settings.iterative_refinement_enable = bool(refine)
-        self.refine = bool(refine)
-        self.regularization = regularization
-        if regularization is not None:
-            self.settings.static_regularization_constant = float(regularization)
-        self.retry = None  # the same model more regularised, for a solve that failed numerically
-        self.robust = None  # regularised, without equilibration: for an answer Clarabel calls almost solved
-        self.equilibrate = bool(equilibrate)
-        self.settings.equilibrate_enable = bool(equilibrate)
-        self.args = (time_limit, slack, tol, refine)
-        if time_limit is not None:
-            self.settings.time_limit = float(time_limit)
-        self.solver = None
-        self.build_time = time.perf_counter() - t0
+        return (np.concatenate(rows), np.concatenate(cols), np.concatenate(vals),
+                np.concatenate(src).astype(int), n_nonneg)
 
     def matches(self, num: QPNumbers) -> bool:
         """True when num has the finite-bound pattern this model was built for."""
@@ -368,13 +358,18 @@ class ConicModel:
         R = dG/du = [dA'/du z; dA/du x - db/du]; every T-dependent number is a constant times exp(c'u)
         (_dependence), so the derivatives of A and b are exact. With smooth = 0 this is the active set's own
         curvature (checked against central differences of the duals' gradient in tests/test_allocation.py);
-        smooth > 0 spreads it over the limits within reach (below). One sparse LU of K, N right-hand sides;
-        every matrix is assembled from coordinate lists of A's fixed pattern (_curvature_pattern), so the cost
-        is mostly the LU's (per call 6-27 % less than with sparse row blocks and products: 9.0 against 11.5 ms on
-        map2, 28.4 against 30.5 ms on map3's RRT* path, 33.2 against 35.1 ms on the forest)."""
-        from scipy.sparse.linalg import splu
+        smooth > 0 spreads it over the limits within reach (_complementarity). One sparse LU of K, N right-hand
+        sides; every matrix is assembled from coordinate lists of A's fixed pattern (_curvature_pattern), so the
+        cost is mostly the LU's (per call 6-27 % less than with sparse row blocks and products: 9.0 against
+        11.5 ms on map2, 28.4 against 30.5 ms on map3's RRT* path, 33.2 against 35.1 ms on the forest)."""
+        Luu, Rx, Rz = self._derivatives(num, x, z, data)
+        h, Ar, Rr = self._complementarity(x, z, s, data, P, Rz, smooth)
+        return self._reduced_hessian(Luu, Rx, h, Ar, Rr, P, scale)
 
-        N, n, m = self.st.n_pieces, self.n, self.m
+    def _derivatives(self, num: QPNumbers, x, z, data):
+        """The Lagrangian's second derivative l_uu (N, N) and R = dG/du: its rows on x, dA'/du z (n, N, dense), and
+        on z, dA/du x - db/du in coordinates (rows, pieces, values) of the model's rows."""
+        N, n = self.st.n_pieces, self.n
         mp, mc, (br, bv, bp, bc) = self._dependence(num)
         e_src = self.src
         zx = z[self.rows] * data * x[self.cols]  # per entry of A: z_row A_e x_col
@@ -389,7 +384,6 @@ class ConicModel:
         idx.append(bp * N + bp)
         val.append(-z[br] * bv * bc * bc)
         Luu = np.bincount(np.concatenate(idx), np.concatenate(val), minlength=N * N).reshape(N, N)
-        # R = [dA'/du z (n rows, dense: Rx); dA/du x - db/du (m rows, coordinates: Rz)]
         Rx = np.zeros((n, N))
         zr, zc, zv = [], [], []
         rows_on, cols_on, dat_on = self.rows[on], self.cols[on], data[on]
@@ -404,16 +398,21 @@ class ConicModel:
         zr.append(br)
         zc.append(bp)
         zv.append(-bv * bc)
-        zr, zc, zv = np.concatenate(zr), np.concatenate(zc), np.concatenate(zv)
-        # The linearised complementarity, ds = -H dz, smoothed: each complementary pair of eigenvalues (alpha of
-        # s, beta of z; one pair per nonnegative row, two per second-order cone in the Jordan frame of s) is
-        # moved to the point of the central path alpha beta = mu_bar with the same alpha - beta, and H has
-        # eigenvalues alpha / beta there (the frame's two directions) and sqrt(alpha1 alpha2 / (beta1 beta2))
-        # on a cone's tangents (Nesterov-Todd's W^2 on that central path point). mu_bar = `smooth` x |the
-        # objective| / (the number of blocks): the curvature of J* smoothed over the limits that are about to
-        # bind or let go, which a step of a few per cent in T crosses (the exact active-set curvature, mu -> 0,
-        # is one-sided there: a limit that starts to bind puts a kink in J*'s curvature, and its Newton steps
-        # run into those; the numbers at SMOOTH).
+        return Luu, Rx, (np.concatenate(zr), np.concatenate(zc), np.concatenate(zv))
+
+    def _complementarity(self, x, z, s, data, P, Rz, smooth: float):
+        """The linearised complementarity ds = -H dz, smoothed, in a rotated frame of the rows: H's diagonal h (m,)
+        and the rows of A and of R_z turned into that frame (coordinates: rows, columns, values).
+
+        Each complementary pair of eigenvalues (alpha of s, beta of z; one pair per nonnegative row, two per
+        second-order cone in the Jordan frame of s) is moved to the point of the central path alpha beta = mu_bar
+        with the same alpha - beta, and H has eigenvalues alpha / beta there (the frame's two directions) and
+        sqrt(alpha1 alpha2 / (beta1 beta2)) on a cone's tangents (Nesterov-Todd's W^2 on that central path
+        point). mu_bar = `smooth` x |the objective| / (the number of blocks): the curvature of J* smoothed over
+        the limits that are about to bind or let go, which a step of a few per cent in T crosses (the exact
+        active-set curvature, mu -> 0, is one-sided there: a limit that starts to bind puts a kink in J*'s
+        curvature, and its Newton steps run into those; the numbers at SMOOTH)."""
+        zr, zc, zv = Rz
         flat, cone, ck, ci, lo, c0 = self._curvature_pattern()
         nc = self.st.n_cones
         ys = self.P.indices  # P is diagonal: its entries sit at (ys, ys)
@@ -425,7 +424,7 @@ class ConicModel:
             small = mu / big
             return np.where(d >= 0, big, small), np.where(d >= 0, small, big)
 
-        h = np.zeros(m)  # per row of the rotated system: 0 on the zero cone (kept, no diagonal)
+        h = np.zeros(self.m)  # per row of the rotated system: 0 on the zero cone (kept, no diagonal)
         an, bn = central(s[lo:c0], z[lo:c0])
         h[lo:c0] = an / bn
         # each cone's rows turned into the Jordan frame of s: e1 = (1, u)/sqrt 2, e2 = (1, -u)/sqrt 2, t1, t2;
@@ -453,19 +452,27 @@ class ConicModel:
             ht = a1 / b2  # = sqrt(h1 h2) on the central path (a1 b1 = a2 b2 = mu), without its 0 x infinity
             h[c0:] = np.column_stack([a1 / b1, a2 / b2, ht, ht]).ravel()
             j4 = np.arange(4)
-            e = cone
             ar = np.concatenate([ar, (c0 + 4 * ck[:, None] + j4).ravel()])
-            ac = np.concatenate([ac, np.repeat(self.cols[e], 4)])
-            av = np.concatenate([av, (Q[ck, :, ci] * data[e][:, None]).ravel()])
+            ac = np.concatenate([ac, np.repeat(self.cols[cone], 4)])
+            av = np.concatenate([av, (Q[ck, :, ci] * data[cone][:, None]).ravel()])
             rzc = ~rzf
             kz = (zr[rzc] - c0) // 4
             iz = (zr[rzc] - c0) - 4 * kz
             qr.append((c0 + 4 * kz[:, None] + j4).ravel())
             qc.append(np.repeat(zc[rzc], 4))
             qv.append((Q[kz, :, iz] * zv[rzc][:, None]).ravel())
-        qr, qc, qv = np.concatenate(qr), np.concatenate(qc), np.concatenate(qv)
-        # the rows that let go (h > 1: s beyond z) are eliminated, dz_I = (A_I dx - b_I) / h; the others stay
-        # in the system with -h on the diagonal (eliminating those would put 1/h ~ 1/mu_bar into it)
+        return h, (ar, ac, av), (np.concatenate(qr), np.concatenate(qc), np.concatenate(qv))
+
+    def _reduced_hessian(self, Luu, Rx, h, Ar, Rr, P, scale: float) -> np.ndarray | None:
+        """l_uu - R' K^-1 R (N, N) x scale from the rotated rows (_complementarity): the rows that let go (h > 1:
+        s beyond z) are eliminated, dz_I = (A_I dx - b_I) / h; the others stay in the system with -h on the
+        diagonal (eliminating those would put 1/h ~ 1/mu_bar into it). None when K is singular."""
+        from scipy.sparse.linalg import splu
+
+        N, n = self.st.n_pieces, self.n
+        ar, ac, av = Ar
+        qr, qc, qv = Rr
+        ys = self.P.indices
         keep = h <= 1.0
         newrow = np.cumsum(keep) - 1
         nE = int(keep.sum())
@@ -551,6 +558,33 @@ class ConicModel:
                     np.add.at(g, piece[mask][sel], -zz[sel] * dbound[mask][sel])
                     pos += int(mask.sum())
         return g
+
+
+def _clarabel_settings(tol: float, refine: bool, regularization: float | None, equilibrate: bool,
+                       time_limit: float | None):
+    """Clarabel's settings for a resident model: quiet, no presolve (data updates stay allowed), gap tolerance
+    tol, feasibility max(tol, 1e-8), iterative refinement on or off, optional static regularisation, Ruiz
+    equilibration on or off, optional time limit (s)."""
+    import clarabel
+
+    s = clarabel.DefaultSettings()
+    s.verbose = False
+    s.presolve_enable = False  # keeps data updates allowed
+    s.input_sparse_dropzeros = False
+    s.tol_gap_abs = s.tol_gap_rel = tol
+    # primal feasibility to 1e-8: continuity rows between a 0.05 s and a 2 s piece carry factors 1 and 5e-7,
+    # and Clarabel's primal residual then stalls at a few 1e-9 (map4); the equalities are polished to
+    # round-off afterwards and the corridor is checked densely
+    s.tol_feas = max(tol, 1e-8)
+    # iterative refinement of every KKT solve: half the solve time on these problems; the allocation's
+    # loop (tol 1e-6) gets the same answers to 1e-8 without it
+    s.iterative_refinement_enable = bool(refine)
+    if regularization is not None:
+        s.static_regularization_constant = float(regularization)
+    s.equilibrate_enable = bool(equilibrate)
+    if time_limit is not None:
+        s.time_limit = float(time_limit)
+    return s
 
 
 _STATUS = {"PrimalInfeasible": "infeasible", "DualInfeasible": "unbounded", "AlmostPrimalInfeasible": "infeasible",

@@ -185,121 +185,135 @@ def build_structure(settings: QPSettings, n_pieces: int, *, with_inequalities: b
     whatever the waypoint mode (points the corridor inserted, not the path's own waypoints). limit_parts (N,):
     per piece, the number of equal sub-intervals whose derivative control points carry the limits (None:
     settings.limit_parts on every piece; the allocation refines the pieces whose limits bind)."""
-    s = settings
-    free_joints = tuple(free_joints) if free_joints is not None else (False,) * max(n_pieces - 1, 0)
-    n, r, k, N = s.degree, s.minimize, s.continuity, n_pieces
+    s, N = settings, n_pieces
+    free_joints = tuple(free_joints) if free_joints is not None else (False,) * max(N - 1, 0)
     parts = tuple(int(p) for p in limit_parts) if limit_parts is not None else (s.limit_parts,) * N
     if len(parts) != N or min(parts, default=1) < 1:
         raise ValueError(f"limit_parts: {len(parts)} values >= 1 for {N} pieces")
+    Lp = cost_factor(s.degree, s.minimize)
+    L = sp.block_diag([Lp] * N, format="csr")
+    cost_rows = np.repeat(np.arange(N), Lp.shape[0])
+    eq = _equality_rows(s, N, free_joints)
+    if with_inequalities:
+        G, in_kind, in_ref = _inequality_rows(s, N, parts)
+        K, cone_kind, cone_ref = _limit_rows(s, parts, cones=True)
+    else:
+        G, K = sp.csr_matrix((0, N * (s.degree + 1))), sp.csr_matrix((0, N * (s.degree + 1)))
+        in_kind = in_ref = cone_kind = cone_ref = np.zeros(0, int)
+    return QPStructure(s, N, L, cost_rows, *eq, G, in_kind, in_ref, K, cone_kind, cone_ref,
+                       {"free_joints": free_joints, "limit_parts": parts})
+
+
+class _Rows:
+    """Sparse rows collected one at a time: entries (row, col, value) into three target matrices (C: constant,
+    L: scaled by a, R: scaled by b), and per row its kind, reference and derivative order (QPStructure.eq_*)."""
+
+    def __init__(self, nx: int):
+        self.nx = nx
+        self.entries = {"C": [], "L": [], "R": []}
+        self.kind, self.ref, self.order = [], [], []
+
+    def add(self, target: str, entries) -> None:
+        """Entries (col, value) of the current row into one target matrix."""
+        row = len(self.kind)
+        self.entries[target] += [(row, col, val) for col, val in entries]
+
+    def close(self, kind: int, ref: int, order: int) -> None:
+        """End the current row with its kind, reference (waypoint or joint) and derivative order."""
+        self.kind.append(kind)
+        self.ref.append(ref)
+        self.order.append(order)
+
+    def matrix(self, target: str) -> sp.csr_matrix:
+        """One target as a (rows, nx) CSR matrix."""
+        entries = self.entries[target]
+        if not entries:
+            return sp.csr_matrix((len(self.kind), self.nx))
+        r_, c_, v_ = zip(*entries, strict=True)
+        return sp.csr_matrix((v_, (r_, c_)), shape=(len(self.kind), self.nx))
+
+
+def _equality_rows(s: QPSettings, N: int, free_joints: tuple[bool, ...]):
+    """The equality rows in order: start (position, zero derivatives), per interior joint its position (two fixed
+    waypoint rows, or C0 for a free one) and C1..Ck continuity, then the end. Returns A_C, A_L, A_R, eq_kind,
+    eq_ref, eq_ord (QPStructure)."""
+    n, k = s.degree, s.continuity
     m = n + 1
-    nx = N * m
+    rows = _Rows(N * m)
 
     def var(i, j):
         return i * m + j
 
-    Lp = cost_factor(n, r)
-    L = sp.block_diag([Lp] * N, format="csr")
-    cost_rows = np.repeat(np.arange(N), Lp.shape[0])
+    def ends(piece: int, at_end: bool, waypoint: int) -> None:  # position, then zero derivatives 1..ends
+        rows.add("C", [(var(piece, n if at_end else 0), 1.0)])
+        rows.close(1, waypoint, 0)
+        for j in range(1, s.ends + 1):
+            e0, e1 = derivative_at_ends(n, j)
+            q = range(n - j, m) if at_end else range(j + 1)  # Bernstein: the j-th derivative at s=0 uses c_0..c_j
+            rows.add("C", [(var(piece, c), (e1 if at_end else e0)[c] / falling(n, j)) for c in q])
+            rows.close(0, waypoint, j)
 
-    C_rows, L_rows, R_rows = [], [], []  # (row, col, val)
-    kind, ref, order = [], [], []
-    row = 0
-
-    def add(entries, target):
-        for col, val in entries:
-            target.append((row, col, val))
-
-    # start: position and zero derivatives; Bernstein: the j-th derivative at s=0 uses c_0..c_j
-    add([(var(0, 0), 1.0)], C_rows)
-    kind.append(1)
-    ref.append(0)
-    order.append(0)
-    row += 1
-    for j in range(1, s.ends + 1):
-        e0, _ = derivative_at_ends(n, j)
-        add([(var(0, q), e0[q] / falling(n, j)) for q in range(j + 1)], C_rows)
-        kind.append(0)
-        ref.append(0)
-        order.append(j)
-        row += 1
+    ends(0, False, 0)
     for i in range(N - 1):  # interior joints between piece i and i+1
         if s.waypoints == "fixed" and not free_joints[i]:
             for piece, q in ((i, n), (i + 1, 0)):
-                add([(var(piece, q), 1.0)], C_rows)
-                kind.append(1)
-                ref.append(i + 1)
-                order.append(0)
-                row += 1
+                rows.add("C", [(var(piece, q), 1.0)])
+                rows.close(1, i + 1, 0)
         else:  # free waypoint: C0 only, position free inside both boxes
-            add([(var(i, n), 1.0), (var(i + 1, 0), -1.0)], C_rows)
-            kind.append(0)
-            ref.append(i + 1)
-            order.append(0)
-            row += 1
+            rows.add("C", [(var(i, n), 1.0), (var(i + 1, 0), -1.0)])
+            rows.close(0, i + 1, 0)
         for j in range(1, k + 1):
             e0, e1 = derivative_at_ends(n, j)
             f = falling(n, j)
-            add([(var(i, q), e1[q] / f) for q in range(n - j, m)], L_rows)
-            add([(var(i + 1, q), -e0[q] / f) for q in range(j + 1)], R_rows)
-            kind.append(2)
-            ref.append(i)
-            order.append(j)
-            row += 1
-    add([(var(N - 1, n), 1.0)], C_rows)
-    kind.append(1)
-    ref.append(N)
-    order.append(0)
-    row += 1
-    for j in range(1, s.ends + 1):
-        _, e1 = derivative_at_ends(n, j)
-        add([(var(N - 1, q), e1[q] / falling(n, j)) for q in range(n - j, m)], C_rows)
-        kind.append(0)
-        ref.append(N)
-        order.append(j)
-        row += 1
+            rows.add("L", [(var(i, q), e1[q] / f) for q in range(n - j, m)])
+            rows.add("R", [(var(i + 1, q), -e0[q] / f) for q in range(j + 1)])
+            rows.close(2, i, j)
+    ends(N - 1, True, N)
+    return (rows.matrix("C"), rows.matrix("L"), rows.matrix("R"), np.array(rows.kind), np.array(rows.ref),
+            np.array(rows.order))
 
-    def mat(entries):
-        if not entries:
-            return sp.csr_matrix((row, nx))
-        r_, c_, v_ = zip(*entries, strict=True)
-        return sp.csr_matrix((v_, (r_, c_)), shape=(row, nx))
 
-    A_C, A_L, A_R = mat(C_rows), mat(L_rows), mat(R_rows)
+def _inequality_rows(s: QPSettings, N: int, parts: tuple[int, ...]):
+    """The bounded rows lo <= G X <= hi: the corridor (every control point, or the boundary at s.samples points
+    per piece for corridor 'none') and, with limits 'axis', the per-axis limit rows. Returns G, in_kind, in_ref."""
+    n = s.degree
+    m = n + 1
+    nx = N * m
+    if s.corridor in ("bernstein", "decomposition"):
+        blocks = [sp.identity(nx, format="csr")]
+        in_kind, in_ref = [0] * nx, list(np.repeat(np.arange(N), m))
+    else:
+        Bs = basis(n, np.linspace(0, 1, s.samples))
+        blocks = [sp.block_diag([sp.csr_matrix(Bs)] * N, format="csr")]
+        in_kind = [0] * (N * s.samples)  # mode none: the pieces' boxes are the free bounds
+        in_ref = list(np.repeat(np.arange(N), s.samples))
+    D, kind, ref = _limit_rows(s, parts, cones=False)
+    if D.shape[0]:
+        blocks.append(D)
+        in_kind += list(kind)
+        in_ref += list(ref)
+    return sp.vstack(blocks, format="csr"), np.array(in_kind, dtype=int), np.array(in_ref, dtype=int)
 
-    blocks, in_kind, in_ref = [], [], []
-    if with_inequalities:
-        if s.corridor in ("bernstein", "decomposition"):
-            blocks.append(sp.identity(nx, format="csr"))
-            in_kind += [0] * nx
-            in_ref += list(np.repeat(np.arange(N), m))
-        else:
-            Bs = basis(n, np.linspace(0, 1, s.samples))
-            blocks.append(sp.block_diag([sp.csr_matrix(Bs)] * N, format="csr"))
-            in_kind += [0] * (N * s.samples)  # mode none: the pieces' boxes are the free bounds
-            in_ref += list(np.repeat(np.arange(N), s.samples))
-    cone_blocks, cone_kind, cone_ref = [], [], []
-    if with_inequalities:
+
+def _limit_rows(s: QPSettings, parts: tuple[int, ...], cones: bool):
+    """The speed (kind 2) and acceleration (kind 3) limit rows on the derivative control points of each piece's
+    `parts` sub-intervals (de Casteljau: a tighter hull), if the limits are of this form (cones: limits 'norm';
+    else 'axis'). Returns the rows' matrix, their kinds and their pieces."""
+    N = len(parts)
+    nx = N * (s.degree + 1)
+    blocks, kind, ref = [], [], []
+    if (s.limits != "axis") == cones:
         for lim_kind, lim, j in ((2, s.vmax, 1), (3, s.amax, 2)):
             if lim is None:
                 continue
-            D1 = difference_matrix(n, j)
-            # the derivative's control points on each sub-interval (de Casteljau: a tighter hull)
-            Dm = {p: subdivision_matrix(n - j, p) @ D1 if p > 1 else D1 for p in set(parts)}
-            Dj = sp.block_diag([sp.csr_matrix(Dm[p]) for p in parts], format="csr")
+            D1 = difference_matrix(s.degree, j)
+            Dm = {p: subdivision_matrix(s.degree - j, p) @ D1 if p > 1 else D1 for p in set(parts)}
+            blocks.append(sp.block_diag([sp.csr_matrix(Dm[p]) for p in parts], format="csr"))
             rows = np.array([Dm[p].shape[0] for p in parts])
-            if s.limits == "axis":
-                blocks.append(Dj)
-                in_kind += [lim_kind] * int(rows.sum())
-                in_ref += list(np.repeat(np.arange(N), rows))
-            else:
-                cone_blocks.append(Dj)
-                cone_kind += [lim_kind] * int(rows.sum())
-                cone_ref += list(np.repeat(np.arange(N), rows))
-    G = sp.vstack(blocks, format="csr") if blocks else sp.csr_matrix((0, nx))
-    K = sp.vstack(cone_blocks, format="csr") if cone_blocks else sp.csr_matrix((0, nx))
-    return QPStructure(s, N, L, cost_rows, A_C, A_L, A_R, np.array(kind), np.array(ref), np.array(order), G,
-                       np.array(in_kind, dtype=int), np.array(in_ref, dtype=int), K, np.array(cone_kind, dtype=int),
-                       np.array(cone_ref, dtype=int), {"free_joints": free_joints, "limit_parts": parts})
+            kind += [lim_kind] * int(rows.sum())
+            ref += list(np.repeat(np.arange(N), rows))
+    M = sp.vstack(blocks, format="csr") if blocks else sp.csr_matrix((0, nx))
+    return M, np.array(kind, dtype=int), np.array(ref, dtype=int)
 
 
 @dataclass(frozen=True, eq=False)
