@@ -33,8 +33,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from .qp import QPNumbers, QPStructure
+from .sparse_lu import sparse_lu
 
 TOL = 1e-9
+PROBE = 24  # the curvature's solves on a corridor of more pieces (ConicModel._reduced_hessian)
 SMOOTH = 3.0  # the curvature's smoothing (ConicModel.curvature); re-solves of the allocation on maps 1-4 and the
 # forest (boxes paths): 0 (the active set's own): 133 (map3 stopped at 24.8 s for 21.8); 1e-3: 142; 1e-1: 142;
 # 1: 109 (the forest 1 % longer); 3: 113; 10: 108
@@ -367,7 +369,7 @@ class ConicModel:
         return self._reduced_hessian(Luu, Rx, h, Ar, Rr, P, scale)
 
     def _derivatives(self, num: QPNumbers, x, z, data):
-        """The Lagrangian's second derivative l_uu (N, N) and R = dG/du: its rows on x, dA'/du z (n, N, dense), and
+        """The Lagrangian's second derivative l_uu (N, N) and R = dG/du: its rows on x, dA'/du z (n, N, sparse), and
         on z, dA/du x - db/du in coordinates (rows, pieces, values) of the model's rows."""
         N, n = self.st.n_pieces, self.n
         mp, mc, (br, bv, bp, bc) = self._dependence(num)
@@ -384,20 +386,23 @@ class ConicModel:
         idx.append(bp * N + bp)
         val.append(-z[br] * bv * bc * bc)
         Luu = np.bincount(np.concatenate(idx), np.concatenate(val), minlength=N * N).reshape(N, N)
-        Rx = np.zeros((n, N))
+        xr, xc, xv = [], [], []  # Rx in coordinates (duplicates summed)
         zr, zc, zv = [], [], []
         rows_on, cols_on, dat_on = self.rows[on], self.cols[on], data[on]
         for a_ in range(2):
             c = mc[src, a_]
             nz = c != 0
             k = mp[src[nz], a_]
-            np.add.at(Rx, (cols_on[nz], k), z[rows_on[nz]] * dat_on[nz] * c[nz])
+            xr.append(cols_on[nz])
+            xc.append(k)
+            xv.append(z[rows_on[nz]] * dat_on[nz] * c[nz])
             zr.append(rows_on[nz])
             zc.append(k)
             zv.append(dat_on[nz] * x[cols_on[nz]] * c[nz])
         zr.append(br)
         zc.append(bp)
         zv.append(-bv * bc)
+        Rx = sp.csr_matrix((np.concatenate(xv), (np.concatenate(xr), np.concatenate(xc))), shape=(n, N))
         return Luu, Rx, (np.concatenate(zr), np.concatenate(zc), np.concatenate(zv))
 
     def _complementarity(self, x, z, s, data, P, Rz, smooth: float):
@@ -466,9 +471,14 @@ class ConicModel:
     def _reduced_hessian(self, Luu, Rx, h, Ar, Rr, P, scale: float) -> np.ndarray | None:
         """l_uu - R' K^-1 R (N, N) x scale from the rotated rows (_complementarity): the rows that let go (h > 1:
         s beyond z) are eliminated, dz_I = (A_I dx - b_I) / h; the others stay in the system with -h on the
-        diagonal (eliminating those would put 1/h ~ 1/mu_bar into it). None when K is singular."""
-        from scipy.sparse.linalg import splu
+        diagonal (eliminating those would put 1/h ~ 1/mu_bar into it). None when K is singular.
 
+        R's column of piece j touches only the rows of pieces j-1..j+1, and K^-1 couples pieces less the further
+        apart they are, so with N > PROBE pieces the columns j = g, g + PROBE, g + 2 PROBE, ... share one solve
+        (Curtis-Powell-Reid probing; PROBE solves whatever N) and H keeps the entries within PROBE // 2 - 1 pieces
+        of its diagonal, the others 0: a banded model of the curvature, whose error is the coupling of pieces at
+        least PROBE // 2 apart (the trust region takes steps on it; every iterate is still an exact solve). With
+        N <= PROBE every column has its own solve and H is exact."""
         N, n = self.st.n_pieces, self.n
         ar, ac, av = Ar
         qr, qc, qv = Rr
@@ -483,8 +493,7 @@ class ConicModel:
         kA, kR = keep[ar], keep[qr]
         AI = sp.csr_matrix((av[~kA], (idxI[ar[~kA]], ac[~kA])), shape=(nI, n))
         RzI = sp.csr_matrix((qv[~kR], (idxI[qr[~kR]], qc[~kR])), shape=(nI, N))
-        RzE = np.zeros((nE, N))
-        np.add.at(RzE, (newrow[qr[kR]], qc[kR]), qv[kR])
+        RzE = sp.csr_matrix((qv[kR], (newrow[qr[kR]], qc[kR])), shape=(nE, N))
         DAI = sp.diags(inv_h) @ AI
         DRI = sp.diags(inv_h) @ RzI
         S = (AI.T @ DAI).tocoo()  # A_I' D^-1 A_I (n, n)
@@ -493,14 +502,21 @@ class ConicModel:
         kc = np.concatenate([ys, S.col, ec, n + er, n + np.arange(nE)])
         kv = np.concatenate([P, S.data, ev, ev, -h[keep]])
         K = sp.csc_matrix((kv, (kr, kc)), shape=(n + nE, n + nE))
-        M = (AI.T @ DRI).toarray()  # A_I' D^-1 R_I (n, N)
+        # with dz_I = D^-1 (A_I dx + R_I): H = l_uu + R_I' D^-1 R_I - F' K^-1 F, F = [R_x + A_I' D^-1 R_I; R_zE]
+        F = sp.vstack([Rx + AI.T @ DRI, RzE], format="csr")
+        groups = np.arange(N) % PROBE if N > PROBE else np.arange(N)
+        G = sp.csr_matrix((np.ones(N), (np.arange(N), groups)), shape=(N, int(groups.max()) + 1))
         try:
-            Y = splu(K).solve(np.vstack([-Rx - M, -RzE]))
+            Y = sparse_lu(K).solve((F @ G).toarray())
         except RuntimeError:  # singular
             return None
-        dx, dzE = Y[:n], Y[n:]
-        # R_I' dz_I with dz_I = D^-1 (A_I dx + R_I), without forming dz_I (n_I x N)
-        H = Luu + Rx.T @ dx + RzE.T @ dzE + M.T @ dx + (RzI.T @ DRI).toarray()
+        C = F.T @ Y  # (N, groups): column g sums the columns of F' K^-1 F in group g
+        H = Luu + (RzI.T @ DRI).toarray()
+        if N > PROBE:
+            i, j = np.nonzero(np.abs(np.arange(N)[:, None] - np.arange(N)[None, :]) <= PROBE // 2 - 1)
+            H[i, j] -= C[i, groups[j]]
+        else:
+            H -= C
         H = 0.5 * (H + H.T)
         return H * scale if np.all(np.isfinite(H)) else None
 

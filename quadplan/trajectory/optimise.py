@@ -22,6 +22,7 @@ from .polynomial import Trajectory
 from .qp import QPSettings, preset_fields, qp_numbers
 from .quintic import quintic_trajectory
 from .solvers import BACKENDS, DEFAULT_SOLVER, ModelCache, check_capabilities, check_solver, solve_qp
+from .sparse_lu import sparse_lu
 from .timing import dense_times, limits_ratio, scale_to_limits, slow_down_to_limits, trapezoid_times
 
 # physical ranges of a multirotor's limits: below 1 cm/s (1 cm/s^2) a map's trajectory lasts weeks (--amax 1e-12
@@ -396,7 +397,6 @@ def polish_equalities(st, num, X: np.ndarray) -> np.ndarray:
     correction), so waypoints and continuity hold to round-off whatever the solver's tolerance; the move is of
     the order of that tolerance."""
     import scipy.sparse as sp
-    import scipy.sparse.linalg as spla
 
     from .qp import standard_form
 
@@ -407,7 +407,7 @@ def polish_equalities(st, num, X: np.ndarray) -> np.ndarray:
     # between a 0.05 s and a 2 s piece carry factors 1 and 5e-7)
     K = sp.bmat([[sp.identity(n), A.T], [A, -1e-14 * sp.identity(m)]], format="csc")
     try:
-        lu = spla.splu(K)
+        lu = sparse_lu(K)
     except RuntimeError:  # dependent rows: leave the answer as the solver gave it
         return X
     scale = max(1.0, float(np.abs(X0).max()))
