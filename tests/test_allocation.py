@@ -465,3 +465,82 @@ def test_refined_limits_where_they_bind_shorten_the_trajectory_and_keep_every_co
 def test_limit_refine_it_cannot_honour_is_refused_before_any_work(settings, says):
     with pytest.raises(ConfigError, match=says):
         optimise(PATH, zigzag_world(), Robot(), TrajectorySettings(**settings))
+
+
+def _long_zigzag(legs=24):
+    """A zigzag of `legs` 6 m legs in an empty hall: with 3 m pieces, about 2 legs' worth of pieces each."""
+    x = np.arange(legs + 1) * np.sqrt(20.0)
+    y = np.where(np.arange(legs + 1) % 2 == 0, 3.0, 7.0)
+    path = np.column_stack([x + 3.0, y, np.full(legs + 1, 5.0)])
+    w = World([0, 0, 0], [float(x[-1]) + 6.0, 10.0, 10.0], np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
+    return path, w
+
+
+@pytest.mark.parametrize("factor", [1.6, 1.0])
+def test_probed_curvature_of_a_long_corridor_is_the_exact_one_on_its_band(monkeypatch, factor):
+    """Past PROBE pieces the curvature shares solves between columns PROBE apart and keeps its band: against the
+    exact curvature (every column its own solve) on a 53-piece corridor, limits slack (x1.6) and binding (x1)."""
+    import quadplan.trajectory.conic as conic
+
+    path, w = _long_zigzag()
+    cor, _ = corridor_for_path(path, w, Robot(), max_piece=3.0)
+    N = cor.n_boxes
+    probe = conic.PROBE
+    assert N > probe
+    T = trapezoid_times(cor.waypoints, VMAX, AMAX) * factor
+    st = ModelCache().structure(QPSettings(vmax=VMAX, amax=AMAX), N, free_joints=cor.free_joints)
+    num = qp_numbers(st, T, cor.waypoints, cor.lo, cor.hi, w.bounds_lo + 0.3, w.bounds_hi - 0.3)
+    sol = ConicModel(st, num, slack=True).solve(num, True, 50.0)
+    probed = sol.curvature()
+    monkeypatch.setattr(conic, "PROBE", 10**9)
+    exact = sol.curvature()
+    band = np.abs(np.arange(N)[:, None] - np.arange(N)[None, :]) <= probe // 2 - 1
+    scale = np.abs(exact).max()
+    assert np.abs(probed - exact)[band].max() <= 0.01 * scale
+    assert np.all(probed[~band] == 0.0)
+    np.testing.assert_array_equal(probed, probed.T)
+
+
+def test_refined_times_fly_no_slower_than_plain_scaled_and_keep_every_constraint():
+    """--refine-times (scaled): one more solve with each piece's time from its own limits, kept only when it flies
+    faster after the uniform scaling; on the zigzag it is kept, shorter, and every dense check holds."""
+    w = zigzag_world()
+    plain = optimise(PATH, w, Robot(), TrajectorySettings(time_allocation="scaled"))
+    refined = optimise(PATH, w, Robot(), TrajectorySettings(time_allocation="scaled", refine_times=True))
+    assert plain.status == refined.status == "optimal" and refined.resolves == plain.resolves + 1
+    dense_check(refined, w)
+    assert refined.trajectory.duration <= plain.trajectory.duration
+    kept = [a for a in refined.attempts if a.startswith("refined times")]
+    assert len(kept) == 1, refined.attempts
+    if "not kept" not in kept[0]:
+        assert refined.trajectory.duration < plain.trajectory.duration
+
+
+def test_piece_ratios_of_straight_pieces_are_their_speeds_over_vmax():
+    """piece_ratios against the closed form: a Bernstein piece with evenly spaced control points moves at constant
+    speed L / T (no acceleration), so its ratio is L / (T vmax)."""
+    from quadplan.trajectory.timing import piece_ratios
+
+    T = np.array([2.0, 1.0, 4.0])
+    L = np.array([2.0, 3.0, 1.0])
+    starts = np.concatenate([[0.0], np.cumsum(L)[:-1]])
+    X = np.zeros((3, 8, 3))
+    for i in range(3):
+        X[i, :, 0] = starts[i] + np.linspace(0.0, L[i], 8)
+    traj = Trajectory(T, X, "bernstein")
+    np.testing.assert_allclose(piece_ratios(traj, 2.0, 2.0), L / T / 2.0, rtol=1e-12)
+
+
+def test_blocked_solves_are_one_solve():
+    """sparse_lu's solve in blocks of right-hand sides against the residual of the system itself."""
+    import scipy.sparse as sp
+
+    from quadplan.trajectory.sparse_lu import sparse_lu
+
+    rng = np.random.default_rng(3)
+    n = 300
+    K = sp.random(n, n, density=0.02, random_state=rng) + sp.identity(n) * 5.0
+    B = rng.standard_normal((n, 37))
+    X = sparse_lu(K, block=8).solve(B)
+    np.testing.assert_allclose(K @ X, B, atol=1e-10)
+    np.testing.assert_allclose(sparse_lu(K).solve(B[:, 0]), X[:, 0], atol=1e-12)

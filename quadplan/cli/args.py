@@ -306,7 +306,8 @@ def add_traj_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--qp-limits", action="store_true",
                    help="scaled allocation: also put the v/a limits into the QP (cones where the back end has them)")
     p.add_argument("--refine-times", action="store_true",
-                   help="scaled allocation: redistribute segment times to lower the cost")
+                   help="scaled allocation: one more solve with each piece's time from its own limits, kept when it "
+                        "flies faster")
     p.add_argument("--rate", type=float, default=100.0, help="samples.csv rate in Hz, 0.1..10000 (default 100)")
 
 

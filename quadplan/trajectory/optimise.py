@@ -23,7 +23,7 @@ from .qp import QPSettings, preset_fields, qp_numbers
 from .quintic import quintic_trajectory
 from .solvers import BACKENDS, DEFAULT_SOLVER, ModelCache, check_capabilities, check_solver, solve_qp
 from .sparse_lu import sparse_lu
-from .timing import dense_times, limits_ratio, scale_to_limits, slow_down_to_limits, trapezoid_times
+from .timing import dense_times, limits_ratio, piece_ratios, scale_to_limits, slow_down_to_limits, trapezoid_times
 
 # physical ranges of a multirotor's limits: below 1 cm/s (1 cm/s^2) a map's trajectory lasts weeks (--amax 1e-12
 # gave a 160-day trajectory, then a 15 GiB flight log); above 1 km/s (100 g) no vehicle flies
@@ -37,22 +37,23 @@ class TrajectorySettings(Validated):
     """Everything the trajectory stage needs: the QP formulation, the back end, the limits (m/s, m/s^2), the
     time allocation and its weight, corridor growth (m), and the rate used for dense checks (samples per piece).
 
-    time_allocation: 'optimised' (minimise cost / J0 + time_weight x duration / T0 over the piece durations,
-    limits as hard constraints in the QP; allocation.py), 'min-time' (the same with the weight driven up until
-    the limits bind), or 'scaled' (trapezoid times per piece, optional refinement, then one uniform scaling that
-    meets the tighter limit; the first build's method). None: 'optimised' for a QP back end with inequalities,
-    'scaled' for kkt and quintic. solver_time: a wall-time limit (s) for each back-end solve, where the back end
-    has one. max_resolves: a guard on the allocation's QP solves, its start-cost solve included (None: 150, or 300
-    for 'min-time'); the loop stops on its own convergence test first, and the final solve with the chosen back
-    end comes after it (one more, up to three when it has to retry). limit_refine: when > 1, once the
-    allocation has converged, the pieces whose limits bind (a control point within 10 % of a limit) get them on
-    this many sub-intervals (de Casteljau: a tighter hull, more cones) and the allocation goes on from there, up
-    to two rounds; the final solve keeps those pieces' sub-intervals (1: off). max_piece: the longest corridor
-    piece (m); max_pieces: on a path longer than max_pieces x max_piece the pieces may grow to its length /
-    max_pieces (the shipped city, 583.7 m: 9.1 m pieces, 79 of them instead of 209, certified at weights 200,
-    500 and 2,000 and 0.2-0.3 % shorter; its allocation 3-4 x faster); None: max_piece on every path.
-    bound_nodes: the SOCP solves the certified lower bound on the duration may use (bound.py: branch and bound
-    over the free boxes; 0: no bound)."""
+    time_allocation: 'optimised' (minimise cost / J0 + time_weight x duration / T0 over the piece durations, limits
+    as hard constraints in the QP; allocation.py), 'min-time' (the same with the weight driven up until the limits
+    bind), or 'scaled' (trapezoid times per piece, then one uniform scaling that meets the tighter limit; the first
+    build's method). None: 'optimised' for a QP back end with inequalities, 'scaled' for kkt and quintic.
+    refine_times ('scaled' only): one more solve with each piece's duration times its own limit ratio (so every
+    piece, not only the worst, sets the scaling), kept only when it flies faster. solver_time: a wall-time limit (s)
+    for each back-end solve, where the back end has one. max_resolves: a guard on the allocation's QP solves, its
+    start-cost solve included (None: 150, or 300 for 'min-time'); the loop stops on its own convergence test first,
+    and the final solve with the chosen back end comes after it (one more, up to three when it has to retry).
+    limit_refine: when > 1, once the allocation has converged, the pieces whose limits bind (a control point within
+    10 % of a limit) get them on this many sub-intervals (de Casteljau: a tighter hull, more cones) and the
+    allocation goes on from there, up to two rounds; the final solve keeps those pieces' sub-intervals (1: off).
+    max_piece: the longest corridor piece (m); max_pieces: on a path longer than max_pieces x max_piece the pieces
+    may grow to its length / max_pieces (the shipped city, 583.7 m: 9.1 m pieces, 79 of them instead of 209,
+    certified at weights 200, 500 and 2,000 and 0.2-0.3 % shorter; its allocation 3-4 x faster); None: max_piece on
+    every path. bound_nodes: the SOCP solves the certified lower bound on the duration may use (bound.py: branch and
+    bound over the free boxes; 0: no bound)."""
 
     qp: Annotated[QPSettings, Parsed(preset_fields)] = QPSettings()
     solver: Annotated[str, Parsed(check_solver), Strict] = DEFAULT_SOLVER
@@ -425,26 +426,19 @@ def polish_equalities(st, num, X: np.ndarray) -> np.ndarray:
     return X
 
 
-def refine_durations(corridor: Corridor, relaxed, T: np.ndarray, settings: TrajectorySettings, world, robot,
-                     cache: ModelCache) -> np.ndarray:
-    """Redistribute time among segments (total fixed) to lower the cost, with the closed-form kkt optimum
-    as the inner solve (the final uniform scaling then sets the total)."""
-    from scipy.optimize import minimize
+def _retimed(traj: Trajectory, corridor: Corridor, relaxed, T: np.ndarray, settings: TrajectorySettings, world,
+             robot, cache: ModelCache) -> _Solved:
+    """The scaled allocation's --refine-times: one more solve of the same QP with each piece's duration (s)
+    T_i x its own limit ratio in traj (piece_ratios: the time scaling that makes that piece's own limits just
+    bind, clipped to [0.5, 2]), so that the uniform scaling after it is set by every piece, not by the worst one."""
+    u = np.clip(piece_ratios(traj, settings.vmax, settings.amax), 0.5, 2.0)
+    return _solve(corridor, relaxed, np.asarray(T, float) * u, settings, world, robot, cache)
 
-    total = float(T.sum())
-    inner = replace(settings, solver="kkt", qp=replace(settings.qp, waypoints="fixed"))
-    r = settings.qp.minimize
 
-    def J(z):
-        Ti = np.exp(z) / np.exp(z).sum() * total
-        traj = _solve(corridor, relaxed, Ti, inner, world, robot, cache).traj
-        return np.inf if traj is None else trajectory_cost(traj, r)
-
-    z0 = np.log(T / total)
-    res = minimize(J, z0, method="L-BFGS-B", bounds=[(zi - 1.5, zi + 1.5) for zi in z0],
-                   options={"maxiter": 30, "eps": 1e-4})
-    z = res.x if np.isfinite(res.fun) and res.fun <= J(z0) else z0
-    return np.exp(z) / np.exp(z).sum() * total
+def _flown(traj: Trajectory, settings: TrajectorySettings) -> float:
+    """The duration (s) traj would fly after the scaled allocation's uniform scaling (itself without it)."""
+    return traj.duration * (limits_ratio(traj, settings.vmax, settings.amax, 1000)[2] if settings.scale_to_limits
+                            else 1.0)
 
 
 def check_settings(settings: TrajectorySettings) -> str:
@@ -729,9 +723,6 @@ def _optimise(path, world: World, robot: Robot, settings: TrajectorySettings, he
     # orders of magnitude, not twenty (tiny corridor pieces at corners otherwise get ~0.05 s)
     T = np.maximum(T, settings.min_time_ratio * T.max())
     attempts = []
-    if settings.refine_times and BACKENDS[settings.solver].qp:
-        T = refine_durations(corridor, relaxed, T, settings, world, robot, cache)
-        attempts.append("refined segment times (total fixed) with the kkt optimum")
     current = settings
     total_solve = total_model = alloc_wall = 0.0
     resolves = 0
@@ -779,6 +770,16 @@ def _optimise(path, world: World, robot: Robot, settings: TrajectorySettings, he
                                 total_model, total_solve, iters, float("nan"), False, float("nan"), float("nan"),
                                 np.zeros(0), 1.0, tuple(attempts), mode, resolves, alloc_wall, gap, limits, cert,
                                 said, inst)
+    if mode == "scaled" and settings.refine_times and BACKENDS[settings.solver].qp:
+        o = _retimed(traj, corridor, relaxed, solved.durations, current, world, robot, cache)
+        total_solve, total_model, resolves = total_solve + o.solve_time, total_model + o.model_time, resolves + 1
+        was, now = _flown(traj, settings), (_flown(o.traj, settings) if o.traj is not None else float("nan"))
+        if o.status in (status, "optimal") and now < was:
+            attempts.append(f"refined times: each piece's from its own limits, {was:.3f} -> {now:.3f} s")
+            traj, status, iters, gap, cert, said, inst, solved = o.traj, o.status, o.iterations, o.gap, \
+                o.certificate, o.solver_status, o.instance, o
+        else:
+            attempts.append(f"refined times: not kept ({o.status}, {now:.3f} s against {was:.3f} s)")
     if cert is not None and not cert.certified:
         attempts.append(f"{current.solver} said {said}; {cert.why()}")
     factor = 1.0

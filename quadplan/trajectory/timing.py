@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .bernstein import basis
 from .polynomial import Trajectory
 
 
@@ -24,6 +25,20 @@ def limits_ratio(traj: Trajectory, vmax: float, amax: float, samples_per_segment
     a = float(np.max(np.linalg.norm(traj.evaluate(t, 2), axis=1)))
     factor = max(v / vmax, np.sqrt(a / amax))
     return v / vmax, a / amax, float(factor)
+
+
+def piece_ratios(traj: Trajectory, vmax: float, amax: float, samples_per_segment: int = 200) -> np.ndarray:
+    """Per piece (N,), the uniform time factor that makes its own tighter limit exact: the largest of
+    |v| / vmax and sqrt(|a| / amax) over samples_per_segment points of its own polynomial (both ends included)."""
+    s = np.linspace(0.0, 1.0, samples_per_segment)
+
+    def peak(k):  # per piece, the largest norm of the k-th time derivative over s
+        c = traj.segment_derivative(k)
+        m = c.shape[1] - 1
+        B = basis(m, s) if traj.basis == "bernstein" else s[:, None] ** np.arange(m + 1)
+        return np.linalg.norm(np.einsum("sj,njd->nsd", B, c), axis=2).max(axis=1) / traj.durations ** k
+
+    return np.maximum(peak(1) / vmax, np.sqrt(peak(2) / amax))
 
 
 def dense_times(traj: Trajectory, per_segment: int) -> np.ndarray:
