@@ -18,28 +18,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import io
-import subprocess
-import sys
-import tarfile
-import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
-
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def load_baseline(rev: str):
-    """The quadplan package of git revision rev, importable as `quadplan_base` (its imports are relative)."""
-    tmp = Path(tempfile.mkdtemp(prefix="quadplan-base-"))
-    blob = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "quadplan"], check=True, capture_output=True).stdout
-    with tarfile.open(fileobj=io.BytesIO(blob)) as tar:
-        tar.extractall(tmp, filter="data")
-    (tmp / "quadplan").rename(tmp / "quadplan_base")
-    sys.path.insert(0, str(tmp))
-    return importlib.import_module("quadplan_base")
+from baseline import load_baseline
 
 
 def zigzag(pkg, n_pieces: int):

@@ -5,12 +5,14 @@ CPU, not wall: this machine is shared and often loaded. A command's CPU is its p
 (resource.getrusage(RUSAGE_CHILDREN) around it), the median of --rounds runs; 'cold' runs with an empty kernel
 cache (QUADPLAN_CACHE_DIR in a fresh directory: numba compiles), 'warm' with the user's cache.
 
-Run: .venv/bin/python benchmarks/loop.py [--rounds 3] [--maps map1,map2,map3,map4] [--cold]
+Run: .venv/bin/python benchmarks/loop.py [--rounds 3] [--maps map1,map2,map3,map4] [--cold] [--baseline REV]
+     [--no-commands]
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import resource
 import statistics
@@ -54,28 +56,55 @@ def commands(rounds: int, cold: bool) -> list[tuple[str, float, str]]:
     return table
 
 
-def stages(maps: list[str]) -> list[tuple]:
-    """Per map, in this process (warm): boxes plan CPU, then the default and min-time trajectory stage CPU,
-    the bound's own CPU, the duration, T_lb and duration / T_lb."""
-    from quadplan import Robot, TrajectorySettings, load_world, optimise, plan
-    from quadplan.world.shipped import shipped_or_path
+ALLOCATIONS = (("default", {}), ("min-time", {"time_allocation": "min-time"}),
+               ("scaled", {"time_allocation": "scaled"}),
+               ("refine-times", {"time_allocation": "scaled", "refine_times": True}))
 
+
+def stages(maps: list[str], pkg=None, skip: tuple[str, ...] = ()) -> list[tuple]:
+    """Per map, in this process (warm), with package pkg (quadplan, or a baseline's: baseline.py): boxes plan CPU,
+    then per allocation (ALLOCATIONS but `skip`) the trajectory stage's CPU without the bound, the bound's own
+    CPU, the duration, T_lb and duration / T_lb."""
+    from dataclasses import replace
+
+    pkg = pkg or importlib.import_module("quadplan")
+    shipped_or_path = importlib.import_module(f"{pkg.__name__}.world.shipped").shipped_or_path
     rows = []
     for m in maps:
-        w = load_world(shipped_or_path(m))
+        w = pkg.load_world(shipped_or_path(m))
         t0 = time.process_time()
-        p = plan(w, Robot(), planner="boxes", time_limit=60.0)
+        p = pkg.plan(w, pkg.Robot(), planner="boxes", time_limit=60.0)
         t_plan = time.process_time() - t0
-        for label, s in (("default", TrajectorySettings()),
-                         ("min-time", TrajectorySettings(time_allocation="min-time"))):
+        bound = None
+        for label, fields in ALLOCATIONS:
+            if label in skip:
+                continue
+            s = pkg.TrajectorySettings(**fields)
             t0 = time.process_time()
-            r = optimise(p.path, w, Robot(), s, head=p.head, tail=p.tail)
+            r = pkg.optimise(p.path, w, pkg.Robot(), replace(s, bound_nodes=0), head=p.head, tail=p.tail)
             cpu = time.process_time() - t0
-            b = r.bound
-            rows.append((m, label, t_plan, cpu, b.length.cpu if b else float("nan"),
-                         r.trajectory.duration if r.ok else float("nan"), r.duration_lower_bound, r.duration_gap,
-                         b.length.status if b else "-", r.status))
+            if bound is None:
+                t0 = time.process_time()
+                bound = importlib.import_module(f"{pkg.__name__}.trajectory.optimise").trajectory_bound(
+                    w, pkg.Robot(), s, p.path, p.head, p.tail)
+                t_bound = time.process_time() - t0
+            T = r.trajectory.duration if r.ok else float("nan")
+            rows.append((m, label, t_plan, cpu, t_bound, T, bound.duration, T / bound.duration,
+                         bound.length.status, r.status))
     return rows
+
+
+def print_stages(title: str, rows: list[tuple], before: list[tuple] | None = None) -> None:
+    """The stage table; with `before` (the same rows from a baseline), its CPU and T / T_lb beside."""
+    print(f"\n## {title}")
+    print(f"{'map':6s} {'allocation':12s} {'plan s':>7s} {'traj s':>7s} {'bound s':>8s} {'T s':>8s} {'T_lb s':>8s} "
+          f"{'T/T_lb':>7s}" + (f" {'was s':>7s} {'was T/T_lb':>10s}" if before is not None else "")
+          + "  bound   status   (targets: T/T_lb <= 1.15, map3 <= 1.25; traj <= 0.5 s)")
+    old = {(r[0], r[1]): r for r in before or ()}
+    for m, label, tp, tc, tb, T, lb, gap, bs, st in rows:
+        was = old.get((m, label))
+        extra = "" if before is None else (f" {was[3]:7.3f} {was[7]:10.3f}" if was else f" {'-':>7s} {'-':>10s}")
+        print(f"{m:6s} {label:12s} {tp:7.3f} {tc:7.3f} {tb:8.3f} {T:8.3f} {lb:8.3f} {gap:7.3f}{extra}  {bs:7s} {st}")
 
 
 def main() -> None:
@@ -83,16 +112,24 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--maps", default="map1,map2,map3,map4")
     ap.add_argument("--cold", action="store_true", help="also one command with an empty kernel cache")
+    ap.add_argument("--baseline", help="a git revision whose stages are measured beside (e.g. 3a880aa)")
+    ap.add_argument("--no-commands", action="store_true", help="only the stages")
     a = ap.parse_args()
-    print("## Commands: CPU s (process and children), median of", a.rounds)
-    print(f"{'command':48s} {'CPU s':>8s}  target")
-    for name, cpu, target in commands(a.rounds, a.cold):
-        print(f"{name:48s} {cpu:8.3f}  {target}")
-    print("\n## Stages in process (warm): boxes path, trajectory stage (allocation + QP + bound), the bound alone")
-    print(f"{'map':6s} {'allocation':10s} {'plan s':>7s} {'traj s':>7s} {'bound s':>8s} {'T s':>8s} {'T_lb s':>8s} "
-          f"{'T/T_lb':>7s}  bound   status   (targets: T/T_lb <= 1.15, map3 <= 1.25; traj <= 0.5 s)")
-    for m, label, tp, tc, tb, T, lb, gap, bs, st in stages([x.strip() for x in a.maps.split(",") if x.strip()]):
-        print(f"{m:6s} {label:10s} {tp:7.3f} {tc:7.3f} {tb:8.3f} {T:8.3f} {lb:8.3f} {gap:7.3f}  {bs:7s} {st}")
+    if not a.no_commands:
+        print("## Commands: CPU s (process and children), median of", a.rounds)
+        print(f"{'command':48s} {'CPU s':>8s}  target")
+        for name, cpu, target in commands(a.rounds, a.cold):
+            print(f"{name:48s} {cpu:8.3f}  {target}")
+    before = None
+    maps = [x.strip() for x in a.maps.split(",") if x.strip()]
+    if a.baseline:
+        from baseline import load_baseline
+
+        # the baseline's refine-times took 36-108 CPU s on maps 1-3 and over 300 s on map4: not re-run
+        before = stages(maps, load_baseline(a.baseline), skip=("refine-times",))
+    print_stages("Stages in process (warm): boxes path, trajectory stage (allocation + QP, no bound), the bound "
+                 "alone" + (f"; 'was': revision {a.baseline} in this process" if a.baseline else ""),
+                 stages(maps), before)
 
 
 if __name__ == "__main__":
