@@ -137,9 +137,10 @@ def staged(out: Path) -> Iterator[Path]:
         raise
 
 
-def json_text(data) -> str:
-    """data as strict JSON text (indented, a final newline): NaN and +-inf, which json.dumps writes as the
-    non-JSON NaN/Infinity, become null; numpy scalars become numbers."""
+def json_text(data, indent: int | None = 2, default=float) -> str:
+    """data as strict JSON text (indented by `indent`, None: one line; a final newline): NaN and +-inf, which
+    json.dumps writes as the non-JSON NaN/Infinity, become null; numpy scalars and arrays become numbers and
+    lists; anything else goes through `default`."""
     import json
     import math
 
@@ -148,13 +149,15 @@ def json_text(data) -> str:
             return {k: clean(x) for k, x in v.items()}
         if isinstance(v, (list, tuple)):
             return [clean(x) for x in v]
+        if hasattr(v, "tolist") and getattr(v, "ndim", 0) > 0:  # a numpy array
+            return clean(v.tolist())
         if hasattr(v, "item") and not isinstance(v, (str, bytes)):  # a numpy scalar
             v = v.item()
         if isinstance(v, float) and not math.isfinite(v):
             return None
         return v
 
-    return json.dumps(clean(data), indent=2, default=float, allow_nan=False) + "\n"
+    return json.dumps(clean(data), indent=indent, default=default, allow_nan=False) + "\n"
 
 
 def final(files: list[Path], out: Path) -> list[Path]:

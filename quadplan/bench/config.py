@@ -152,6 +152,11 @@ def _planner_grid(entry, source: str) -> list[str]:
     if not isinstance(entry, dict) or "name" not in entry:
         raise ConfigError(f"{source}: each [[planners]] needs a 'name'")
     _check_keys(entry, {"name", "grid", "params"}, f"planner {entry.get('name')}", source)
+    for part in ("params", "grid"):  # tables of parameter = value (grid: = [values])
+        if not isinstance(entry.get(part, {}), dict):
+            raise ConfigError(f"{source}: planner {entry['name']}: '{part}' must be a table of parameter = "
+                              f"{'value' if part == 'params' else '[values]'} (e.g. {part} = {{ range = "
+                              f"{'2.0' if part == 'params' else '[1.0, 2.0]'} }}), not {entry[part]!r:.40}")
     base = dict(entry.get("params", {}))
     grid = entry.get("grid", {})
     keys = sorted(grid)
@@ -275,7 +280,11 @@ def load_sweep(path: str | Path) -> SweepConfig:
     if not maps:
         raise ConfigError(f"{source}: [sweep] maps is empty; list map files or globs")
     robot = Robot(tuple(v / 2 for v in sw.robot), sw.margin)
-    planners = [lbl for e in d.get("planners", ["RRTstar"]) for lbl in _planner_grid(e, source)]
+    entries = d.get("planners", ["RRTstar"])
+    if not isinstance(entries, list):
+        raise ConfigError(f"{source}: planners must be a list of names or [[planners]] tables (e.g. planners = "
+                          f"[\"RRTstar\", \"boxes\"]), not {entries!r:.40}")
+    planners = [lbl for e in entries for lbl in _planner_grid(e, source)]
     twice = sorted({lbl for lbl in planners if planners.count(lbl) > 1})
     if twice:
         raise ConfigError(f"{source}: [[planners]]: {', '.join(twice)} is listed twice (the same configuration); "

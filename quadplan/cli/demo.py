@@ -46,8 +46,8 @@ def _cmd_demo(args) -> int:
                       f(s["traj_duration"], ".1f"), f(s["rmse"] and 100 * s["rmse"], ".2f"),
                       f(s["max_error"] and 100 * s["max_error"], ".2f"), str(s["collided"]))
     console.print(table)
-    import json
+    from ..outputs import json_text
 
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "summary.json").write_text(json.dumps([r.summary() for r in rows], indent=2, default=float) + "\n")
+    (args.out / "summary.json").write_text(json_text([r.summary() for r in rows]))
     return 0 if all(r.ok and not r.summary()["collided"] for r in rows) else 1

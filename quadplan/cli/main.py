@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -77,7 +76,9 @@ def _cmd_maps_check(args) -> int:
         if not args.json:
             print("\n".join(lines))
     if args.json:
-        print(json.dumps(reports, indent=2, default=float))
+        from ..outputs import json_text
+
+        print(json_text(reports), end="")
     return 1 if infeasible else 0
 
 

@@ -12,12 +12,12 @@ from .args import check_rate, scenario_from_args
 
 
 def _print_summary(args, text: str, data: dict) -> None:
-    import json
+    from ..outputs import json_text
 
     if args.quiet:
         return
-    if args.json:
-        print(json.dumps(data, indent=2, default=float))
+    if args.json:  # strict JSON, as the files (a NaN is null)
+        print(json_text(data), end="")
     else:
         print(text)
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +20,7 @@ def write_points_csv(path: Path, points: np.ndarray, header: str = "x,y,z") -> N
 
 def write_plan(result: PlanResult, out: Path, extra: dict | None = None) -> list[Path]:
     """Write a PlanResult under `out`, all files or none (outputs.staged); returns the files written."""
-    from ..outputs import final, staged
+    from ..outputs import final, json_text, staged
 
     with staged(out) as tmp:
         files = [tmp / "path.csv", tmp / "raw_path.csv", tmp / "plan.json"]
@@ -31,7 +30,7 @@ def write_plan(result: PlanResult, out: Path, extra: dict | None = None) -> list
         else:
             write_points_csv(files[1], result.raw_path)
         summary = {**result.summary(), **(extra or {})}
-        files[2].write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
+        files[2].write_text(json_text(summary, default=_json_default))  # strict: an infeasible plan's NaN is null
         if result.tree_vertices is not None:
             v, e = result.tree_vertices, result.tree_edges
             rows = np.hstack([v[e[:, 0]], v[e[:, 1]]]) if len(e) else np.zeros((0, 6))
@@ -48,6 +47,11 @@ def read_path_csv(path: Path) -> np.ndarray:
     from ..files_in import read_regular_bytes
 
     raw = read_regular_bytes(path, "path CSV (x,y,z)", QuadplanError)
+    head = raw.split(b"\n", 1)[0].decode("utf-8-sig", errors="replace")
+    columns = [c.strip().lower() for c in head.split(",")]
+    if columns[:3] != ["x", "y", "z"]:  # the first row is the header: a file without one would lose its start
+        raise QuadplanError(f"{path}:1: the header is {head.strip()[:60]!r}, expected x,y,z (path.csv's own first "
+                            "line); add it, with the columns in that order")
     import warnings
 
     try:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from .optimise import TrajectoryResult
@@ -10,17 +9,17 @@ from .optimise import TrajectoryResult
 
 def write_traj(res: TrajectoryResult, out: Path, rate: float = 100.0) -> list[Path]:
     """The trajectory stage's files under out (samples at `rate` Hz), all or none; returns the files."""
-    from ..outputs import final, staged
+    from ..outputs import final, json_text, staged
 
     with staged(out) as tmp:
         files = [tmp / "corridor.json", tmp / "traj.json"]
-        files[0].write_text(json.dumps(res.corridor.to_dict()) + "\n")
-        files[1].write_text(json.dumps(res.summary(), indent=2, default=float) + "\n")
+        files[0].write_text(json_text(res.corridor.to_dict(), indent=None))
+        files[1].write_text(json_text(res.summary()))
         if res.trajectory is not None:
             data = res.trajectory.to_dict()
             if res.qp_instance is not None:  # what `traj --durations trajectory.json` re-solves
                 data["instance"] = res.qp_instance.to_dict()
-            (tmp / "trajectory.json").write_text(json.dumps(data) + "\n")
+            (tmp / "trajectory.json").write_text(json_text(data, indent=None))
             res.trajectory.write_samples_csv(tmp / "samples.csv", rate)
             files += [tmp / "trajectory.json", tmp / "samples.csv"]
     return final(files, out)
