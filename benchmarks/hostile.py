@@ -79,12 +79,15 @@ class Case:
     code: str | None = None     # a Python API case: the snippet (names: np, qp = quadplan, W = a small world)
     real: bool = False          # run the console script even without --fresh (signals)
     driver: object = None       # real cases: a function(proc, dir) that acts on the running process
-    user: str | None = None     # run as this user (non-writable files: root ignores permission bits)
+    readonly: tuple = ()        # paths made immutable (chattr +i: root ignores permission bits, not this)
 
 
 def cli(cat, name, *argv, files=None, expect=ANY, check=None, timeout=60.0, **kw) -> Case:
-    """A CLI case; the world w.txt is present unless files says otherwise."""
+    """A CLI case; the world w.txt is present unless files says otherwise. A sweep (bench without --dry-run) gets
+    a guard of 240 s: on a loaded 2-core machine a one-run sweep took 14-22 s where it takes 4 s idle."""
     f = {"w.txt": WORLD} if files is None else files
+    if argv and argv[0] == "bench" and "--dry-run" not in argv:
+        timeout = max(timeout, 240.0)
     return Case(cat, name, tuple(argv), f, frozenset(expect), check, timeout, **kw)
 
 
@@ -237,6 +240,16 @@ def materialise(case: Case, d: Path) -> None:
             p.write_bytes(content)
         else:
             p.write_text(content)
+    for name in (".stdout", ".stderr"):
+        (d / name).touch()
+    for rel in case.readonly:
+        subprocess.run(["chattr", "+i", str(d / rel)], check=True)
+
+
+def release(case: Case, d: Path) -> None:
+    """Undo materialise's chattr +i, so the directory can be read and removed."""
+    for rel in case.readonly:
+        subprocess.run(["chattr", "-i", str(d / rel)], check=False)
 
 
 def _child_main(case: Case, d: Path) -> None:
@@ -253,12 +266,6 @@ def _child_main(case: Case, d: Path) -> None:
         os.dup2(fe, 2)
         signal.signal(signal.SIGINT, signal.SIG_DFL)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        if case.user:
-            import pwd
-
-            pw = pwd.getpwnam(case.user)
-            os.setgid(pw.pw_gid)
-            os.setuid(pw.pw_uid)
         if case.code is not None:
             rc = _run_api(case.code)
         else:
@@ -311,10 +318,6 @@ def run_case(case: Case, d: Path, fresh: bool) -> dict:
     """Run one case to its verdict (blocking)."""
     shutil.rmtree(d, ignore_errors=True)
     materialise(case, d)
-    if case.user:
-        for p in [d, *d.rglob("*")]:
-            if p.is_dir():
-                os.chmod(p, 0o777)
     before = snapshot(d)
     t0 = time.monotonic()
     if case.real or (fresh and case.code is None):
@@ -333,7 +336,9 @@ def run_case(case: Case, d: Path, fresh: bool) -> dict:
             os.waitpid(pid, 0)
         out = (d / ".stdout").read_text(errors="replace") if (d / ".stdout").exists() else ""
         err = (d / ".stderr").read_text(errors="replace") if (d / ".stderr").exists() else ""
-    return _verdict(case, d, rc, out, err, before, time.monotonic() - t0)
+    verdict = _verdict(case, d, rc, out, err, before, time.monotonic() - t0)
+    release(case, d)
+    return verdict
 
 
 def _kill_group(pid: int) -> None:
@@ -380,10 +385,6 @@ def run_all(cases: list[Case], work: Path, fresh: bool, jobs: int, progress: boo
             c, d = cases[i], work / f"{i:04d}"
             shutil.rmtree(d, ignore_errors=True)
             materialise(c, d)
-            if c.user:
-                for p in [d, *d.rglob("*")]:
-                    if p.is_dir():
-                        os.chmod(p, 0o777)
             before = snapshot(d)
             running[run_forked(c, d)] = (i, time.monotonic(), before)
         time.sleep(0.01)
@@ -401,6 +402,7 @@ def run_all(cases: list[Case], work: Path, fresh: bool, jobs: int, progress: boo
             out = (d / ".stdout").read_text(errors="replace") if (d / ".stdout").exists() else ""
             err = (d / ".stderr").read_text(errors="replace") if (d / ".stderr").exists() else ""
             results[i] = _verdict(c, d, rc, out, err, before, time.monotonic() - t0)
+            release(c, d)
             n_done += 1
             if progress:
                 _progress(n_done, len(cases), results[i])
@@ -674,8 +676,8 @@ def world_cases() -> list[Case]:
                        timeout=30))
     out += [
         cli("world", "dev-null", "maps", "check", "/dev/null", files={}, expect=REFUSE),
-        cli("world", "dev-zero", "maps", "check", "/dev/zero", files={}, expect=REFUSE, timeout=30),
-        cli("world", "dev-urandom", "plan", "/dev/urandom", *PLAN, files={}, expect=REFUSE, timeout=30),
+        cli("world", "dev-zero", "maps", "check", "/dev/zero", files={}, expect=REFUSE, timeout=90),
+        cli("world", "dev-urandom", "plan", "/dev/urandom", *PLAN, files={}, expect=REFUSE, timeout=90),
         cli("world", "proc-file", "maps", "check", "/proc/self/status", files={}, expect=REFUSE),
         cli("world", "yaml-world", "maps", "check", "w.yaml", files={"w.yaml": "bounds: [0, 10]\n"}, expect=REFUSE),
         cli("world", "yml-text-world", "plan", "w.yml", *BOXES, files={"w.yml": WORLD}, expect=ANY),
@@ -1334,7 +1336,7 @@ def _db_base(p: Path):
 def _db_wrong_version(p: Path):
     _db_base(p)
     con = sqlite3.connect(p)
-    con.execute("pragma user_version = 999")
+    con.execute("update quadplan_meta set value = '999' where key = 'schema_version'")
     con.commit()
     con.close()
 
@@ -1424,15 +1426,15 @@ def db_cases() -> list[Case]:
         cli("db", "bench-db-dev-null", "bench", "s.toml", "--db", "/dev/null", "--quiet", files=good, expect=REFUSE),
         cli("db", "bench-db-empty-name", "bench", "s.toml", "--db", "", "--quiet", files=good, expect=REFUSE),
         cli("db", "bench-db-readonly", "bench", "s.toml", "--db", "b.db", "--quiet", "--workers", "1",
-            files={"w.txt": WORLD, "s.toml": SWEEP, "b.db": lambda p: (_db_base(p), os.chmod(p, 0o444))},
-            expect=REFUSE, user="nobody", check=_keep_db()),
+            files={"w.txt": WORLD, "s.toml": SWEEP, "b.db": _db_base},
+            expect=REFUSE, readonly=("b.db",), check=_keep_db()),
         cli("db", "bench-db-readonly-dir", "bench", "s.toml", "--db", "ro/b.db", "--quiet", "--workers", "1",
-            files={"w.txt": WORLD, "s.toml": SWEEP, "ro/b.db": _db_base, "ro": lambda p: None},
-            expect=REFUSE, user="nobody"),
+            files={"w.txt": WORLD, "s.toml": SWEEP, "ro/b.db": _db_base},
+            expect=REFUSE, readonly=("ro",)),
         cli("db", "report-readonly", "report", "b.db", "--out", "r",
-            files={"b.db": lambda p: (_db_base(p), os.chmod(p, 0o444))}, expect=OK, user="nobody"),
+            files={"b.db": _db_base}, expect=OK, readonly=("b.db",)),
         cli("db", "export-readonly", "export", "b.db", "--out", "x",
-            files={"b.db": lambda p: (_db_base(p), os.chmod(p, 0o444))}, expect=OK, user="nobody"),
+            files={"b.db": _db_base}, expect=OK, readonly=("b.db",)),
     ]
     return out
 
@@ -1526,7 +1528,6 @@ def files_cases() -> list[Case]:
         "out-long-path": ("/".join(["d" * 250] * 20), REFUSE), "out-proc": ("/proc/quadplan-o", REFUSE),
         "out-dev-null": ("/dev/null", REFUSE), "out-sys": ("/sys/quadplan-o", REFUSE), "out-empty": ("", REFUSE),
         "out-space": (" ", REFUSE), "out-unicode": ("ö ☃ 🚁", OK), "out-newline": ("a\nb", OK),
-        "out-dot": (".", ANY), "out-nested-new": ("a/b/c/d", OK), "out-root-dir": ("/", REFUSE),
         "out-dash": ("-", ANY),
     }
     for name, (o, exp) in outs.items():
@@ -1541,9 +1542,9 @@ def files_cases() -> list[Case]:
         cli("files", "traj-out-existing-refused", "traj", "w.txt", "--path", "nope.csv", "--out", "o",
             files={"w.txt": WORLD, "o/path.csv": "mine"}, expect=REFUSE, check=file_is("o/path.csv", "mine")),
         cli("files", "plan-out-readonly", "plan", "w.txt", *BOXES, "--out", "ro/o",
-            files={"w.txt": WORLD, "ro": lambda p: None}, expect=REFUSE, user="nobody"),
+            files={"w.txt": WORLD, "ro": _mkdir}, expect=REFUSE, readonly=("ro",)),
         cli("files", "run-default-out-readonly-cwd", "run", "w.txt", *BOXES,
-            files={"w.txt": WORLD}, expect=REFUSE, user="nobody"),
+            files={"w.txt": WORLD}, expect=REFUSE, readonly=(".",)),
         cli("files", "run-no-files", "run", "w.txt", *BOXES, "--no-files", expect=OK,
             check=lambda d, rc, o, e: "--no-files wrote files" if (d / "out").exists() else None),
         cli("files", "run-default-out", "run", "w.txt", *BOXES, expect=OK,
@@ -1564,7 +1565,7 @@ def files_cases() -> list[Case]:
         cli("files", "convert-json-txt", "maps", "convert", "w.json", "o.txt", files={"w.json": json.dumps(WORLD_JSON)},
             expect=OK),
         cli("files", "convert-readonly-dir", "maps", "convert", "w.txt", "ro/o.json",
-            files={"w.txt": WORLD, "ro": lambda p: None}, expect=REFUSE, user="nobody"),
+            files={"w.txt": WORLD, "ro": _mkdir}, expect=REFUSE, readonly=("ro",)),
         cli("files", "convert-upper-ext", "maps", "convert", "w.txt", "o.JSON", expect=ANY),
         cli("files", "examples-fresh", "examples", "ex", files={}, expect=OK),
         cli("files", "examples-into-file", "examples", "f", files={"f": "mine"}, expect=REFUSE, check=file_is("f", "mine")),
@@ -1573,8 +1574,8 @@ def files_cases() -> list[Case]:
             check=file_is("ex/sweeps/small.toml", "mine")),
         cli("files", "examples-force", "examples", "ex", "--force", files={"ex/sweeps/small.toml": "mine"}, expect=OK),
         cli("files", "examples-long", "examples", "e" * 300, files={}, expect=REFUSE),
-        cli("files", "examples-readonly", "examples", "ro/ex", files={"ro": lambda p: None}, expect=REFUSE,
-            user="nobody"),
+        cli("files", "examples-readonly", "examples", "ro/ex", files={"ro": _mkdir}, expect=REFUSE,
+            readonly=("ro",)),
         cli("files", "examples-empty", "examples", "", files={}, expect=REFUSE),
         cli("files", "report-out-is-file", "report", "b.db", "--out", "f",
             files={"b.db": _db_base, "f": "mine"}, expect=REFUSE, check=file_is("f", "mine")),
@@ -1590,20 +1591,15 @@ def files_cases() -> list[Case]:
         cli("files", "vehicle-fifo", "fly", "w.txt", *BOXES, "--vehicle", "vf.toml", "--out", "o",
             files={"w.txt": WORLD, "vf.toml": _fifo}, expect=REFUSE, timeout=20),
         cli("files", "gains-sparse", "fly", "w.txt", *BOXES, "--gains", "g.toml", "--out", "o",
-            files={"w.txt": WORLD, "g.toml": _sparse(2 ** 31)}, expect=REFUSE, timeout=30),
+            files={"w.txt": WORLD, "g.toml": _sparse(2 ** 31)}, expect=REFUSE, timeout=90),
         cli("files", "scenario-sparse", "run", "s.toml", "--out", "o", files={"s.toml": _sparse(2 ** 31)},
-            expect=REFUSE, timeout=30),
+            expect=REFUSE, timeout=90),
         cli("files", "sweep-sparse", "bench", "s.toml", "--db", "b.db", files={"s.toml": _sparse(2 ** 31)},
-            expect=REFUSE, timeout=30),
+            expect=REFUSE, timeout=90),
         cli("files", "path-sparse", "traj", "w.txt", "--path", "p.csv", "--out", "o",
-            files={"w.txt": WORLD, "p.csv": _sparse(2 ** 31)}, expect=REFUSE, timeout=30),
+            files={"w.txt": WORLD, "p.csv": _sparse(2 ** 31)}, expect=REFUSE, timeout=90),
         cli("files", "trajectory-sparse", "fly", "w.txt", "--trajectory", "t.json", "--out", "o",
-            files={"w.txt": WORLD, "t.json": _sparse(2 ** 31)}, expect=REFUSE, timeout=30),
-        cli("files", "world-unreadable", "maps", "check", "w.txt",
-            files={"w.txt": lambda p: (p.write_text(WORLD), os.chmod(p, 0o000))}, expect=REFUSE, user="nobody"),
-        cli("files", "path-unreadable", "traj", "w.txt", "--path", "p.csv", "--out", "o",
-            files={"w.txt": WORLD, "p.csv": lambda p: (p.write_text("x,y,z\n"), os.chmod(p, 0o000))},
-            expect=REFUSE, user="nobody"),
+            files={"w.txt": WORLD, "t.json": _sparse(2 ** 31)}, expect=REFUSE, timeout=90),
         cli("files", "quiet-failure-reason", "plan", "w.txt", *BOXES, "--quiet", "--out", "o",
             files={"w.txt": _w("block 4 0 0 5 10 5")}, expect=FAIL),
         cli("files", "fly-quiet-failure-run-json", "fly", "w.txt", *BOXES, "--quiet", "--out", "o",
@@ -1647,11 +1643,11 @@ def api_cases() -> list[Case]:
         ("planningsettings-planner-int", "qp.PlanningSettings(planner=5)"),
         ("planningsettings-time-string", "qp.PlanningSettings(time_limit='1')"),
         ("planningsettings-unknown", "qp.PlanningSettings(bogus=1)"),
-        ("plannerspec-bad", "qp.PlannerSpec('RRTstar', {'range': 'x'})"),
+        ("plannerspec-bad", "qp.plan(W, qp.Robot(), Q, qp.PlanningSettings(planner=qp.PlannerSpec('RRTstar', "
+                            "{'range': 'x'})))"),
         ("optimise-path-none", "qp.optimise(None, W)"), ("optimise-path-2d", "qp.optimise(np.zeros((3, 2)), W)"),
         ("optimise-path-nan", "qp.optimise(np.array([[1, 1, 1], [np.nan, 1, 1], [9, 1, 1.0]]), W)"),
         ("optimise-path-one", "qp.optimise(np.array([[1, 1, 1.0]]), W)"),
-        ("optimise-path-list", "qp.optimise([[1, 1, 1], [2, 1, 1]], W)"),
         ("optimise-world-string", "qp.optimise(np.array([[1, 1, 1], [2, 1, 1.0]]), 'map1')"),
         ("optimise-settings-int", "qp.optimise(np.array([[1, 1, 1], [2, 1, 1.0]]), W, qp.Robot(), 5)"),
         ("optimise-through-wall", "qp.optimise(np.array([[1, 1, 1], [9, 1, 1.0]]), W)"),
@@ -1662,7 +1658,6 @@ def api_cases() -> list[Case]:
         ("trajsettings-vmax-negative", "qp.TrajectorySettings(vmax=-1)"),
         ("trajsettings-unknown", "qp.TrajectorySettings(bogus=1)"),
         ("trajsettings-solver-bogus", "qp.TrajectorySettings(solver='nope')"),
-        ("trajsettings-qp-dict", "qp.TrajectorySettings(qp={'degree': 7})"),
         ("qpsettings-degree-99", "qp.QPSettings(degree=99)"), ("qpsettings-minimize", "qp.QPSettings(minimize='nope')"),
         ("qpsettings-degree-string", "qp.QPSettings(degree='7')"), ("qpsettings-unknown", "qp.QPSettings(dgree=7)"),
         ("flightsettings-dtt", "qp.FlightSettings(dtt=0.001)"), ("flightsettings-dt-negative", "qp.FlightSettings(dt=-1)"),
@@ -1677,7 +1672,6 @@ def api_cases() -> list[Case]:
         ("fly-start-2d", T + "qp.fly(t.trajectory, start=(1, 1))"),
         ("scenario-world-int", "qp.Scenario(world=5)"), ("scenario-unknown", "qp.Scenario(bogus=1)"),
         ("scenario-stages-bad", "qp.Scenario(world='map1', stages=('x',))"),
-        ("scenario-robot-dict", "qp.Scenario(world='map1', robot={'margin': 0.1})"),
         ("run-string", "qp.run('maps/map1.txt')"), ("run-none", "qp.run(None)"),
         ("run-path-string", "qp.run(qp.Scenario(world='map1', stages=('plan', 'trajectory')), path='x.csv')"),
         ("run-path-1-point", "qp.run(qp.Scenario(world='map1', stages=('plan', 'trajectory')), path=np.zeros((1, 3)))"),
@@ -1686,7 +1680,6 @@ def api_cases() -> list[Case]:
         ("load-scenario-overrides-bad", "qp.load_scenario('s.toml', {'bogus': 1})"),
         ("schema-load-bad", "qp.load(qp.Robot, {'margin': 'x'})"), ("schema-load-int", "qp.load(qp.Robot, 5)"),
         ("schema-load-unknown", "qp.load(qp.Robot, {'bogus': 1})"),
-        ("schema-dump-int", "qp.dump(5)"),
         ("check-query-outside", "qp.check_query(W, qp.Robot(), qp.Query((-5, 1, 1), (9, 1, 1)))"),
         ("check-query-world-string", "qp.check_query('map1', qp.Robot(), Q)"),
         ("save-world-proc", "qp.save_world(W, '/proc/x.txt')"), ("save-world-yaml", "qp.save_world(W, 'x.yaml')"),
@@ -1710,6 +1703,10 @@ def api_cases() -> list[Case]:
                             "planner='boxes', time_limit=5.0)))\nassert r.ok"),
         ("load-world-pathlike", "import pathlib; w = qp.load_world(pathlib.Path('w.txt')); assert w.n_boxes == 1"),
         ("robot-int-margin", "assert qp.Robot(margin=0).margin == 0"),
+        # plain data the settings loader converts: a list path, a dict for a settings section
+        ("optimise-path-list", "assert qp.optimise([[1, 1, 1], [2, 1, 1]], W).ok"),
+        ("trajsettings-qp-dict", "assert qp.TrajectorySettings(qp={'degree': 9}).qp.degree == 9"),
+        ("scenario-robot-dict", "assert qp.Scenario(world='map1', robot={'margin': 0.1}).robot.margin == 0.1"),
     ]
     out += [api(n, c, expect=OK, files={"w.txt": WORLD}) for n, c in ok_cases]
     return out

@@ -22,6 +22,8 @@ _KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character de
 def read_regular_bytes(path: str | Path, what: str = "file", error: type[QuadplanError] = ConfigError,
                        cap: int = MAX_INPUT_BYTES) -> bytes:
     """The bytes of a regular file of at most cap bytes; `error` naming the path and the fix otherwise."""
+    if not isinstance(path, str | os.PathLike):  # Path(5) is a TypeError
+        raise ConfigError(f"a {what}'s path (a str or Path); got {type(path).__name__} {path!r:.60}")
     path = Path(path)
     try:
         st = os.stat(path)
@@ -53,4 +55,23 @@ def read_regular_text(path: str | Path, what: str = "file", error: type[Quadplan
     return read_regular_bytes(path, what, error).decode("utf-8")
 
 
-__all__ = ["MAX_INPUT_BYTES", "read_regular_bytes", "read_regular_text"]
+def read_json(path: str | Path, what: str = "JSON file", error: type[QuadplanError] = ConfigError):
+    """The parsed JSON of a regular file (a UTF-8 byte-order mark allowed); `error` naming the file for text
+    that is not UTF-8 or not JSON, nesting too deep for the parser and integers past Python's conversion limit."""
+    import json
+
+    raw = read_regular_bytes(path, what, error)
+    try:
+        return json.loads(raw.decode("utf-8-sig"))
+    except UnicodeDecodeError as e:
+        raise error(f"{path}: not UTF-8 text (byte {e.start}); save the {what} as UTF-8") from None
+    except json.JSONDecodeError as e:
+        raise error(f"{path}:{e.lineno}: invalid JSON ({e.msg}, column {e.colno}); a {what} as quadplan writes it")\
+            from None
+    except RecursionError:
+        raise error(f"{path}: invalid JSON (nested too deeply for a {what})") from None
+    except ValueError as e:  # an integer of thousands of digits (Python's int conversion limit)
+        raise error(f"{path}: invalid JSON ({str(e).split(';')[0]}); a {what} holds no such number") from None
+
+
+__all__ = ["MAX_INPUT_BYTES", "read_json", "read_regular_bytes", "read_regular_text"]

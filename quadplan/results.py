@@ -73,7 +73,9 @@ def load(db: str | Path) -> Results:
     import pandas as pd
 
     from .bench.store import check_database
+    from .schema import check_arg
 
+    check_arg(db, (str, Path), "results.load(db)", "'out/planners.db'")
     db = Path(db)
     check_database(db, create=False)
     conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True)

@@ -196,7 +196,9 @@ def check_arg(value, kind: type, what: str, example: str) -> None:
     if not isinstance(value, kind):
         shown = repr(value)
         shown = shown if len(shown) <= 60 else shown[:57] + "..."
-        raise ConfigError(f"{what}: a {kind.__name__} (e.g. {example}); got {type(value).__name__} {shown}")
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        names = " or ".join("None" if k is type(None) else k.__name__ for k in kinds)
+        raise ConfigError(f"{what}: a {names} (e.g. {example}); got {type(value).__name__} {shown}")
 
 
 @cache

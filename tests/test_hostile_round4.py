@@ -88,3 +88,109 @@ def test_raw_path_csv_with_orientations_reads_back(tmp_path):
 
     (tmp_path / "r.csv").write_text("x,y,z,qw,qx,qy,qz\n1,2,3,1,0,0,0\n4,5,6,1,0,0,0\n")
     assert read_path_csv(tmp_path / "r.csv").tolist() == [[1, 2, 3], [4, 5, 6]]
+
+
+def _flown_files(tmp_path):
+    """A real run's files: `quadplan traj` on the wall world with the boxes planner."""
+    (tmp_path / "w.txt").write_text(WALL)
+    assert main(["traj", str(tmp_path / "w.txt"), "--planner", "boxes", "--time", "5", "--quiet",
+                 "--out", str(tmp_path / "run")]) == 0
+    return json.loads((tmp_path / "run" / "trajectory.json").read_text())
+
+
+@pytest.mark.parametrize("value, shown", [("1", '"1"'), (True, "true"), (None, "null")])
+def test_a_trajectory_with_a_non_number_is_refused(value, shown, tmp_path, capsys):
+    """A coefficient "1" or true in an edited trajectory.json was flown as 1.0 (numpy's conversion); now refused
+    naming the entry, exit 2, nothing written."""
+    data = _flown_files(tmp_path)
+    data["coefficients"][2][3][1] = value
+    (tmp_path / "t.json").write_text(json.dumps(data))
+    capsys.readouterr()
+    out = tmp_path / "o"
+    assert main(["fly", str(tmp_path / "w.txt"), "--trajectory", str(tmp_path / "t.json"), "--out", str(out)]) == 2
+    line = _one_error_line(capsys.readouterr().err)
+    assert f"coefficients[2][3][1] = {shown}" in line and "t.json" in line
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("text, words", [
+    ("[" * 100_000 + "]" * 100_000, ["nested too deeply"]),
+    ('{"order": 7' + "0" * 5000 + "}", ["invalid JSON", "4300"]),
+    ("{", ["t.json:1: invalid JSON"]),
+])
+def test_a_trajectory_json_the_parser_cannot_take_is_one_line(text, words, tmp_path, capsys):
+    """trajectory.json nested 100,000 deep or with a 5,000-digit integer was a RecursionError / ValueError
+    traceback; now one line naming the file, exit 2, for fly --trajectory and traj --durations alike."""
+    (tmp_path / "w.txt").write_text(WALL)
+    (tmp_path / "t.json").write_text(text)
+    for argv in (["fly", str(tmp_path / "w.txt"), "--trajectory", str(tmp_path / "t.json")],
+                 ["traj", str(tmp_path / "w.txt"), "--planner", "boxes", "--durations", str(tmp_path / "t.json")]):
+        assert main([*argv, "--out", str(tmp_path / "o")]) == 2
+        line = _one_error_line(capsys.readouterr().err)
+        assert "t.json" in line and all(w in line for w in words), line
+        assert not (tmp_path / "o").exists()
+
+
+def test_export_to_a_name_too_long_is_one_line(tmp_path, capsys):
+    """export --out with a 300-character name was an ENAMETOOLONG traceback; now refused before the database is
+    read."""
+    name = str(tmp_path / ("x" * 300))
+    assert main(["export", str(tmp_path / "nope.db"), "--out", name]) == 2
+    assert "longer than 255 bytes" in _one_error_line(capsys.readouterr().err)
+
+
+def _small_world():
+    import numpy as np
+
+    import quadplan as qp
+
+    return qp.World(np.zeros(3), np.array([10.0, 10.0, 5.0]), np.array([[4.0, 0.0, 0.0]]),
+                    np.array([[5.0, 7.0, 5.0]]), np.full((1, 3), 0.5))
+
+
+@pytest.mark.parametrize("call, words", [
+    (lambda qp, W: qp.plan(W, qp.Robot(), "q"), ["plan(query=...)", "str 'q'"]),
+    (lambda qp, W: qp.plan(W, qp.Robot(), ((1, 1, 1), (9, 1, 1))), ["plan(query=...)", "tuple"]),
+    (lambda qp, W: qp.check_query("map1", qp.Robot()), ["check_query(world)", "str 'map1'"]),
+    (lambda qp, W: qp.save_world(5, "x.txt"), ["save_world(world)", "int 5"]),
+    (lambda qp, W: qp.Trajectory.load(5), ["trajectory.json's path", "int 5"]),
+    (lambda qp, W: __import__("quadplan.results").results.load(5), ["results.load(db)", "int 5"]),
+    (lambda qp, W: qp.World(W.bounds_lo, W.bounds_hi, W.lo, W.hi[:0], W.colors), ["shape (n, 3)", "(1, 3), (0, 3)"]),
+])
+def test_api_calls_of_the_wrong_type_raise_config_errors(call, words):
+    """These were AttributeErrors / TypeErrors / a plain ValueError from deep inside; now a ConfigError (a
+    ValueError) naming the argument and what it got."""
+    import quadplan as qp
+    from quadplan.errors import ConfigError
+
+    with pytest.raises(ConfigError) as e:
+        call(qp, _small_world())
+    assert all(w in str(e.value) for w in words), str(e.value)
+    assert "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("kw, words", [({"controller": 5}, ["fly(controller=...)", "int 5"]),
+                                       ({"gains": 5}, ["fly(gains=...)", "int 5"]),
+                                       ({"vehicle": 5.0}, ["fly(vehicle=...)", "float 5.0"])])
+def test_fly_refuses_parts_of_the_wrong_type(kw, words):
+    """fly(controller=5) flew the default controller without a word, fly(gains=5) was an AttributeError."""
+    import numpy as np
+
+    import quadplan as qp
+    from quadplan.errors import ConfigError
+    from quadplan.trajectory import Trajectory
+
+    traj = Trajectory(np.array([1.0]), np.zeros((1, 8, 3)) + np.array([1.0, 1.0, 1.0]), "bernstein")
+    with pytest.raises(ConfigError) as e:
+        qp.fly(traj, **kw)
+    assert all(w in str(e.value) for w in words), str(e.value)
+
+
+def test_save_world_refuses_an_extension_it_does_not_write(tmp_path):
+    """save_world(w, 'x.yaml') wrote the text format under a YAML name; maps convert refused it already."""
+    import quadplan as qp
+    from quadplan.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"x\.yaml: the extension picks the format: \.txt .* or \.json"):
+        qp.save_world(_small_world(), tmp_path / "x.yaml")
+    assert not (tmp_path / "x.yaml").exists()

@@ -29,7 +29,9 @@ def _cmd_report(args) -> int:
 
 def _cmd_export(args) -> int:
     from ..bench.export import export
+    from ..outputs import check_out
 
+    check_out(args.out)  # a name too long, a file, an unwritable place: one line before the database is read
     files = export(args.db, args.format, args.out)
     print(f"wrote {', '.join(str(f) for f in files)}")
     return 0

@@ -61,17 +61,12 @@ def _given(args):
 def _durations(path):
     """--durations FILE: the QP instance FILE's run solved (trajectory.json's "instance": its settings,
     durations and limit sub-intervals), else (a file without one) just its piece durations."""
-    import json
-
-    from ..files_in import read_regular_bytes
+    from ..files_in import read_json
     from ..trajectory import Trajectory
     from ..trajectory.optimise import QPInstance
 
     traj = Trajectory.load(path)
-    try:
-        data = json.loads(read_regular_bytes(path, "trajectory.json", ConfigError))
-    except (UnicodeDecodeError, json.JSONDecodeError):
-        data = {}
+    data = read_json(path, "trajectory.json")
     if isinstance(data, dict) and "instance" in data:
         return QPInstance.from_dict(data["instance"], str(path))
     return traj.durations

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time
+import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from enum import Enum
@@ -233,6 +234,10 @@ def fly(trajectory: Trajectory, vehicle: str | Vehicle | None = None, controller
             raise FlightError(f"start: 3 numbers x, y, z in m (got {start!r})") from None
         if s0.shape != (3,) or not np.all(np.isfinite(s0)):
             raise FlightError(f"start: 3 finite numbers x, y, z in m (got {s0.tolist()})")
+    check_arg(vehicle, (str, Vehicle, type(None)), "fly(vehicle=...)", "'tello', a TOML file or a Vehicle")
+    check_arg(controller, (str, type(None)), "fly(controller=...)", "'px4-pid' (quadplan controllers)")
+    check_arg(gains, (str, *typing.get_args(Gains), type(None)), "fly(gains=...)", "'tello-gains', a TOML file or a "
+              "gains object")
     names = {k: v for k, v in (("vehicle", vehicle), ("controller", controller), ("gains", gains))
              if isinstance(v, str)}
     if names:  # a name given here is checked as the settings' own would be (schema)

@@ -135,6 +135,8 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
 
     check_arg(world, World, "plan(world)", "load_world('maps/map1.txt')")
     check_arg(robot, Robot, "plan(robot=...)", "Robot(margin=0.25)")
+    check_arg(query, (Query, CheckedQuery, type(None)), "plan(query=...)", "Query((1, 1, 1), (9, 1, 1)); None: the "
+              "world's own")
     if not isinstance(settings, PlanningSettings):
         settings = PlanningSettings(planner=settings, **fields)
     elif fields:

@@ -166,6 +166,11 @@ class Trajectory:
         if not isinstance(data, dict):
             raise QuadplanError(f"{source}: not a trajectory file (a JSON {type(data).__name__}, not an object with "
                                 "keys durations, coefficients, basis, origin)")
+        for key in ("durations", "coefficients", "origin"):  # numpy would read "1" and true as numbers
+            bad = _not_a_number(data.get(key))
+            if bad is not None:
+                raise QuadplanError(f"{source}: {key}{bad[0]} = {json.dumps(bad[1])[:40]}: every value must be a "
+                                    "number (as `quadplan traj` writes them)")
         try:
             origin = data.get("origin")
             traj = cls(np.array(data["durations"], float), np.array(data["coefficients"], float),
@@ -200,14 +205,9 @@ class Trajectory:
     @classmethod
     def load(cls, path: Path) -> Trajectory:
         """Read trajectory.json."""
-        from ..files_in import read_regular_bytes
+        from ..files_in import read_json
 
-        raw = read_regular_bytes(path, "trajectory.json", QuadplanError)
-        try:
-            data = json.loads(raw)
-        except (UnicodeDecodeError, json.JSONDecodeError) as e:
-            raise QuadplanError(f"{path}: cannot read a trajectory ({e})") from None
-        return cls.from_dict(data, str(path))
+        return cls.from_dict(read_json(path, "trajectory.json", QuadplanError), str(path))
 
     def sample(self, rate: float) -> tuple[np.ndarray, np.ndarray]:
         """Times (m,) at `rate` Hz (end included) and a table (m, 15): position, velocity, acceleration,
@@ -226,3 +226,17 @@ class Trajectory:
         from ..tables import write_csv
 
         write_csv(path, names, np.hstack([t[:, None], table]))
+
+
+def _not_a_number(value, where: str = ""):
+    """(index, value) of the first leaf of nested lists that is not an int or float (a bool, a string, null in a
+    list), or None."""
+    if isinstance(value, list):
+        for i, v in enumerate(value):
+            bad = _not_a_number(v, f"{where}[{i}]")
+            if bad is not None:
+                return bad
+        return None
+    if value is None and not where:  # the key is absent: from_dict's own message
+        return None
+    return None if isinstance(value, (int, float)) and not isinstance(value, bool) else (where, value)

@@ -353,9 +353,15 @@ def save_world(world: World, path: str | Path) -> None:
     import os
     import stat
 
-    from ..errors import QuadplanError
+    from ..errors import ConfigError, QuadplanError
+    from ..schema import check_arg
 
+    check_arg(world, World, "save_world(world)", "load_world('maps/map1.txt')")
+    check_arg(path, (str, os.PathLike), "save_world(path)", "'out/world.json'")
     path = Path(path)
+    if path.suffix.lower() not in (".txt", ".json"):  # .yaml got the text format under a name that says YAML
+        raise ConfigError(f"{path}: the extension picks the format: .txt (the course text format) or .json "
+                          f"(flightsim), not {path.suffix or 'none'!r}")
     if path.exists() and not stat.S_ISREG(os.stat(path).st_mode):  # never replace a device, FIFO or directory
         raise QuadplanError(f"{path}: exists and is not a regular file; give another file name")
     text = world_to_json(world) if path.suffix.lower() == ".json" else world_to_text(world)

@@ -129,7 +129,10 @@ class World:
         lo, hi = _frozen_array(self.lo), _frozen_array(self.hi)
         colors = _frozen_array(self.colors) if len(lo) else _frozen_array(np.zeros((0, 3)))
         if lo.shape != hi.shape or colors.shape != lo.shape:
-            raise ValueError("lo, hi and colors must all have shape (n, 3)")
+            from ..errors import ConfigError
+
+            raise ConfigError(f"World: lo, hi and colors must all have shape (n, 3); got {lo.shape}, {hi.shape} and "
+                              f"{colors.shape}")
         problem = check_geometry(self.bounds_lo, self.bounds_hi, lo, hi)
         if problem is not None:
             from ..errors import WorldFormatError

@@ -144,6 +144,11 @@ def _escape(p: np.ndarray, target: np.ndarray, bare: ExactChecker) -> np.ndarray
 
 def check_query(world: World, robot: Robot, query: Query | None = None) -> CheckedQuery:
     """Validate and repair both ends of the query (default: the world's own) for this robot."""
+    from ..schema import check_arg
+
+    check_arg(world, World, "check_query(world)", "load_world('maps/map1.txt')")
+    check_arg(robot, Robot, "check_query(robot)", "Robot(margin=0.25)")
+    check_arg(query, (Query, type(None)), "check_query(query)", "Query((1, 1, 1), (9, 1, 1)); None: the world's own")
     query = query if query is not None else world.query
     if query is None:
         raise QueryError(f"{world.source} has no start/goal; pass --start x,y,z --goal x,y,z")
