@@ -44,9 +44,9 @@ ROOT = Path(__file__).resolve().parent.parent
 QUADPLAN = Path(sys.executable).parent / "quadplan"
 
 REFUSE, OK, FAIL = {2}, {0}, {1}
-RUN = {0, 1}          # accepted: ran, succeeded or failed (with its reason)
-ANY = {0, 1, 2}       # any handled outcome
-NOT_OK = {1, 2}       # never success
+RUN = {0, 1}  # accepted: ran, succeeded or failed (with its reason)
+ANY = {0, 1, 2}  # any handled outcome
+NOT_OK = {1, 2}  # never success
 OK_OR_REFUSE = {0, 2}
 
 # a small world: a wall with a gap, start and goal on either side (margin 0.25 m)
@@ -56,9 +56,12 @@ start 1 1 1
 goal 9 1 1
 """
 WORLD_LINES = WORLD.splitlines()
-WORLD_JSON = {"bounds": {"extents": [0, 10, 0, 10, 0, 5]},
-              "blocks": [{"extents": [4, 5, 0, 7, 0, 5], "color": [1, 0, 0]}],
-              "start": [1, 1, 1], "goal": [9, 1, 1]}
+WORLD_JSON = {
+    "bounds": {"extents": [0, 10, 0, 10, 0, 5]},
+    "blocks": [{"extents": [4, 5, 0, 7, 0, 5], "color": [1, 0, 0]}],
+    "start": [1, 1, 1],
+    "goal": [9, 1, 1],
+}
 PLAN = ("--time", "0.5", "--iterations", "300", "--seed", "1")
 BOXES = ("--planner", "boxes", "--time", "5")
 
@@ -76,10 +79,10 @@ class Case:
     expect: frozenset = frozenset(ANY)
     check: object = None
     timeout: float = 60.0
-    code: str | None = None     # a Python API case: the snippet (names: np, qp = quadplan, W = a small world)
-    real: bool = False          # run the console script even without --fresh (signals)
-    driver: object = None       # real cases: a function(proc, dir) that acts on the running process
-    readonly: tuple = ()        # paths made immutable (chattr +i: root ignores permission bits, not this)
+    code: str | None = None  # a Python API case: the snippet (names: np, qp = quadplan, W = a small world)
+    real: bool = False  # run the console script even without --fresh (signals)
+    driver: object = None  # real cases: a function(proc, dir) that acts on the running process
+    readonly: tuple = ()  # paths made immutable (chattr +i: root ignores permission bits, not this)
 
 
 def cli(cat, name, *argv, files=None, expect=ANY, check=None, timeout=60.0, **kw) -> Case:
@@ -98,9 +101,11 @@ def api(name, code, expect=REFUSE, check=None, files=None) -> Case:
 
 # ----------------------------------------------------------------------------------------------- checks
 
+
 def strict_json(text: str):
     def bad(c):
         raise ValueError(f"non-JSON constant {c}")
+
     return json.loads(text, parse_constant=bad)
 
 
@@ -109,6 +114,7 @@ def no_dir(name):
         p = d / name
         if p.exists() and (not p.is_dir() or any(p.iterdir())):
             return f"{name} written"
+
     return check
 
 
@@ -117,6 +123,7 @@ def stdout_has(*words):
         text = (out + err).lower()
         missing = [w for w in words if w.lower() not in text]
         return f"output lacks {missing}" if missing else None
+
     return check
 
 
@@ -128,6 +135,7 @@ def file_is(name, content):
         data = p.read_bytes()
         want = content.encode() if isinstance(content, str) else content
         return None if data == want else f"{name} changed"
+
     return check
 
 
@@ -142,6 +150,7 @@ def json_field(name, key, pred, what):
         for k in key.split("."):
             v = v.get(k) if isinstance(v, dict) else None
         return None if pred(v) else f"{name} {key} = {v!r}: {what}"
+
     return check
 
 
@@ -152,10 +161,12 @@ def all_of(*checks):
                 p = c(d, rc, out, err)
                 if p:
                     return p
+
     return check
 
 
 # ----------------------------------------------------------------------------------------------- verdict
+
 
 def generic_problems(case: Case, d: Path, rc: int, out: str, err: str, before: dict) -> str | None:
     """The checks every case gets (see the module docstring)."""
@@ -180,8 +191,14 @@ def generic_problems(case: Case, d: Path, rc: int, out: str, err: str, before: d
             p = d / rel
             if not p.exists() or (p.is_file() and _digest(p) != digest):
                 return f"refused but {rel} changed"
-        new = [p for p in d.rglob("*") if p.is_file() and str(p.relative_to(d)) not in before
-               and p.name not in (".stdout", ".stderr") and not p.name.endswith(("-wal", "-shm", "-journal"))]
+        new = [
+            p
+            for p in d.rglob("*")
+            if p.is_file()
+            and str(p.relative_to(d)) not in before
+            and p.name not in (".stdout", ".stderr")
+            and not p.name.endswith(("-wal", "-shm", "-journal"))
+        ]
         if new:
             return f"refused but wrote {new[0].relative_to(d)}"
     if rc == 1:
@@ -223,11 +240,15 @@ def _digest(p: Path) -> str:
 
 
 def snapshot(d: Path) -> dict:
-    return {str(p.relative_to(d)): (_digest(p) if p.is_file() else "dir") for p in d.rglob("*")
-            if p.is_file() and not p.name.startswith(".")}
+    return {
+        str(p.relative_to(d)): (_digest(p) if p.is_file() else "dir")
+        for p in d.rglob("*")
+        if p.is_file() and not p.name.startswith(".")
+    }
 
 
 # ----------------------------------------------------------------------------------------------- running
+
 
 def materialise(case: Case, d: Path) -> None:
     d.mkdir(parents=True, exist_ok=True)
@@ -296,8 +317,14 @@ def _run_api(code: str) -> int:
     import quadplan as qp
     from quadplan.errors import QuadplanError
 
-    W = qp.World(np.zeros(3), np.array([10.0, 10.0, 5.0]), np.array([[4.0, 0.0, 0.0]]),
-                 np.array([[5.0, 7.0, 5.0]]), np.full((1, 3), 0.5), source="<hostile>")
+    W = qp.World(
+        np.zeros(3),
+        np.array([10.0, 10.0, 5.0]),
+        np.array([[4.0, 0.0, 0.0]]),
+        np.array([[5.0, 7.0, 5.0]]),
+        np.full((1, 3), 0.5),
+        source="<hostile>",
+    )
     ns = {"np": np, "qp": qp, "W": W, "Q": qp.Query([1.0, 1.0, 1.0], [9.0, 1.0, 1.0])}
     try:
         exec(code, ns)
@@ -351,12 +378,15 @@ def _kill_group(pid: int) -> None:
 
 def _run_real(case: Case, d: Path):
     with open(d / ".stdout", "wb") as fo, open(d / ".stderr", "wb") as fe:
+
         def pre():
             os.setpgid(0, 0)
             if case.driver is not None and getattr(case.driver, "ignore_sigint", False):
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
-        proc = subprocess.Popen([str(QUADPLAN), *case.argv], cwd=d, stdin=subprocess.DEVNULL, stdout=fo, stderr=fe,
-                                preexec_fn=pre)
+
+        proc = subprocess.Popen(
+            [str(QUADPLAN), *case.argv], cwd=d, stdin=subprocess.DEVNULL, stdout=fo, stderr=fe, preexec_fn=pre
+        )
         rc = None
         try:
             if case.driver is not None:
@@ -424,9 +454,16 @@ def _verdict(case, d, rc, out, err, before, wall) -> dict:
                 problem = case.check(d, rc, out, err)
         except Exception as e:  # noqa: BLE001
             problem = f"check failed: {type(e).__name__}: {e}"
-    return {"category": case.cat, "name": case.name, "argv": " ".join(case.argv) if case.code is None else
-            case.code.strip()[:200], "rc": rc, "wall_s": round(wall, 2), "handled": problem is None,
-            "problem": problem or "", "stderr": err.strip()[-300:]}
+    return {
+        "category": case.cat,
+        "name": case.name,
+        "argv": " ".join(case.argv) if case.code is None else case.code.strip()[:200],
+        "rc": rc,
+        "wall_s": round(wall, 2),
+        "handled": problem is None,
+        "problem": problem or "",
+        "stderr": err.strip()[-300:],
+    }
 
 
 def _progress(k, n, r):
@@ -482,12 +519,16 @@ def main(argv=None) -> int:
     print(f"\n{wall:.0f} s; verdicts in {a.out / 'hostile.csv'}; case directories in {work}")
     bad = [r for r in results if not r["handled"]]
     for r in bad:
-        print(f"BAD {r['category']}/{r['name']}: {r['problem']}\n    quadplan {r['argv'][:160]}\n    "
-              f"{r['stderr'][-160:]!r}")
+        print(
+            f"BAD {r['category']}/{r['name']}: {r['problem']}\n    quadplan {r['argv'][:160]}\n    "
+            f"{r['stderr'][-160:]!r}"
+        )
     shutil.rmtree(work, ignore_errors=True) if not bad else None
     return 0 if not bad else 1
 
+
 # ----------------------------------------------------------------------------------------------- cases
+
 
 def _w(*lines, keep=True) -> str:
     """The small world with lines added (keep=False: only the lines)."""
@@ -505,8 +546,10 @@ def _many_blocks(n: int, seed: int = 0) -> str:
     rows = ["boundary 0 0 0 100 100 20"]
     for _ in range(n):
         x, y, z = r.uniform(0, 98), r.uniform(0, 98), r.uniform(0, 18)
-        rows.append(f"block {x:.3f} {y:.3f} {z:.3f} {x + r.uniform(0.1, 2):.3f} {y + r.uniform(0.1, 2):.3f} "
-                    f"{z + r.uniform(0.1, 2):.3f}")
+        rows.append(
+            f"block {x:.3f} {y:.3f} {z:.3f} {x + r.uniform(0.1, 2):.3f} {y + r.uniform(0.1, 2):.3f} "
+            f"{z + r.uniform(0.1, 2):.3f}"
+        )
     return "\n".join(rows) + "\n"
 
 
@@ -514,6 +557,7 @@ def _sparse(size: int):
     def make(p: Path):
         with open(p, "wb") as f:
             f.truncate(size)
+
     return make
 
 
@@ -531,7 +575,9 @@ def _symlink_loop(p: Path):
 
 def world_cases() -> list[Case]:
     bad_text = {  # name -> text world content: every one must be refused with its line
-        "empty": "", "blank-lines": "\n\n \n\t\n", "comments-only": "# a comment\n# another\n",
+        "empty": "",
+        "blank-lines": "\n\n \n\t\n",
+        "comments-only": "# a comment\n# another\n",
         "no-boundary": "block 1 1 1 2 2 2\nstart 0.5 0.5 0.5\ngoal 3 3 3\n",
         "boundary-5-numbers": _w().replace("boundary 0 0 0 10 10 5", "boundary 0 0 0 10 10"),
         "boundary-7-numbers": _w().replace("boundary 0 0 0 10 10 5", "boundary 0 0 0 10 10 5 7"),
@@ -544,19 +590,29 @@ def world_cases() -> list[Case]:
         "boundary-flat": _w().replace("boundary 0 0 0 10 10 5", "boundary 0 0 0 10 10 0"),
         "boundary-twice": _w("boundary 0 0 0 20 20 5"),
         "boundary-hex": _w().replace("boundary 0 0 0 10 10 5", "boundary 0 0 0 0xA 10 5"),
-        "block-nan": _w("block 1 1 nan 2 2 2"), "block-inf": _w("block 1 1 1 inf 2 2"),
+        "block-nan": _w("block 1 1 nan 2 2 2"),
+        "block-inf": _w("block 1 1 1 inf 2 2"),
         "block-minus-inf": _w("block -inf 1 1 2 2 2"),
-        "block-inverted": _w("block 2 2 2 1 1 1"), "block-5-numbers": _w("block 1 1 1 2 2"),
-        "block-word": _w("block 1 1 1 2 two 2"), "block-no-numbers": _w("block"),
-        "block-colour-300": _w("block 6 6 1 7 7 2 300 0 0"), "block-colour-negative": _w("block 6 6 1 7 7 2 -5 0 0"),
-        "block-colour-2": _w("block 6 6 1 7 7 2 255 0"), "block-colour-nan": _w("block 6 6 1 7 7 2 nan 0 0"),
+        "block-inverted": _w("block 2 2 2 1 1 1"),
+        "block-5-numbers": _w("block 1 1 1 2 2"),
+        "block-word": _w("block 1 1 1 2 two 2"),
+        "block-no-numbers": _w("block"),
+        "block-colour-300": _w("block 6 6 1 7 7 2 300 0 0"),
+        "block-colour-negative": _w("block 6 6 1 7 7 2 -5 0 0"),
+        "block-colour-2": _w("block 6 6 1 7 7 2 255 0"),
+        "block-colour-nan": _w("block 6 6 1 7 7 2 nan 0 0"),
         "block-10-numbers": _w("block 6 6 1 7 7 2 1 2 3 4"),
-        "unknown-keyword": _w("wall 1 1 1 2 2 2"), "unicode-keyword": _w("blöck 1 1 1 2 2 2"),
-        "start-twice": _w("start 2 2 2"), "goal-twice": _w("goal 8 8 2"),
-        "start-2-numbers": _no_query("start 1 1", "goal 9 1 1"), "goal-4-numbers": _no_query("start 1 1 1", "goal 9 1 1 1"),
-        "start-nan": _no_query("start nan 1 1", "goal 9 1 1"), "goal-inf": _no_query("start 1 1 1", "goal inf 1 1"),
+        "unknown-keyword": _w("wall 1 1 1 2 2 2"),
+        "unicode-keyword": _w("blöck 1 1 1 2 2 2"),
+        "start-twice": _w("start 2 2 2"),
+        "goal-twice": _w("goal 8 8 2"),
+        "start-2-numbers": _no_query("start 1 1", "goal 9 1 1"),
+        "goal-4-numbers": _no_query("start 1 1 1", "goal 9 1 1 1"),
+        "start-nan": _no_query("start nan 1 1", "goal 9 1 1"),
+        "goal-inf": _no_query("start 1 1 1", "goal inf 1 1"),
         "start-word": _no_query("start one 1 1", "goal 9 1 1"),
-        "only-start": _no_query("start 1 1 1"), "only-goal": _no_query("goal 9 1 1"),
+        "only-start": _no_query("start 1 1 1"),
+        "only-goal": _no_query("goal 9 1 1"),
         "nul-byte": _w("block 6 6 1 7 7 2\x00"),
         "zero-width-space": _w("block 6\u200b 6 1 7 7 2"),
         "semicolons": _w("block 6;6;1;7;7;2"),
@@ -566,24 +622,34 @@ def world_cases() -> list[Case]:
         "start-outside": _no_query("start -5 1 1", "goal 9 1 1"),
         "goal-in-block": _no_query("start 1 1 1", "goal 4.5 3 2"),
         "boundary-huge": _w().replace("boundary 0 0 0 10 10 5", "boundary 0 0 0 1e300 1e300 1e300"),
-        "boundary-negative-huge": _w().replace("boundary 0 0 0 10 10 5", "boundary -1e308 -1e308 -1e308 1e308 1e308 1e308"),
+        "boundary-negative-huge": _w().replace(
+            "boundary 0 0 0 10 10 5", "boundary -1e308 -1e308 -1e308 1e308 1e308 1e308"
+        ),
         "long-line": _w("block " + " ".join(["1"] * 200_000)),
     }
     # accepted and handled (exit 0 or 1 with a reason, or refused with one line): the check says what is right
     fine_text = {
-        "bom": "\ufeff" + WORLD, "crlf": WORLD.replace("\n", "\r\n"), "cr-only": WORLD.replace("\n", "\r"),
-        "tabs": WORLD.replace(" ", "\t"), "uppercase-keywords": WORLD.upper(),
-        "trailing-comments": WORLD.replace("\n", "  # note\n"), "no-final-newline": WORLD.rstrip("\n"),
-        "duplicate-block-twice": _w("block 4 0 0 5 7 5"), "duplicate-block-10000": _w(*["block 6 6 1 7 7 2"] * 10_000),
-        "degenerate-block-flat": _w("block 6 6 1 7 7 1"), "degenerate-block-point": _w("block 6 6 1 6 6 1"),
+        "bom": "\ufeff" + WORLD,
+        "crlf": WORLD.replace("\n", "\r\n"),
+        "cr-only": WORLD.replace("\n", "\r"),
+        "tabs": WORLD.replace(" ", "\t"),
+        "uppercase-keywords": WORLD.upper(),
+        "trailing-comments": WORLD.replace("\n", "  # note\n"),
+        "no-final-newline": WORLD.rstrip("\n"),
+        "duplicate-block-twice": _w("block 4 0 0 5 7 5"),
+        "duplicate-block-10000": _w(*["block 6 6 1 7 7 2"] * 10_000),
+        "degenerate-block-flat": _w("block 6 6 1 7 7 1"),
+        "degenerate-block-point": _w("block 6 6 1 6 6 1"),
         "commas": _w("block 6,6,1,7,7,2"),
-        "block-outside-bounds": _w("block 20 20 20 30 30 30"), "block-sticking-out": _w("block 8 8 4 12 12 7"),
+        "block-outside-bounds": _w("block 20 20 20 30 30 30"),
+        "block-sticking-out": _w("block 8 8 4 12 12 7"),
         "block-covers-world": _w("block -1 -1 -1 11 11 6"),
         "block-negative-zero": _w("block -0 -0 -0 0.5 0.5 0.5"),
         "block-scientific": _w("block 6e0 6E0 1e-0 7.0e+0 7 2"),
         "block-underscore-number": _w("block 6 6 1 7_0 7 2"),
         "fullwidth-digits": _w("block \uff16 6 1 7 7 2"),
-        "colour-0-255": _w("block 6 6 1 7 7 2 0 255 128"), "colour-floats": _w("block 6 6 1 7 7 2 0.5 0.5 0.5"),
+        "colour-0-255": _w("block 6 6 1 7 7 2 0 255 128"),
+        "colour-floats": _w("block 6 6 1 7 7 2 0.5 0.5 0.5"),
         "start-equals-goal": _no_query("start 1 1 1", "goal 1 1 1"),
         "start-on-margin": _no_query("start 3.75 1 1", "goal 9 1 1"),
         "start-in-wall-bare": _no_query("start 4.5 1 1", "goal 9 1 1"),
@@ -599,8 +665,12 @@ def world_cases() -> list[Case]:
         "unicode-comment": _w("# ☃ 雪 emoji 🚁"),
     }
     json_bad = {
-        "json-empty-object": "{}", "json-array": "[1, 2, 3]", "json-string": '"world"', "json-null": "null",
-        "json-no-bounds": json.dumps({"blocks": []}), "json-bounds-no-extents": json.dumps({"bounds": {}}),
+        "json-empty-object": "{}",
+        "json-array": "[1, 2, 3]",
+        "json-string": '"world"',
+        "json-null": "null",
+        "json-no-bounds": json.dumps({"blocks": []}),
+        "json-bounds-no-extents": json.dumps({"bounds": {}}),
         "json-extents-5": json.dumps({"bounds": {"extents": [0, 10, 0, 10, 0]}}),
         "json-extents-strings": json.dumps({"bounds": {"extents": ["0", "10", "0", "10", "0", "5"]}}),
         "json-extents-bool": json.dumps({"bounds": {"extents": [False, True, 0, 10, 0, 5]}}),
@@ -610,14 +680,20 @@ def world_cases() -> list[Case]:
         "json-extents-inverted": json.dumps({"bounds": {"extents": [10, 0, 0, 10, 0, 5]}}),
         "json-blocks-object": json.dumps({"bounds": {"extents": [0, 10, 0, 10, 0, 5]}, "blocks": {"a": 1}}),
         "json-block-no-extents": json.dumps({"bounds": {"extents": [0, 10, 0, 10, 0, 5]}, "blocks": [{}]}),
-        "json-block-colour-4": json.dumps({**WORLD_JSON, "blocks": [{"extents": [4, 5, 0, 7, 0, 5], "color": [1, 0, 0, 1]}]}),
-        "json-block-colour-255": json.dumps({**WORLD_JSON, "blocks": [{"extents": [4, 5, 0, 7, 0, 5], "color": [255, 0, 0]}]}),
-        "json-block-nan": '{"bounds": {"extents": [0, 10, 0, 10, 0, 5]}, "blocks": [{"extents": [4, NaN, 0, 7, 0, 5]}]}',
+        "json-block-colour-4": json.dumps(
+            {**WORLD_JSON, "blocks": [{"extents": [4, 5, 0, 7, 0, 5], "color": [1, 0, 0, 1]}]}
+        ),
+        "json-block-colour-255": json.dumps(
+            {**WORLD_JSON, "blocks": [{"extents": [4, 5, 0, 7, 0, 5], "color": [255, 0, 0]}]}
+        ),
+        "json-block-nan": '{"bounds": {"extents": [0, 10, 0, 10, 0, 5]}, '
+        '"blocks": [{"extents": [4, NaN, 0, 7, 0, 5]}]}',
         "json-block-inverted": json.dumps({**WORLD_JSON, "blocks": [{"extents": [5, 4, 0, 7, 0, 5]}]}),
-        "json-truncated": json.dumps(WORLD_JSON)[:-7], "json-trailing-comma": '{"bounds": {"extents": [0,10,0,10,0,5],}}',
+        "json-truncated": json.dumps(WORLD_JSON)[:-7],
+        "json-trailing-comma": '{"bounds": {"extents": [0,10,0,10,0,5],}}',
         "json-deep": "[" * 100_000 + "]" * 100_000,
         "json-deep-object": '{"bounds": ' * 50_000 + "1" + "}" * 50_000,
-        "json-huge-int": '{"bounds": {"extents": [0, 1' + "0" * 5000 + ', 0, 10, 0, 5]}}',
+        "json-huge-int": '{"bounds": {"extents": [0, 1' + "0" * 5000 + ", 0, 10, 0, 5]}}",
         "json-start-string": json.dumps({**WORLD_JSON, "start": "1,1,1"}),
         "json-start-2": json.dumps({**WORLD_JSON, "start": [1, 1]}),
         "json-goal-nan": json.dumps({**WORLD_JSON, "goal": [float("nan"), 1, 1]}),
@@ -626,10 +702,14 @@ def world_cases() -> list[Case]:
         "json-comments": "// a world\n" + json.dumps(WORLD_JSON),
     }
     json_fine = {
-        "json-valid": json.dumps(WORLD_JSON), "json-bom": "\ufeff" + json.dumps(WORLD_JSON),
-        "json-duplicate-keys": '{"bounds": {"extents": [0, 1, 0, 1, 0, 1]}, "bounds": {"extents": [0, 10, 0, 10, 0, 5]},'
-                               ' "start": [1, 1, 1], "goal": [9, 1, 1]}',
-        "json-no-blocks": json.dumps({"bounds": {"extents": [0, 10, 0, 10, 0, 5]}, "start": [1, 1, 1], "goal": [9, 1, 1]}),
+        "json-valid": json.dumps(WORLD_JSON),
+        "json-bom": "\ufeff" + json.dumps(WORLD_JSON),
+        "json-duplicate-keys": '{"bounds": {"extents": [0, 1, 0, 1, 0, 1]}, '
+        '"bounds": {"extents": [0, 10, 0, 10, 0, 5]},'
+        ' "start": [1, 1, 1], "goal": [9, 1, 1]}',
+        "json-no-blocks": json.dumps(
+            {"bounds": {"extents": [0, 10, 0, 10, 0, 5]}, "start": [1, 1, 1], "goal": [9, 1, 1]}
+        ),
         "json-ints-as-floats": json.dumps(WORLD_JSON).replace("10", "10.000000000000000001"),
         "json-block-duplicate-1000": json.dumps({**WORLD_JSON, "blocks": WORLD_JSON["blocks"] * 1000}),
         "json-unicode-name": json.dumps({**WORLD_JSON, "name": "mönchengladbach ☃"}),
@@ -637,18 +717,53 @@ def world_cases() -> list[Case]:
     out = []
     for name, text in bad_text.items():
         files = {"w.txt": text}
-        out.append(cli("world", f"check-{name}", "maps", "check", "w.txt", files=files, expect=REFUSE
-                       if name not in ("start-outside", "goal-in-block", "boundary-huge", "boundary-negative-huge")
-                       else NOT_OK, timeout=60))
-        out.append(cli("world", f"plan-{name}", "plan", "w.txt", *PLAN, "--out", "o", files=files, expect=REFUSE
-                       if name not in ("start-outside", "goal-in-block", "boundary-huge", "boundary-negative-huge")
-                       else NOT_OK, timeout=60))
+        out.append(
+            cli(
+                "world",
+                f"check-{name}",
+                "maps",
+                "check",
+                "w.txt",
+                files=files,
+                expect=REFUSE
+                if name not in ("start-outside", "goal-in-block", "boundary-huge", "boundary-negative-huge")
+                else NOT_OK,
+                timeout=60,
+            )
+        )
+        out.append(
+            cli(
+                "world",
+                f"plan-{name}",
+                "plan",
+                "w.txt",
+                *PLAN,
+                "--out",
+                "o",
+                files=files,
+                expect=REFUSE
+                if name not in ("start-outside", "goal-in-block", "boundary-huge", "boundary-negative-huge")
+                else NOT_OK,
+                timeout=60,
+            )
+        )
     for name, text in fine_text.items():
         files = {"w.txt": text}
         exp = ANY
-        if name in ("bom", "crlf", "tabs", "trailing-comments", "no-final-newline", "duplicate-block-twice",
-                    "colour-0-255", "block-scientific", "block-outside-bounds", "block-sticking-out",
-                    "block-negative-zero", "commas"):
+        if name in (
+            "bom",
+            "crlf",
+            "tabs",
+            "trailing-comments",
+            "no-final-newline",
+            "duplicate-block-twice",
+            "colour-0-255",
+            "block-scientific",
+            "block-outside-bounds",
+            "block-sticking-out",
+            "block-negative-zero",
+            "commas",
+        ):
             exp = OK
         if name in ("goal-unreachable", "block-covers-world", "latin1", "utf16", "offset-world"):
             exp = NOT_OK
@@ -656,8 +771,9 @@ def world_cases() -> list[Case]:
             exp = OK
         out.append(cli("world", f"check-{name}", "maps", "check", "w.txt", files=files, expect=exp, timeout=60))
         pexp = REFUSE if name == "no-query" else (NOT_OK if exp == NOT_OK else ANY)
-        out.append(cli("world", f"plan-{name}", "plan", "w.txt", *BOXES, "--out", "o", files=files, expect=pexp,
-                       timeout=60))
+        out.append(
+            cli("world", f"plan-{name}", "plan", "w.txt", *BOXES, "--out", "o", files=files, expect=pexp, timeout=60)
+        )
     for name, text in json_bad.items():
         files = {"w.json": text}
         out.append(cli("world", f"check-{name}", "maps", "check", "w.json", files=files, expect=REFUSE))
@@ -665,15 +781,33 @@ def world_cases() -> list[Case]:
     for name, text in json_fine.items():
         files = {"w.json": text}
         out.append(cli("world", f"check-{name}", "maps", "check", "w.json", files=files, expect=OK))
-        out.append(cli("world", f"plan-{name}", "plan", "w.json", *BOXES, "--out", "o", files=files, expect=OK,
-                       check=json_field("o/plan.json", "status", lambda v: "exact" in str(v), "not exact")))
+        out.append(
+            cli(
+                "world",
+                f"plan-{name}",
+                "plan",
+                "w.json",
+                *BOXES,
+                "--out",
+                "o",
+                files=files,
+                expect=OK,
+                check=json_field("o/plan.json", "status", lambda v: "exact" in str(v), "not exact"),
+            )
+        )
     # not a world file at all
-    specials = {"directory": {"w.txt": _mkdir}, "fifo": {"w.txt": _fifo}, "symlink-loop": {"w.txt": _symlink_loop},
-                "sparse-3gb": {"w.txt": _sparse(3 * 2 ** 30)}, "missing": {}}
+    specials = {
+        "directory": {"w.txt": _mkdir},
+        "fifo": {"w.txt": _fifo},
+        "symlink-loop": {"w.txt": _symlink_loop},
+        "sparse-3gb": {"w.txt": _sparse(3 * 2**30)},
+        "missing": {},
+    }
     for name, files in specials.items():
         out.append(cli("world", f"check-{name}", "maps", "check", "w.txt", files=files, expect=REFUSE, timeout=30))
-        out.append(cli("world", f"plan-{name}", "plan", "w.txt", *PLAN, "--out", "o", files=files, expect=REFUSE,
-                       timeout=30))
+        out.append(
+            cli("world", f"plan-{name}", "plan", "w.txt", *PLAN, "--out", "o", files=files, expect=REFUSE, timeout=30)
+        )
     out += [
         cli("world", "dev-null", "maps", "check", "/dev/null", files={}, expect=REFUSE),
         cli("world", "dev-zero", "maps", "check", "/dev/zero", files={}, expect=REFUSE, timeout=90),
@@ -695,12 +829,39 @@ def world_cases() -> list[Case]:
         cli("world", "under-regular-file", "maps", "check", "w.txt/x.txt", expect=REFUSE),
         cli("world", "check-many-files", "maps", "check", "w.txt", "w.txt", "map1", expect=OK),
         cli("world", "check-one-bad-of-two", "maps", "check", "w.txt", "nope.txt", expect=REFUSE),
-        cli("world", "clip-sticking-out", "maps", "check", "w.txt", "--clip", files={"w.txt": _w("block 8 8 4 12 12 7")},
-            expect=OK),
-        cli("world", "big-random-20000", "maps", "check", "w.txt", "--margin", "0.05",
-            files={"w.txt": _many_blocks(20_000) + "start 0.5 0.5 0.5\ngoal 99.5 99.5 19.5\n"}, expect=ANY, timeout=90),
-        cli("world", "duplicate-block-10000-boxes-plan", "plan", "w.txt", "--planner", "boxes",
-            files={"w.txt": _w(*["block 6 6 1 7 7 2"] * 10_000)}, expect=OK, timeout=60),
+        cli(
+            "world",
+            "clip-sticking-out",
+            "maps",
+            "check",
+            "w.txt",
+            "--clip",
+            files={"w.txt": _w("block 8 8 4 12 12 7")},
+            expect=OK,
+        ),
+        cli(
+            "world",
+            "big-random-20000",
+            "maps",
+            "check",
+            "w.txt",
+            "--margin",
+            "0.05",
+            files={"w.txt": _many_blocks(20_000) + "start 0.5 0.5 0.5\ngoal 99.5 99.5 19.5\n"},
+            expect=ANY,
+            timeout=90,
+        ),
+        cli(
+            "world",
+            "duplicate-block-10000-boxes-plan",
+            "plan",
+            "w.txt",
+            "--planner",
+            "boxes",
+            files={"w.txt": _w(*["block 6 6 1 7 7 2"] * 10_000)},
+            expect=OK,
+            timeout=60,
+        ),
     ]
     return out
 
@@ -711,101 +872,320 @@ def _qfile(text):
 
 def query_cases() -> list[Case]:
     out = []
-    vec_bad = ["nan,1,1", "1,nan,1", "inf,1,1", "-inf,1,1", "1,1", "1,1,1,1", "a,b,c", "", " ", ",,,", "1;1;1",
-               "1e400,1,1", "1,,1", "0x1,1,1", "(1,1,1)", "[1,1,1]", "1,1,1,", "1 1", "--", "1e308,1e308,1e308"]
+    vec_bad = [
+        "nan,1,1",
+        "1,nan,1",
+        "inf,1,1",
+        "-inf,1,1",
+        "1,1",
+        "1,1,1,1",
+        "a,b,c",
+        "",
+        " ",
+        ",,,",
+        "1;1;1",
+        "1e400,1,1",
+        "1,,1",
+        "0x1,1,1",
+        "(1,1,1)",
+        "[1,1,1]",
+        "1,1,1,",
+        "1 1",
+        "--",
+        "1e308,1e308,1e308",
+    ]
     for i, v in enumerate(vec_bad):
-        out.append(cli("query", f"check-start-{i}-{v or 'empty'}", "maps", "check", "w.txt", "--start", v,
-                       "--goal", "9,1,1", expect=REFUSE if i not in (16,) else ANY))
-        out.append(cli("query", f"plan-goal-{i}-{v or 'empty'}", "plan", "w.txt", *PLAN, "--start", "1,1,1",
-                       "--goal", v, "--out", "o", expect=REFUSE if i not in (16,) else ANY))
+        out.append(
+            cli(
+                "query",
+                f"check-start-{i}-{v or 'empty'}",
+                "maps",
+                "check",
+                "w.txt",
+                "--start",
+                v,
+                "--goal",
+                "9,1,1",
+                expect=REFUSE if i not in (16,) else ANY,
+            )
+        )
+        out.append(
+            cli(
+                "query",
+                f"plan-goal-{i}-{v or 'empty'}",
+                "plan",
+                "w.txt",
+                *PLAN,
+                "--start",
+                "1,1,1",
+                "--goal",
+                v,
+                "--out",
+                "o",
+                expect=REFUSE if i not in (16,) else ANY,
+            )
+        )
     geo = {  # geometric trouble: refused (2) or a stated failure (1), never success
-        "start-outside": ("-1,1,1", "9,1,1"), "goal-outside-z": ("1,1,1", "9,1,50"),
-        "start-in-block": ("4.5,3,2", "9,1,1"), "goal-in-block": ("1,1,1", "4.5,6.9,4.9"),
-        "start-on-boundary": ("0,0,0", "9,1,1"), "goal-on-corner": ("1,1,1", "10,10,5"),
-        "both-in-block": ("4.2,1,1", "4.8,1,1"), "goal-far": ("1,1,1", "1e9,1,1"),
+        "start-outside": ("-1,1,1", "9,1,1"),
+        "goal-outside-z": ("1,1,1", "9,1,50"),
+        "start-in-block": ("4.5,3,2", "9,1,1"),
+        "goal-in-block": ("1,1,1", "4.5,6.9,4.9"),
+        "start-on-boundary": ("0,0,0", "9,1,1"),
+        "goal-on-corner": ("1,1,1", "10,10,5"),
+        "both-in-block": ("4.2,1,1", "4.8,1,1"),
+        "goal-far": ("1,1,1", "1e9,1,1"),
         "goal-negative-zero": ("1,1,1", "-0,-0,-0"),
     }
     for name, (s, g) in geo.items():  # an end on the bound is repaired inward (the bare box touches nothing)
         exp = ANY if name in ("start-on-boundary", "goal-on-corner", "goal-negative-zero") else NOT_OK
         out.append(cli("query", f"check-{name}", "maps", "check", "w.txt", "--start", s, "--goal", g, expect=exp))
-        out.append(cli("query", f"plan-{name}", "plan", "w.txt", *BOXES, "--start", s, "--goal", g, "--out", "o",
-                       expect=exp))
-    fine = {"start-equals-goal": ("1,1,1", "1,1,1"), "space-separated": ("1 1 1", "9 1 1"),
-            "negative-joined": ("1,1,1", "9,1,1"), "plus-signs": ("+1,+1,+1", "+9,+1,+1"),
-            "scientific": ("1e0,1e0,1e0", "9e0,1E0,1.0e+0"), "near-margin": ("3.75,1,1", "9,1,1"),
-            "margin-repair": ("4.1,8,2", "9,1,1")}
+        out.append(
+            cli("query", f"plan-{name}", "plan", "w.txt", *BOXES, "--start", s, "--goal", g, "--out", "o", expect=exp)
+        )
+    fine = {
+        "start-equals-goal": ("1,1,1", "1,1,1"),
+        "space-separated": ("1 1 1", "9 1 1"),
+        "negative-joined": ("1,1,1", "9,1,1"),
+        "plus-signs": ("+1,+1,+1", "+9,+1,+1"),
+        "scientific": ("1e0,1e0,1e0", "9e0,1E0,1.0e+0"),
+        "near-margin": ("3.75,1,1", "9,1,1"),
+        "margin-repair": ("4.1,8,2", "9,1,1"),
+    }
     for name, (s, g) in fine.items():
-        out.append(cli("query", f"plan-{name}", "plan", "w.txt", *BOXES, "--start", s, "--goal", g, "--out", "o",
-                       expect=ANY if name in ("start-equals-goal", "margin-repair") else OK))
+        out.append(
+            cli(
+                "query",
+                f"plan-{name}",
+                "plan",
+                "w.txt",
+                *BOXES,
+                "--start",
+                s,
+                "--goal",
+                g,
+                "--out",
+                "o",
+                expect=ANY if name in ("start-equals-goal", "margin-repair") else OK,
+            )
+        )
     out += [
         cli("query", "start-only", "plan", "w.txt", *PLAN, "--start", "1,1,1", expect=REFUSE),
         cli("query", "goal-only", "maps", "check", "w.txt", "--goal", "9,1,1", expect=REFUSE),
-        cli("query", "start-negative-split", "plan", "w.txt", *PLAN, "--start", "-1,1,1", "--goal", "9,1,1",
-            expect=NOT_OK),
-        cli("query", "start-twice-flag", "plan", "w.txt", *BOXES, "--start", "2,1,1", "--start", "1,1,1", "--goal",
-            "9,1,1", expect=ANY),
-        cli("query", "query-and-start", "plan", "w.txt", *PLAN, "--query", "q.txt", "--start", "1,1,1", "--goal",
-            "9,1,1", files=_qfile("start 1 1 1\ngoal 9 1 1\n"), expect=REFUSE),
+        cli(
+            "query",
+            "start-negative-split",
+            "plan",
+            "w.txt",
+            *PLAN,
+            "--start",
+            "-1,1,1",
+            "--goal",
+            "9,1,1",
+            expect=NOT_OK,
+        ),
+        cli(
+            "query",
+            "start-twice-flag",
+            "plan",
+            "w.txt",
+            *BOXES,
+            "--start",
+            "2,1,1",
+            "--start",
+            "1,1,1",
+            "--goal",
+            "9,1,1",
+            expect=ANY,
+        ),
+        cli(
+            "query",
+            "query-and-start",
+            "plan",
+            "w.txt",
+            *PLAN,
+            "--query",
+            "q.txt",
+            "--start",
+            "1,1,1",
+            "--goal",
+            "9,1,1",
+            files=_qfile("start 1 1 1\ngoal 9 1 1\n"),
+            expect=REFUSE,
+        ),
     ]
-    qbad = {"q-empty": "", "q-no-goal": "start 1 1 1\n", "q-no-start": "goal 9 1 1\n",
-            "q-extra-keyword": "start 1 1 1\ngoal 9 1 1\nblock 1 1 1 2 2 2\n", "q-second-start": "start 1 1 1\nstart 2 2 2\ngoal 9 1 1\n",
-            "q-nan": "start nan 1 1\ngoal 9 1 1\n", "q-inf": "start 1 1 1\ngoal 9 inf 1\n",
-            "q-two-numbers": "start 1 1\ngoal 9 1 1\n", "q-words": "start a b c\ngoal 9 1 1\n",
-            "q-binary": b"\x00\x01\x02", "q-json": '{"start": [1, 1, 1], "goal": [9, 1, 1]}',
-            "q-latin1": "start 1 1 1 # caf\xe9\ngoal 9 1 1\n".encode("latin-1")}
+    qbad = {
+        "q-empty": "",
+        "q-no-goal": "start 1 1 1\n",
+        "q-no-start": "goal 9 1 1\n",
+        "q-extra-keyword": "start 1 1 1\ngoal 9 1 1\nblock 1 1 1 2 2 2\n",
+        "q-second-start": "start 1 1 1\nstart 2 2 2\ngoal 9 1 1\n",
+        "q-nan": "start nan 1 1\ngoal 9 1 1\n",
+        "q-inf": "start 1 1 1\ngoal 9 inf 1\n",
+        "q-two-numbers": "start 1 1\ngoal 9 1 1\n",
+        "q-words": "start a b c\ngoal 9 1 1\n",
+        "q-binary": b"\x00\x01\x02",
+        "q-json": '{"start": [1, 1, 1], "goal": [9, 1, 1]}',
+        "q-latin1": "start 1 1 1 # caf\xe9\ngoal 9 1 1\n".encode("latin-1"),
+    }
     for name, text in qbad.items():
-        out.append(cli("query", f"check-{name}", "maps", "check", "w.txt", "--query", "q.txt", files=_qfile(text),
-                       expect=REFUSE))
-        out.append(cli("query", f"plan-{name}", "plan", "w.txt", *PLAN, "--query", "q.txt", "--out", "o",
-                       files=_qfile(text), expect=REFUSE))
-    qfine = {"q-colon-form": "start: (1, 1, 1)\ngoal: (9, 1, 1)\n", "q-bom": "\ufeffstart 1 1 1\ngoal 9 1 1\n",
-             "q-crlf": "start 1 1 1\r\ngoal 9 1 1\r\n", "q-comments": "# q\nstart 1 1 1 # s\n\ngoal 9 1 1\n",
-             "q-uppercase": "START 1 1 1\nGOAL 9 1 1\n"}
+        out.append(
+            cli(
+                "query",
+                f"check-{name}",
+                "maps",
+                "check",
+                "w.txt",
+                "--query",
+                "q.txt",
+                files=_qfile(text),
+                expect=REFUSE,
+            )
+        )
+        out.append(
+            cli(
+                "query",
+                f"plan-{name}",
+                "plan",
+                "w.txt",
+                *PLAN,
+                "--query",
+                "q.txt",
+                "--out",
+                "o",
+                files=_qfile(text),
+                expect=REFUSE,
+            )
+        )
+    qfine = {
+        "q-colon-form": "start: (1, 1, 1)\ngoal: (9, 1, 1)\n",
+        "q-bom": "\ufeffstart 1 1 1\ngoal 9 1 1\n",
+        "q-crlf": "start 1 1 1\r\ngoal 9 1 1\r\n",
+        "q-comments": "# q\nstart 1 1 1 # s\n\ngoal 9 1 1\n",
+        "q-uppercase": "START 1 1 1\nGOAL 9 1 1\n",
+    }
     for name, text in qfine.items():
-        out.append(cli("query", f"plan-{name}", "plan", "w.txt", *BOXES, "--query", "q.txt", "--out", "o",
-                       files=_qfile(text), expect=OK))
+        out.append(
+            cli(
+                "query",
+                f"plan-{name}",
+                "plan",
+                "w.txt",
+                *BOXES,
+                "--query",
+                "q.txt",
+                "--out",
+                "o",
+                files=_qfile(text),
+                expect=OK,
+            )
+        )
     out += [
         cli("query", "q-missing", "plan", "w.txt", *PLAN, "--query", "nope.txt", expect=REFUSE),
-        cli("query", "q-directory", "plan", "w.txt", *PLAN, "--query", "qd", files={"w.txt": WORLD, "qd": _mkdir},
-            expect=REFUSE),
-        cli("query", "q-fifo", "maps", "check", "w.txt", "--query", "qf", files={"w.txt": WORLD, "qf": _fifo},
-            expect=REFUSE, timeout=20),
+        cli(
+            "query",
+            "q-directory",
+            "plan",
+            "w.txt",
+            *PLAN,
+            "--query",
+            "qd",
+            files={"w.txt": WORLD, "qd": _mkdir},
+            expect=REFUSE,
+        ),
+        cli(
+            "query",
+            "q-fifo",
+            "maps",
+            "check",
+            "w.txt",
+            "--query",
+            "qf",
+            files={"w.txt": WORLD, "qf": _fifo},
+            expect=REFUSE,
+            timeout=20,
+        ),
         cli("query", "q-empty-name", "maps", "check", "w.txt", "--query", "", expect=ANY),
     ]
-    for v, exp in (("-1", REFUSE), ("nan", REFUSE), ("inf", REFUSE), ("-inf", REFUSE), ("1e300", ANY), ("abc", REFUSE),
-                   ("", REFUSE), ("0", OK), ("0.5", OK), ("-0", OK)):
-        out.append(cli("query", f"check-goal-tolerance-{v or 'empty'}", "maps", "check", "w.txt", "--goal-tolerance",
-                       v, expect=exp))
-        out.append(cli("query", f"plan-goal-tolerance-{v or 'empty'}", "plan", "w.txt", *BOXES, "--goal-tolerance", v,
-                       "--out", "o", expect=exp if exp != OK else ANY))
+    for v, exp in (
+        ("-1", REFUSE),
+        ("nan", REFUSE),
+        ("inf", REFUSE),
+        ("-inf", REFUSE),
+        ("1e300", ANY),
+        ("abc", REFUSE),
+        ("", REFUSE),
+        ("0", OK),
+        ("0.5", OK),
+        ("-0", OK),
+    ):
+        out.append(
+            cli(
+                "query",
+                f"check-goal-tolerance-{v or 'empty'}",
+                "maps",
+                "check",
+                "w.txt",
+                "--goal-tolerance",
+                v,
+                expect=exp,
+            )
+        )
+        out.append(
+            cli(
+                "query",
+                f"plan-goal-tolerance-{v or 'empty'}",
+                "plan",
+                "w.txt",
+                *BOXES,
+                "--goal-tolerance",
+                v,
+                "--out",
+                "o",
+                expect=exp if exp != OK else ANY,
+            )
+        )
     return out
-
 
 
 def flag_cases() -> list[Case]:
     """Every numeric option of every command with hostile values, and every named option with bad names."""
     out = []
-    base = {"plan": ("plan", "w.txt", "--planner", "boxes", "--time", "5"),
-            "traj": ("traj", "w.txt", "--planner", "boxes", "--time", "5"),
-            "fly": ("fly", "w.txt", "--planner", "boxes", "--time", "5"),
-            "run": ("run", "w.txt", "--planner", "boxes", "--time", "5")}
+    base = {
+        "plan": ("plan", "w.txt", "--planner", "boxes", "--time", "5"),
+        "traj": ("traj", "w.txt", "--planner", "boxes", "--time", "5"),
+        "fly": ("fly", "w.txt", "--planner", "boxes", "--time", "5"),
+        "run": ("run", "w.txt", "--planner", "boxes", "--time", "5"),
+    }
     numeric = {  # option -> (command, values refused beyond the common ones)
-        "--margin": ("plan", ["-1", "-0.001"]), "--time": ("plan", ["-1", "0"]),
-        "--iterations": ("plan", ["-1", "0", "1.5"]), "--seed": ("plan", ["-1", "0", "1.5"]),
-        "--goal-tolerance": ("plan", ["-1"]), "--order": ("traj", ["-1", "0", "1.5", "99"]),
-        "--continuity": ("traj", ["-1", "1.5", "99"]), "--max-piece": ("traj", ["-1", "0"]),
-        "--max-pieces": ("traj", ["-1", "0", "1.5"]), "--limit-parts": ("traj", ["-1", "0", "99", "1.5"]),
-        "--limit-refine": ("traj", ["-1", "99", "1.5"]), "--bound-nodes": ("traj", ["-1", "1.5"]),
-        "--vmax": ("traj", ["-1", "0"]), "--amax": ("traj", ["-1", "0"]), "--time-weight": ("traj", ["-1"]),
-        "--max-resolves": ("traj", ["-1", "1.5"]), "--solver-time": ("traj", ["-1", "0"]),
-        "--rate": ("traj", ["-1", "0", "1e6"]), "--dt": ("fly", ["-1", "0", "1"]),
-        "--speed": ("run", ["-1", "0"]), "--follow": ("run", ["-1", "0"]), "--body-scale": ("run", ["-1", "0"]),
+        "--margin": ("plan", ["-1", "-0.001"]),
+        "--time": ("plan", ["-1", "0"]),
+        "--iterations": ("plan", ["-1", "0", "1.5"]),
+        "--seed": ("plan", ["-1", "0", "1.5"]),
+        "--goal-tolerance": ("plan", ["-1"]),
+        "--order": ("traj", ["-1", "0", "1.5", "99"]),
+        "--continuity": ("traj", ["-1", "1.5", "99"]),
+        "--max-piece": ("traj", ["-1", "0"]),
+        "--max-pieces": ("traj", ["-1", "0", "1.5"]),
+        "--limit-parts": ("traj", ["-1", "0", "99", "1.5"]),
+        "--limit-refine": ("traj", ["-1", "99", "1.5"]),
+        "--bound-nodes": ("traj", ["-1", "1.5"]),
+        "--vmax": ("traj", ["-1", "0"]),
+        "--amax": ("traj", ["-1", "0"]),
+        "--time-weight": ("traj", ["-1"]),
+        "--max-resolves": ("traj", ["-1", "1.5"]),
+        "--solver-time": ("traj", ["-1", "0"]),
+        "--rate": ("traj", ["-1", "0", "1e6"]),
+        "--dt": ("fly", ["-1", "0", "1"]),
+        "--speed": ("run", ["-1", "0"]),
+        "--follow": ("run", ["-1", "0"]),
+        "--body-scale": ("run", ["-1", "0"]),
     }
     common_bad = ["nan", "inf", "-inf", "abc", "", "1e309", "0x10", "1,5"]
     for opt, (cmd, bad) in numeric.items():
         for v in common_bad + bad:
-            out.append(cli("flags", f"{cmd}{opt}={v or 'empty'}", *base[cmd], opt, v, "--out", "o",
-                           expect=REFUSE, timeout=60))
+            out.append(
+                cli("flags", f"{cmd}{opt}={v or 'empty'}", *base[cmd], opt, v, "--out", "o", expect=REFUSE, timeout=60)
+            )
         for v in ("1e300", "-1e300", "1e-300"):
             if v == "-1e300" and "-1" in bad or v == "1e-300" and opt in ("--dt", "--speed"):
                 exp = REFUSE if v == "-1e300" else ANY
@@ -813,22 +1193,77 @@ def flag_cases() -> list[Case]:
                 exp = ANY
             out.append(cli("flags", f"{cmd}{opt}={v}", *base[cmd], opt, v, "--out", "o", expect=exp, timeout=60))
     # --time 1e300 and a huge iteration count must stay bounded by the other budget
-    out.append(cli("flags", "plan-time-huge-with-iterations", "plan", "w.txt", "--time", "1e300", "--iterations", "200",
-                   "--seed", "1", "--out", "o", expect=ANY))
-    out.append(cli("flags", "plan-iterations-huge-with-time", "plan", "w.txt", "--time", "0.5", "--iterations",
-                   "10000000000000000000000", "--seed", "1", "--out", "o", expect=ANY))
+    out.append(
+        cli(
+            "flags",
+            "plan-time-huge-with-iterations",
+            "plan",
+            "w.txt",
+            "--time",
+            "1e300",
+            "--iterations",
+            "200",
+            "--seed",
+            "1",
+            "--out",
+            "o",
+            expect=ANY,
+        )
+    )
+    out.append(
+        cli(
+            "flags",
+            "plan-iterations-huge-with-time",
+            "plan",
+            "w.txt",
+            "--time",
+            "0.5",
+            "--iterations",
+            "10000000000000000000000",
+            "--seed",
+            "1",
+            "--out",
+            "o",
+            expect=ANY,
+        )
+    )
     names = {
-        "--planner": ("plan", ["nope", "", " ", "RRTstar:", "RRTstar:range", "RRTstar:range=", "RRTstar:range=abc",
-                               "RRTstar:range=-1", "RRTstar:range=nan", "RRTstar:bogus=1", "RRTstar:range=1,range=2",
-                               "RRTstar:=1", ":range=1", "rrtstar", "RRTstar::range=1", "RRTstar:range=1e400",
-                               "RRTstar:goal_bias=2", "boxes:range=1", "PRM:sampler=nope", "RRTstar:sampler=boxes",
-                               "RRT*", "RRTstar;rm -rf", "RRTstar:range=1;", "RRTstar:range=inf"]),
+        "--planner": (
+            "plan",
+            [
+                "nope",
+                "",
+                " ",
+                "RRTstar:",
+                "RRTstar:range",
+                "RRTstar:range=",
+                "RRTstar:range=abc",
+                "RRTstar:range=-1",
+                "RRTstar:range=nan",
+                "RRTstar:bogus=1",
+                "RRTstar:range=1,range=2",
+                "RRTstar:=1",
+                ":range=1",
+                "rrtstar",
+                "RRTstar::range=1",
+                "RRTstar:range=1e400",
+                "RRTstar:goal_bias=2",
+                "boxes:range=1",
+                "PRM:sampler=nope",
+                "RRTstar:sampler=boxes",
+                "RRT*",
+                "RRTstar;rm -rf",
+                "RRTstar:range=1;",
+                "RRTstar:range=inf",
+            ],
+        ),
         "--space": ("plan", ["nope", "", "R3", "se2", "SE3 "]),
         "--objective": ("plan", ["nope", "", "length+", "clearance"]),
         "--preset": ("traj", ["nope", "", "REPORT"]),
         "--minimize": ("traj", ["nope", "", "velocity2", "-1"]),
         "--solver": ("traj", ["nope", "", "CLARABEL", "clarabel "]),
-        "--corridor": ("traj", ["nope", ""]), "--waypoints": ("traj", ["nope", ""]),
+        "--corridor": ("traj", ["nope", ""]),
+        "--waypoints": ("traj", ["nope", ""]),
         "--time-allocation": ("traj", ["nope", "", "optimized"]),
         "--vehicle": ("fly", ["nope", "", "nope.toml", "/etc/passwd", "/dev/null", "."]),
         "--controller": ("fly", ["nope", "", "PX4-PID"]),
@@ -862,24 +1297,51 @@ def flag_cases() -> list[Case]:
         ("run-no-files-and-out", "run", ("--no-files",)),
     ]
     for name, cmd, extra in combos:
-        exp = ANY if name in ("traj-order-3-snap", "fly-dt-controller-rate", "plan-quiet-json", "traj-osqp-cones",
-                              "traj-qp-limits-optimised",
-                              "traj-limit-refine-scaled", "fly-vehicle-gains-mismatch") else REFUSE
+        exp = (
+            ANY
+            if name
+            in (
+                "traj-order-3-snap",
+                "fly-dt-controller-rate",
+                "plan-quiet-json",
+                "traj-osqp-cones",
+                "traj-qp-limits-optimised",
+                "traj-limit-refine-scaled",
+                "fly-vehicle-gains-mismatch",
+            )
+            else REFUSE
+        )
         out.append(cli("flags", name, *base[cmd], *extra, "--out", "o", expect=exp))
     # unknown, misspelt and misplaced options: argparse's one line, and never a suggestion of itself
-    for cmd, opt in (("traj", "--no-files"), ("plan", "--video"), ("plan", "--orderr"), ("fly", "--trajectroy"),
-                     ("bench", "--db2"), ("maps", "--json"), ("report", "--format"), ("plan", "--out=")):
+    for cmd, opt in (
+        ("traj", "--no-files"),
+        ("plan", "--video"),
+        ("plan", "--orderr"),
+        ("fly", "--trajectroy"),
+        ("bench", "--db2"),
+        ("maps", "--json"),
+        ("report", "--format"),
+        ("plan", "--out="),
+    ):
         argv = (cmd, "w.txt", opt) if cmd not in ("bench", "report", "maps") else (cmd, opt)
 
         def no_self(d, rc, out_, err, opt=opt):
             return f"suggests {opt} itself" if f"did you mean '{opt}'" in err else None
+
         out.append(cli("flags", f"unknown-{cmd}{opt}", *argv, expect=REFUSE, check=no_self))
     simple = [
-        ("no-command", ()), ("bad-command", ("plna",)), ("maps-no-sub", ("maps",)), ("maps-bad-sub", ("maps", "chek")),
-        ("plan-no-map", ("plan",)), ("plan-two-maps", ("plan", "w.txt", "w.txt")),
-        ("completion-bad-shell", ("completion", "fish")), ("export-bad-format", ("export", "x.db", "--format", "xml")),
-        ("run-bad-format", ("run", "w.txt", "--format", "jpg")), ("demo-bad-maps", ("demo", "--maps", "map9", "--out", "o")),
-        ("demo-empty-maps", ("demo", "--maps", "", "--out", "o")), ("demo-seed-0", ("demo", "--seed", "0", "--out", "o")),
+        ("no-command", ()),
+        ("bad-command", ("plna",)),
+        ("maps-no-sub", ("maps",)),
+        ("maps-bad-sub", ("maps", "chek")),
+        ("plan-no-map", ("plan",)),
+        ("plan-two-maps", ("plan", "w.txt", "w.txt")),
+        ("completion-bad-shell", ("completion", "fish")),
+        ("export-bad-format", ("export", "x.db", "--format", "xml")),
+        ("run-bad-format", ("run", "w.txt", "--format", "jpg")),
+        ("demo-bad-maps", ("demo", "--maps", "map9", "--out", "o")),
+        ("demo-empty-maps", ("demo", "--maps", "", "--out", "o")),
+        ("demo-seed-0", ("demo", "--seed", "0", "--out", "o")),
         ("demo-iterations-0", ("demo", "--iterations", "0", "--out", "o")),
         ("demo-iterations-neg", ("demo", "--iterations", "-5", "--out", "o")),
         ("demo-maps-commas", ("demo", "--maps", ",,,", "--out", "o")),
@@ -889,14 +1351,29 @@ def flag_cases() -> list[Case]:
     ]
     for name, argv in simple:
         out.append(cli("flags", name, *argv, expect=REFUSE))
-    listings = [("planners",), ("planners", "--json"), ("solvers",), ("solvers", "--json"), ("controllers",),
-                ("controllers", "--json"), ("maps", "list"), ("completion", "bash"), ("completion", "zsh"),
-                ("completion", "tcsh"), ("--version",), ("--help",), ("plan", "--help"), ("bench", "--help")]
+    listings = [
+        ("planners",),
+        ("planners", "--json"),
+        ("solvers",),
+        ("solvers", "--json"),
+        ("controllers",),
+        ("controllers", "--json"),
+        ("maps", "list"),
+        ("completion", "bash"),
+        ("completion", "zsh"),
+        ("completion", "tcsh"),
+        ("--version",),
+        ("--help",),
+        ("plan", "--help"),
+        ("bench", "--help"),
+    ]
     for argv in listings:
+
         def listing_ok(d, rc, out_, err, argv=argv):
             if "--json" in argv:
                 strict_json(out_)
             return None if out_.strip() else "printed nothing"
+
         out.append(cli("flags", "list-" + "-".join(a.strip("-") for a in argv), *argv, expect=OK, check=listing_ok))
     out.append(cli("flags", "planners-json-extra", "planners", "--json", "--json", expect=ANY))
     return out
@@ -911,66 +1388,87 @@ SCEN = 'world = "w.txt"\nstages = ["plan"]\n[planning]\nplanner = "boxes"\ntime_
 
 def scenario_cases() -> list[Case]:
     bad = {
-        "invalid-toml": "world = \n", "unknown-top-key": SCEN + "\nbogus = 1\n", "unknown-section": SCEN + "[bogus]\nx = 1\n",
-        "unknown-planning-key": SCEN + "seeed = 1\n", "margin-string": SCEN + "[robot]\nmargin = \"0.2\"\n",
-        "margin-nan": SCEN + "[robot]\nmargin = nan\n", "margin-inf": SCEN + "[robot]\nmargin = inf\n",
-        "margin-negative": SCEN + "[robot]\nmargin = -0.1\n", "seed-true": SCEN + "seed = true\n",
-        "seed-float": SCEN + "seed = 1.5\n", "seed-zero": SCEN + "seed = 0\n", "seed-huge": SCEN + "seed = 99999999999999999999\n",
-        "time-string": SCEN.replace("time_limit = 5.0", "time_limit = \"5\""),
+        "invalid-toml": "world = \n",
+        "unknown-top-key": SCEN + "\nbogus = 1\n",
+        "unknown-section": SCEN + "[bogus]\nx = 1\n",
+        "unknown-planning-key": SCEN + "seeed = 1\n",
+        "margin-string": SCEN + '[robot]\nmargin = "0.2"\n',
+        "margin-nan": SCEN + "[robot]\nmargin = nan\n",
+        "margin-inf": SCEN + "[robot]\nmargin = inf\n",
+        "margin-negative": SCEN + "[robot]\nmargin = -0.1\n",
+        "seed-true": SCEN + "seed = true\n",
+        "seed-float": SCEN + "seed = 1.5\n",
+        "seed-zero": SCEN + "seed = 0\n",
+        "seed-huge": SCEN + "seed = 99999999999999999999\n",
+        "time-string": SCEN.replace("time_limit = 5.0", 'time_limit = "5"'),
         "time-negative": SCEN.replace("time_limit = 5.0", "time_limit = -5.0"),
         "time-nan": SCEN.replace("time_limit = 5.0", "time_limit = nan"),
         "time-date": SCEN.replace("time_limit = 5.0", "time_limit = 1979-05-27"),
         "iterations-array": SCEN + "iterations = [1, 2]\n",
-        "world-missing": 'stages = ["plan"]\n', "world-int": 'world = 5\nstages = ["plan"]\n',
-        "world-nonexistent": 'world = "nope.txt"\nstages = ["plan"]\n', "world-empty": 'world = ""\nstages = ["plan"]\n',
+        "world-missing": 'stages = ["plan"]\n',
+        "world-int": 'world = 5\nstages = ["plan"]\n',
+        "world-nonexistent": 'world = "nope.txt"\nstages = ["plan"]\n',
+        "world-empty": 'world = ""\nstages = ["plan"]\n',
         "world-dir": 'world = "."\nstages = ["plan"]\n',
         "stages-string": SCEN.replace('stages = ["plan"]', 'stages = "plan"'),
         "stages-not-prefix": SCEN.replace('stages = ["plan"]', 'stages = ["trajectory"]'),
-        "stages-empty": SCEN.replace('stages = ["plan"]', 'stages = []'),
+        "stages-empty": SCEN.replace('stages = ["plan"]', "stages = []"),
         "stages-duplicate": SCEN.replace('stages = ["plan"]', 'stages = ["plan", "plan"]'),
         "stages-unknown": SCEN.replace('stages = ["plan"]', 'stages = ["plan", "fly"]'),
         "planner-params-list": SCEN.replace('planner = "boxes"', 'planner = {name = "RRTstar", params = [1, 2]}'),
-        "planner-params-bad-key": SCEN.replace('planner = "boxes"', 'planner = {name = "RRTstar", params = {bogus = 1}}'),
-        "planner-params-bad-value": SCEN.replace('planner = "boxes"', 'planner = {name = "RRTstar", params = {range = -1}}'),
-        "planner-params-string-num": SCEN.replace('planner = "boxes"', 'planner = {name = "RRTstar", params = {range = "x"}}'),
-        "planner-no-name": SCEN.replace('planner = "boxes"', 'planner = {params = {range = 1}}'),
+        "planner-params-bad-key": SCEN.replace(
+            'planner = "boxes"', 'planner = {name = "RRTstar", params = {bogus = 1}}'
+        ),
+        "planner-params-bad-value": SCEN.replace(
+            'planner = "boxes"', 'planner = {name = "RRTstar", params = {range = -1}}'
+        ),
+        "planner-params-string-num": SCEN.replace(
+            'planner = "boxes"', 'planner = {name = "RRTstar", params = {range = "x"}}'
+        ),
+        "planner-no-name": SCEN.replace('planner = "boxes"', "planner = {params = {range = 1}}"),
         "planner-extra-key": SCEN.replace('planner = "boxes"', 'planner = {name = "RRTstar", colour = 1}'),
-        "planner-int": SCEN.replace('planner = "boxes"', 'planner = 5'),
+        "planner-int": SCEN.replace('planner = "boxes"', "planner = 5"),
         "planner-unknown": SCEN.replace('planner = "boxes"', 'planner = "nope"'),
         "planner-array": SCEN.replace('planner = "boxes"', 'planner = ["RRTstar"]'),
         "deep-nesting": "x = " + "[" * 20_000 + "]" * 20_000 + "\n",
         "deep-tables": "a = " + "{b = " * 5000 + "1" + "}" * 5000 + "\n",
         "integer-5000-digits": SCEN + "seed = 1" + "0" * 5000 + "\n",
         "float-5000-digits": SCEN.replace("time_limit = 5.0", "time_limit = 1" + "0" * 5000 + ".0"),
-        "duplicate-key": SCEN + "seed = 1\nseed = 2\n", "binary": b"\x00\xff\xfe",
+        "duplicate-key": SCEN + "seed = 1\nseed = 2\n",
+        "binary": b"\x00\xff\xfe",
         "latin1": (SCEN + "# caf\xe9\n").encode("latin-1"),
         "query-start-only": SCEN + "[query]\nstart = [1.0, 1.0, 1.0]\n",
         "query-goal-nan": SCEN + "[query]\nstart = [1.0, 1.0, 1.0]\ngoal = [nan, 1.0, 1.0]\n",
         "query-goal-2": SCEN + "[query]\nstart = [1.0, 1.0, 1.0]\ngoal = [9.0, 1.0]\n",
-        "query-goal-strings": SCEN + "[query]\nstart = [1.0, 1.0, 1.0]\ngoal = [\"9\", \"1\", \"1\"]\n",
+        "query-goal-strings": SCEN + '[query]\nstart = [1.0, 1.0, 1.0]\ngoal = ["9", "1", "1"]\n',
         "half-extents-2": SCEN + "[robot]\nhalf_extents = [0.05, 0.05]\n",
         "half-extents-negative": SCEN + "[robot]\nhalf_extents = [0.05, -0.05, 0.02]\n",
-
         "robot-array-of-tables": SCEN + "[[robot]]\nmargin = 0.1\n",
         "degree-99": SCEN.replace('["plan"]', '["plan", "trajectory"]') + "[trajectory.qp]\ndegree = 99\n",
-        "minimize-bogus": SCEN.replace('["plan"]', '["plan", "trajectory"]') + "[trajectory.qp]\nminimize = \"bogus\"\n",
-        "solver-bogus": SCEN.replace('["plan"]', '["plan", "trajectory"]') + "[trajectory]\nsolver = \"bogus\"\n",
+        "minimize-bogus": SCEN.replace('["plan"]', '["plan", "trajectory"]') + '[trajectory.qp]\nminimize = "bogus"\n',
+        "solver-bogus": SCEN.replace('["plan"]', '["plan", "trajectory"]') + '[trajectory]\nsolver = "bogus"\n',
         "vmax-zero": SCEN.replace('["plan"]', '["plan", "trajectory"]') + "[trajectory]\nvmax = 0.0\n",
-        "trajectory-qp-string": SCEN.replace('["plan"]', '["plan", "trajectory"]') + "[trajectory]\nqp = \"report\"\n",
+        "trajectory-qp-string": SCEN.replace('["plan"]', '["plan", "trajectory"]') + '[trajectory]\nqp = "report"\n',
         "dt-zero": SCEN.replace('["plan"]', '["plan", "trajectory", "flight"]') + "[flight]\ndt = 0.0\n",
-        "vehicle-bogus": SCEN.replace('["plan"]', '["plan", "trajectory", "flight"]') + "[flight]\nvehicle = \"bogus\"\n",
-        "gains-empty": SCEN.replace('["plan"]', '["plan", "trajectory", "flight"]') + "[flight]\ngains = \"\"\n",
-        "vehicle-empty": SCEN.replace('["plan"]', '["plan", "trajectory", "flight"]') + "[flight]\nvehicle = \"\"\n",
+        "vehicle-bogus": SCEN.replace('["plan"]', '["plan", "trajectory", "flight"]') + '[flight]\nvehicle = "bogus"\n',
+        "gains-empty": SCEN.replace('["plan"]', '["plan", "trajectory", "flight"]') + '[flight]\ngains = ""\n',
+        "vehicle-empty": SCEN.replace('["plan"]', '["plan", "trajectory", "flight"]') + '[flight]\nvehicle = ""\n',
         "flight-keys-without-flight": SCEN + "[flight]\ndt = 0.001\n",
         "trajectory-keys-without-trajectory": SCEN + "[trajectory]\nvmax = 1.0\n",
-        "huge-string": SCEN + "[flight]\nvehicle = \"" + "v" * 1_000_000 + "\"\n",
-        "empty-file": "", "only-comment": "# nothing\n",
+        "huge-string": SCEN + '[flight]\nvehicle = "' + "v" * 1_000_000 + '"\n',
+        "empty-file": "",
+        "only-comment": "# nothing\n",
         "tolerance-negative": SCEN + "[query]\ngoal_tolerance = -1.0\n",
     }
-    fine = {"bom": "\ufeff" + SCEN, "crlf": SCEN.replace("\n", "\r\n"), "plain": SCEN,
-            "planner-table": SCEN.replace('planner = "boxes"', 'planner = {name = "boxes"}'),
-            "inline-robot": "robot = {margin = 0.2}\n" + SCEN, "int-for-float": SCEN.replace("5.0", "5"),
-            "unicode-comment": SCEN + "# ☃ 🚁\n"}
+    fine = {
+        "bom": "\ufeff" + SCEN,
+        "crlf": SCEN.replace("\n", "\r\n"),
+        "plain": SCEN,
+        "planner-table": SCEN.replace('planner = "boxes"', 'planner = {name = "boxes"}'),
+        "inline-robot": "robot = {margin = 0.2}\n" + SCEN,
+        "int-for-float": SCEN.replace("5.0", "5"),
+        "unicode-comment": SCEN + "# ☃ 🚁\n",
+    }
     out = []
     for name, text in bad.items():
         exp = REFUSE
@@ -978,28 +1476,100 @@ def scenario_cases() -> list[Case]:
             exp = ANY  # a scenario holds every stage's settings; `plan scenario.toml` runs a prefix of them
         out.append(cli("toml", f"scenario-{name}", "run", "s.toml", "--out", "o", files=_toml(text), expect=exp))
     for name, text in fine.items():
-        out.append(cli("toml", f"scenario-{name}", "run", "s.toml", "--out", "o", files=_toml(text), expect=OK,
-                       check=json_field("o/run.json", "ok", lambda v: v is True, "not ok")))
+        out.append(
+            cli(
+                "toml",
+                f"scenario-{name}",
+                "run",
+                "s.toml",
+                "--out",
+                "o",
+                files=_toml(text),
+                expect=OK,
+                check=json_field("o/run.json", "ok", lambda v: v is True, "not ok"),
+            )
+        )
     out += [
         cli("toml", "scenario-missing", "run", "nope.toml", "--out", "o", expect=REFUSE),
         cli("toml", "scenario-dir", "run", "d.toml", "--out", "o", files={"d.toml": _mkdir}, expect=REFUSE),
-        cli("toml", "scenario-flag-override-bad", "run", "s.toml", "--margin", "nan", "--out", "o", files=_toml(SCEN),
-            expect=REFUSE),
-        cli("toml", "scenario-flag-override", "run", "s.toml", "--margin", "0.2", "--out", "o", files=_toml(SCEN),
-            expect=OK),
-        cli("toml", "scenario-world-relative", "run", "sub/s.toml", "--out", "o",
-            files={"sub/w.txt": WORLD, "sub/s.toml": SCEN}, expect=OK),
+        cli(
+            "toml",
+            "scenario-flag-override-bad",
+            "run",
+            "s.toml",
+            "--margin",
+            "nan",
+            "--out",
+            "o",
+            files=_toml(SCEN),
+            expect=REFUSE,
+        ),
+        cli(
+            "toml",
+            "scenario-flag-override",
+            "run",
+            "s.toml",
+            "--margin",
+            "0.2",
+            "--out",
+            "o",
+            files=_toml(SCEN),
+            expect=OK,
+        ),
+        cli(
+            "toml",
+            "scenario-world-relative",
+            "run",
+            "sub/s.toml",
+            "--out",
+            "o",
+            files={"sub/w.txt": WORLD, "sub/s.toml": SCEN},
+            expect=OK,
+        ),
         cli("toml", "scenario-as-plan-map", "plan", "s.toml", "--out", "o", files=_toml(SCEN), expect=ANY),
     ]
     # vehicle and gains TOML files
-    veh_bad = {"empty": "", "invalid": "mass = \n", "unknown-key": "bogus = 1\n", "mass-negative": "mass = -1.0\n",
-               "mass-nan": "mass = nan\n", "mass-string": "mass = \"1\"\n", "deep": "a = " + "[" * 5000 + "]" * 5000,
-               "binary": b"\x00\x01"}
+    veh_bad = {
+        "empty": "",
+        "invalid": "mass = \n",
+        "unknown-key": "bogus = 1\n",
+        "mass-negative": "mass = -1.0\n",
+        "mass-nan": "mass = nan\n",
+        "mass-string": 'mass = "1"\n',
+        "deep": "a = " + "[" * 5000 + "]" * 5000,
+        "binary": b"\x00\x01",
+    }
     for name, text in veh_bad.items():
-        out.append(cli("toml", f"vehicle-{name}", "fly", "w.txt", *BOXES, "--vehicle", "v.toml", "--out", "o",
-                       files={"w.txt": WORLD, "v.toml": text}, expect=REFUSE))
-        out.append(cli("toml", f"gains-{name}", "fly", "w.txt", *BOXES, "--gains", "g.toml", "--out", "o",
-                       files={"w.txt": WORLD, "g.toml": text}, expect=REFUSE))
+        out.append(
+            cli(
+                "toml",
+                f"vehicle-{name}",
+                "fly",
+                "w.txt",
+                *BOXES,
+                "--vehicle",
+                "v.toml",
+                "--out",
+                "o",
+                files={"w.txt": WORLD, "v.toml": text},
+                expect=REFUSE,
+            )
+        )
+        out.append(
+            cli(
+                "toml",
+                f"gains-{name}",
+                "fly",
+                "w.txt",
+                *BOXES,
+                "--gains",
+                "g.toml",
+                "--out",
+                "o",
+                files={"w.txt": WORLD, "g.toml": text},
+                expect=REFUSE,
+            )
+        )
     return out
 
 
@@ -1022,17 +1592,22 @@ def _sw(text):
 
 def sweep_cases() -> list[Case]:
     bad = {
-        "no-planners": SWEEP.split("[[planners]]")[0], "planners-empty": "planners = []\n" + SWEEP.split("[[planners]]")[0],
+        "no-planners": SWEEP.split("[[planners]]")[0],
+        "planners-empty": "planners = []\n" + SWEEP.split("[[planners]]")[0],
         "planners-int": "planners = 5\n" + SWEEP.split("[[planners]]")[0],
         "planner-unknown": SWEEP.replace('name = "boxes"', 'name = "nope"'),
         "planner-params-list": SWEEP + "params = [1, 2]\n",
-        "planner-grid-bad": SWEEP.replace('name = "boxes"', 'name = "RRTstar"') + "[planners.grid]\nrange = \"x\"\n",
+        "planner-grid-bad": SWEEP.replace('name = "boxes"', 'name = "RRTstar"') + '[planners.grid]\nrange = "x"\n',
         "planner-grid-empty": SWEEP.replace('name = "boxes"', 'name = "RRTstar"') + "[planners.grid]\nrange = []\n",
-        "planner-grid-duplicate": SWEEP.replace('name = "boxes"', 'name = "RRTstar"') + "[planners.grid]\nrange = [1.0, 1.0]\n",
+        "planner-grid-duplicate": SWEEP.replace('name = "boxes"', 'name = "RRTstar"')
+        + "[planners.grid]\nrange = [1.0, 1.0]\n",
         "sweep-unknown-key": SWEEP.replace('name = "h"', 'name = "h"\nbogus = 1'),
-        "runs-zero": SWEEP.replace("runs = 1", "runs = 0"), "runs-negative": SWEEP.replace("runs = 1", "runs = -1"),
-        "runs-string": SWEEP.replace("runs = 1", 'runs = "1"'), "runs-true": SWEEP.replace("runs = 1", "runs = true"),
-        "runs-float": SWEEP.replace("runs = 1", "runs = 1.5"), "runs-huge": SWEEP.replace("runs = 1", "runs = 10000000000"),
+        "runs-zero": SWEEP.replace("runs = 1", "runs = 0"),
+        "runs-negative": SWEEP.replace("runs = 1", "runs = -1"),
+        "runs-string": SWEEP.replace("runs = 1", 'runs = "1"'),
+        "runs-true": SWEEP.replace("runs = 1", "runs = true"),
+        "runs-float": SWEEP.replace("runs = 1", "runs = 1.5"),
+        "runs-huge": SWEEP.replace("runs = 1", "runs = 10000000000"),
         "runs-5000-digits": SWEEP.replace("runs = 1", "runs = 1" + "0" * 5000),
         "maps-empty": SWEEP.replace('maps = ["w.txt"]', "maps = []"),
         "maps-nonexistent": SWEEP.replace('maps = ["w.txt"]', 'maps = ["nope.txt"]'),
@@ -1050,71 +1625,202 @@ def sweep_cases() -> list[Case]:
         "margin-list-empty": SWEEP.replace('name = "h"', 'name = "h"\nmargin = []'),
         "robot-2": SWEEP.replace('name = "h"', 'name = "h"\nrobot = [0.1, 0.1]'),
         "run-timeout-zero": SWEEP.replace('name = "h"', 'name = "h"\nrun_timeout = 0'),
-        "grid-huge": SWEEP + "[grid]\n\"robot.margin\" = [" + ", ".join(f"0.{i:04d}1" for i in range(1000)) + "]\n"
-                     "\"planning.seed\" = [" + ", ".join(str(i + 1) for i in range(1000)) + "]\n",
-        "grid-unknown-key": SWEEP + "[grid]\n\"planning.bogus\" = [1, 2]\n",
-        "grid-own-axis": SWEEP + "[grid]\n\"planning.planner\" = [\"RRTstar\", \"boxes\"]\n",
-        "grid-empty-axis": SWEEP + "[grid]\n\"robot.margin\" = []\n",
-        "grid-duplicate": SWEEP + "[grid]\n\"robot.margin\" = [0.1, 0.1]\n",
-        "grid-bad-value": SWEEP + "[grid]\n\"robot.margin\" = [0.1, \"x\"]\n",
-        "grid-flight-without-flight": SWEEP + "[grid]\n\"flight.dt\" = [0.001, 0.0005]\n",
-        "grid-trajectory-without-trajectory": SWEEP + "[grid]\n\"trajectory.max_piece\" = [3.0, 6.0]\n",
+        "grid-huge": SWEEP + '[grid]\n"robot.margin" = [' + ", ".join(f"0.{i:04d}1" for i in range(1000)) + "]\n"
+        '"planning.seed" = [' + ", ".join(str(i + 1) for i in range(1000)) + "]\n",
+        "grid-unknown-key": SWEEP + '[grid]\n"planning.bogus" = [1, 2]\n',
+        "grid-own-axis": SWEEP + '[grid]\n"planning.planner" = ["RRTstar", "boxes"]\n',
+        "grid-empty-axis": SWEEP + '[grid]\n"robot.margin" = []\n',
+        "grid-duplicate": SWEEP + '[grid]\n"robot.margin" = [0.1, 0.1]\n',
+        "grid-bad-value": SWEEP + '[grid]\n"robot.margin" = [0.1, "x"]\n',
+        "grid-flight-without-flight": SWEEP + '[grid]\n"flight.dt" = [0.001, 0.0005]\n',
+        "grid-trajectory-without-trajectory": SWEEP + '[grid]\n"trajectory.max_piece" = [3.0, 6.0]\n',
         "trajectory-orders-empty": SWEEP.replace('["plan"]', '["plan", "trajectory"]') + "[trajectory]\norders = []\n",
         "trajectory-orders-99": SWEEP.replace('["plan"]', '["plan", "trajectory"]') + "[trajectory]\norders = [99]\n",
-        "trajectory-solver-bogus": SWEEP.replace('["plan"]', '["plan", "trajectory"]') + "[trajectory]\nsolvers = [\"nope\"]\n",
+        "trajectory-solver-bogus": SWEEP.replace('["plan"]', '["plan", "trajectory"]')
+        + '[trajectory]\nsolvers = ["nope"]\n',
         "trajectory-unknown": SWEEP.replace('["plan"]', '["plan", "trajectory"]') + "[trajectory]\nbogus = [1]\n",
-        "flight-vehicle-bogus": SWEEP.replace('["plan"]', '["plan", "trajectory", "flight"]') + "[flight]\nvehicles = [\"nope\"]\n",
-        "flight-without-flight-stage": SWEEP + "[flight]\nvehicles = [\"tello\"]\n",
+        "flight-vehicle-bogus": SWEEP.replace('["plan"]', '["plan", "trajectory", "flight"]')
+        + '[flight]\nvehicles = ["nope"]\n',
+        "flight-without-flight-stage": SWEEP + '[flight]\nvehicles = ["tello"]\n',
         "deep-nesting": SWEEP + "x = " + "[" * 20_000 + "]" * 20_000 + "\n",
-        "invalid-toml": SWEEP + "[sweep\n", "binary": b"\x00\xff", "empty": "",
-        "trajectory-grid-huge": SWEEP.replace('["plan"]', '["plan", "trajectory"]') + "[grid]\n\"trajectory.max_piece\" = ["
-                                + ", ".join(f"{1 + i / 1000:.4f}" for i in range(20000)) + "]\n",
+        "invalid-toml": SWEEP + "[sweep\n",
+        "binary": b"\x00\xff",
+        "empty": "",
+        "trajectory-grid-huge": SWEEP.replace('["plan"]', '["plan", "trajectory"]')
+        + '[grid]\n"trajectory.max_piece" = ['
+        + ", ".join(f"{1 + i / 1000:.4f}" for i in range(20000))
+        + "]\n",
     }
-    fine = {"plain": SWEEP, "bom": "\ufeff" + SWEEP, "crlf": SWEEP.replace("\n", "\r\n"),
-            "grid-small": SWEEP + "[grid]\n\"robot.margin\" = [0.2, 0.25]\n",
-            "grid-one-value": SWEEP + "[grid]\n\"robot.margin\" = 0.1\n",  # one value or a list (config._axis)
-            "planner-string-list": "planners = [\"boxes\", \"RRTConnect:range=2\"]\n" + SWEEP.split("[[planners]]")[0],
-            "queries-random": SWEEP.replace('name = "h"', 'name = "h"\nqueries = { random = 2, seed = 3 }'),
-            "unicode-name": SWEEP.replace('name = "h"', 'name = "häus ☃"')}
+    fine = {
+        "plain": SWEEP,
+        "bom": "\ufeff" + SWEEP,
+        "crlf": SWEEP.replace("\n", "\r\n"),
+        "grid-small": SWEEP + '[grid]\n"robot.margin" = [0.2, 0.25]\n',
+        "grid-one-value": SWEEP + '[grid]\n"robot.margin" = 0.1\n',  # one value or a list (config._axis)
+        "planner-string-list": 'planners = ["boxes", "RRTConnect:range=2"]\n' + SWEEP.split("[[planners]]")[0],
+        "queries-random": SWEEP.replace('name = "h"', 'name = "h"\nqueries = { random = 2, seed = 3 }'),
+        "unicode-name": SWEEP.replace('name = "h"', 'name = "häus ☃"'),
+    }
     out = []
     for name, text in bad.items():
         if name == "flight-without-flight-stage":  # a stage's table is checked even when not run (config.py)
-            out.append(cli("sweep", f"dry-{name}", "bench", "s.toml", "--dry-run", "--db", "b.db", files=_sw(text),
-                           expect=ANY))
+            out.append(
+                cli("sweep", f"dry-{name}", "bench", "s.toml", "--dry-run", "--db", "b.db", files=_sw(text), expect=ANY)
+            )
             continue
         if name == "no-planners":  # no planners: RRTstar (the README's default)
-            out.append(cli("sweep", f"dry-{name}", "bench", "s.toml", "--dry-run", "--db", "b.db", files=_sw(text),
-                           expect=OK))
+            out.append(
+                cli("sweep", f"dry-{name}", "bench", "s.toml", "--dry-run", "--db", "b.db", files=_sw(text), expect=OK)
+            )
             continue
-        out.append(cli("sweep", f"dry-{name}", "bench", "s.toml", "--dry-run", "--db", "b.db", files=_sw(text),
-                       expect=REFUSE, timeout=60))
-        out.append(cli("sweep", f"bench-{name}", "bench", "s.toml", "--db", "b.db", "--quiet", files=_sw(text),
-                       expect=REFUSE, timeout=60))
+        out.append(
+            cli(
+                "sweep",
+                f"dry-{name}",
+                "bench",
+                "s.toml",
+                "--dry-run",
+                "--db",
+                "b.db",
+                files=_sw(text),
+                expect=REFUSE,
+                timeout=60,
+            )
+        )
+        out.append(
+            cli(
+                "sweep",
+                f"bench-{name}",
+                "bench",
+                "s.toml",
+                "--db",
+                "b.db",
+                "--quiet",
+                files=_sw(text),
+                expect=REFUSE,
+                timeout=60,
+            )
+        )
     for name, text in fine.items():
-        out.append(cli("sweep", f"dry-{name}", "bench", "s.toml", "--dry-run", "--db", "b.db", files=_sw(text),
-                       expect=OK, check=lambda d, rc, o, e: "dry run wrote the database" if (d / "b.db").exists() else None))
-        out.append(cli("sweep", f"bench-{name}", "bench", "s.toml", "--db", "b.db", "--workers", "1", "--quiet",
-                       files=_sw(text), expect=OK, timeout=120))
+        out.append(
+            cli(
+                "sweep",
+                f"dry-{name}",
+                "bench",
+                "s.toml",
+                "--dry-run",
+                "--db",
+                "b.db",
+                files=_sw(text),
+                expect=OK,
+                check=lambda d, rc, o, e: "dry run wrote the database" if (d / "b.db").exists() else None,
+            )
+        )
+        out.append(
+            cli(
+                "sweep",
+                f"bench-{name}",
+                "bench",
+                "s.toml",
+                "--db",
+                "b.db",
+                "--workers",
+                "1",
+                "--quiet",
+                files=_sw(text),
+                expect=OK,
+                timeout=120,
+            )
+        )
     out += [
         cli("sweep", "config-missing", "bench", "nope.toml", "--db", "b.db", expect=REFUSE),
         cli("sweep", "config-dir", "bench", "d", "--db", "b.db", files={"d": _mkdir}, expect=REFUSE),
         cli("sweep", "config-is-world", "bench", "w.txt", "--db", "b.db", expect=REFUSE),
-        cli("sweep", "retry-without-resume", "bench", "s.toml", "--db", "b.db", "--retry-failed", files=_sw(SWEEP),
-            expect=REFUSE),
-        cli("sweep", "resume-no-db", "bench", "s.toml", "--db", "b.db", "--resume", "--quiet", "--workers", "1",
-            files=_sw(SWEEP), expect=ANY),
+        cli(
+            "sweep",
+            "retry-without-resume",
+            "bench",
+            "s.toml",
+            "--db",
+            "b.db",
+            "--retry-failed",
+            files=_sw(SWEEP),
+            expect=REFUSE,
+        ),
+        cli(
+            "sweep",
+            "resume-no-db",
+            "bench",
+            "s.toml",
+            "--db",
+            "b.db",
+            "--resume",
+            "--quiet",
+            "--workers",
+            "1",
+            files=_sw(SWEEP),
+            expect=ANY,
+        ),
     ]
     for v in ("0", "-1", "abc", "", "1.5", "nan"):
-        out.append(cli("sweep", f"workers-{v or 'empty'}", "bench", "s.toml", "--db", "b.db", "--workers", v,
-                       files=_sw(SWEEP), expect=REFUSE))
-    out.append(cli("sweep", "workers-1000", "bench", "s.toml", "--db", "b.db", "--workers", "1000", "--quiet",
-                   files=_sw(SWEEP), expect=OK, timeout=120))
-    for v in ("bogus", "inproc://x", "tcp://127.0.0.1:1", "", "tcp://", "tcp://host:notaport", "tcp://256.1.1.1:8786",
-              "http://127.0.0.1:8786", "tcp://[::1]:1"):
-        out.append(cli("sweep", f"scheduler-{v or 'empty'}", "bench", "s.toml", "--db", "b.db", "--scheduler", v,
-                       "--quiet", files=_sw(SWEEP), expect=REFUSE, timeout=30))
+        out.append(
+            cli(
+                "sweep",
+                f"workers-{v or 'empty'}",
+                "bench",
+                "s.toml",
+                "--db",
+                "b.db",
+                "--workers",
+                v,
+                files=_sw(SWEEP),
+                expect=REFUSE,
+            )
+        )
+    out.append(
+        cli(
+            "sweep",
+            "workers-1000",
+            "bench",
+            "s.toml",
+            "--db",
+            "b.db",
+            "--workers",
+            "1000",
+            "--quiet",
+            files=_sw(SWEEP),
+            expect=OK,
+            timeout=120,
+        )
+    )
+    for v in (
+        "bogus",
+        "inproc://x",
+        "tcp://127.0.0.1:1",
+        "",
+        "tcp://",
+        "tcp://host:notaport",
+        "tcp://256.1.1.1:8786",
+        "http://127.0.0.1:8786",
+        "tcp://[::1]:1",
+    ):
+        out.append(
+            cli(
+                "sweep",
+                f"scheduler-{v or 'empty'}",
+                "bench",
+                "s.toml",
+                "--db",
+                "b.db",
+                "--scheduler",
+                v,
+                "--quiet",
+                files=_sw(SWEEP),
+                expect=REFUSE,
+                timeout=30,
+            )
+        )
     return out
-
 
 
 BASE: dict[str, Path] = {}  # prepare(): the outputs cases edit (a flown run, a sweep's database)
@@ -1126,25 +1832,30 @@ def prepare(work: Path) -> None:
     d.mkdir(parents=True, exist_ok=True)
     (d / "w.txt").write_text(WORLD)
     (d / "s.toml").write_text(SWEEP.replace('name = "boxes"', 'name = "boxes"\n\n[[planners]]\nname = "RRTConnect"'))
-    for argv in (("fly", "w.txt", "--planner", "boxes", "--time", "5", "--out", "run", "--quiet"),
-                 ("bench", "s.toml", "--db", "bench.db", "--workers", "1", "--quiet")):
+    for argv in (
+        ("fly", "w.txt", "--planner", "boxes", "--time", "5", "--out", "run", "--quiet"),
+        ("bench", "s.toml", "--db", "bench.db", "--workers", "1", "--quiet"),
+    ):
         case = Case("base", "base", argv, {}, frozenset(OK))
         pid = run_forked(case, d)
         _, status = os.waitpid(pid, 0)
         if os.waitstatus_to_exitcode(status) != 0:
-            raise SystemExit(f"preparing the base files failed: quadplan {' '.join(argv)}\n"
-                             f"{(d / '.stderr').read_text()}")
+            raise SystemExit(
+                f"preparing the base files failed: quadplan {' '.join(argv)}\n{(d / '.stderr').read_text()}"
+            )
     BASE["dir"] = d
 
 
 def _from_base(rel: str, edit=None):
     """A file content maker: the base run's file rel, edited by edit(text) -> text (or bytes)."""
+
     def make(p: Path):
         data = (BASE["dir"] / rel).read_bytes()
         if edit is not None:
             data = edit(data.decode())
             data = data.encode() if isinstance(data, str) else data
         p.write_bytes(data)
+
     return make
 
 
@@ -1152,6 +1863,7 @@ def _path_edit(fn):
     def edit(text):
         rows = [r.split(",") for r in text.strip().splitlines()]
         return "\n".join(",".join(r) for r in fn(rows[0], rows[1:])) + "\n"
+
     return _from_base("run/path.csv", edit)
 
 
@@ -1160,6 +1872,7 @@ def _traj_edit(fn):
         d = json.loads(text)
         r = fn(d)
         return r if isinstance(r, str) else json.dumps(d if r is None else r)
+
     return _from_base("run/trajectory.json", edit)
 
 
@@ -1170,10 +1883,11 @@ def _dense_path(n):
         rows = [list(map(float, r.split(","))) for r in text.strip().splitlines()[1:]]
         P = np.array(rows)
         pts = [P[0]]
-        for a, b in zip(P[:-1], P[1:]):
+        for a, b in zip(P[:-1], P[1:], strict=True):
             for t in np.linspace(0, 1, n // (len(P) - 1) + 1)[1:]:
                 pts.append(a + t * (b - a))
         return "x,y,z\n" + "\n".join(",".join(repr(float(v)) for v in q) for q in pts) + "\n"
+
     return _from_base("run/path.csv", edit)
 
 
@@ -1214,12 +1928,26 @@ def fedback_cases() -> list[Case]:
             exp = ANY  # raw_path.csv's x,y,z,qw,qx,qy,qz reads back as its x,y,z
         if name in ("reversed", "wrong-start", "wrong-goal", "shuffled"):
             exp = NOT_OK
-        out.append(cli("fedback", f"traj-path-{name}", "traj", "w.txt", "--path", "p.csv", "--out", "o", files=files,
-                       expect=exp))
-        out.append(cli("fedback", f"fly-path-{name}", "fly", "w.txt", "--path", "p.csv", "--out", "o", files=files,
-                       expect=exp))
-        out.append(cli("fedback", f"run-path-{name}", "run", "w.txt", "--path", "p.csv", "--out", "o", files=files,
-                       expect=exp))
+        out.append(
+            cli(
+                "fedback",
+                f"traj-path-{name}",
+                "traj",
+                "w.txt",
+                "--path",
+                "p.csv",
+                "--out",
+                "o",
+                files=files,
+                expect=exp,
+            )
+        )
+        out.append(
+            cli("fedback", f"fly-path-{name}", "fly", "w.txt", "--path", "p.csv", "--out", "o", files=files, expect=exp)
+        )
+        out.append(
+            cli("fedback", f"run-path-{name}", "run", "w.txt", "--path", "p.csv", "--out", "o", files=files, expect=exp)
+        )
     path_files = {"empty": b"", "binary": b"\x00\x01\x02", "bom": None, "crlf": None, "latin1": b"x,y,z\n1,1,1\n\xe9\n"}
     for name, content in path_files.items():
         if name == "bom":
@@ -1227,26 +1955,106 @@ def fedback_cases() -> list[Case]:
         if name == "crlf":
             content = _from_base("run/path.csv", lambda t: t.replace("\n", "\r\n"))
         exp = OK if name in ("bom", "crlf") else REFUSE
-        out.append(cli("fedback", f"traj-pathfile-{name}", "traj", "w.txt", "--path", "p.csv", "--out", "o",
-                       files={"w.txt": WORLD, "p.csv": content}, expect=exp))
+        out.append(
+            cli(
+                "fedback",
+                f"traj-pathfile-{name}",
+                "traj",
+                "w.txt",
+                "--path",
+                "p.csv",
+                "--out",
+                "o",
+                files={"w.txt": WORLD, "p.csv": content},
+                expect=exp,
+            )
+        )
     for n in (1000, 4000, 20000):
-        out.append(cli("fedback", f"traj-path-dense-{n}", "traj", "w.txt", "--path", "p.csv", "--out", "o",
-                       files={"w.txt": WORLD, "p.csv": _dense_path(n)}, expect=OK, timeout=120))
+        out.append(
+            cli(
+                "fedback",
+                f"traj-path-dense-{n}",
+                "traj",
+                "w.txt",
+                "--path",
+                "p.csv",
+                "--out",
+                "o",
+                files={"w.txt": WORLD, "p.csv": _dense_path(n)},
+                expect=OK,
+                timeout=120,
+            )
+        )
     out += [
         cli("fedback", "traj-path-missing", "traj", "w.txt", "--path", "nope.csv", "--out", "o", expect=REFUSE),
-        cli("fedback", "traj-path-dir", "traj", "w.txt", "--path", "pd", "--out", "o",
-            files={"w.txt": WORLD, "pd": _mkdir}, expect=REFUSE),
-        cli("fedback", "traj-path-roundtrip", "traj", "w.txt", "--path", "p.csv", "--out", "o",
-            files={"w.txt": WORLD, "p.csv": _from_base("run/path.csv")}, expect=OK),
-        cli("fedback", "run-path-length", "run", "w.txt", "--path", "p.csv", "--out", "o",
-            files={"w.txt": WORLD, "p.csv": _from_base("run/path.csv")}, expect=OK,
-            check=json_field("o/run.json", "path_length", lambda v: isinstance(v, float) and abs(v - 15.76) < 0.01,
-                             "not the given path's length")),
-        cli("fedback", "path-and-trajectory", "fly", "w.txt", "--path", "p.csv", "--trajectory", "t.json", "--out", "o",
+        cli(
+            "fedback",
+            "traj-path-dir",
+            "traj",
+            "w.txt",
+            "--path",
+            "pd",
+            "--out",
+            "o",
+            files={"w.txt": WORLD, "pd": _mkdir},
+            expect=REFUSE,
+        ),
+        cli(
+            "fedback",
+            "traj-path-roundtrip",
+            "traj",
+            "w.txt",
+            "--path",
+            "p.csv",
+            "--out",
+            "o",
+            files={"w.txt": WORLD, "p.csv": _from_base("run/path.csv")},
+            expect=OK,
+        ),
+        cli(
+            "fedback",
+            "run-path-length",
+            "run",
+            "w.txt",
+            "--path",
+            "p.csv",
+            "--out",
+            "o",
+            files={"w.txt": WORLD, "p.csv": _from_base("run/path.csv")},
+            expect=OK,
+            check=json_field(
+                "o/run.json",
+                "path_length",
+                lambda v: isinstance(v, float) and abs(v - 15.76) < 0.01,
+                "not the given path's length",
+            ),
+        ),
+        cli(
+            "fedback",
+            "path-and-trajectory",
+            "fly",
+            "w.txt",
+            "--path",
+            "p.csv",
+            "--trajectory",
+            "t.json",
+            "--out",
+            "o",
             files={"w.txt": WORLD, "p.csv": _from_base("run/path.csv"), "t.json": _from_base("run/trajectory.json")},
-            expect=REFUSE),
-        cli("fedback", "path-other-world", "traj", "map1", "--path", "p.csv", "--out", "o",
-            files={"p.csv": _from_base("run/path.csv")}, expect=NOT_OK),
+            expect=REFUSE,
+        ),
+        cli(
+            "fedback",
+            "path-other-world",
+            "traj",
+            "map1",
+            "--path",
+            "p.csv",
+            "--out",
+            "o",
+            files={"p.csv": _from_base("run/path.csv")},
+            expect=NOT_OK,
+        ),
     ]
     traj_edits = {
         "coef-nan": lambda d: json.dumps(d).replace(str(d["coefficients"][0][0][0]), "NaN", 1),
@@ -1259,9 +2067,12 @@ def fedback_cases() -> list[Case]:
         "coef-missing-piece": lambda d: d["coefficients"].pop(),
         "coef-empty": lambda d: _set(d, "coefficients", []),
         "coef-flat": lambda d: _set(d, "coefficients", [1.0, 2.0, 3.0]),
-        "order-99": lambda d: _set(d, "order", 99), "order-string": lambda d: _set(d, "order", "7"),
-        "order-negative": lambda d: _set(d, "order", -1), "order-missing": lambda d: d.pop("order"),
-        "basis-bogus": lambda d: _set(d, "basis", "fourier"), "basis-missing": lambda d: d.pop("basis"),
+        "order-99": lambda d: _set(d, "order", 99),
+        "order-string": lambda d: _set(d, "order", "7"),
+        "order-negative": lambda d: _set(d, "order", -1),
+        "order-missing": lambda d: d.pop("order"),
+        "basis-bogus": lambda d: _set(d, "basis", "fourier"),
+        "basis-missing": lambda d: d.pop("basis"),
         "durations-negative": lambda d: d["durations"].__setitem__(0, -1.0),
         "durations-zero": lambda d: d["durations"].__setitem__(0, 0.0),
         "durations-nan": lambda d: json.dumps(d).replace(str(d["durations"][0]), "NaN", 1),
@@ -1273,8 +2084,11 @@ def fedback_cases() -> list[Case]:
         "origin-wrong-shape": lambda d: _set(d, "origin", [[0.0, 0.0]]),
         "origin-far": lambda d: d["origin"].__setitem__(0, [1e12, 0.0, 0.0]),
         "origin-missing": lambda d: d.pop("origin"),
-        "top-array": lambda d: "[1, 2, 3]", "top-string": lambda d: '"t"', "truncated": lambda d: json.dumps(d)[:-20],
-        "empty-object": lambda d: "{}", "deep": lambda d: "[" * 100_000 + "]" * 100_000,
+        "top-array": lambda d: "[1, 2, 3]",
+        "top-string": lambda d: '"t"',
+        "truncated": lambda d: json.dumps(d)[:-20],
+        "empty-object": lambda d: "{}",
+        "deep": lambda d: "[" * 100_000 + "]" * 100_000,
         "huge-int": lambda d: json.dumps(d).replace('"order": 7', '"order": 7' + "0" * 5000),
         "extra-key": lambda d: _set(d, "bogus", 1),
         "instance-bogus": lambda d: _set(d, "instance", {"x": 1}),
@@ -1285,34 +2099,166 @@ def fedback_cases() -> list[Case]:
         fexp = REFUSE
         if name in ("origin-missing", "extra-key", "instance-bogus", "instance-null"):
             fexp = ANY
-        out.append(cli("fedback", f"fly-traj-{name}", "fly", "w.txt", "--trajectory", "t.json", "--out", "o",
-                       files=files, expect=fexp))
-        out.append(cli("fedback", f"run-traj-{name}", "run", "w.txt", "--trajectory", "t.json", "--out", "o",
-                       files=files, expect=fexp))
-        dexp = REFUSE if name not in ("origin-missing", "extra-key", "origin-far", "coef-1e300", "coef-nan",
-                                      "coef-infinity", "coef-string", "coef-null", "coef-bool", "instance-null",
-                                      "origin-wrong-shape", "basis-bogus", "order-99") else ANY
-        out.append(cli("fedback", f"durations-{name}", "traj", "w.txt", "--path", "p.csv", "--durations", "t.json",
-                       "--out", "o", files={**files, "p.csv": _from_base("run/path.csv")}, expect=dexp))
+        out.append(
+            cli(
+                "fedback",
+                f"fly-traj-{name}",
+                "fly",
+                "w.txt",
+                "--trajectory",
+                "t.json",
+                "--out",
+                "o",
+                files=files,
+                expect=fexp,
+            )
+        )
+        out.append(
+            cli(
+                "fedback",
+                f"run-traj-{name}",
+                "run",
+                "w.txt",
+                "--trajectory",
+                "t.json",
+                "--out",
+                "o",
+                files=files,
+                expect=fexp,
+            )
+        )
+        dexp = (
+            REFUSE
+            if name
+            not in (
+                "origin-missing",
+                "extra-key",
+                "origin-far",
+                "coef-1e300",
+                "coef-nan",
+                "coef-infinity",
+                "coef-string",
+                "coef-null",
+                "coef-bool",
+                "instance-null",
+                "origin-wrong-shape",
+                "basis-bogus",
+                "order-99",
+            )
+            else ANY
+        )
+        out.append(
+            cli(
+                "fedback",
+                f"durations-{name}",
+                "traj",
+                "w.txt",
+                "--path",
+                "p.csv",
+                "--durations",
+                "t.json",
+                "--out",
+                "o",
+                files={**files, "p.csv": _from_base("run/path.csv")},
+                expect=dexp,
+            )
+        )
     out += [
-        cli("fedback", "fly-traj-roundtrip", "fly", "w.txt", "--trajectory", "t.json", "--out", "o",
-            files={"w.txt": WORLD, "t.json": _from_base("run/trajectory.json")}, expect=OK),
-        cli("fedback", "fly-traj-quiet", "fly", "w.txt", "--trajectory", "t.json", "--quiet", "--out", "o",
-            files={"w.txt": WORLD, "t.json": _from_base("run/trajectory.json")}, expect=OK,
-            check=lambda d, rc, o, e: "printed under --quiet" if (o + e).strip() else None),
+        cli(
+            "fedback",
+            "fly-traj-roundtrip",
+            "fly",
+            "w.txt",
+            "--trajectory",
+            "t.json",
+            "--out",
+            "o",
+            files={"w.txt": WORLD, "t.json": _from_base("run/trajectory.json")},
+            expect=OK,
+        ),
+        cli(
+            "fedback",
+            "fly-traj-quiet",
+            "fly",
+            "w.txt",
+            "--trajectory",
+            "t.json",
+            "--quiet",
+            "--out",
+            "o",
+            files={"w.txt": WORLD, "t.json": _from_base("run/trajectory.json")},
+            expect=OK,
+            check=lambda d, rc, o, e: "printed under --quiet" if (o + e).strip() else None,
+        ),
         cli("fedback", "fly-traj-missing", "fly", "w.txt", "--trajectory", "nope.json", "--out", "o", expect=REFUSE),
-        cli("fedback", "fly-traj-binary", "fly", "w.txt", "--trajectory", "t.json", "--out", "o",
-            files={"w.txt": WORLD, "t.json": b"\x00\x01"}, expect=REFUSE),
-        cli("fedback", "fly-traj-other-world", "fly", "map1", "--trajectory", "t.json", "--out", "o",
-            files={"t.json": _from_base("run/trajectory.json")}, expect=NOT_OK),
-        cli("fedback", "fly-traj-bom", "fly", "w.txt", "--trajectory", "t.json", "--out", "o",
-            files={"w.txt": WORLD, "t.json": _from_base("run/trajectory.json", lambda t: "\ufeff" + t)}, expect=ANY),
-        cli("fedback", "durations-roundtrip", "traj", "w.txt", "--path", "p.csv", "--durations", "t.json", "--out", "o",
+        cli(
+            "fedback",
+            "fly-traj-binary",
+            "fly",
+            "w.txt",
+            "--trajectory",
+            "t.json",
+            "--out",
+            "o",
+            files={"w.txt": WORLD, "t.json": b"\x00\x01"},
+            expect=REFUSE,
+        ),
+        cli(
+            "fedback",
+            "fly-traj-other-world",
+            "fly",
+            "map1",
+            "--trajectory",
+            "t.json",
+            "--out",
+            "o",
+            files={"t.json": _from_base("run/trajectory.json")},
+            expect=NOT_OK,
+        ),
+        cli(
+            "fedback",
+            "fly-traj-bom",
+            "fly",
+            "w.txt",
+            "--trajectory",
+            "t.json",
+            "--out",
+            "o",
+            files={"w.txt": WORLD, "t.json": _from_base("run/trajectory.json", lambda t: "\ufeff" + t)},
+            expect=ANY,
+        ),
+        cli(
+            "fedback",
+            "durations-roundtrip",
+            "traj",
+            "w.txt",
+            "--path",
+            "p.csv",
+            "--durations",
+            "t.json",
+            "--out",
+            "o",
             files={"w.txt": WORLD, "t.json": _from_base("run/trajectory.json"), "p.csv": _from_base("run/path.csv")},
-            expect=OK),
-        cli("fedback", "durations-other-path", "traj", "w.txt", "--durations", "t.json", "--out", "o", "--planner",
-            "RRTConnect", "--seed", "2", "--iterations", "500",
-            files={"w.txt": WORLD, "t.json": _from_base("run/trajectory.json")}, expect=ANY),
+            expect=OK,
+        ),
+        cli(
+            "fedback",
+            "durations-other-path",
+            "traj",
+            "w.txt",
+            "--durations",
+            "t.json",
+            "--out",
+            "o",
+            "--planner",
+            "RRTConnect",
+            "--seed",
+            "2",
+            "--iterations",
+            "500",
+            files={"w.txt": WORLD, "t.json": _from_base("run/trajectory.json")},
+            expect=ANY,
+        ),
     ]
     return out
 
@@ -1355,6 +2301,7 @@ def _db_text(p: Path):
 
 def _keep_db(name="b.db"):
     """The database is still a readable SQLite file with its runs (nothing stored lost)."""
+
     def check(d, rc, o, e):
         p = d / name
         if not p.exists():
@@ -1366,6 +2313,7 @@ def _keep_db(name="b.db"):
         except sqlite3.Error as ex:
             return f"{name} unreadable after the command: {ex}"
         return None if n >= 2 else f"{name} has {n} runs"
+
     return check
 
 
@@ -1380,73 +2328,264 @@ def _foreign_kept(d, rc, o, e):
 
 def db_cases() -> list[Case]:
     out = []
-    kinds = {"corrupt": _db_corrupt, "foreign": _db_foreign, "text": _db_text, "wrong-version": _db_wrong_version,
-             "empty-file": b"", "directory": _mkdir}
+    kinds = {
+        "corrupt": _db_corrupt,
+        "foreign": _db_foreign,
+        "text": _db_text,
+        "wrong-version": _db_wrong_version,
+        "empty-file": b"",
+        "directory": _mkdir,
+    }
     for name, make in kinds.items():
         files = {"w.txt": WORLD, "s.toml": SWEEP, "b.db": make}
         chk = _foreign_kept if name == "foreign" else None
-        out.append(cli("db", f"bench-{name}", "bench", "s.toml", "--db", "b.db", "--quiet", "--workers", "1",
-                       files=files, expect=REFUSE if name != "empty-file" else ANY, check=chk))
-        out.append(cli("db", f"resume-{name}", "bench", "s.toml", "--db", "b.db", "--resume", "--quiet", "--workers",
-                       "1", files=files, expect=REFUSE if name != "empty-file" else ANY, check=chk))
+        out.append(
+            cli(
+                "db",
+                f"bench-{name}",
+                "bench",
+                "s.toml",
+                "--db",
+                "b.db",
+                "--quiet",
+                "--workers",
+                "1",
+                files=files,
+                expect=REFUSE if name != "empty-file" else ANY,
+                check=chk,
+            )
+        )
+        out.append(
+            cli(
+                "db",
+                f"resume-{name}",
+                "bench",
+                "s.toml",
+                "--db",
+                "b.db",
+                "--resume",
+                "--quiet",
+                "--workers",
+                "1",
+                files=files,
+                expect=REFUSE if name != "empty-file" else ANY,
+                check=chk,
+            )
+        )
         out.append(cli("db", f"report-{name}", "report", "b.db", "--out", "r", files=files, expect=REFUSE, check=chk))
         for fmt in ("csv", "parquet", "ompl-log"):
-            out.append(cli("db", f"export-{fmt}-{name}", "export", "b.db", "--format", fmt, "--out", "x", files=files,
-                           expect=REFUSE, check=chk))
+            out.append(
+                cli(
+                    "db",
+                    f"export-{fmt}-{name}",
+                    "export",
+                    "b.db",
+                    "--format",
+                    fmt,
+                    "--out",
+                    "x",
+                    files=files,
+                    expect=REFUSE,
+                    check=chk,
+                )
+            )
     for name, make in (("dropped-table", _db_dropped_table),):
         files = {"w.txt": WORLD, "s.toml": SWEEP, "b.db": make}
         out.append(cli("db", f"report-{name}", "report", "b.db", "--out", "r", files=files, expect=ANY))
         out.append(cli("db", f"export-{name}", "export", "b.db", "--out", "x", files=files, expect=ANY))
-        out.append(cli("db", f"bench-{name}", "bench", "s.toml", "--db", "b.db", "--quiet", "--workers", "1",
-                       files=files, expect=ANY))
+        out.append(
+            cli(
+                "db",
+                f"bench-{name}",
+                "bench",
+                "s.toml",
+                "--db",
+                "b.db",
+                "--quiet",
+                "--workers",
+                "1",
+                files=files,
+                expect=ANY,
+            )
+        )
     good = {"w.txt": WORLD, "s.toml": SWEEP, "b.db": _db_base}
     out += [
         cli("db", "report-good", "report", "b.db", "--out", "r", files=good, expect=OK, check=_keep_db()),
-        cli("db", "report-baseline-nope", "report", "b.db", "--out", "r", "--baseline", "nope", files=good,
-            expect=REFUSE, check=_keep_db()),
-        cli("db", "report-baseline-empty", "report", "b.db", "--out", "r", "--baseline", "", files=good,
-            expect=REFUSE, check=_keep_db()),
-        cli("db", "report-baseline-boxes", "report", "b.db", "--out", "r", "--baseline", "boxes", files=good,
-            expect=OK, check=_keep_db()),
-        cli("db", "report-missing", "report", "nope.db", "--out", "r", expect=REFUSE,
-            check=lambda d, rc, o, e: "report created the database" if (d / "nope.db").exists() else None),
-        cli("db", "export-missing", "export", "nope.db", "--out", "x", expect=REFUSE,
-            check=lambda d, rc, o, e: "export created the database" if (d / "nope.db").exists() else None),
+        cli(
+            "db",
+            "report-baseline-nope",
+            "report",
+            "b.db",
+            "--out",
+            "r",
+            "--baseline",
+            "nope",
+            files=good,
+            expect=REFUSE,
+            check=_keep_db(),
+        ),
+        cli(
+            "db",
+            "report-baseline-empty",
+            "report",
+            "b.db",
+            "--out",
+            "r",
+            "--baseline",
+            "",
+            files=good,
+            expect=REFUSE,
+            check=_keep_db(),
+        ),
+        cli(
+            "db",
+            "report-baseline-boxes",
+            "report",
+            "b.db",
+            "--out",
+            "r",
+            "--baseline",
+            "boxes",
+            files=good,
+            expect=OK,
+            check=_keep_db(),
+        ),
+        cli(
+            "db",
+            "report-missing",
+            "report",
+            "nope.db",
+            "--out",
+            "r",
+            expect=REFUSE,
+            check=lambda d, rc, o, e: "report created the database" if (d / "nope.db").exists() else None,
+        ),
+        cli(
+            "db",
+            "export-missing",
+            "export",
+            "nope.db",
+            "--out",
+            "x",
+            expect=REFUSE,
+            check=lambda d, rc, o, e: "export created the database" if (d / "nope.db").exists() else None,
+        ),
         cli("db", "export-good-csv", "export", "b.db", "--out", "x", files=good, expect=OK, check=_keep_db()),
         cli("db", "export-good-ompl", "export", "b.db", "--format", "ompl-log", "--out", "x", files=good, expect=OK),
         cli("db", "export-good-parquet", "export", "b.db", "--format", "parquet", "--out", "x", files=good, expect=OK),
-        cli("db", "bench-append", "bench", "s.toml", "--db", "b.db", "--quiet", "--workers", "1", files=good,
-            expect=OK, check=_keep_db()),
-        cli("db", "bench-resume-good", "bench", "s.toml", "--db", "b.db", "--resume", "--quiet", "--workers", "1",
-            files=good, expect=OK, check=_keep_db()),
+        cli(
+            "db",
+            "bench-append",
+            "bench",
+            "s.toml",
+            "--db",
+            "b.db",
+            "--quiet",
+            "--workers",
+            "1",
+            files=good,
+            expect=OK,
+            check=_keep_db(),
+        ),
+        cli(
+            "db",
+            "bench-resume-good",
+            "bench",
+            "s.toml",
+            "--db",
+            "b.db",
+            "--resume",
+            "--quiet",
+            "--workers",
+            "1",
+            files=good,
+            expect=OK,
+            check=_keep_db(),
+        ),
         cli("db", "bench-db-under-file", "bench", "s.toml", "--db", "w.txt/x.db", "--quiet", files=good, expect=REFUSE),
-        cli("db", "bench-db-long-name", "bench", "s.toml", "--db", "b" * 300 + ".db", "--quiet", files=good,
-            expect=REFUSE),
-        cli("db", "bench-db-proc", "bench", "s.toml", "--db", "/proc/quadplan.db", "--quiet", files=good, expect=REFUSE),
+        cli(
+            "db",
+            "bench-db-long-name",
+            "bench",
+            "s.toml",
+            "--db",
+            "b" * 300 + ".db",
+            "--quiet",
+            files=good,
+            expect=REFUSE,
+        ),
+        cli(
+            "db", "bench-db-proc", "bench", "s.toml", "--db", "/proc/quadplan.db", "--quiet", files=good, expect=REFUSE
+        ),
         cli("db", "bench-db-dev-null", "bench", "s.toml", "--db", "/dev/null", "--quiet", files=good, expect=REFUSE),
         cli("db", "bench-db-empty-name", "bench", "s.toml", "--db", "", "--quiet", files=good, expect=REFUSE),
-        cli("db", "bench-db-readonly", "bench", "s.toml", "--db", "b.db", "--quiet", "--workers", "1",
+        cli(
+            "db",
+            "bench-db-readonly",
+            "bench",
+            "s.toml",
+            "--db",
+            "b.db",
+            "--quiet",
+            "--workers",
+            "1",
             files={"w.txt": WORLD, "s.toml": SWEEP, "b.db": _db_base},
-            expect=REFUSE, readonly=("b.db",), check=_keep_db()),
-        cli("db", "bench-db-readonly-dir", "bench", "s.toml", "--db", "ro/b.db", "--quiet", "--workers", "1",
+            expect=REFUSE,
+            readonly=("b.db",),
+            check=_keep_db(),
+        ),
+        cli(
+            "db",
+            "bench-db-readonly-dir",
+            "bench",
+            "s.toml",
+            "--db",
+            "ro/b.db",
+            "--quiet",
+            "--workers",
+            "1",
             files={"w.txt": WORLD, "s.toml": SWEEP, "ro/b.db": _db_base},
-            expect=REFUSE, readonly=("ro",)),
-        cli("db", "report-readonly", "report", "b.db", "--out", "r",
-            files={"b.db": _db_base}, expect=OK, readonly=("b.db",)),
-        cli("db", "export-readonly", "export", "b.db", "--out", "x",
-            files={"b.db": _db_base}, expect=OK, readonly=("b.db",)),
+            expect=REFUSE,
+            readonly=("ro",),
+        ),
+        cli(
+            "db",
+            "report-readonly",
+            "report",
+            "b.db",
+            "--out",
+            "r",
+            files={"b.db": _db_base},
+            expect=OK,
+            readonly=("b.db",),
+        ),
+        cli(
+            "db",
+            "export-readonly",
+            "export",
+            "b.db",
+            "--out",
+            "x",
+            files={"b.db": _db_base},
+            expect=OK,
+            readonly=("b.db",),
+        ),
     ]
     return out
 
 
 def _locker(seconds: float):
     """A driver-less lock: a helper process holding an exclusive lock on b.db for `seconds`."""
+
     def make(p: Path):
         _db_base(p)
-        code = (f"import sqlite3,time;c=sqlite3.connect({str(p)!r},isolation_level=None);"
-                f"c.execute('begin exclusive');print('locked',flush=True);time.sleep({seconds})")
+        code = (
+            f"import sqlite3,time;c=sqlite3.connect({str(p)!r},isolation_level=None);"
+            f"c.execute('begin exclusive');print('locked',flush=True);time.sleep({seconds})"
+        )
         proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE)
         proc.stdout.readline()
+
     return make
 
 
@@ -1468,8 +2607,11 @@ class _Signal:
             (d / ".stopped_after").write_text(f"{time.monotonic() - self.sent:.2f}")
 
 
-LONG_SWEEP = SWEEP.replace("runs = 1", "runs = 40").replace('name = "boxes"', 'name = "RRTstar"').replace(
-    "time_limit = 0.5", "time_limit = 0.5")
+LONG_SWEEP = (
+    SWEEP.replace("runs = 1", "runs = 40")
+    .replace('name = "boxes"', 'name = "RRTstar"')
+    .replace("time_limit = 0.5", "time_limit = 0.5")
+)
 
 
 def _stopped(limit, code):
@@ -1492,119 +2634,453 @@ def _stopped(limit, code):
             con.close()
             if n:
                 return f"{n} claims left"
+
     return check
 
 
 def signal_cases() -> list[Case]:
     files = {"w.txt": WORLD, "s.toml": LONG_SWEEP}
     out = []
-    for name, sig, code, ign in (("sigint", signal.SIGINT, 130, False), ("sigterm", signal.SIGTERM, 143, False),
-                                 ("sigint-ignored-start", signal.SIGINT, 130, True),
-                                 ("sigterm-ignored-start", signal.SIGTERM, 143, True)):
+    for name, sig, code, ign in (
+        ("sigint", signal.SIGINT, 130, False),
+        ("sigterm", signal.SIGTERM, 143, False),
+        ("sigint-ignored-start", signal.SIGINT, 130, True),
+        ("sigterm-ignored-start", signal.SIGTERM, 143, True),
+    ):
         for workers in ("1", "2"):
-            out.append(Case("signal", f"bench-{name}-w{workers}", ("bench", "s.toml", "--db", "b.db", "--workers",
-                                                                   workers), files, frozenset({code}),
-                            _stopped(2.5, code), 90.0, real=True, driver=_Signal(sig, 6.0, ign)))
+            out.append(
+                Case(
+                    "signal",
+                    f"bench-{name}-w{workers}",
+                    ("bench", "s.toml", "--db", "b.db", "--workers", workers),
+                    files,
+                    frozenset({code}),
+                    _stopped(2.5, code),
+                    90.0,
+                    real=True,
+                    driver=_Signal(sig, 6.0, ign),
+                )
+            )
     for cmd in ("plan", "run"):
-        argv = (cmd, "w.txt", "--time", "30", "--out", "o") if cmd == "plan" else (cmd, "w.txt", "--time", "30",
-                                                                                    "--out", "o")
-        out.append(Case("signal", f"{cmd}-sigint", argv, {"w.txt": WORLD}, frozenset({130, 1}),
-                        lambda d, rc, o, e: "left a partial --out" if (d / "o").exists() and rc == 130 and
-                        any((d / "o").iterdir()) else None, 60.0, real=True, driver=_Signal(signal.SIGINT, 4.0)))
-    out.append(Case("signal", "bench-locked-db", ("bench", "s.toml", "--db", "b.db", "--quiet", "--workers", "1"),
-                    {"w.txt": WORLD, "s.toml": SWEEP, "b.db": _locker(40)}, frozenset(REFUSE),
-                    lambda d, rc, o, e: None, 30.0, real=True))
-    out.append(Case("signal", "resume-locked-db", ("bench", "s.toml", "--db", "b.db", "--resume", "--quiet"),
-                    {"w.txt": WORLD, "s.toml": SWEEP, "b.db": _locker(40)}, frozenset(REFUSE), None, 30.0, real=True))
-    out.append(Case("signal", "report-locked-db", ("report", "b.db", "--out", "r"),
-                    {"b.db": _locker(40)}, frozenset({0, 2}), None, 30.0, real=True))
+        argv = (
+            (cmd, "w.txt", "--time", "30", "--out", "o")
+            if cmd == "plan"
+            else (cmd, "w.txt", "--time", "30", "--out", "o")
+        )
+        out.append(
+            Case(
+                "signal",
+                f"{cmd}-sigint",
+                argv,
+                {"w.txt": WORLD},
+                frozenset({130, 1}),
+                lambda d, rc, o, e: (
+                    "left a partial --out" if (d / "o").exists() and rc == 130 and any((d / "o").iterdir()) else None
+                ),
+                60.0,
+                real=True,
+                driver=_Signal(signal.SIGINT, 4.0),
+            )
+        )
+    out.append(
+        Case(
+            "signal",
+            "bench-locked-db",
+            ("bench", "s.toml", "--db", "b.db", "--quiet", "--workers", "1"),
+            {"w.txt": WORLD, "s.toml": SWEEP, "b.db": _locker(40)},
+            frozenset(REFUSE),
+            lambda d, rc, o, e: None,
+            30.0,
+            real=True,
+        )
+    )
+    out.append(
+        Case(
+            "signal",
+            "resume-locked-db",
+            ("bench", "s.toml", "--db", "b.db", "--resume", "--quiet"),
+            {"w.txt": WORLD, "s.toml": SWEEP, "b.db": _locker(40)},
+            frozenset(REFUSE),
+            None,
+            30.0,
+            real=True,
+        )
+    )
+    out.append(
+        Case(
+            "signal",
+            "report-locked-db",
+            ("report", "b.db", "--out", "r"),
+            {"b.db": _locker(40)},
+            frozenset({0, 2}),
+            None,
+            30.0,
+            real=True,
+        )
+    )
     return out
 
 
 def files_cases() -> list[Case]:
     out = []
     outs = {
-        "out-is-file": ("w.txt", REFUSE), "out-under-file": ("w.txt/o", REFUSE), "out-long-300": ("o" * 300, REFUSE),
-        "out-long-path": ("/".join(["d" * 250] * 20), REFUSE), "out-proc": ("/proc/quadplan-o", REFUSE),
-        "out-dev-null": ("/dev/null", REFUSE), "out-sys": ("/sys/quadplan-o", REFUSE), "out-empty": ("", REFUSE),
-        "out-space": (" ", REFUSE), "out-unicode": ("ö ☃ 🚁", OK), "out-newline": ("a\nb", OK),
+        "out-is-file": ("w.txt", REFUSE),
+        "out-under-file": ("w.txt/o", REFUSE),
+        "out-long-300": ("o" * 300, REFUSE),
+        "out-long-path": ("/".join(["d" * 250] * 20), REFUSE),
+        "out-proc": ("/proc/quadplan-o", REFUSE),
+        "out-dev-null": ("/dev/null", REFUSE),
+        "out-sys": ("/sys/quadplan-o", REFUSE),
+        "out-empty": ("", REFUSE),
+        "out-space": (" ", REFUSE),
+        "out-unicode": ("ö ☃ 🚁", OK),
+        "out-newline": ("a\nb", OK),
         "out-dash": ("-", ANY),
     }
     for name, (o, exp) in outs.items():
         for cmd in ("plan", "traj", "run"):
             out.append(cli("files", f"{cmd}-{name}", cmd, "w.txt", *BOXES, "--out", o, expect=exp))
     out += [
-        cli("files", "plan-out-existing-results", "plan", "w.txt", *BOXES, "--out", "o",
-            files={"w.txt": WORLD, "o/keep.txt": "mine"}, expect=ANY, check=file_is("o/keep.txt", "mine")),
-        cli("files", "plan-out-existing-refused", "plan", "w.txt", *PLAN, "--margin", "nan", "--out", "o",
-            files={"w.txt": WORLD, "o/plan.json": "{\"mine\": 1}"}, expect=REFUSE,
-            check=file_is("o/plan.json", "{\"mine\": 1}")),
-        cli("files", "traj-out-existing-refused", "traj", "w.txt", "--path", "nope.csv", "--out", "o",
-            files={"w.txt": WORLD, "o/path.csv": "mine"}, expect=REFUSE, check=file_is("o/path.csv", "mine")),
-        cli("files", "plan-out-readonly", "plan", "w.txt", *BOXES, "--out", "ro/o",
-            files={"w.txt": WORLD, "ro": _mkdir}, expect=REFUSE, readonly=("ro",)),
-        cli("files", "run-default-out-readonly-cwd", "run", "w.txt", *BOXES,
-            files={"w.txt": WORLD}, expect=REFUSE, readonly=(".",)),
-        cli("files", "run-no-files", "run", "w.txt", *BOXES, "--no-files", expect=OK,
-            check=lambda d, rc, o, e: "--no-files wrote files" if (d / "out").exists() else None),
-        cli("files", "run-default-out", "run", "w.txt", *BOXES, expect=OK,
-            check=lambda d, rc, o, e: None if (d / "out").is_dir() else "no default out/"),
-        cli("files", "convert-same-file", "maps", "convert", "w.txt", "w.txt", expect=REFUSE, check=file_is("w.txt", WORLD)),
-        cli("files", "convert-same-file-other-spelling", "maps", "convert", "w.txt", "./w.txt", expect=REFUSE,
-            check=file_is("w.txt", WORLD)),
+        cli(
+            "files",
+            "plan-out-existing-results",
+            "plan",
+            "w.txt",
+            *BOXES,
+            "--out",
+            "o",
+            files={"w.txt": WORLD, "o/keep.txt": "mine"},
+            expect=ANY,
+            check=file_is("o/keep.txt", "mine"),
+        ),
+        cli(
+            "files",
+            "plan-out-existing-refused",
+            "plan",
+            "w.txt",
+            *PLAN,
+            "--margin",
+            "nan",
+            "--out",
+            "o",
+            files={"w.txt": WORLD, "o/plan.json": '{"mine": 1}'},
+            expect=REFUSE,
+            check=file_is("o/plan.json", '{"mine": 1}'),
+        ),
+        cli(
+            "files",
+            "traj-out-existing-refused",
+            "traj",
+            "w.txt",
+            "--path",
+            "nope.csv",
+            "--out",
+            "o",
+            files={"w.txt": WORLD, "o/path.csv": "mine"},
+            expect=REFUSE,
+            check=file_is("o/path.csv", "mine"),
+        ),
+        cli(
+            "files",
+            "plan-out-readonly",
+            "plan",
+            "w.txt",
+            *BOXES,
+            "--out",
+            "ro/o",
+            files={"w.txt": WORLD, "ro": _mkdir},
+            expect=REFUSE,
+            readonly=("ro",),
+        ),
+        cli(
+            "files",
+            "run-default-out-readonly-cwd",
+            "run",
+            "w.txt",
+            *BOXES,
+            files={"w.txt": WORLD},
+            expect=REFUSE,
+            readonly=(".",),
+        ),
+        cli(
+            "files",
+            "run-no-files",
+            "run",
+            "w.txt",
+            *BOXES,
+            "--no-files",
+            expect=OK,
+            check=lambda d, rc, o, e: "--no-files wrote files" if (d / "out").exists() else None,
+        ),
+        cli(
+            "files",
+            "run-default-out",
+            "run",
+            "w.txt",
+            *BOXES,
+            expect=OK,
+            check=lambda d, rc, o, e: None if (d / "out").is_dir() else "no default out/",
+        ),
+        cli(
+            "files",
+            "convert-same-file",
+            "maps",
+            "convert",
+            "w.txt",
+            "w.txt",
+            expect=REFUSE,
+            check=file_is("w.txt", WORLD),
+        ),
+        cli(
+            "files",
+            "convert-same-file-other-spelling",
+            "maps",
+            "convert",
+            "w.txt",
+            "./w.txt",
+            expect=REFUSE,
+            check=file_is("w.txt", WORLD),
+        ),
         cli("files", "convert-yaml", "maps", "convert", "w.txt", "o.yaml", expect=REFUSE),
         cli("files", "convert-no-ext", "maps", "convert", "w.txt", "o", expect=REFUSE),
-        cli("files", "convert-to-dir", "maps", "convert", "w.txt", "d", files={"w.txt": WORLD, "d": _mkdir}, expect=REFUSE),
+        cli(
+            "files",
+            "convert-to-dir",
+            "maps",
+            "convert",
+            "w.txt",
+            "d",
+            files={"w.txt": WORLD, "d": _mkdir},
+            expect=REFUSE,
+        ),
         cli("files", "convert-under-file", "maps", "convert", "w.txt", "w.txt/o.json", expect=REFUSE),
         cli("files", "convert-long-name", "maps", "convert", "w.txt", "o" * 300 + ".json", expect=REFUSE),
         cli("files", "convert-proc", "maps", "convert", "w.txt", "/proc/o.json", expect=REFUSE),
-        cli("files", "convert-existing", "maps", "convert", "w.txt", "o.json", files={"w.txt": WORLD, "o.json": "mine"},
-            expect=ANY),
-        cli("files", "convert-txt-json-txt", "maps", "convert", "w.txt", "o.json", expect=OK,
-            check=lambda d, rc, o, e: None if json.loads((d / "o.json").read_text())["bounds"] else "bad json"),
-        cli("files", "convert-json-txt", "maps", "convert", "w.json", "o.txt", files={"w.json": json.dumps(WORLD_JSON)},
-            expect=OK),
-        cli("files", "convert-readonly-dir", "maps", "convert", "w.txt", "ro/o.json",
-            files={"w.txt": WORLD, "ro": _mkdir}, expect=REFUSE, readonly=("ro",)),
+        cli(
+            "files",
+            "convert-existing",
+            "maps",
+            "convert",
+            "w.txt",
+            "o.json",
+            files={"w.txt": WORLD, "o.json": "mine"},
+            expect=ANY,
+        ),
+        cli(
+            "files",
+            "convert-txt-json-txt",
+            "maps",
+            "convert",
+            "w.txt",
+            "o.json",
+            expect=OK,
+            check=lambda d, rc, o, e: None if json.loads((d / "o.json").read_text())["bounds"] else "bad json",
+        ),
+        cli(
+            "files",
+            "convert-json-txt",
+            "maps",
+            "convert",
+            "w.json",
+            "o.txt",
+            files={"w.json": json.dumps(WORLD_JSON)},
+            expect=OK,
+        ),
+        cli(
+            "files",
+            "convert-readonly-dir",
+            "maps",
+            "convert",
+            "w.txt",
+            "ro/o.json",
+            files={"w.txt": WORLD, "ro": _mkdir},
+            expect=REFUSE,
+            readonly=("ro",),
+        ),
         cli("files", "convert-upper-ext", "maps", "convert", "w.txt", "o.JSON", expect=ANY),
         cli("files", "examples-fresh", "examples", "ex", files={}, expect=OK),
-        cli("files", "examples-into-file", "examples", "f", files={"f": "mine"}, expect=REFUSE, check=file_is("f", "mine")),
+        cli(
+            "files",
+            "examples-into-file",
+            "examples",
+            "f",
+            files={"f": "mine"},
+            expect=REFUSE,
+            check=file_is("f", "mine"),
+        ),
         cli("files", "examples-under-file", "examples", "f/x", files={"f": "mine"}, expect=REFUSE),
-        cli("files", "examples-existing", "examples", "ex", files={"ex/sweeps/small.toml": "mine"}, expect=REFUSE,
-            check=file_is("ex/sweeps/small.toml", "mine")),
+        cli(
+            "files",
+            "examples-existing",
+            "examples",
+            "ex",
+            files={"ex/sweeps/small.toml": "mine"},
+            expect=REFUSE,
+            check=file_is("ex/sweeps/small.toml", "mine"),
+        ),
         cli("files", "examples-force", "examples", "ex", "--force", files={"ex/sweeps/small.toml": "mine"}, expect=OK),
         cli("files", "examples-long", "examples", "e" * 300, files={}, expect=REFUSE),
-        cli("files", "examples-readonly", "examples", "ro/ex", files={"ro": _mkdir}, expect=REFUSE,
-            readonly=("ro",)),
+        cli("files", "examples-readonly", "examples", "ro/ex", files={"ro": _mkdir}, expect=REFUSE, readonly=("ro",)),
         cli("files", "examples-empty", "examples", "", files={}, expect=REFUSE),
-        cli("files", "report-out-is-file", "report", "b.db", "--out", "f",
-            files={"b.db": _db_base, "f": "mine"}, expect=REFUSE, check=file_is("f", "mine")),
-        cli("files", "report-out-under-file", "report", "b.db", "--out", "f/r", files={"b.db": _db_base, "f": "mine"},
-            expect=REFUSE),
-        cli("files", "export-out-is-file", "export", "b.db", "--out", "f", files={"b.db": _db_base, "f": "mine"},
-            expect=REFUSE, check=file_is("f", "mine")),
+        cli(
+            "files",
+            "report-out-is-file",
+            "report",
+            "b.db",
+            "--out",
+            "f",
+            files={"b.db": _db_base, "f": "mine"},
+            expect=REFUSE,
+            check=file_is("f", "mine"),
+        ),
+        cli(
+            "files",
+            "report-out-under-file",
+            "report",
+            "b.db",
+            "--out",
+            "f/r",
+            files={"b.db": _db_base, "f": "mine"},
+            expect=REFUSE,
+        ),
+        cli(
+            "files",
+            "export-out-is-file",
+            "export",
+            "b.db",
+            "--out",
+            "f",
+            files={"b.db": _db_base, "f": "mine"},
+            expect=REFUSE,
+            check=file_is("f", "mine"),
+        ),
         cli("files", "export-out-long", "export", "b.db", "--out", "x" * 300, files={"b.db": _db_base}, expect=REFUSE),
-        cli("files", "demo-out-under-file", "demo", "--maps", "map1", "--out", "f/d", "--no-video",
-            files={"f": "mine"}, expect=REFUSE),
-        cli("files", "vehicle-dir", "fly", "w.txt", *BOXES, "--vehicle", "vd", "--out", "o",
-            files={"w.txt": WORLD, "vd": _mkdir}, expect=REFUSE),
-        cli("files", "vehicle-fifo", "fly", "w.txt", *BOXES, "--vehicle", "vf.toml", "--out", "o",
-            files={"w.txt": WORLD, "vf.toml": _fifo}, expect=REFUSE, timeout=20),
-        cli("files", "gains-sparse", "fly", "w.txt", *BOXES, "--gains", "g.toml", "--out", "o",
-            files={"w.txt": WORLD, "g.toml": _sparse(2 ** 31)}, expect=REFUSE, timeout=90),
-        cli("files", "scenario-sparse", "run", "s.toml", "--out", "o", files={"s.toml": _sparse(2 ** 31)},
-            expect=REFUSE, timeout=90),
-        cli("files", "sweep-sparse", "bench", "s.toml", "--db", "b.db", files={"s.toml": _sparse(2 ** 31)},
-            expect=REFUSE, timeout=90),
-        cli("files", "path-sparse", "traj", "w.txt", "--path", "p.csv", "--out", "o",
-            files={"w.txt": WORLD, "p.csv": _sparse(2 ** 31)}, expect=REFUSE, timeout=90),
-        cli("files", "trajectory-sparse", "fly", "w.txt", "--trajectory", "t.json", "--out", "o",
-            files={"w.txt": WORLD, "t.json": _sparse(2 ** 31)}, expect=REFUSE, timeout=90),
-        cli("files", "quiet-failure-reason", "plan", "w.txt", *BOXES, "--quiet", "--out", "o",
-            files={"w.txt": _w("block 4 0 0 5 10 5")}, expect=FAIL),
-        cli("files", "fly-quiet-failure-run-json", "fly", "w.txt", *BOXES, "--quiet", "--out", "o",
-            files={"w.txt": _w("block 4 0 0 5 10 5")}, expect=FAIL,
-            check=json_field("o/run.json", "ok", lambda v: v is False, "run.json not ok: false")),
+        cli(
+            "files",
+            "demo-out-under-file",
+            "demo",
+            "--maps",
+            "map1",
+            "--out",
+            "f/d",
+            "--no-video",
+            files={"f": "mine"},
+            expect=REFUSE,
+        ),
+        cli(
+            "files",
+            "vehicle-dir",
+            "fly",
+            "w.txt",
+            *BOXES,
+            "--vehicle",
+            "vd",
+            "--out",
+            "o",
+            files={"w.txt": WORLD, "vd": _mkdir},
+            expect=REFUSE,
+        ),
+        cli(
+            "files",
+            "vehicle-fifo",
+            "fly",
+            "w.txt",
+            *BOXES,
+            "--vehicle",
+            "vf.toml",
+            "--out",
+            "o",
+            files={"w.txt": WORLD, "vf.toml": _fifo},
+            expect=REFUSE,
+            timeout=20,
+        ),
+        cli(
+            "files",
+            "gains-sparse",
+            "fly",
+            "w.txt",
+            *BOXES,
+            "--gains",
+            "g.toml",
+            "--out",
+            "o",
+            files={"w.txt": WORLD, "g.toml": _sparse(2**31)},
+            expect=REFUSE,
+            timeout=90,
+        ),
+        cli(
+            "files",
+            "scenario-sparse",
+            "run",
+            "s.toml",
+            "--out",
+            "o",
+            files={"s.toml": _sparse(2**31)},
+            expect=REFUSE,
+            timeout=90,
+        ),
+        cli(
+            "files",
+            "sweep-sparse",
+            "bench",
+            "s.toml",
+            "--db",
+            "b.db",
+            files={"s.toml": _sparse(2**31)},
+            expect=REFUSE,
+            timeout=90,
+        ),
+        cli(
+            "files",
+            "path-sparse",
+            "traj",
+            "w.txt",
+            "--path",
+            "p.csv",
+            "--out",
+            "o",
+            files={"w.txt": WORLD, "p.csv": _sparse(2**31)},
+            expect=REFUSE,
+            timeout=90,
+        ),
+        cli(
+            "files",
+            "trajectory-sparse",
+            "fly",
+            "w.txt",
+            "--trajectory",
+            "t.json",
+            "--out",
+            "o",
+            files={"w.txt": WORLD, "t.json": _sparse(2**31)},
+            expect=REFUSE,
+            timeout=90,
+        ),
+        cli(
+            "files",
+            "quiet-failure-reason",
+            "plan",
+            "w.txt",
+            *BOXES,
+            "--quiet",
+            "--out",
+            "o",
+            files={"w.txt": _w("block 4 0 0 5 10 5")},
+            expect=FAIL,
+        ),
+        cli(
+            "files",
+            "fly-quiet-failure-run-json",
+            "fly",
+            "w.txt",
+            *BOXES,
+            "--quiet",
+            "--out",
+            "o",
+            files={"w.txt": _w("block 4 0 0 5 10 5")},
+            expect=FAIL,
+            check=json_field("o/run.json", "ok", lambda v: v is False, "run.json not ok: false"),
+        ),
     ]
     return out
 
@@ -1613,22 +3089,34 @@ def api_cases() -> list[Case]:
     P = "p = qp.plan(W, qp.Robot(), Q, 'boxes', time_limit=5.0)\n"
     T = P + "t = qp.optimise(p.path, W, qp.Robot(), head=p.head, tail=p.tail)\n"
     cases = [
-        ("load-world-int", "qp.load_world(5)"), ("load-world-none", "qp.load_world(None)"),
-        ("load-world-missing", "qp.load_world('nope.txt')"), ("load-world-list", "qp.load_world(['a'])"),
+        ("load-world-int", "qp.load_world(5)"),
+        ("load-world-none", "qp.load_world(None)"),
+        ("load-world-missing", "qp.load_world('nope.txt')"),
+        ("load-world-list", "qp.load_world(['a'])"),
         ("load-world-bytes-content", "qp.load_world(b'boundary 0 0 0 1 1 1')"),
-        ("load-world-dir", "qp.load_world('.')"), ("load-world-clip-str", "qp.load_world('map1', clip='yes')"),
-        ("robot-margin-negative", "qp.Robot(margin=-1)"), ("robot-margin-string", "qp.Robot(margin='a')"),
-        ("robot-margin-nan", "qp.Robot(margin=float('nan'))"), ("robot-margin-inf", "qp.Robot(margin=float('inf'))"),
-        ("robot-half-2", "qp.Robot(half_extents=(1, 2))"), ("robot-half-negative", "qp.Robot(half_extents=(1, -2, 1))"),
-        ("robot-half-string", "qp.Robot(half_extents='abc')"), ("robot-unknown-key", "qp.Robot(bogus=1)"),
-        ("robot-margin-bool", "qp.Robot(margin=True)"), ("robot-margin-list", "qp.Robot(margin=[0.1])"),
-        ("query-nan", "qp.Query((float('nan'), 0, 0), (1, 1, 1))"), ("query-2d", "qp.Query((1, 2), (3, 4, 5))"),
-        ("query-strings", "qp.Query('abc', 'def')"), ("query-tolerance-negative", "qp.Query((1, 1, 1), (2, 2, 2), -1)"),
+        ("load-world-dir", "qp.load_world('.')"),
+        ("load-world-clip-str", "qp.load_world('map1', clip='yes')"),
+        ("robot-margin-negative", "qp.Robot(margin=-1)"),
+        ("robot-margin-string", "qp.Robot(margin='a')"),
+        ("robot-margin-nan", "qp.Robot(margin=float('nan'))"),
+        ("robot-margin-inf", "qp.Robot(margin=float('inf'))"),
+        ("robot-half-2", "qp.Robot(half_extents=(1, 2))"),
+        ("robot-half-negative", "qp.Robot(half_extents=(1, -2, 1))"),
+        ("robot-half-string", "qp.Robot(half_extents='abc')"),
+        ("robot-unknown-key", "qp.Robot(bogus=1)"),
+        ("robot-margin-bool", "qp.Robot(margin=True)"),
+        ("robot-margin-list", "qp.Robot(margin=[0.1])"),
+        ("query-nan", "qp.Query((float('nan'), 0, 0), (1, 1, 1))"),
+        ("query-2d", "qp.Query((1, 2), (3, 4, 5))"),
+        ("query-strings", "qp.Query('abc', 'def')"),
+        ("query-tolerance-negative", "qp.Query((1, 1, 1), (2, 2, 2), -1)"),
         ("query-none", "qp.Query(None, None)"),
         ("plan-planner-unknown", "qp.plan(W, qp.Robot(), Q, 'nope')"),
         ("plan-settings-int", "qp.plan(W, qp.Robot(), Q, 5)"),
-        ("plan-world-string", "qp.plan('maps/map1.txt')"), ("plan-world-none", "qp.plan(None)"),
-        ("plan-robot-string", "qp.plan(W, 'robot', Q)"), ("plan-query-string", "qp.plan(W, qp.Robot(), 'q')"),
+        ("plan-world-string", "qp.plan('maps/map1.txt')"),
+        ("plan-world-none", "qp.plan(None)"),
+        ("plan-robot-string", "qp.plan(W, 'robot', Q)"),
+        ("plan-query-string", "qp.plan(W, qp.Robot(), 'q')"),
         ("plan-query-tuple", "qp.plan(W, qp.Robot(), ((1, 1, 1), (9, 1, 1)))"),
         ("plan-time-negative", "qp.plan(W, qp.Robot(), Q, 'RRTstar', time_limit=-1)"),
         ("plan-time-string", "qp.plan(W, qp.Robot(), Q, 'RRTstar', time_limit='1')"),
@@ -1638,14 +3126,20 @@ def api_cases() -> list[Case]:
         ("plan-space-bogus", "qp.plan(W, qp.Robot(), Q, 'RRTstar', space='se2')"),
         ("plan-param-bogus", "qp.plan(W, qp.Robot(), Q, 'RRTstar:bogus=1')"),
         ("plan-query-outside", "qp.plan(W, qp.Robot(), qp.Query((-5, 1, 1), (9, 1, 1)), 'boxes')"),
-        ("plan-no-query", "qp.plan(qp.World(np.zeros(3), np.ones(3) * 10, np.zeros((0, 3)), np.zeros((0, 3)),"
-                          " np.zeros((0, 3))), qp.Robot())"),
+        (
+            "plan-no-query",
+            "qp.plan(qp.World(np.zeros(3), np.ones(3) * 10, np.zeros((0, 3)), np.zeros((0, 3)),"
+            " np.zeros((0, 3))), qp.Robot())",
+        ),
         ("planningsettings-planner-int", "qp.PlanningSettings(planner=5)"),
         ("planningsettings-time-string", "qp.PlanningSettings(time_limit='1')"),
         ("planningsettings-unknown", "qp.PlanningSettings(bogus=1)"),
-        ("plannerspec-bad", "qp.plan(W, qp.Robot(), Q, qp.PlanningSettings(planner=qp.PlannerSpec('RRTstar', "
-                            "{'range': 'x'})))"),
-        ("optimise-path-none", "qp.optimise(None, W)"), ("optimise-path-2d", "qp.optimise(np.zeros((3, 2)), W)"),
+        (
+            "plannerspec-bad",
+            "qp.plan(W, qp.Robot(), Q, qp.PlanningSettings(planner=qp.PlannerSpec('RRTstar', {'range': 'x'})))",
+        ),
+        ("optimise-path-none", "qp.optimise(None, W)"),
+        ("optimise-path-2d", "qp.optimise(np.zeros((3, 2)), W)"),
         ("optimise-path-nan", "qp.optimise(np.array([[1, 1, 1], [np.nan, 1, 1], [9, 1, 1.0]]), W)"),
         ("optimise-path-one", "qp.optimise(np.array([[1, 1, 1.0]]), W)"),
         ("optimise-world-string", "qp.optimise(np.array([[1, 1, 1], [2, 1, 1.0]]), 'map1')"),
@@ -1658,11 +3152,16 @@ def api_cases() -> list[Case]:
         ("trajsettings-vmax-negative", "qp.TrajectorySettings(vmax=-1)"),
         ("trajsettings-unknown", "qp.TrajectorySettings(bogus=1)"),
         ("trajsettings-solver-bogus", "qp.TrajectorySettings(solver='nope')"),
-        ("qpsettings-degree-99", "qp.QPSettings(degree=99)"), ("qpsettings-minimize", "qp.QPSettings(minimize='nope')"),
-        ("qpsettings-degree-string", "qp.QPSettings(degree='7')"), ("qpsettings-unknown", "qp.QPSettings(dgree=7)"),
-        ("flightsettings-dtt", "qp.FlightSettings(dtt=0.001)"), ("flightsettings-dt-negative", "qp.FlightSettings(dt=-1)"),
-        ("flightsettings-dt-string", "qp.FlightSettings(dt='a')"), ("flightsettings-vehicle-int", "qp.FlightSettings(vehicle=5)"),
-        ("fly-none", "qp.fly(None)"), ("fly-string", "qp.fly('trajectory.json')"),
+        ("qpsettings-degree-99", "qp.QPSettings(degree=99)"),
+        ("qpsettings-minimize", "qp.QPSettings(minimize='nope')"),
+        ("qpsettings-degree-string", "qp.QPSettings(degree='7')"),
+        ("qpsettings-unknown", "qp.QPSettings(dgree=7)"),
+        ("flightsettings-dtt", "qp.FlightSettings(dtt=0.001)"),
+        ("flightsettings-dt-negative", "qp.FlightSettings(dt=-1)"),
+        ("flightsettings-dt-string", "qp.FlightSettings(dt='a')"),
+        ("flightsettings-vehicle-int", "qp.FlightSettings(vehicle=5)"),
+        ("fly-none", "qp.fly(None)"),
+        ("fly-string", "qp.fly('trajectory.json')"),
         ("fly-world-string", T + "qp.fly(t.trajectory, world='map1')"),
         ("fly-vehicle-bogus", T + "qp.fly(t.trajectory, 'nope')"),
         ("fly-controller-int", T + "qp.fly(t.trajectory, controller=5)"),
@@ -1670,37 +3169,49 @@ def api_cases() -> list[Case]:
         ("fly-settings-dict", T + "qp.fly(t.trajectory, settings={'dt': 0.001})"),
         ("fly-robot-string", T + "qp.fly(t.trajectory, robot='r')"),
         ("fly-start-2d", T + "qp.fly(t.trajectory, start=(1, 1))"),
-        ("scenario-world-int", "qp.Scenario(world=5)"), ("scenario-unknown", "qp.Scenario(bogus=1)"),
+        ("scenario-world-int", "qp.Scenario(world=5)"),
+        ("scenario-unknown", "qp.Scenario(bogus=1)"),
         ("scenario-stages-bad", "qp.Scenario(world='map1', stages=('x',))"),
-        ("run-string", "qp.run('maps/map1.txt')"), ("run-none", "qp.run(None)"),
+        ("run-string", "qp.run('maps/map1.txt')"),
+        ("run-none", "qp.run(None)"),
         ("run-path-string", "qp.run(qp.Scenario(world='map1', stages=('plan', 'trajectory')), path='x.csv')"),
         ("run-path-1-point", "qp.run(qp.Scenario(world='map1', stages=('plan', 'trajectory')), path=np.zeros((1, 3)))"),
         ("run-trajectory-string", "qp.run(qp.Scenario(world='map1'), trajectory='t.json')"),
-        ("load-scenario-missing", "qp.load_scenario('nope.toml')"), ("load-scenario-int", "qp.load_scenario(5)"),
+        ("load-scenario-missing", "qp.load_scenario('nope.toml')"),
+        ("load-scenario-int", "qp.load_scenario(5)"),
         ("load-scenario-overrides-bad", "qp.load_scenario('s.toml', {'bogus': 1})"),
-        ("schema-load-bad", "qp.load(qp.Robot, {'margin': 'x'})"), ("schema-load-int", "qp.load(qp.Robot, 5)"),
+        ("schema-load-bad", "qp.load(qp.Robot, {'margin': 'x'})"),
+        ("schema-load-int", "qp.load(qp.Robot, 5)"),
         ("schema-load-unknown", "qp.load(qp.Robot, {'bogus': 1})"),
         ("check-query-outside", "qp.check_query(W, qp.Robot(), qp.Query((-5, 1, 1), (9, 1, 1)))"),
         ("check-query-world-string", "qp.check_query('map1', qp.Robot(), Q)"),
-        ("save-world-proc", "qp.save_world(W, '/proc/x.txt')"), ("save-world-yaml", "qp.save_world(W, 'x.yaml')"),
-        ("save-world-int", "qp.save_world(5, 'x.txt')"), ("save-world-dir", "qp.save_world(W, '.')"),
+        ("save-world-proc", "qp.save_world(W, '/proc/x.txt')"),
+        ("save-world-yaml", "qp.save_world(W, 'x.yaml')"),
+        ("save-world-int", "qp.save_world(5, 'x.txt')"),
+        ("save-world-dir", "qp.save_world(W, '.')"),
         ("trajectory-load-missing", "qp.Trajectory.load('nope.json')"),
         ("trajectory-load-bad", "open('t.json', 'w').write('{}'); qp.Trajectory.load('t.json')"),
         ("trajectory-load-int", "qp.Trajectory.load(5)"),
         ("results-load-missing", "import quadplan.results as r; r.load('nope.db')"),
         ("results-load-text", "open('x.db', 'w').write('hi'); import quadplan.results as r; r.load('x.db')"),
         ("results-load-int", "import quadplan.results as r; r.load(5)"),
-        ("world-nan-bounds", "qp.World(np.array([0, 0, np.nan]), np.ones(3), np.zeros((0, 3)), np.zeros((0, 3)),"
-                             " np.zeros((0, 3)))"),
+        (
+            "world-nan-bounds",
+            "qp.World(np.array([0, 0, np.nan]), np.ones(3), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))",
+        ),
         ("world-inverted", "qp.World(np.ones(3), np.zeros(3), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))"),
         ("world-shapes", "qp.World(np.zeros(3), np.ones(3), np.zeros((2, 3)), np.zeros((1, 3)), np.zeros((2, 3)))"),
     ]
     out = [api(n, c, files={"s.toml": SCEN, "w.txt": WORLD}) for n, c in cases]
     ok_cases = [
-        ("plan-ok", P + "assert p.solved, p.status"), ("optimise-ok", T + "assert t.ok, t.status"),
+        ("plan-ok", P + "assert p.solved, p.status"),
+        ("optimise-ok", T + "assert t.ok, t.status"),
         ("fly-ok", T + "f = qp.fly(t.trajectory, 'tello', 'px4-pid', world=W)\nassert f.metrics['collided'] is False"),
-        ("run-scenario-ok", "r = qp.run(qp.Scenario(world='w.txt', stages=('plan',), planning=qp.PlanningSettings("
-                            "planner='boxes', time_limit=5.0)))\nassert r.ok"),
+        (
+            "run-scenario-ok",
+            "r = qp.run(qp.Scenario(world='w.txt', stages=('plan',), planning=qp.PlanningSettings("
+            "planner='boxes', time_limit=5.0)))\nassert r.ok",
+        ),
         ("load-world-pathlike", "import pathlib; w = qp.load_world(pathlib.Path('w.txt')); assert w.n_boxes == 1"),
         ("robot-int-margin", "assert qp.Robot(margin=0).margin == 0"),
         # plain data the settings loader converts: a list path, a dict for a settings section
@@ -1713,8 +3224,18 @@ def api_cases() -> list[Case]:
 
 
 def all_cases() -> list[Case]:
-    return (world_cases() + query_cases() + flag_cases() + scenario_cases() + sweep_cases() + fedback_cases()
-            + files_cases() + db_cases() + signal_cases() + api_cases())
+    return (
+        world_cases()
+        + query_cases()
+        + flag_cases()
+        + scenario_cases()
+        + sweep_cases()
+        + fedback_cases()
+        + files_cases()
+        + db_cases()
+        + signal_cases()
+        + api_cases()
+    )
 
 
 if __name__ == "__main__":
