@@ -401,9 +401,18 @@ def _run_real(case: Case, d: Path):
     return rc, (d / ".stdout").read_text(errors="replace"), (d / ".stderr").read_text(errors="replace")
 
 
-def run_all(cases: list[Case], work: Path, fresh: bool, jobs: int, progress: bool = True) -> list[dict]:
-    """Run the cases, `jobs` at a time (forks of this process; real ones one by one after)."""
+def run_all(cases: list[Case], work: Path, fresh: bool, jobs: int, progress: bool = True,
+            log: Path | None = None) -> list[dict]:
+    """Run the cases, `jobs` at a time (forks of this process; real ones one by one after); each verdict is also
+    appended to `log` (JSON lines) as it comes, so a run stopped half-way keeps what it found."""
     results: list[dict | None] = [None] * len(cases)
+    sink = open(log, "w") if log else None  # noqa: SIM115  (closed below)
+
+    def record(i):
+        if sink:
+            sink.write(json.dumps(results[i]) + "\n")
+            sink.flush()
+
     forkable = [i for i, c in enumerate(cases) if not (c.real or (fresh and c.code is None))]
     real = [i for i in range(len(cases)) if i not in set(forkable)]
     running: dict[int, tuple[int, float, dict]] = {}
@@ -433,14 +442,18 @@ def run_all(cases: list[Case], work: Path, fresh: bool, jobs: int, progress: boo
             err = (d / ".stderr").read_text(errors="replace") if (d / ".stderr").exists() else ""
             results[i] = _verdict(c, d, rc, out, err, before, time.monotonic() - t0)
             release(c, d)
+            record(i)
             n_done += 1
             if progress:
                 _progress(n_done, len(cases), results[i])
     for i in real:
         results[i] = run_case(cases[i], work / f"{i:04d}", fresh)
+        record(i)
         n_done += 1
         if progress:
             _progress(n_done, len(cases), results[i])
+    if sink:
+        sink.close()
     return results  # type: ignore[return-value]
 
 
@@ -496,7 +509,7 @@ def main(argv=None) -> int:
 
     warm()  # what every fork inherits: the stages imported, the kernels loaded
     prepare(work)
-    results = run_all(cases, work, a.fresh, a.jobs, not a.quiet)
+    results = run_all(cases, work, a.fresh, a.jobs, not a.quiet, a.out / "hostile.jsonl")
     wall = time.monotonic() - t0
     with open(a.out / "hostile.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(results[0]))
