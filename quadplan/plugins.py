@@ -35,4 +35,11 @@ def load_plugins() -> tuple[str, ...]:
     return tuple(_LOADED[1:])
 
 
-__all__ = ["ENTRY_POINTS", "PLUGINS_ENV", "load_plugins"]
+def registered_from(frame) -> dict[str, str]:
+    """Where a registration call was made: {'module': its module's name, 'file': its file ('' if none)}, from the
+    caller's frame (a sweep's workers import that module to know the part: bench/child.py)."""
+    g = frame.f_globals
+    return {"module": str(g.get("__name__", "")), "file": str(g.get("__file__") or "")}
+
+
+__all__ = ["ENTRY_POINTS", "PLUGINS_ENV", "load_plugins", "registered_from"]

@@ -211,7 +211,7 @@ def test_a_planner_crash_is_a_status_not_the_end_of_the_cli(monkeypatch, tmp_pat
     ompl_plan = importlib.import_module("quadplan.planning.ompl_plan")
     from quadplan.cli import main
 
-    monkeypatch.setattr(ompl_plan, "solve_task", _segfault)  # every OMPL planner's registered solve
+    monkeypatch.setattr(ompl_plan, "solve_ompl", _segfault)  # what every OMPL planner's solve calls
     out = tmp_path / "p"
     assert main(["plan", str(MAPS / "map1.txt"), "--planner", "RRTConnect", "--time", "0.5", "--out", str(out)]) == 1
     d = json.loads((out / "plan.json").read_text())
@@ -229,7 +229,7 @@ def test_the_api_keeps_crashes_out_of_the_caller_when_asked(monkeypatch):
 
     ompl_plan = importlib.import_module("quadplan.planning.ompl_plan")
 
-    monkeypatch.setattr(ompl_plan, "solve_task", _segfault)
+    monkeypatch.setattr(ompl_plan, "solve_ompl", _segfault)
     p = plan(load_world(MAPS / "map1.txt"), Robot(), planner="RRT", time_limit=0.5, isolate=True)
     assert p.status == "crash" and len(p.path) == 0 and not p.solved
 
@@ -266,10 +266,9 @@ def test_planners_lists_only_what_a_planner_can_take(capsys):
         elif current and line.strip():
             listing[current].append(line.split()[0])
     assert len(listing) == len(planner_names())
-    from quadplan.planning.registry import BOX_SAMPLING
-
+    box_sampling = {"PRM", "PRMstar", "report-rrtstar"}  # the planners OMPL 2.0.1's bindings let a sampler into
     for name, keys in listing.items():
-        assert ("sampler" in keys) == (name in BOX_SAMPLING), name
+        assert ("sampler" in keys) == (name in box_sampling), name
 
 
 @pytest.mark.parametrize("planner", ["RRTConnect", "RRTstar", "KPIECE1", "BITstar"])

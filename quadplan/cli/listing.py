@@ -14,7 +14,9 @@ def _cmd_planners(args) -> int:
         i = planner_info(name)
         rows.append({"name": name, "family": i.family, "spaces": list(i.spaces), "objectives": list(i.objectives),
                      "iterations": i.iterations, "goal_tolerance": i.goal_tolerance, "box_sampling": i.box_sampling,
-                     "deterministic": i.deterministic, "summary": i.summary,
+                     "deterministic": i.deterministic, "ompl_class": i.ompl_class or None,
+                     "multithreaded": i.multithreaded, "tree": i.tree, "needs_decomposition": i.needs_decomposition,
+                     "proves_infeasible": i.proves_infeasible, "summary": i.summary,
                      "params": [{"key": k, "type": t, "default": d} for k, t, d in params]})
     if getattr(args, "json", False):
         print(json.dumps(rows, indent=2, default=str))

@@ -26,8 +26,9 @@ import numpy as np
 
 from ..world.decompose import clique_edges, nearest_on_faces
 from ..world.freespace import FreeSpace
-from .contract import PlannerOutput, PlanTask
-from .registry import BOXES_DEFAULTS
+from .contract import Param, PlannerInfo, PlannerOutput, PlanTask
+
+DEFAULTS = {"rounds": 3}  # rounds of the search (a count of at least 1)
 
 
 def _faces(fs: FreeSpace) -> tuple[np.ndarray, np.ndarray]:
@@ -208,7 +209,7 @@ def solve_boxes(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, params: dict
         ia, ib = fs.locate([start, goal])
     flo, fhi = _faces(fs)
     m = len(flo)
-    rounds = max(1, int(params.get("rounds", BOXES_DEFAULTS["rounds"])))
+    rounds = max(1, int(params.get("rounds", DEFAULTS["rounds"])))
 
     def late() -> bool:  # checked between the steps of a round (none of them can be interrupted)
         return deadline is not None and time.perf_counter() > deadline
@@ -306,3 +307,10 @@ def solve_boxes_through_pinch(world, robot, checker, start, goal, params: dict, 
     return replace(out, status="abort", raw=empty, simplified=empty, cost=float("nan"), notes=(
         "the path through the passage exactly as wide as the grown robot did not pass the exact check at the "
         "true margin after snapping onto the faces",))
+
+
+PLANNER = PlannerInfo(
+    "boxes", solve_task, {k: Param(k, "", int, v) for k, v in DEFAULTS.items()}, spaces=("r3",),
+    objectives=("length",), iterations=False, iterations_why="is exact and needs no iteration budget",
+    goal_tolerance=False, deterministic=True, needs_decomposition=True, proves_infeasible=True,
+    summary="shortest paths through the exact free-space decomposition")

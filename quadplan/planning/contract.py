@@ -6,15 +6,49 @@ one module and one registration; nothing else names it.
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
+from ..errors import ConfigError
+
 SPACES = ("r3", "se3")
 OBJECTIVES = ("length", "length+clearance")
+# every planner class OMPL 2.0.1 binds in ompl.geometric (a record's ompl_class is one of them)
+OMPL_CLASSES = ("RRT", "RRTConnect", "RRTstar", "InformedRRTstar", "SORRTstar", "AORRTC", "BITstar", "FMT",
+                "BFMT", "PRM", "PRMstar", "KPIECE1", "BKPIECE1", "LBKPIECE1")
+NAME_PATTERN = r"[A-Za-z][A-Za-z0-9_.+-]*"
+
+
+@dataclass(frozen=True)
+class Param:
+    """One planner parameter: key (snake_case), OMPL setter name ('' when it is ours, not OMPL's), type,
+    default and, for a text parameter, its choices and the values this planner cannot honour (value, why)."""
+
+    key: str
+    setter: str
+    type: type
+    default: object
+    choices: tuple[str, ...] = ()
+    unavailable: tuple[tuple[str, str], ...] = ()
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    """A planner name and its parameter overrides, as given by the user."""
+
+    name: str
+    params: dict = field(default_factory=dict)
+
+    def label(self) -> str:
+        """NAME or NAME:k=v,... (stable order)."""
+        if not self.params:
+            return self.name
+        return self.name + ":" + ",".join(f"{k}={v}" for k, v in sorted(self.params.items()))
 
 
 def _empty() -> np.ndarray:
@@ -30,8 +64,8 @@ class PlanTask:
     ends (counted from the plan() call); iterations: the iteration budget (either may be None, not both).
     seed: > 0 or None. want_tree: also return the planner's graph. box_draws: the free-space boxes' draw
     tables when params['sampler'] == 'boxes'. reach: the exact decomposition's reachability verdict (r3).
-    check_time: what that verdict cost (s). exits_after: the solve runs in a forked child that exits right
-    after (plan(isolate=True)), so it need not free what it built."""
+    check_time: what that verdict cost (s). info: the planner's PlannerInfo. exits_after: the solve runs in a
+    forked child that exits right after (plan(isolate=True)), so it need not free what it built."""
 
     world: Any
     robot: Any
@@ -53,6 +87,7 @@ class PlanTask:
     reach: Any = None
     check_time: float = 0.0
     exits_after: bool = False
+    info: Any = None  # the planner's record (PlannerInfo): its OMPL class, threads, tree, ...
 
     def seconds_left(self, floor: float = 1e-3) -> float | None:
         """Seconds to the deadline (at least floor), or None without a time limit."""
@@ -98,12 +133,21 @@ class PlannerOutput:
 
 @dataclass(frozen=True)
 class PlannerInfo:
-    """One planner: its name, solve(task: PlanTask) -> PlannerOutput, its parameter table (a mapping key ->
-    registry.Param, or a function returning one, read when first needed) and its capabilities as data:
-    spaces and objectives it plans in, whether it honours an iteration budget (iterations_why: why not),
-    a goal tolerance, sampler=boxes (box_sampling: it draws from task.box_draws); deterministic: it draws no
-    random numbers (a seed changes nothing, no `sampler` parameter); native: it runs native code that may crash
-    (plan(isolate=True) runs it in a fork); family: where it comes from ('OMPL', 'quadplan', or yours)."""
+    """One planner, with its capabilities as data (OMPL's PlannerSpecs are the model); callers read these
+    fields, never the planner's name.
+
+    name: the registry key (a variant of a planner has a name of its own and the same ompl_class);
+    solve(task: PlanTask) -> PlannerOutput; params: its parameter table (a mapping key -> Param, or a function
+    returning one, read when first needed); spaces and objectives it plans in; iterations: it honours an
+    iteration budget (iterations_why: why not); goal_tolerance: it takes one; box_sampling: it draws from
+    task.box_draws (sampler=boxes); deterministic: it draws no random numbers (a seed changes nothing, no
+    `sampler` parameter); native: it runs native code that may crash (plan(isolate=True) runs it in a fork);
+    ompl_class: the ompl.geometric class it runs ('' when none); multithreaded: it plans in a second thread and
+    stops on a time limit only; tree: it can return its search graph (task.want_tree); needs_decomposition: it
+    plans on the exact free-space decomposition (the reachability check's time is its own); proves_infeasible:
+    a failure of it proves there is no path (an exact planner); family: a free label of where it comes from
+    ('OMPL', 'quadplan', or yours); summary: one line for `quadplan planners`; module, file: where it was
+    registered from (filled by register_planner; a sweep's workers import it)."""
 
     name: str
     solve: Callable[[PlanTask], PlannerOutput]
@@ -116,8 +160,53 @@ class PlannerInfo:
     box_sampling: bool = False
     deterministic: bool = False
     native: bool = False
+    ompl_class: str = ""
+    multithreaded: bool = False
+    tree: bool = True
+    needs_decomposition: bool = False
+    proves_infeasible: bool = False
     family: str = "quadplan"
     summary: str = ""
+    module: str = ""
+    file: str = ""
+
+    def __post_init__(self):
+        check_record(self, "planner")
+        where = f"planner {self.name!r}"
+        if not callable(self.solve):
+            raise ConfigError(f"{where}: solve must be a function solve(task) -> PlannerOutput, got "
+                              f"{type(self.solve).__name__}")
+        if not (callable(self.params) or isinstance(self.params, Mapping)):
+            raise ConfigError(f"{where}: params must be a mapping key -> Param or a function returning one, got "
+                              f"{type(self.params).__name__}")
+        for what, allowed in (("spaces", SPACES), ("objectives", OBJECTIVES)):
+            got = getattr(self, what)
+            if not isinstance(got, tuple) or not got or any(v not in allowed for v in got):
+                raise ConfigError(f"{where}: {what}={got!r}; a non-empty tuple of {', '.join(allowed)}")
+        if self.ompl_class and self.ompl_class not in OMPL_CLASSES:
+            raise ConfigError(f"{where}: ompl_class={self.ompl_class!r} is not a planner OMPL 2.0.1 binds; one of "
+                              f"{', '.join(OMPL_CLASSES)} (or '' for a planner of your own)")
+        if self.multithreaded and self.iterations:
+            raise ConfigError(f"{where}: a multithreaded planner stops on a time limit only: set iterations=False")
+
+
+def snake(name: str) -> str:
+    """A setter's CamelCase name as a parameter key: 'GoalBias' -> 'goal_bias'."""
+    return re.sub(r"(?<=[a-z0-9])([A-Z])", r"_\1", name).lower()
+
+
+def check_record(record, kind: str) -> None:
+    """Refuse a part's record whose fields are not of their declared types (bool, str, tuple of str), in one
+    line naming the part and the field, and a name that is not letters, digits and _ . + - (from a letter)."""
+    name = getattr(record, "name", None)
+    if not isinstance(name, str) or not re.fullmatch(NAME_PATTERN, name):
+        raise ConfigError(f"{kind} name {name!r}: letters, digits and _ . + - only, starting with a letter")
+    for f in fields(record):
+        v, t = getattr(record, f.name), f.type
+        ok = (isinstance(v, bool) if t == "bool" else isinstance(v, str) if t == "str" else
+              isinstance(v, tuple) and all(isinstance(x, str) for x in v) if t == "tuple[str, ...]" else True)
+        if not ok:
+            raise ConfigError(f"{kind} {name!r}: {f.name}={v!r} is not a {t}")
 
 
 def cut_budget_note(name: str, time_limit: float, done: int, iterations: int) -> str:
@@ -127,4 +216,5 @@ def cut_budget_note(name: str, time_limit: float, done: int, iterations: int) ->
             "budget is run to its end (time_limit=None; on the command line --iterations without --time)")
 
 
-__all__ = ["OBJECTIVES", "SPACES", "PlanTask", "PlannerInfo", "PlannerOutput", "cut_budget_note"]
+__all__ = ["OBJECTIVES", "OMPL_CLASSES", "SPACES", "Param", "PlanTask", "PlannerInfo", "PlannerOutput", "PlannerSpec",
+           "check_record", "cut_budget_note", "snake"]

@@ -15,19 +15,78 @@ from __future__ import annotations
 import gc
 import math
 import time
+from dataclasses import astuple, replace
 
 import numpy as np
 
-from ..errors import PlanningError
+from ..errors import ConfigError, PlanningError
 from ..world.geometry import ExactChecker, point_clearance, point_free, segment_free
 from ..world.obb import ObbChecker
-from .contract import OBJECTIVES, SPACES, PlannerOutput, PlanTask, cut_budget_note
-from .registry import THREADED, PlannerSpec, planner_params
+from .contract import (
+    OBJECTIVES,
+    OMPL_CLASSES,
+    SPACES,
+    Param,
+    PlannerInfo,
+    PlannerOutput,
+    PlannerSpec,
+    PlanTask,
+    cut_budget_note,
+    snake,
+)
+from .isolate import NativeCrash, call_isolated
 from .samplers import BoxSampling, ompl_box_sampler_allocator
 
 _ABANDONED: list = []  # OMPL objects of solves with teardown=False (only ever filled in a child about to exit)
 SIMPLIFY_RESERVE = 0.05  # s of a time limit kept for OMPL's path simplifier (at most 10 % of the limit)
-NO_TREE = ("BITstar",)
+# setters that are not tunable parameters, or have no effect in 2.0.1 (BIT* warns that they do nothing)
+_SKIP = {"ProblemDefinition", "Name", "ProjectionEvaluator", "DefaultConnectionStrategy", "IntermediateStates",
+         "DelayRewiringUntilInitialSolution", "StrictQueueOrdering", "PlannerInputStates"}
+# OMPL 2.0.1's Python bindings let a Python sampler in through SpaceInformation's valid-state sampler, which
+# only PRM and PRM* draw from (every other planner uses the state space's own sampler, whose allocator hook,
+# StateSpace.setStateSamplerAllocator, is not bound): samplers.py
+_BOX_SAMPLING = ("PRM", "PRMstar")
+_THREADED = ("PRM", "PRMstar")  # grow their roadmap in a second thread
+_NO_TREE = ("BITstar",)  # reading its planner data pins OMPL objects until exit in the 2.0.1 bindings
+THREADED_WHY = ("grows its roadmap in a second thread and stops on a time limit only (a Python termination "
+                "condition would deadlock it)")
+
+
+def ompl_table(ompl_class: str) -> dict[str, Param]:
+    """The settable parameters of an OMPL planner class with OMPL's defaults (read from its setters and
+    getters, in a fork: see _ompl_tables)."""
+    if ompl_class == "AORRTC":  # 2.0.1: destroying an AORRTC that was never set up segfaults: its one setter
+        return {"range": Param("range", "setRange", float, 0.0)}
+    return ompl_tables((ompl_class,))[ompl_class]
+
+
+def ompl_tables(classes) -> dict[str, dict[str, Param]]:
+    """ompl_table of several classes, read in one fork."""
+    classes = tuple(sorted(classes))
+    tables = _ompl_tables(tuple(c for c in classes if c != "AORRTC"))
+    return {c: tables[c] if c in tables else ompl_table(c) for c in classes}
+
+
+def ompl_planner(name: str, ompl_class: str, defaults: dict | None = None, summary: str = "",
+                 family: str = "OMPL") -> PlannerInfo:
+    """The record of an OMPL planner class under a name of its own: a variant (name != ompl_class) may change
+    the class's defaults (key -> value, keys of ompl_table(ompl_class)); its capabilities are the class's."""
+    changed = dict(defaults or {})
+
+    def params() -> dict[str, Param]:
+        table = ompl_table(ompl_class)
+        bad = sorted(set(changed) - set(table))
+        if bad:
+            raise ConfigError(f"planner {name}: {ompl_class} has no parameter {', '.join(map(repr, bad))}; valid "
+                              f"keys: {', '.join(sorted(table))}")
+        return {k: replace(p, default=p.type(changed[k])) if k in changed else p for k, p in table.items()}
+
+    threaded = ompl_class in _THREADED
+    return PlannerInfo(name, solve_task, params, iterations=not threaded,
+                       iterations_why=THREADED_WHY if threaded else "", box_sampling=ompl_class in _BOX_SAMPLING,
+                       native=True, ompl_class=ompl_class, multithreaded=threaded, tree=ompl_class not in _NO_TREE,
+                       family=family, summary=summary or f"OMPL's {ompl_class}")
+
 
 
 class _Counters:
@@ -137,13 +196,14 @@ def solve_task(task: PlanTask) -> PlannerOutput:
     """The registry's solve for every OMPL planner (contract.PlannerInfo.solve). Only the parameters that differ
     from the planner's own defaults are set (setting some of OMPL's read-back defaults changes behaviour:
     PRM's, set explicitly, stopped finding paths on map1)."""
-    table = planner_params(task.name)
-    given = {k: v for k, v in task.params.items() if k in table and v != table[k].default}
+    info = task.info if task.info is not None else _BY_CLASS[task.name]
+    table = ompl_table(info.ompl_class)  # the class's own defaults (a variant's differ: they are set)
+    given = {k: v for k, v in task.params.items() if k not in table or v != table[k].default}
     return solve_ompl(task.checker, task.start, task.goal, PlannerSpec(task.name, given),
                       time_limit=task.time_limit, iterations=task.iterations, seed=task.seed, space=task.space,
                       objective=task.objective, goal_tolerance=task.goal_tolerance, want_tree=task.want_tree,
                       simplify=task.simplify, box_draws=task.box_draws, deadline=task.deadline,
-                      teardown=not task.exits_after)
+                      teardown=not task.exits_after, info=info)
 
 
 def solve_ompl(*args, **kwargs) -> PlannerOutput:
@@ -166,8 +226,10 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
                objective: str = "length", clearance_weight: float = 0.5, goal_tolerance: float = 0.0,
                want_tree: bool = False, simplify: bool = True, log_level: str = "warn",
                validity: ExactChecker | None = None, deadline: float | None = None,
-               box_draws: BoxSampling | None = None, teardown: bool = True) -> PlannerOutput:
-    """The OMPL run itself (see solve_ompl). validity: the checker whose compiled kernels decide state and
+               box_draws: BoxSampling | None = None, teardown: bool = True,
+               info: PlannerInfo | None = None) -> PlannerOutput:
+    """The OMPL run itself (see solve_ompl). info: the planner's record (its OMPL class, threads, tree; default:
+    the record of the class spec names). validity: the checker whose compiled kernels decide state and
     motion validity (default: `checker`, which also gives the state space's bounds); a benchmark passes an
     empty world's to time the planner alone with the same call overhead. box_draws: the free-space
     decomposition's draw tables when spec says sampler=boxes (r3, PRM and PRM* only: samplers.py).
@@ -239,10 +301,11 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
     else:
         raise PlanningError(f"unknown objective {objective!r}; use one of {', '.join(OBJECTIVES)}")
     pdef.setOptimizationObjective(obj)
-    planner = getattr(og, spec.name)(si)
-    table = planner_params(spec.name)
+    info = _BY_CLASS[spec.name] if info is None else info
+    planner = getattr(og, info.ompl_class)(si)
+    table = ompl_table(info.ompl_class)
     for key, value in spec.params.items():
-        if table[key].setter:  # '' = ours (sampler), not an OMPL setter
+        if key in table and table[key].setter:  # not in the class's table: ours (sampler), not an OMPL setter
             getattr(planner, table[key].setter)(value)
     planner.setProblemDefinition(pdef)
     planner.setup()
@@ -268,7 +331,7 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
             state["timed"] = True  # the time limit, not the iteration budget, ended the solve
         return state["it"] > limit_i or t > limit_t or counters.error is not None
 
-    if spec.name in THREADED:
+    if info.multithreaded:
         # A Python termination condition deadlocks these planners (their roadmap thread evaluates it while
         # the solving thread holds the GIL): they get OMPL's own timed condition, and no iteration bound.
         if time_limit is None:
@@ -318,7 +381,7 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
     notes = []
     if state["timed"] and iterations is not None:
         notes.append(cut_budget_note(spec.name, time_limit, max(state["it"] - 1, 0), iterations))
-    if want_tree and spec.name in NO_TREE:
+    if want_tree and not info.tree:
         notes.append(f"{spec.name}: no tree; reading its planner data pins OMPL objects until exit in the 2.0.1 "
                      "bindings (nanobind then reports leaks)")
     elif want_tree:
@@ -365,3 +428,71 @@ def _path_array(path, space: str):
             pts[i] = p
             orient[i] = q
     return pts, orient
+
+
+def _ompl_tables(names: tuple[str, ...]) -> dict[str, dict[str, Param]]:
+    """Parameter tables of OMPL planners, read in a forked child where fork exists.
+
+    Building an OMPL planner creates an RNG, and OMPL's seed takes effect only before the first RNG of a
+    process: reading the defaults here would make every later seed in this process a no-op. A child reads
+    them instead (one fork for all names, ~10 ms), so parsing a planner never costs the caller its seed.
+    Tables are kept for the process (a memo, like functools.cache)."""
+    missing = tuple(n for n in dict.fromkeys(names) if n not in _TABLES)
+    if missing:
+        _TABLES.update(_read_tables(missing))
+    return {n: _TABLES[n] for n in names}
+
+
+_TABLES: dict[str, dict[str, Param]] = {}
+
+
+def _read_tables(names: tuple[str, ...]) -> dict[str, dict[str, Param]]:
+    try:
+        raw = call_isolated(_table_rows, names)  # in a fork where there is one (see _ompl_tables)
+    except NativeCrash:
+        return {n: _read_ompl_params(n) for n in names}  # the child failed: read here (costs the seed)
+    return {n: {p[0]: Param(*p) for p in rows} for n, rows in raw.items()}
+
+
+def _table_rows(names: tuple[str, ...]) -> dict[str, list[tuple]]:
+    return {n: [astuple(p) for p in _read_ompl_params(n).values()] for n in names}
+
+
+def _read_ompl_params(name: str) -> dict[str, Param]:
+    from ompl import base as ob
+    from ompl import geometric as og
+
+    space = ob.RealVectorStateSpace(3)
+    b = ob.RealVectorBounds(3)
+    b.setLow(0.0)
+    b.setHigh(1.0)
+    space.setBounds(b)
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(_always_valid)
+    si.setup()
+    planner = getattr(og, name)(si)
+    out = {}
+    for attr in sorted(dir(planner)):
+        if not attr.startswith("set") or attr[3:] in _SKIP:
+            continue
+        getter = getattr(planner, "get" + attr[3:], None)
+        if getter is None:
+            continue
+        try:
+            default = getter()
+        except TypeError:
+            continue
+        if not isinstance(default, (bool, int, float)):
+            continue
+        key = snake(attr[3:])
+        out[key] = Param(key, attr, type(default), default)
+    del planner, si, space
+    return out
+
+
+def _always_valid(_state) -> bool:
+    return True
+
+
+PLANNERS = tuple(ompl_planner(c, c) for c in OMPL_CLASSES)  # every OMPL 2.0.1 planner, under its class's name
+_BY_CLASS = {p.ompl_class: p for p in PLANNERS}

@@ -164,7 +164,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     decomposition_time, reach, check_cut = 0.0, None, ""
     if space == "r3":  # exact for the axis-aligned box: no sampling planner can prove this
         t0 = time.perf_counter()
-        needs = info.name == "boxes" or params.get("sampler") == "boxes"  # the decomposition is the planner's
+        needs = info.needs_decomposition or params.get("sampler") == "boxes"  # the decomposition is the planner's
         check_deadline = None if time_limit is None else \
             t_call + float(time_limit) * (1.0 if needs else CHECK_SHARE)
         reach, infeasible = _reach(world, robot, cq, spec.name, params, seed, check_deadline)
@@ -175,7 +175,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
             check_cut = (f"the exact free-space decomposition ({len(world.lo)} obstacles) did not finish in "
                          f"{decomposition_time:.2f} s")
             if needs:
-                who = spec.name if info.name == "boxes" else "sampler=boxes"
+                who = spec.name if info.needs_decomposition else "sampler=boxes"
                 return _empty_result("timeout", spec.name, params, seed, cq, time.perf_counter() - t_call, (
                     f"timeout: {check_cut}, the {time_limit:g} s time limit; {who} plans on it: give more time "
                     "(--time)",))
@@ -212,7 +212,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
                     params=params, space=space, objective=objective, goal_tolerance=cq.query.goal_tolerance,
                     time_limit=time_limit, deadline=deadline, iterations=iterations, seed=seed, want_tree=tree,
                     simplify=simplify, box_draws=box_draws, reach=reach, check_time=decomposition_time,
-                    exits_after=isolate and info.native)
+                    exits_after=isolate and info.native, info=info)
     out = _solve(info, task, t_begin)
     head, tail = cq.start.escape, cq.goal.escape[::-1]
     notes = tuple(e.describe() for e in (cq0.start, cq0.goal) if e.repaired) + turn_notes + out.notes + \

@@ -8,8 +8,8 @@ volume^(1/3) (a box's typical edge length: a 10 cm-thick window box gets 1/10 of
 not 1/1000); the point is then uniform in the chosen box. Every point drawn is free for the axis-aligned robot
 box, by construction.
 
-Which planners can use it is decided by OMPL 2.0.1's Python bindings (registry.BOX_SAMPLING): a Python
-sampler gets in only through SpaceInformation.setValidStateSamplerAllocator, which PRM and PRM* draw from.
+Which planners can use it is decided by OMPL 2.0.1's Python bindings (each planner record's box_sampling): a
+Python sampler gets in only through SpaceInformation.setValidStateSamplerAllocator, which PRM and PRM* draw from.
 The report's RRT* (our own code) draws from BoxSampling directly.
 """
 
