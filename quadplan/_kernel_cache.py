@@ -14,6 +14,10 @@ not seen. This locator serves only quadplan's own files and instead:
   module those import at module level, transitively (numba freezes the globals a kernel reads, so an edited
   constant of an imported module must recompile it too).
 
+A controller's step registered from outside the package (flight.controllers.register_controller marks its
+function) is served too: its entries go in a directory named by that hash and a hash of the step's own file,
+so an edit of either compiles it afresh.
+
 ``NUMBA_CACHE_DIR`` set by the user wins (numba's own locator then serves, as documented by numba).
 Registering is idempotent and affects no function outside this package.
 """
@@ -95,6 +99,11 @@ def sources_hash() -> str:
     return h.hexdigest()[:16]
 
 
+def file_hash(path: str | Path) -> str:
+    """sha256 of a file's bytes (16 hex digits): the stamp of a kernel file outside the package."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
+
 def register() -> None:
     """Put the locator first in numba's list (once); call before any @njit(cache=True) in this package."""
     from numba.core import caching
@@ -103,15 +112,16 @@ def register() -> None:
         return
 
     class QuadplanCacheLocator(caching._CacheLocator):
-        def __init__(self, py_func, py_file, root: Path):
+        def __init__(self, py_func, py_file, root: Path, own: bool = True):
             self._lineno = py_func.__code__.co_firstlineno
-            self._path = str(root / sources_hash())
+            self._stamp = sources_hash() if own else f"{sources_hash()}-{file_hash(py_file)}"
+            self._path = str(root / self._stamp)
 
         def get_cache_path(self):
             return self._path
 
         def get_source_stamp(self):
-            return sources_hash()
+            return self._stamp
 
         def get_disambiguator(self):
             return str(self._lineno)
@@ -122,11 +132,14 @@ def register() -> None:
                 return None
             try:
                 Path(py_file).resolve().relative_to(PACKAGE)
+                own = True
             except (ValueError, OSError):
+                own = False
+            if not own and not (getattr(py_func, "_quadplan_kernel", False) and Path(py_file).is_file()):
                 return None
             uid = getattr(os, "getuid", lambda: 0)()
             for root in (cache_root(), Path(tempfile.gettempdir()) / f"quadplan-{uid}" / "numba"):
-                self = cls(py_func, py_file, root)
+                self = cls(py_func, py_file, root, own)
                 try:
                     self.ensure_cache_path()
                     return self

@@ -89,14 +89,14 @@ def check_scenario(s: Scenario) -> None:
         check_settings(s.trajectory)
     if "flight" in s.stages:
         from .flight import load_gains, load_vehicle
-        from .flight.controllers import DEFAULT_GAINS
+        from .flight.controllers import default_gains
 
         veh = load_vehicle(s.flight.vehicle)
         if any(2 * h < v - 1e-12 for h, v in zip(s.robot.half_extents, veh.size, strict=True)):
             raise ConfigError(f"the robot box planned for ({', '.join(f'{2 * h:g}' for h in s.robot.half_extents)} m) "
                               f"is smaller than vehicle {veh.name}'s body ({', '.join(f'{v:g}' for v in veh.size)} "
                               "m); plan with a robot at least that size")
-        gains = s.flight.gains if s.flight.gains is not None else DEFAULT_GAINS.get((s.flight.controller, veh.name))
+        gains = s.flight.gains if s.flight.gains is not None else default_gains(s.flight.controller, veh.name)
         if gains is None:
             raise ConfigError(f"no default gains for {s.flight.controller} on {veh.name}; give flight.gains")
         from .flight.controllers import check_gains, loop_divisors

@@ -14,7 +14,7 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from enum import Enum
-from typing import Annotated, Literal
+from typing import Annotated
 
 import numba
 import numpy as np
@@ -22,22 +22,19 @@ from annotated_types import Ge, Le
 
 from .._kernel_cache import register as _register_kernel_cache
 from ..errors import FlightError
-from ..schema import PositiveFloat, Str, Strict, Validated, finite, no_extra
+from ..schema import Parsed, PositiveFloat, Str, Strict, Validated, finite, no_extra
 from ..trajectory.polynomial import Trajectory
 from ..world.model import Robot, World
 from .controllers import (
-    CONTROLLERS,
-    DEFAULT_GAINS,
     N_STATE,
     Gains,
     check_gains,
+    controller_names,
+    default_gains,
     load_gains,
     loop_divisors,
     mix,
-    px4_attitude,
-    px4_outer,
-    px4_rate,
-    se3_control,
+    resolve_controller,
 )
 from .controllers import controller as registered_controller
 from .dynamics import NX, hover_state, rk4_step, scratch
@@ -110,13 +107,14 @@ MAX_FLIGHT_BYTES = 4 * 2**30  # a flight's samples may take at most this much me
 @no_extra
 @dataclass(frozen=True)
 class FlightSettings(Validated):
-    """The flight stage: vehicle (preset name or TOML file), controller (one of CONTROLLERS), gains (preset
+    """The flight stage: vehicle (preset name or TOML file), controller (a registered one: `quadplan
+    controllers`), gains (preset
     name or TOML file; None: the vehicle's default for the controller); dt (s) of the RK4 step (1e-5..0.05);
     hover_time: how long to hover after the trajectory at most (s); goal tolerances (m, m/s, rad/s);
     divergence limits (m/s, rad/s)."""
 
     vehicle: Str = "tello"
-    controller: Literal[CONTROLLERS] = "px4-pid"
+    controller: Annotated[str, Parsed(resolve_controller)] = "px4-pid"
     gains: Str | None = None
     dt: Annotated[float, Strict, finite, Ge(1e-5), Le(0.05)] = 1e-3
     hover_time: Annotated[float, Strict, finite, Ge(0), Le(600)] = 5.0
@@ -154,8 +152,7 @@ class FlightResult:
 
 
 @numba.njit(cache=True)
-def _run(x0, ref, P, G, controller, dt, div_pos, div_att, div_rate, n_traj, goal, tol_p, tol_v, tol_w,
-         vmax_div, wmax_div):
+def _run(x0, ref, P, G, step, dt, div, n_traj, goal, tol_p, tol_v, tol_w, vmax_div, wmax_div):
     n = ref.shape[0]
     states = np.empty((n, NX))
     cmds = np.empty((n, 4))
@@ -169,16 +166,7 @@ def _run(x0, ref, P, G, controller, dt, div_pos, div_att, div_rate, n_traj, goal
     last = n - 1
     for k in range(n):
         states[k] = x
-        if controller == 0:
-            if k % div_pos == 0:
-                px4_outer(x, ref[k], G, C, P, dt * div_pos, R, qd)
-            if k % div_att == 0:
-                px4_attitude(x, G, C, qd)
-            if k % div_rate == 0:
-                px4_rate(x, G, C, P, dt * div_rate)
-        else:
-            if k % div_pos == 0:
-                se3_control(x, ref[k], G, C, P, R, qd)
+        step(k, x, ref[k], G, C, P, dt, div, R, qd)  # the controller's compiled step (controllers.STEP_SIGNATURE)
         sat[k] = mix(C, P, rcmd) == 1
         cmds[k] = rcmd
         # stop conditions
@@ -242,13 +230,12 @@ def fly(trajectory: Trajectory, vehicle: str | Vehicle | None = None, controller
     gains = settings.gains if gains is None else gains
     veh = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
     if gains is None:
-        key = (controller, veh.name)
-        if key not in DEFAULT_GAINS:
+        gains = default_gains(controller, veh.name)
+        if gains is None:
             raise FlightError(f"no default gains for {controller} on {veh.name}; pass --gains FILE")
-        gains = DEFAULT_GAINS[key]
     g = load_gains(gains, controller) if isinstance(gains, str) else gains
     check_gains(g, controller, veh.name)
-    div_pos, div_att, div_rate = loop_divisors(g, settings.dt)
+    div = np.array(loop_divisors(g, settings.dt), dtype=np.int64)
     steps = (trajectory.duration + settings.hover_time) / settings.dt
     need = steps * (NX + 9 + 4 + 1 + 1) * 8  # states, reference, commands, saturation flags, time (bytes)
     if need > MAX_FLIGHT_BYTES:
@@ -258,15 +245,13 @@ def fly(trajectory: Trajectory, vehicle: str | Vehicle | None = None, controller
     t, ref, n_traj = reference_samples(trajectory, settings.dt, settings.hover_time)
     x0 = hover_state(veh, ref[0, :3] if start is None else np.asarray(start, float))
     P = veh.packed()
-    ctl = registered_controller(controller).code
-    G = g.packed()
-    _run(x0, ref[:2], P, G, ctl, settings.dt, div_pos, div_att, div_rate, 2, ref[1, :3], 0.0, 0.0, 0.0,
-         1e9, 1e9)  # load
+    step = registered_controller(controller).kernel()
+    G = np.ascontiguousarray(g.packed(), dtype=float)
+    _run(x0, ref[:2], P, G, step, settings.dt, div, 2, ref[1, :3], 0.0, 0.0, 0.0, 1e9, 1e9)  # load
     t0 = time.perf_counter()
-    states, cmds, sat, status = _run(x0, ref, P, G, ctl, settings.dt,
-                                     div_pos, div_att, div_rate, n_traj, ref[-1, :3], settings.goal_position,
-                                     settings.goal_speed, settings.goal_rate, settings.max_speed,
-                                     settings.max_rate)
+    states, cmds, sat, status = _run(x0, ref, P, G, step, settings.dt, div, n_traj, ref[-1, :3],
+                                     settings.goal_position, settings.goal_speed, settings.goal_rate,
+                                     settings.max_speed, settings.max_rate)
     wall = time.perf_counter() - t0
     n = len(states)
     res = FlightResult(STATUS[int(status)], t[:n], states, ref[:n], cmds, sat, None, veh.name, controller,
@@ -363,16 +348,22 @@ def collision_metrics(states: np.ndarray, world: World, robot: Robot) -> dict:
 
 
 def warm_kernels() -> None:
-    """Load (or compile, once per machine) every flight kernel for the types a flight passes: both controllers,
-    the collision metrics' box distances. The warm zygote calls this; a normal fly() needs no warming."""
+    """Load (or compile, once per machine) every flight kernel for the types a flight passes: every registered
+    controller's step, the loop, the collision metrics' box distances. The warm zygote calls this; a normal
+    fly() needs no warming."""
     from ..world.geometry import box_distances_capped
 
     veh = load_vehicle("tello")
     P = veh.packed()
     x0 = hover_state(veh, np.zeros(3))
     ref = np.zeros((2, 9))
-    for name in CONTROLLERS:
-        g = load_gains(DEFAULT_GAINS[(name, veh.name)], name)
-        _run(x0, ref, P, g.packed(), registered_controller(name).code, 1e-3, 1, 1, 1, 2, ref[1, :3], 0.0, 0.0,
-             0.0, 1e9, 1e9)
+    for name in controller_names():
+        preset = default_gains(name, veh.name)
+        if preset is None:  # flown only with gains of its own: its step is compiled, the loop is the same
+            registered_controller(name).kernel()
+            continue
+        g = load_gains(preset, name)
+        div = np.ones(len(g.rates) or 1, dtype=np.int64)
+        _run(x0, ref, P, np.ascontiguousarray(g.packed(), dtype=float), registered_controller(name).kernel(), 1e-3,
+             div, 2, ref[1, :3], 0.0, 0.0, 0.0, 1e9, 1e9)
     box_distances_capped(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), np.ones((1, 3)), 1.0)

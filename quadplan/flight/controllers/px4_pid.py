@@ -197,3 +197,14 @@ def px4_rate(x, G, C, P, dt):
         if abs(out) < G[G_RMAX] or out * e < 0:
             C[C_RI + k] += e * dt
         C[C_TAU + k] = clip(out, -G[G_RMAX], G[G_RMAX])
+
+
+def step(k, x, ref, G, C, P, dt, div, R, qd):
+    """One simulation step k of px4-pid (controllers.STEP_SIGNATURE): the position, attitude and rate loops each
+    on the steps their rate divides (div: steps of dt between runs, outer to inner)."""
+    if k % div[0] == 0:
+        px4_outer(x, ref, G, C, P, dt * div[0], R, qd)
+    if k % div[1] == 0:
+        px4_attitude(x, G, C, qd)
+    if k % div[2] == 0:
+        px4_rate(x, G, C, P, dt * div[2])

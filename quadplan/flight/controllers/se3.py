@@ -51,15 +51,6 @@ class SE3Gains:
         """Loop rates (Hz) by [rates] key."""
         return {"position": self.rate_position}
 
-    # the simulator schedules three loops; se3's attitude and moments are computed in its one loop
-    @property
-    def rate_attitude(self) -> float:
-        return self.rate_position
-
-    @property
-    def rate_rate(self) -> float:
-        return self.rate_position
-
     def packed(self) -> np.ndarray:
         """The array the compiled loop reads (common.G_SE3 onwards)."""
         g = np.zeros(N_GAINS)
@@ -98,3 +89,10 @@ def se3_control(x, ref, G, C, P, R, qd):
     unit = np.array([4 * a * P[P_FMAX], 4 * a * P[P_FMAX], 4 * P[P_KM] * P[P_FMAX]])
     for k in range(3):
         C[C_TAU + k] = clip(Mom[k] / unit[k], -1.0, 1.0)
+
+
+def step(k, x, ref, G, C, P, dt, div, R, qd):
+    """One simulation step k of se3 (controllers.STEP_SIGNATURE): force and moments on the steps its one loop's
+    rate divides (div[0])."""
+    if k % div[0] == 0:
+        se3_control(x, ref, G, C, P, R, qd)
