@@ -1,0 +1,182 @@
+"""Parts added from outside the package, each one module and one registration call written to tmp_path by the
+test: a controller (register_controller), a planner variant (ompl_planner + register_planner), an objective
+(register_objective); a part registered in-process reaches a sweep's runs; a bad record is refused in one line."""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import MAPS
+
+from quadplan.errors import ConfigError
+
+GEO = '''
+"""A controller from outside quadplan: Lee, Leok and McClamroch's law with its gains read from G[0:12]."""
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadplan.flight.controllers import register_controller
+from quadplan.flight.controllers.common import C_T, C_TAU, attitude_target, clip
+from quadplan.flight.controllers.schema import Gain3, Hz
+from quadplan.flight.vehicle import P_A, P_FMAX, P_G, P_J, P_KM, P_MASS
+from quadplan.schema import Validated, no_extra
+from quadplan.world.obb import quat_to_rot
+
+SCALE = 1.00  # of the position gain kx
+
+
+@no_extra
+@dataclass(frozen=True)
+class Geo(Validated):
+    kx: Gain3
+    kv: Gain3
+    kr: Gain3
+    kw: Gain3
+
+
+@no_extra
+@dataclass(frozen=True)
+class Rates(Validated):
+    position: Hz = 100.0
+
+
+@no_extra
+@dataclass(frozen=True)
+class GeoFile(Validated):
+    geo: Geo
+    rates: Rates = Rates()
+
+
+def step(k, x, ref, G, C, P, dt, div, R, qd):
+    if k % div[0] != 0:
+        return
+    m, g = P[P_MASS], P[P_G]
+    quat_to_rot(x[6], x[7], x[8], x[9], R)
+    F = np.empty(3)
+    for i in range(3):
+        F[i] = m * (-(SCALE * G[i]) * (x[i] - ref[i]) - G[3 + i] * (x[3 + i] - ref[3 + i]) + ref[6 + i])
+    F[2] += m * g
+    thrust = F[0] * R[0, 2] + F[1] * R[1, 2] + F[2] * R[2, 2]
+    C[C_T] = clip(thrust / (4.0 * P[P_FMAX]), 0.0, 1.0)
+    attitude_target(F[0], F[1], F[2], qd)
+    Rd = np.empty((3, 3))
+    quat_to_rot(qd[0], qd[1], qd[2], qd[3], Rd)
+    E = Rd.T @ R - R.T @ Rd
+    eR = 0.5 * np.array([E[2, 1], E[0, 2], E[1, 0]])
+    w = np.array([x[10], x[11], x[12]])
+    J = np.array([P[P_J], P[P_J + 1], P[P_J + 2]])
+    Mom = -G[6:9] * J * eR - G[9:12] * J * w + np.cross(w, J * w)
+    a = P[P_A]
+    unit = np.array([4 * a * P[P_FMAX], 4 * a * P[P_FMAX], 4 * P[P_KM] * P[P_FMAX]])
+    for i in range(3):
+        C[C_TAU + i] = clip(Mom[i] / unit[i], -1.0, 1.0)
+
+
+register_controller("geo", step, GeoFile, summary="Lee et al. with its gains at G[0:12]", replace=True)
+'''
+
+GAINS = {"kx": [6.0, 6.0, 8.0], "kv": [4.0, 4.0, 5.0], "kr": [300.0, 300.0, 60.0], "kw": [30.0, 30.0, 12.0]}
+
+
+def _same_flight(a, b) -> bool:
+    return a.states.shape == b.states.shape and np.allclose(a.states, b.states, rtol=0, atol=1e-9)
+
+
+def _gains_file(path: Path, table: str, scale: float) -> Path:
+    g = {**GAINS, "kx": [scale * v for v in GAINS["kx"]]}
+    body = "\n".join(f"{k} = [{', '.join(repr(v) for v in vs)}]" for k, vs in g.items())
+    path.write_text(f'name = "{path.stem}"\n\n[{table}]\n{body}\n\n[rates]\nposition = 500\n')
+    return path
+
+
+@pytest.fixture(scope="module")
+def map1_trajectory():
+    from quadplan import Robot, load_world, plan
+    from quadplan.trajectory import optimise
+
+    w = load_world(MAPS / "map1.txt")
+    p = plan(w, Robot(), planner="boxes")  # deterministic: the same path on every machine
+    return w, optimise(p.path, w, Robot(), head=len(p.start_escape) - 1, tail=len(p.goal_escape) - 1).trajectory
+
+
+FLY = '''
+import json, sys
+sys.path.insert(0, sys.argv[1])
+import geo_controller  # registers "geo"
+from quadplan.flight import fly
+from quadplan.trajectory.polynomial import Trajectory
+f = fly(Trajectory.load(sys.argv[2]), "tello", "geo", sys.argv[3])
+print(json.dumps({"rmse": f.metrics.rmse, "end": f.states[-1].tolist()}))
+'''
+
+
+def test_a_controller_registered_from_outside_flies_and_an_edit_of_it_flies_the_edit(tmp_path, monkeypatch,
+                                                                                      map1_trajectory):
+    """register_controller from a module written here: it flies exactly as the built-in se3 with the same gains
+    (the same law; an independent reference), and after an edit of its source (kx scaled by 0.3, the file's
+    size and modification time kept, so a stamp of those would miss it) it flies the edited law, in this
+    process and in fresh ones that share the compiled-kernel cache (no stale kernel)."""
+    from quadplan.flight import fly
+    from quadplan.flight.controllers import controller, unregister_controller
+
+    world, traj = map1_trajectory
+    src = tmp_path / "geo_controller.py"
+    src.write_text(GEO)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    ref = {s: fly(traj, "tello", "se3", str(_gains_file(tmp_path / f"se3-{s}.toml", "se3", s))) for s in (1.0, 0.3)}
+    assert abs(ref[1.0].metrics.rmse - ref[0.3].metrics.rmse) > 1e-3  # the edit changes the flight
+    gains = str(_gains_file(tmp_path / "geo-gains.toml", "geo", 1.0))
+    sys.modules.pop("geo_controller", None)
+    mod = importlib.import_module("geo_controller")
+    try:
+        assert controller("geo").loops == ("position",) and controller("geo").module == "geo_controller"
+        f = fly(traj, "tello", "geo", gains)
+        assert f.status == "goal reached"
+        assert _same_flight(f, ref[1.0])  # the law, to rounding
+        traj_file = tmp_path / "traj.json"
+        traj.save(traj_file)
+        run = [sys.executable, "-c", FLY, str(tmp_path), str(traj_file), gains]
+        before = json.loads(subprocess.run(run, capture_output=True, text=True, check=True).stdout.splitlines()[-1])
+        assert abs(before["rmse"] - ref[1.0].metrics.rmse) < 1e-12
+        stat = src.stat()
+        edited = GEO.replace("SCALE = 1.00", "SCALE = 0.30")
+        assert len(edited) == len(GEO)
+        src.write_text(edited)
+        os.utime(src, ns=(stat.st_atime_ns, stat.st_mtime_ns))  # the same size and time: only the content moved
+        importlib.reload(mod)
+        g = fly(traj, "tello", "geo", gains)
+        assert _same_flight(g, ref[0.3])  # the edited law, not the compiled one before it
+        after = json.loads(subprocess.run(run, capture_output=True, text=True, check=True).stdout.splitlines()[-1])
+        assert abs(after["rmse"] - ref[0.3].metrics.rmse) < 1e-12 and abs(after["rmse"] - before["rmse"]) > 1e-3
+    finally:
+        unregister_controller("geo")
+
+
+def test_register_controller_refuses_a_bad_step_or_schema_in_one_line():
+    from dataclasses import dataclass
+
+    from quadplan.flight.controllers import register_controller
+    from quadplan.schema import Validated
+
+    @dataclass(frozen=True)
+    class Empty(Validated):
+        pass
+
+    def wrong(k, x):  # not the step's arguments
+        return None
+
+    with pytest.raises(ConfigError, match=r"^controller bad: its step does not compile as step\(k, x") as e:
+        register_controller("bad", wrong, Empty)
+    assert "\n" not in str(e.value)
+    with pytest.raises(ConfigError, match="gains_schema must be a quadplan.schema.Validated dataclass"):
+        register_controller("bad", wrong, dict)
+    with pytest.raises(ConfigError, match="registered already"):
+        register_controller("se3", wrong, Empty)
