@@ -1,10 +1,17 @@
 """Plugins: modules from outside the package that register parts (planners: planning.registry.register_planner,
-QP back ends: trajectory.solvers.register_backend). Every process that asks a registry for its names loads them
-once (the CLI, a notebook, each benchmark run's child), so a registered part is known everywhere."""
+QP back ends: trajectory.solvers.register_backend, controllers: flight.controllers.register_controller), and what
+every registry shares: a record's check, where a registration was made. Every process that asks a registry for
+its names loads them once (the CLI, a notebook, each benchmark run's child), so a registered part is known
+everywhere."""
 
 from __future__ import annotations
 
+import re
+from dataclasses import fields
+
 from .errors import ConfigError
+
+NAME_PATTERN = r"[A-Za-z][A-Za-z0-9_.+-]*"  # a part's name: letters, digits and _ . + -, from a letter
 
 PLUGINS_ENV = "QUADPLAN_PLUGINS"  # comma-separated modules imported once per process; each registers parts
 ENTRY_POINTS = "quadplan.plugins"  # or an installed package's entry points in this group (a module each)
@@ -14,9 +21,11 @@ _LOADED: list[str] = []
 def load_plugins() -> tuple[str, ...]:
     """Import the modules named in $QUADPLAN_PLUGINS and the `quadplan.plugins` entry points, once per process
     (every process asks: the CLI, a notebook, each benchmark run's child), so that a part registered from
-    outside the package is known everywhere. A module that cannot be imported is a ConfigError naming it."""
+    outside the package is known everywhere. A module that cannot be imported is a ConfigError naming it; a record
+    a registry refuses (its ConfigError) is said in one line on stderr, and everything else stays usable."""
     import importlib
     import os
+    import sys
     from importlib.metadata import entry_points
 
     if _LOADED:
@@ -27,6 +36,8 @@ def load_plugins() -> tuple[str, ...]:
     for name in names:
         try:
             importlib.import_module(name.partition(":")[0])
+        except ConfigError as e:  # a record a registry refused: what it registered before stays
+            print(f"quadplan: plugin {name!r}: {e} (refused; everything else is available)", file=sys.stderr)
         except Exception as e:  # noqa: BLE001  (any failure of a user's module is theirs to see, in one line)
             _LOADED.clear()  # asked again, it fails again (not silently with part of the plugins)
             raise ConfigError(f"plugin {name!r} (${PLUGINS_ENV} or entry point {ENTRY_POINTS}) failed to import: "
@@ -42,4 +53,18 @@ def registered_from(frame) -> dict[str, str]:
     return {"module": str(g.get("__name__", "")), "file": str(g.get("__file__") or "")}
 
 
-__all__ = ["ENTRY_POINTS", "PLUGINS_ENV", "load_plugins", "registered_from"]
+def check_record(record, kind: str) -> None:
+    """Refuse a part's record whose fields are not of their declared types (bool, str, tuple of str), in one
+    line naming the part and the field, and a name that is not letters, digits and _ . + - (from a letter)."""
+    name = getattr(record, "name", None)
+    if not isinstance(name, str) or not re.fullmatch(NAME_PATTERN, name):
+        raise ConfigError(f"{kind} name {name!r}: letters, digits and _ . + - only, starting with a letter")
+    for f in fields(record):
+        v, t = getattr(record, f.name), f.type
+        ok = (isinstance(v, bool) if t == "bool" else isinstance(v, str) if t == "str" else
+              isinstance(v, tuple) and all(isinstance(x, str) for x in v) if t == "tuple[str, ...]" else True)
+        if not ok:
+            raise ConfigError(f"{kind} {name!r}: {f.name}={v!r} is not a {t}")
+
+
+__all__ = ["ENTRY_POINTS", "NAME_PATTERN", "PLUGINS_ENV", "check_record", "load_plugins", "registered_from"]

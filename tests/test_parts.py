@@ -7,6 +7,7 @@ from __future__ import annotations
 import importlib
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -180,3 +181,141 @@ def test_register_controller_refuses_a_bad_step_or_schema_in_one_line():
         register_controller("bad", wrong, dict)
     with pytest.raises(ConfigError, match="registered already"):
         register_controller("se3", wrong, Empty)
+
+
+VARIANT = '''
+"""A planner variant from outside quadplan: OMPL's RRTConnect under a name of its own, with 0.5 m steps."""
+from quadplan.planning.ompl_plan import ompl_planner
+from quadplan.planning.registry import register_planner
+
+register_planner(ompl_planner("RRTConnect-short", "RRTConnect", defaults={"range": 0.5},
+                              summary="RRTConnect with steps of at most 0.5 m"), replace=True)
+'''
+
+OPEN_WORLD = "boundary 0 0 0 10 10 5\nblock 4 8 0 6 10 5 255 0 0\nstart 1 1 2\ngoal 9 2 2\n"
+
+
+def _import(tmp_path, monkeypatch, name: str, text: str):
+    (tmp_path / f"{name}.py").write_text(text)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    sys.modules.pop(name, None)
+    return importlib.import_module(name)
+
+
+def test_a_planner_variant_registered_from_outside_plans_with_its_own_defaults(tmp_path, monkeypatch):
+    """A variant is its own registry entry with the same OMPL class: its default range (0.5 m) bounds every raw
+    segment (RRTConnect extends by at most its range: checked on the path itself), the class keeps its own."""
+    from quadplan import Robot, plan
+    from quadplan.planning.registry import config_name, planner_info, planner_params, unregister_planner
+    from quadplan.world.formats import parse_text_world
+
+    _import(tmp_path, monkeypatch, "variant_planner", VARIANT)
+    try:
+        info = planner_info("RRTConnect-short")
+        assert info.ompl_class == "RRTConnect" and info.module == "variant_planner" and info.tree
+        assert planner_params("RRTConnect-short")["range"].default == 0.5
+        assert planner_params("RRTConnect")["range"].default == 0.0  # the class's own default (OMPL's: 0 = auto)
+        assert config_name("RRTConnect-short") == "RRTConnect-short"
+        world = parse_text_world(OPEN_WORLD, "open")
+        budget = {"time_limit": None, "iterations": 5000, "seed": 2, "simplify": False}
+        short = plan(world, Robot(), planner="RRTConnect-short", **budget)
+        plain = plan(world, Robot(), planner="RRTConnect", **budget)
+        assert short.solved and plain.solved and short.planner == "RRTConnect-short"
+        steps = np.linalg.norm(np.diff(short.raw_path, axis=0), axis=1)
+        assert steps.max() <= 0.5 + 1e-9 and len(steps) >= 8 / 0.5  # >= the straight 8.06 m in 0.5 m steps
+        assert np.linalg.norm(np.diff(plain.raw_path, axis=0), axis=1).max() > 0.5  # OMPL's own range is longer
+    finally:
+        unregister_planner("RRTConnect-short")
+
+
+def test_parts_registered_in_process_reach_a_sweeps_runs(tmp_path, monkeypatch):
+    """The notebook way: a module imported here registers a planner variant and a controller (not a plugin of
+    $QUADPLAN_PLUGINS); a sweep of them runs them in its workers (which import the module the records name),
+    where every run used to be stored as 'crash' ('unknown planner')."""
+    from quadplan.bench.sweep import bench
+    from quadplan.flight.controllers import unregister_controller
+    from quadplan.planning.registry import unregister_planner
+
+    gains = _gains_file(tmp_path / "geo-gains.toml", "geo", 1.0)
+    text = GEO.replace('summary="Lee', f'default_gains={{"tello": {str(gains)!r}}}, summary="Lee') + VARIANT
+    monkeypatch.delenv("QUADPLAN_PLUGINS", raising=False)
+    _import(tmp_path, monkeypatch, "notebook_parts", text)
+    (tmp_path / "open.txt").write_text(OPEN_WORLD)
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(f'[sweep]\nname = "parts"\nmaps = ["{tmp_path / "open.txt"}"]\nruns = 2\niterations = 5000\n'
+                     'stages = ["plan", "trajectory", "flight"]\n\n[[planners]]\nname = "RRTConnect-short"\n\n'
+                     '[flight]\nvehicles = ["tello"]\ncontrollers = ["geo"]\n')
+    db = tmp_path / "p.db"
+    monkeypatch.chdir(tmp_path)  # the workers do not find notebook_parts by name: they load it from its file
+    try:
+        counts = bench(sweep, db, workers=1, quiet=True)
+    finally:
+        unregister_planner("RRTConnect-short")
+        unregister_controller("geo")
+    assert counts["done"] == 2 and counts["failed"] == 0, counts
+    import sqlite3
+
+    conn = sqlite3.connect(db)
+    rows = conn.execute("SELECT p.name, r.solved, r.solution_length, r.solution_segments FROM runs r JOIN "
+                        "plannerConfigs p ON p.id = r.plannerid").fetchall()
+    outcomes = conn.execute("SELECT outcome, error FROM quadplan_runs").fetchall()
+    flights = conn.execute("SELECT controller, status, rmse FROM flights").fetchall()
+    conn.close()
+    assert outcomes == [("ok", None)] * 2
+    assert [r[:2] for r in rows] == [("geometric_RRTConnect-short", 1)] * 2
+    assert all(segments >= length / 0.5 - 1e-9 for _, _, length, segments in rows)  # its 0.5 m range held
+    assert [f[:2] for f in flights] == [("geo", "goal reached")] * 2 and all(f[2] < 0.05 for f in flights)
+
+
+def test_a_part_registered_where_no_worker_can_import_it_is_refused_before_any_run(tmp_path):
+    from quadplan.bench.sweep import bench
+    from quadplan.planning.registry import unregister_planner
+
+    notebook = {"__name__": "__main__"}  # a notebook's cell or a script: no module a worker could import
+    exec("from quadplan.planning.contract import PlannerInfo, PlannerOutput\n"  # noqa: S102
+         "from quadplan.planning.registry import register_planner\n"
+         "register_planner(PlannerInfo('cell-planner', lambda task: PlannerOutput('timeout'), deterministic=True,"
+         " iterations=False, spaces=('r3',), objectives=('length',)))\n", notebook)
+    (tmp_path / "open.txt").write_text(OPEN_WORLD)
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(f'[sweep]\nmaps = ["{tmp_path / "open.txt"}"]\ntime_limit = 1\n\n[[planners]]\n'
+                     'name = "cell-planner"\n')
+    try:
+        with pytest.raises(ConfigError, match=r"planner cell-planner was registered in a notebook or script "
+                                              r"\(__main__\), which the sweep's worker processes cannot import"):
+            bench(sweep, tmp_path / "p.db", workers=1, quiet=True)
+    finally:
+        unregister_planner("cell-planner")
+    assert not (tmp_path / "p.db").exists()  # refused before the database was made
+
+
+def test_a_bad_planner_record_is_refused_in_one_line_and_breaks_no_listing(tmp_path):
+    from quadplan.planning.contract import PlannerInfo
+
+    def solve(task):
+        return None
+
+    for bad, says in ((dict(ompl_class="RRTstarr"), "ompl_class='RRTstarr' is not a planner OMPL 2.0.1 binds"),
+                      (dict(spaces=("r4",)), "spaces=('r4',); a non-empty tuple of r3, se3"),
+                      (dict(tree="yes"), "tree='yes' is not a bool"),
+                      (dict(multithreaded=True), "a multithreaded planner stops on a time limit only")):
+        with pytest.raises(ConfigError, match=r"^planner 'odd': " + re.escape(says)) as e:
+            PlannerInfo("odd", solve, **bad)
+        assert "\n" not in str(e.value)
+    # family is a free label: 'OMPL' (as the docstring names it) used to make `quadplan planners` a traceback
+    # and every `quadplan bench` fail at start-up; here one plugin says family="OMPL", another's record is bad
+    (tmp_path / "labelled.py").write_text(
+        "from quadplan.planning.contract import PlannerInfo, PlannerOutput\n"
+        "from quadplan.planning.registry import register_planner\n"
+        "register_planner(PlannerInfo('labelled', lambda task: PlannerOutput('timeout'), family='OMPL'))\n")
+    (tmp_path / "broken.py").write_text(
+        "from quadplan.planning.contract import PlannerInfo, PlannerOutput\n"
+        "from quadplan.planning.registry import register_planner\n"
+        "register_planner(PlannerInfo('broken', lambda task: PlannerOutput('timeout'), objectives=('time',)))\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]),
+           "QUADPLAN_PLUGINS": "labelled,broken"}
+    exe = Path(sys.executable).with_name("quadplan")
+    r = subprocess.run([str(exe), "planners"], capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert r.returncode == 0 and "\nlabelled\n" in r.stdout and "\nbroken" not in r.stdout and "RRTstar" in r.stdout
+    assert "Traceback" not in r.stderr and r.stderr.count("\n") == 1
+    assert "plugin 'broken': planner 'broken': objectives=('time',)" in r.stderr

@@ -61,8 +61,39 @@ def run_hook(spec: dict) -> None:
     getattr(importlib.import_module(module), name or "hook")(spec)
 
 
+def import_parts(parts) -> None:
+    """Import the modules the sweep's parts were registered in (config.RunSpec.parts: (module, file) pairs), so a
+    part registered in the sweep's own process (a notebook's module) is known in this one: by name where that
+    finds the same file, else from the file."""
+    import importlib
+    import importlib.util
+    from pathlib import Path
+
+    for name, file in parts:
+        if name in sys.modules:
+            continue
+        try:
+            found = importlib.util.find_spec(name)
+        except (ImportError, ValueError):
+            found = None
+        if found is not None and found.origin and Path(found.origin).resolve() == Path(file).resolve():
+            importlib.import_module(name)
+            continue
+        spec = importlib.util.spec_from_file_location(name, file)
+        if spec is None or spec.loader is None:
+            raise ConfigError(f"cannot import {file} (module {name}), where a part of this sweep was registered")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        try:
+            spec.loader.exec_module(module)
+        except BaseException:
+            sys.modules.pop(name, None)
+            raise
+
+
 def run_spec(spec: dict) -> dict:
-    """Execute a RunSpec dict: plan, then every trajectory variant, then every flight of each."""
+    """Execute a RunSpec dict: import the modules its parts were registered in, then plan, then every trajectory
+    variant, then every flight of each."""
     from ..errors import PlanningError
     from ..flight import FlightSettings
     from ..pipeline import Scenario, merge, run
@@ -71,6 +102,7 @@ def run_spec(spec: dict) -> dict:
     from ..trajectory.solvers import ModelCache
     from ..world import load_world
 
+    import_parts(spec.get("parts") or ())
     run_hook(spec)
     source = f"run {spec['key']}"
     grid = json.loads(spec["grid"]) if spec.get("grid") else {}  # a [grid] point: a partial Scenario

@@ -17,13 +17,15 @@ import numpy as np
 from annotated_types import Ge, Le
 
 from ..errors import ConfigError, QuadplanError
-from ..planning.registry import parse_planner
+from ..flight.controllers import controller
+from ..planning.registry import parse_planner, planner_info
 from ..planning.settings import Iterations, Seed, TimeLimit
+from ..plugins import PLUGINS_ENV
 from ..schema import NonNegativeInt, PositiveVec3, Str, Strict, Validated, load, no_extra
 from ..tomlfile import read_toml
 from ..trajectory.allocation import DEFAULT_TIME_WEIGHT
 from ..trajectory.optimise import TrajectorySettings, check_settings
-from ..trajectory.solvers import DEFAULT_SOLVER
+from ..trajectory.solvers import BACKENDS, DEFAULT_SOLVER
 from ..world.model import Margin
 from .child import variant_settings
 from .variant import TrajVariant, flatten, grid_label, nest
@@ -87,6 +89,7 @@ class RunSpec:
     amax: float = 2.0
     timeout: float = 120.0
     grid: str = ""  # a [grid] point's planning, query and robot keys, as JSON (a partial Scenario)
+    parts: tuple[tuple[str, str], ...] = ()  # (module, file) of parts registered outside quadplan: child imports them
 
 
 @dataclass(frozen=True)
@@ -375,6 +378,7 @@ def load_sweep(path: str | Path) -> SweepConfig:
                           f"more than {MAX_RUNS:,}; split it or shrink an axis")
     if not planners:
         raise ConfigError(f"{source}: no planners; list at least one [[planners]] (or leave it out for RRTstar)")
+    parts = part_modules(planners, [v.solver for v in variants], [c for _, c, *_ in flights], source)
     runs = []
     for m in maps:
         world = load_world(m)
@@ -403,5 +407,25 @@ def load_sweep(path: str | Path) -> SweepConfig:
                         key = hashlib.sha1(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
                         runs.append(RunSpec(key, m, r.half_extents, r.margin, qi, s, g, planner, time_limit,
                                             iterations, seed, run, stages, tuple(variants), tuple(flights),
-                                            limits[0], limits[1], timeout, grid))
+                                            limits[0], limits[1], timeout, grid, parts))
     return SweepConfig(sw.name or path.stem, source, runs, skipped)
+
+
+def part_modules(planners, solvers, controllers, source: str) -> tuple[tuple[str, str], ...]:
+    """(module, file) of every part a sweep uses that was registered outside quadplan (its record says where), for
+    the workers to import before a run (child.import_parts); a part registered where no worker can import it (a
+    notebook's or a script's __main__, a module without a file) is refused here, before any run."""
+    records = [("planner", planner_info(parse_planner(p).name)) for p in planners]
+    records += [("solver", BACKENDS[s]) for s in solvers if s in BACKENDS]
+    records += [("controller", controller(c)) for c in controllers]
+    out = {}
+    for kind, r in records:
+        if not r.module or r.module == "quadplan" or r.module.startswith("quadplan."):
+            continue  # quadplan's own: every worker has it
+        if r.module == "__main__" or not r.file or not Path(r.file).is_file():
+            where = "a notebook or script (__main__)" if r.module == "__main__" else f"module {r.module} (no file)"
+            raise ConfigError(f"{source}: {kind} {r.name} was registered in {where}, which the sweep's worker "
+                              "processes cannot import; put its registration in a module (a .py file) and import "
+                              f"that, or name the module in ${PLUGINS_ENV}")
+        out[r.module] = str(Path(r.file).resolve())
+    return tuple(sorted(out.items()))

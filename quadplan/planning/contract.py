@@ -9,19 +9,19 @@ from __future__ import annotations
 import re
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ..errors import ConfigError
+from ..plugins import check_record
 
 SPACES = ("r3", "se3")
 OBJECTIVES = ("length", "length+clearance")
 # every planner class OMPL 2.0.1 binds in ompl.geometric (a record's ompl_class is one of them)
 OMPL_CLASSES = ("RRT", "RRTConnect", "RRTstar", "InformedRRTstar", "SORRTstar", "AORRTC", "BITstar", "FMT",
                 "BFMT", "PRM", "PRMstar", "KPIECE1", "BKPIECE1", "LBKPIECE1")
-NAME_PATTERN = r"[A-Za-z][A-Za-z0-9_.+-]*"
 
 
 @dataclass(frozen=True)
@@ -195,20 +195,6 @@ def snake(name: str) -> str:
     return re.sub(r"(?<=[a-z0-9])([A-Z])", r"_\1", name).lower()
 
 
-def check_record(record, kind: str) -> None:
-    """Refuse a part's record whose fields are not of their declared types (bool, str, tuple of str), in one
-    line naming the part and the field, and a name that is not letters, digits and _ . + - (from a letter)."""
-    name = getattr(record, "name", None)
-    if not isinstance(name, str) or not re.fullmatch(NAME_PATTERN, name):
-        raise ConfigError(f"{kind} name {name!r}: letters, digits and _ . + - only, starting with a letter")
-    for f in fields(record):
-        v, t = getattr(record, f.name), f.type
-        ok = (isinstance(v, bool) if t == "bool" else isinstance(v, str) if t == "str" else
-              isinstance(v, tuple) and all(isinstance(x, str) for x in v) if t == "tuple[str, ...]" else True)
-        if not ok:
-            raise ConfigError(f"{kind} {name!r}: {f.name}={v!r} is not a {t}")
-
-
 def cut_budget_note(name: str, time_limit: float, done: int, iterations: int) -> str:
     """The note for an iteration budget that a time limit (s) cut short: how far the planner got."""
     return (f"the {time_limit:g} s time limit stopped {name} after {done:,} of its {iterations:,} iterations: the "
@@ -217,4 +203,4 @@ def cut_budget_note(name: str, time_limit: float, done: int, iterations: int) ->
 
 
 __all__ = ["OBJECTIVES", "OMPL_CLASSES", "SPACES", "Param", "PlanTask", "PlannerInfo", "PlannerOutput", "PlannerSpec",
-           "check_record", "cut_budget_note", "snake"]
+           "cut_budget_note", "snake"]

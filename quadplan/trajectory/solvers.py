@@ -16,6 +16,8 @@ it needs. optimise() reads the record to refuse a formulation a back end cannot 
 
 from __future__ import annotations
 
+import dataclasses
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -69,6 +71,8 @@ class Backend:
     allocation: str = "optimised"
     family: str = "quadplan"
     options: dict = field(default_factory=dict)
+    module: str = ""  # where it was registered from (register_backend fills them; a sweep's workers import it)
+    file: str = ""
 
     @property
     def qp(self) -> bool:
@@ -476,10 +480,16 @@ def register_backend(backend: Backend, replace: bool = False) -> Backend:
     `solvers` and listed by `quadplan solvers`. Its solve gets the model (QPStructure, built once per formulation)
     and one instance's numbers (QPNumbers) and returns a SolveOutput in local coordinates. replace: allow a
     name already registered (otherwise ConfigError)."""
-    if not isinstance(backend, Backend) or backend.solve is None:
+    if not isinstance(backend, Backend) or not callable(backend.solve):
         raise ConfigError("register_backend takes a Backend with a solve function")
-    if backend.name in BACKENDS and not replace:
-        raise ConfigError(f"a back end named {backend.name!r} is registered already (replace=True to replace it)")
+    from ..plugins import check_record, registered_from
+
+    check_record(backend, "back end")
+    if backend.name in _builtin() or (backend.name in BACKENDS and not replace):
+        raise ConfigError(f"a back end named {backend.name!r} is registered already" +
+                          ("" if backend.name in _builtin() else " (replace=True to replace it)"))
+    if not backend.module:
+        backend = dataclasses.replace(backend, **registered_from(sys._getframe(1)))
     BACKENDS[backend.name] = backend
     return backend
 

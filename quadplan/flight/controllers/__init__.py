@@ -13,6 +13,7 @@ declares the vehicles it was tuned for.
 from __future__ import annotations
 
 import dataclasses
+import re
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -25,7 +26,7 @@ import numpy as np
 from numba import types
 
 from ...errors import ConfigError, FlightError
-from ...plugins import load_plugins, registered_from
+from ...plugins import NAME_PATTERN, load_plugins, registered_from
 from ...schema import Validated, load
 from ..vehicle import _read_toml, preset_path
 from . import px4_pid, se3
@@ -159,10 +160,6 @@ def register_controller(name: str, step: Callable, gains_schema: type, *, defaul
     default_gains: a gains preset or file per vehicle name. replace: allow a name registered already from
     outside (built-in ones stay). It is then flown by fly(), listed by `quadplan controllers`, taken by
     --controller, scenario files and sweeps."""
-    import re
-
-    from ...planning.contract import NAME_PATTERN
-
     if not isinstance(name, str) or not re.fullmatch(NAME_PATTERN, name):
         raise ConfigError(f"controller name {name!r}: letters, digits and _ . + - only, starting with a letter")
     if name in _BUILTIN or (name in REGISTRY and not replace):
