@@ -19,66 +19,33 @@ from conftest import MAPS
 from quadplan.errors import ConfigError
 
 GEO = '''
-"""A controller from outside quadplan: Lee, Leok and McClamroch's law with its gains read from G[0:12]."""
+"""A controller from outside quadplan: Lee, Leok and McClamroch's law (quadplan's se3_control) with its gains
+read from G[0:12] and its position gain kx scaled by SCALE."""
 from dataclasses import dataclass
 
 import numpy as np
 
-from quadplan.flight.controllers import register_controller
-from quadplan.flight.controllers.common import C_T, C_TAU, attitude_target, clip
-from quadplan.flight.controllers.schema import Gain3, Hz
-from quadplan.flight.vehicle import P_A, P_FMAX, P_G, P_J, P_KM, P_MASS
+from quadplan.flight.controllers import register_controller, se3_control
+from quadplan.flight.controllers.common import G_SE3, N_GAINS
+from quadplan.flight.controllers.schema import SE3Rates, SE3Table
 from quadplan.schema import Validated, no_extra
-from quadplan.world.obb import quat_to_rot
 
 SCALE = 1.00  # of the position gain kx
 
 
 @no_extra
 @dataclass(frozen=True)
-class Geo(Validated):
-    kx: Gain3
-    kv: Gain3
-    kr: Gain3
-    kw: Gain3
-
-
-@no_extra
-@dataclass(frozen=True)
-class Rates(Validated):
-    position: Hz = 100.0
-
-
-@no_extra
-@dataclass(frozen=True)
 class GeoFile(Validated):
-    geo: Geo
-    rates: Rates = Rates()
+    geo: SE3Table
+    rates: SE3Rates = SE3Rates()
 
 
 def step(k, x, ref, G, C, P, dt, div, R, qd):
-    if k % div[0] != 0:
-        return
-    m, g = P[P_MASS], P[P_G]
-    quat_to_rot(x[6], x[7], x[8], x[9], R)
-    F = np.empty(3)
-    for i in range(3):
-        F[i] = m * (-(SCALE * G[i]) * (x[i] - ref[i]) - G[3 + i] * (x[3 + i] - ref[3 + i]) + ref[6 + i])
-    F[2] += m * g
-    thrust = F[0] * R[0, 2] + F[1] * R[1, 2] + F[2] * R[2, 2]
-    C[C_T] = clip(thrust / (4.0 * P[P_FMAX]), 0.0, 1.0)
-    attitude_target(F[0], F[1], F[2], qd)
-    Rd = np.empty((3, 3))
-    quat_to_rot(qd[0], qd[1], qd[2], qd[3], Rd)
-    E = Rd.T @ R - R.T @ Rd
-    eR = 0.5 * np.array([E[2, 1], E[0, 2], E[1, 0]])
-    w = np.array([x[10], x[11], x[12]])
-    J = np.array([P[P_J], P[P_J + 1], P[P_J + 2]])
-    Mom = -G[6:9] * J * eR - G[9:12] * J * w + np.cross(w, J * w)
-    a = P[P_A]
-    unit = np.array([4 * a * P[P_FMAX], 4 * a * P[P_FMAX], 4 * P[P_KM] * P[P_FMAX]])
-    for i in range(3):
-        C[C_TAU + i] = clip(Mom[i] / unit[i], -1.0, 1.0)
+    if k % div[0] == 0:
+        g = np.zeros(N_GAINS)
+        g[G_SE3:G_SE3 + 12] = G[0:12]
+        g[G_SE3:G_SE3 + 3] *= SCALE
+        se3_control(x, ref, g, C, P, R, qd)
 
 
 register_controller("geo", step, GeoFile, summary="Lee et al. with its gains at G[0:12]", replace=True)
