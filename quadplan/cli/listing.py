@@ -55,22 +55,23 @@ def _cmd_solvers(args) -> int:
 def _cmd_controllers(args) -> int:
     import json
 
-    from ..flight.controllers import REGISTRY, load_gains
+    from ..flight.controllers import controller, controller_names, load_gains
 
+    records = [controller(n) for n in controller_names()]  # the plugins' included
     if getattr(args, "json", False):
-        rows = [{"name": name, "loops": list(c.loops), "gains_type": c.gains_type.__name__,
-                 "sections": list(c.sections),
-                 "default_gains": {veh: {"file": gains, "rates_hz": dict(load_gains(gains, name).rates)}
-                                   for veh, gains in c.default_gains.items()}} for name, c in REGISTRY.items()]
+        rows = [{"name": c.name, "loops": list(c.loops), "gains_type": c.gains_type.__name__,
+                 "sections": list(c.sections), "summary": c.summary, "module": c.module,
+                 "default_gains": {veh: {"file": gains, "rates_hz": dict(load_gains(gains, c.name).rates)}
+                                   for veh, gains in c.default_gains.items()}} for c in records]
         print(json.dumps(rows, indent=2, default=str))
         return 0
-    for name, c in REGISTRY.items():
-        print(name)
-        print(f"    loops ([rates] keys, Hz)                {', '.join(c.loops)}")
+    for c in records:
+        print(c.name + (f"  ({c.summary})" if c.summary else ""))
+        print(f"    loops ([rates] keys, Hz)                {', '.join(c.loops) or '(every step)'}")
         print(f"    gains                                   {c.gains_type.__name__}: "
-              f"{' '.join(f'[{s}]' for s in c.sections)} [rates]")
+              f"{' '.join(f'[{s}]' for s in c.sections)}")
         for veh, gains in c.default_gains.items():
-            g = load_gains(gains, name)
+            g = load_gains(gains, c.name)
             rates = ", ".join(f"{k} {v:g}" for k, v in g.rates.items())
             print(f"    default gains on {veh:22s} {gains} ({rates} Hz)")
     return 0
