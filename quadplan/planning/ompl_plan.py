@@ -88,7 +88,6 @@ def ompl_planner(name: str, ompl_class: str, defaults: dict | None = None, summa
                        family=family, summary=summary or f"OMPL's {ompl_class}")
 
 
-
 class _Counters:
     __slots__ = ("states", "edges", "samples", "error")
 
