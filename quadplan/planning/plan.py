@@ -171,7 +171,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
                     goal_tolerance=cq.query.goal_tolerance, time_limit=st.time_limit, deadline=deadline,
                     iterations=st.iterations, seed=st.seed, want_tree=st.tree, simplify=simplify,
                     box_draws=box_draws, reach=check.reach, check_time=check.seconds,
-                    exits_after=isolate and info.native)
+                    exits_after=isolate and info.native, info=info)
     out = _solve(info, task, t_begin)
     notes = tuple(e.describe() for e in (cq0.start, cq0.goal) if e.repaired) + turn_notes + out.notes + \
         _run_notes(out, st, info, check, box_draws)
@@ -218,7 +218,7 @@ def _exact_check(world: World, robot: Robot, cq: CheckedQuery, st: PlanningSetti
 
     spec, time_limit = st.planner, st.time_limit
     t0 = time.perf_counter()
-    needs = info.name == "boxes" or params.get("sampler") == "boxes"  # the decomposition is the planner's
+    needs = info.needs_decomposition or params.get("sampler") == "boxes"  # the decomposition is the planner's
     check_deadline = None if time_limit is None else t_call + float(time_limit) * (1.0 if needs else CHECK_SHARE)
     reach, infeasible = _reach(world, robot, cq, spec.name, params, st.seed, check_deadline)
     seconds = time.perf_counter() - t0
@@ -228,7 +228,7 @@ def _exact_check(world: World, robot: Robot, cq: CheckedQuery, st: PlanningSetti
         return _ExactCheck(seconds, reach, ""), None
     cut = f"the exact free-space decomposition ({len(world.lo)} obstacles) did not finish in {seconds:.2f} s"
     if needs:
-        who = spec.name if info.name == "boxes" else "sampler=boxes"
+        who = spec.name if info.needs_decomposition else "sampler=boxes"
         return _ExactCheck(seconds, None, cut), _empty_result(
             "timeout", spec.name, params, st.seed, cq, time.perf_counter() - t_call,
             (f"timeout: {cut}, the {time_limit:g} s time limit; {who} plans on it: give more time (--time)",))
@@ -292,7 +292,9 @@ def _finish_path(out: PlannerOutput, task: PlanTask, head, tail, checker, simpli
     start, goal = task.start, task.goal
     notes: tuple[str, ...] = ()
     if out.status == "exact solution" and simplify and task.space == "r3":
-        path = shortcut(path, checker, deadline)
+        # a deterministic planner's shortcut runs to its end (at most n^2 / 2 exact checks): cut by the clock, the
+        # same plan would give different paths under different loads
+        path = shortcut(path, checker, None if task.info is not None and task.info.deterministic else deadline)
     if out.status == "approximate solution":
         raw, path, orient, cut = _free_prefix(raw, path, orient, checker, task.space, start)
         # the part reached is from the start to the prefix's end: its cost is its length (OMPL's was the whole
