@@ -18,7 +18,7 @@ from .errors import ConfigError, QuadplanError
 from .flight import FlightResult, FlightSettings, fly
 from .planning import PlanResult, path_length, plan
 from .planning.settings import PlanningSettings
-from .schema import Bool, Str, Strict, Validated, Vec3, dump, finite, no_extra
+from .schema import Bool, Str, Strict, Validated, Vec3, dump, finite, no_extra, setting
 from .tomlfile import read_toml
 from .trajectory import TrajectoryResult, TrajectorySettings, optimise
 from .trajectory.optimise import check_settings
@@ -33,9 +33,12 @@ STAGES = ("plan", "trajectory", "flight")
 class QuerySettings(Validated):
     """A start and a goal (m) replacing the map's own (both or neither), and the goal tolerance (m)."""
 
-    start: Vec3 | None = None
-    goal: Vec3 | None = None
-    goal_tolerance: Annotated[float, Strict, finite, Ge(0), Le(1000)] = 0.0
+    start: Vec3 | None = setting(None, unit="m", manual=True, help="start position (overrides the map's)",
+                                 sweep="[sweep] queries")
+    goal: Vec3 | None = setting(None, unit="m", manual=True, help="goal position (overrides the map's)",
+                                sweep="[sweep] queries")
+    goal_tolerance: Annotated[float, Strict, finite, Ge(0), Le(1000)] = setting(
+        0.0, unit="m", help="how close to the goal counts as reached")
 
     def __post_init__(self):
         super().__post_init__()
@@ -51,14 +54,16 @@ class Scenario(Validated):
     stages to run. Every field is validated by quadplan.schema.load; check_scenario() adds what needs the
     registries (vehicle files, gains against the controller)."""
 
-    world: Str
-    clip: Bool = False
+    world: Str = setting(flag=None, help="the map file (the CLI's MAP; in a TOML file, relative to it)",
+                         sweep="[sweep] maps")
+    clip: Bool = setting(False, help="clip boxes that stick out of the boundary", sweep="the map files")
     robot: Robot = Robot()
     query: QuerySettings = QuerySettings()
     planning: PlanningSettings = PlanningSettings()
     trajectory: TrajectorySettings = TrajectorySettings()
     flight: FlightSettings = FlightSettings()
-    stages: tuple[Literal[STAGES], ...] = STAGES
+    stages: tuple[Literal[STAGES], ...] = setting(STAGES, flag=None, help="the stages to run (the CLI: its command)",
+                                                  sweep="[sweep] stages")
 
     def __post_init__(self):
         super().__post_init__()

@@ -13,6 +13,7 @@ This module imports only annotated_types; pydantic is imported when something is
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from functools import cache
 from typing import Annotated, Any, TypeVar
@@ -95,8 +96,6 @@ class Validated:
 @cache
 def _defaults(cls) -> dict:
     """{name: default} of the dataclass cls's init fields (_REQUIRED where there is none)."""
-    import dataclasses
-
     out = {}
     for f in dataclasses.fields(cls):
         if f.init:
@@ -208,7 +207,6 @@ def _adapter(kind):
 
 def _section(kind, path) -> type | None:
     """The dataclass reached by following the key path from kind (None past a non-dataclass field)."""
-    import dataclasses
     import typing
 
     for key in path:
@@ -298,6 +296,207 @@ def dump(obj) -> dict:
 
 def known_keys(kind) -> list[str]:
     """The keys a section accepts (for messages)."""
-    import dataclasses
 
     return [f.name for f in dataclasses.fields(kind) if f.init]
+
+
+# ---- one record per settings field: the CLI's options, sweep axes, database columns and the settings reference
+# are generated from these (quadplan.schema.records), never kept beside them.
+
+@dataclasses.dataclass(frozen=True)
+class SettingInfo:
+    """What a settings field says about itself besides its type, range and default (which its annotation and
+    default say): help (one line), unit ('m/s', 's', '' for none), flag (the CLI option; '' derives
+    '--field-name', None: no option), manual (the CLI writes that option itself: vectors, --tree), sweep (its own
+    sweep axis, e.g. '[trajectory] orders'; None: a [grid] axis under its TOML key), sweep_list (that axis takes
+    a list of values; False: one value per sweep), column (its database column; '' derives it from the key,
+    None: none), show (value -> the user's spelling, e.g. 4 -> 'snap'), label (how a sweep variant's label
+    shows it, a format with one {})."""
+
+    help: str = ""
+    unit: str = ""
+    flag: str | None = ""
+    manual: bool = False
+    sweep: str | None = None
+    sweep_list: bool = True
+    column: str | None = ""
+    show: Any = None
+    label: str = "{}"
+
+
+_INFO = "quadplan"  # the dataclasses.field metadata key of a SettingInfo
+
+
+def setting(default: Any = dataclasses.MISSING, *, factory: Any = dataclasses.MISSING, **info) -> Any:
+    """A settings field with its record: `degree: Annotated[int, Ge(1), Le(20)] = setting(7, help=..., flag=
+    '--order', sweep='[trajectory] orders', column='degree')` (the keywords of SettingInfo)."""
+    return dataclasses.field(default=default, default_factory=factory, metadata={_INFO: SettingInfo(**info)})
+
+
+@dataclasses.dataclass(frozen=True)
+class SettingRecord:
+    """One settings field as every table sees it. key: the dotted TOML key under the class records() was given
+    (with its prefix); rel: the key path inside that class; kind: the scalar the CLI parses (int, float, str,
+    bool, or tuple for a vector); optional: None is allowed; choices: a Literal's values; range: its bounds in
+    words ('1..20', '> 0', ''); default: the field's default as the user spells it; flag: the CLI option (None:
+    none); sweep: its own sweep axis or '[grid] KEY'; column: the database column (stage sections' tables)."""
+
+    key: str
+    rel: tuple[str, ...]
+    owner: type
+    name: str
+    kind: type
+    optional: bool
+    choices: tuple
+    range: str
+    default: Any
+    help: str
+    unit: str
+    flag: str | None
+    manual: bool
+    sweep: str
+    own_axis: bool
+    sweep_list: bool
+    column: str | None
+    label: str
+    show: Any = None
+
+    @property
+    def path(self) -> tuple[str, ...]:
+        """The key as a tuple of its parts."""
+        return tuple(self.key.split("."))
+
+    @property
+    def dest(self) -> str | None:
+        """The argparse destination of its flag."""
+        return None if self.flag is None else self.flag.lstrip("-").replace("-", "_")
+
+    def spell(self, value: Any) -> Any:
+        """A value as the user writes it (the field's show(), e.g. 4 -> 'snap'; others unchanged)."""
+        return self.show(value) if self.show is not None and value is not None else value
+
+    @property
+    def sql_type(self) -> str:
+        """The column's SQLite type."""
+        return {int: "INTEGER", bool: "INTEGER", float: "REAL"}.get(self.kind, "TEXT")
+
+    def column_value(self, value: Any) -> Any:
+        """A value as its column stores it (spelled; a bool as 0/1; a vector as JSON)."""
+        import json
+
+        value = self.spell(value)
+        if isinstance(value, bool):
+            return int(value)
+        if isinstance(value, tuple | list | dict):
+            return json.dumps(value, default=str)
+        return value
+
+
+def _unwrap(hint) -> tuple[Any, bool, list]:
+    """(the base type, None allowed, the Annotated metadata) of a field's annotation."""
+    import types
+    import typing
+
+    optional, meta = False, []
+    while True:
+        origin = typing.get_origin(hint)
+        if origin is typing.Annotated:
+            meta += list(hint.__metadata__)
+            hint = typing.get_args(hint)[0]
+        elif origin in (typing.Union, types.UnionType):
+            args = [a for a in typing.get_args(hint) if a is not type(None)]
+            optional = optional or len(args) < len(typing.get_args(hint))
+            if len(args) != 1:
+                return hint, optional, meta
+            hint = args[0]
+        else:
+            return hint, optional, meta
+
+
+def _num(v) -> str:
+    """A bound as it is read: 1000000 -> '1,000,000', 1e-05 -> '1e-05'."""
+    return f"{v:,}" if isinstance(v, int) else f"{v:g}"
+
+
+def _kind_and_range(hint) -> tuple[type, tuple, str]:
+    """(the CLI's scalar, the choices, the range in words) of an unwrapped annotation."""
+    import typing
+
+    base, _, meta = _unwrap(hint)
+    if any(isinstance(m, Parsed) for m in meta):  # the user's spelling is parsed by its registry
+        return str, (), ""
+    if typing.get_origin(base) is typing.Literal:
+        choices = tuple(a for arg in typing.get_args(base) for a in (arg if isinstance(arg, tuple) else (arg,)))
+        return str, choices, "one of " + ", ".join(map(str, choices))
+    if typing.get_origin(base) is tuple:
+        inner = [_kind_and_range(a)[2] for a in typing.get_args(base) if a is not Ellipsis]
+        return tuple, (), (f"each {inner[0]}" if inner and inner[0] and len(set(inner)) == 1 else "")
+    lo = next((f">= {_num(m.ge)}" for m in meta if isinstance(m, Ge)), next((f"> {_num(m.gt)}" for m in meta
+                                                                               if isinstance(m, Gt)), ""))
+    hi = next((m.le for m in meta if isinstance(m, Le)), None)
+    if lo.startswith(">=") and hi is not None:
+        text = f"{lo[3:]}..{_num(hi)}"
+    else:
+        text = " and ".join(t for t in (lo, "" if hi is None else f"<= {_num(hi)}") if t)
+    kind = base if base in (bool, int, float, str) else str
+    return kind, (), text
+
+
+def records(cls: type, prefix: tuple[str, ...] = ()) -> tuple[SettingRecord, ...]:
+    """Every settings field of the dataclass cls (nested settings dataclasses walked into), in declaration
+    order, as SettingRecords whose keys start with prefix ('trajectory' for TrajectorySettings inside a
+    Scenario). The one source of the CLI's options, the sweep's axes, the database columns and the settings
+    reference."""
+    return _records(cls, tuple(prefix))
+
+
+@cache
+def _records(cls: type, prefix: tuple[str, ...], rel: tuple[str, ...] = ()) -> tuple[SettingRecord, ...]:
+    import typing
+
+    hints = typing.get_type_hints(cls, include_extras=True)
+    out = []
+    for f in dataclasses.fields(cls):
+        if not f.init:
+            continue
+        default = (f.default if f.default is not dataclasses.MISSING else
+                   f.default_factory() if f.default_factory is not dataclasses.MISSING else None)
+        base = _unwrap(hints[f.name])[0]
+        if _INFO not in f.metadata and dataclasses.is_dataclass(base) and dataclasses.is_dataclass(default):
+            out += _records(type(default), prefix + (f.name,), rel + (f.name,))
+            continue
+        info = f.metadata.get(_INFO, SettingInfo())
+        kind, choices, text = _kind_and_range(hints[f.name])
+        key = ".".join(prefix + (f.name,))
+        flag = ("--" + f.name.replace("_", "-")) if info.flag == "" else info.flag
+        column = "_".join(rel + (f.name,)) if info.column == "" else info.column
+        shown = info.show(default) if info.show is not None and default is not None else default
+        out.append(SettingRecord(
+            key=key, rel=rel + (f.name,), owner=cls, name=f.name, kind=kind, optional=_unwrap(hints[f.name])[1],
+            choices=choices, range=text, default=shown, help=info.help, unit=info.unit, flag=flag,
+            manual=info.manual, sweep=info.sweep or f"[grid] {key}", own_axis=info.sweep is not None,
+            sweep_list=info.sweep_list, column=column, label=info.label, show=info.show))
+    return tuple(out)
+
+
+def nested(rec: SettingRecord, value: Any, into: dict | None = None) -> dict:
+    """{a: {b: value}} for the record's key path a.b under the class it was read from (into: add to it)."""
+    out = {} if into is None else into
+    node = out
+    for k in rec.rel[:-1]:
+        node = node.setdefault(k, {})
+    node[rec.rel[-1]] = value
+    return out
+
+
+def column_values(obj) -> dict:
+    """{database column: value} of every field of the settings dataclass obj that has a column (its records'
+    columns, values as they store them: spelled, bools as 0/1, vectors as JSON)."""
+    out = {}
+    for r in records(type(obj)):
+        if r.column:
+            value = obj
+            for k in r.rel:
+                value = getattr(value, k)
+            out[r.column] = r.column_value(value)
+    return out

@@ -12,6 +12,7 @@ import time
 from dataclasses import replace
 
 from ..errors import ConfigError
+from .variant import variant_settings
 
 
 def _num(v):
@@ -19,19 +20,6 @@ def _num(v):
         return None
     v = float(v)
     return v if math.isfinite(v) else None
-
-
-def variant_settings(v: dict, vmax: float, amax: float) -> dict:
-    """A trajectory variant of a sweep (config.TrajVariant as a dict) as TrajectorySettings keys."""
-    out = {"qp": {"degree": v["degree"], "minimize": v["minimize"], "corridor": v["corridor"]},
-           "solver": v["solver"], "vmax": vmax, "amax": amax}
-    if v.get("continuity") is not None:
-        out["qp"]["continuity"] = v["continuity"]
-    if v.get("time_allocation") is not None:
-        out["time_allocation"] = v["time_allocation"]
-    if v.get("time_weight") is not None:
-        out["time_weight"] = v["time_weight"]
-    return out
 
 
 STAGE_MARK = "quadplan-stage "
@@ -61,47 +49,116 @@ def run_hook(spec: dict) -> None:
     getattr(importlib.import_module(module), name or "hook")(spec)
 
 
-def run_spec(spec: dict) -> dict:
-    """Execute a RunSpec dict: plan, then every trajectory variant, then every flight of each."""
-    from ..errors import PlanningError
-    from ..flight import FlightSettings
-    from ..pipeline import Scenario, merge, run
-    from ..schema import dump, load
-    from ..trajectory import TrajectorySettings
-    from ..trajectory.solvers import ModelCache
-    from ..world import load_world
+def _scenario(spec: dict, source: str):
+    """The run's Scenario (planning only): the RunSpec's problem and budget, under its [grid] point."""
+    from ..pipeline import Scenario, merge
+    from ..schema import load
 
-    run_hook(spec)
-    source = f"run {spec['key']}"
     grid = json.loads(spec["grid"]) if spec.get("grid") else {}  # a [grid] point: a partial Scenario
-    scen = load(Scenario, merge({"world": spec["map"], "robot": {"half_extents": spec["half_extents"],
+    return load(Scenario, merge({"world": spec["map"], "robot": {"half_extents": spec["half_extents"],
                                                                  "margin": spec["margin"]},
                                  "query": {"start": spec["start"], "goal": spec["goal"]},
                                  "planning": {"planner": spec["planner"], "time_limit": spec["time_limit"],
                                               "iterations": spec["iterations"], "seed": spec["seed"],
                                               "tree": False},
                                  "stages": ["plan"]}, grid), source)
+
+
+def _plan_row(pr) -> dict:
+    """A planning result as the runs table's attributes (OMPL's names)."""
+    return {
+        "time": pr.time, "status": pr.status_code, "solved": int(pr.solved),
+        "approximate_solution": int(pr.status == "approximate solution"),
+        "solution_length": _num(pr.raw_length) if pr.solved else None,
+        "solution_segments": len(pr.raw_path) - 1 if pr.solved else None,
+        "simplified_solution_length": _num(pr.length) if pr.solved else None,
+        "simplified_solution_segments": len(pr.path) - 1 if pr.solved else None,
+        "simplification_time": pr.simplify_time, "best_cost": _num(pr.cost) if pr.solved else None,
+        "iterations": pr.iterations, "state_checks": pr.state_checks, "edge_checks": pr.edge_checks,
+        "seeded": int(pr.seeded), "settings": pr.settings,
+    }
+
+
+def _settings_row(v: dict, ts) -> dict:
+    """A trajectory row's setting columns (one per settings record, generated) and the variant's own spelling
+    of its axes; stage_settings: every setting, as JSON (the row's variant)."""
+    from ..schema import column_values, dump
+
+    return {**column_values(ts), **v, "settings": v.get("settings") or None,
+            "stage_settings": json.dumps(dump(ts), sort_keys=True)}
+
+
+def _traj_row(v: dict, ts, tr) -> dict:
+    """A trajectory result as a trajectories row (its settings' columns, then its outcome)."""
+    cert, bound = tr.certificate, tr.bound
+    return {**_settings_row(v, ts), "status": tr.status, "cost": _num(tr.cost), "solve_time": tr.solve_time,
+            "model_time": tr.model_time, "iterations": tr.iterations,
+            "duration": tr.trajectory.duration if tr.ok else None,
+            "max_violation_mm": _num(tr.max_violation_mm), "collides": int(tr.collides) if tr.ok else None,
+            "max_speed": _num(tr.max_speed), "max_acceleration": _num(tr.max_acceleration),
+            "segments": tr.corridor.n_boxes, "time_allocation": tr.allocation, "resolves": tr.resolves,
+            "allocation_time": tr.allocation_time, "certified": int(tr.certified),
+            "rel_gap": _num(cert.gap) if cert else None,
+            "primal_residual": _num(cert.primal_residual) if cert else None,
+            "solver_status": tr.solver_status or None, "instance": tr.instance or None,
+            "duration_lower_bound": _num(tr.duration_lower_bound), "duration_gap": _num(tr.duration_gap),
+            "length_lower_bound": _num(bound.length.lower + bound.legs) if bound else None,
+            "length_upper_bound": _num(bound.length.upper + bound.legs) if bound else None, "flights": []}
+
+
+def _flight_row(fs, grid: str | None, fr, error: str | None, wall: float) -> dict:
+    """A flight (or its error) as a flights row: its settings' columns, then its outcome."""
+    from ..schema import column_values, dump
+
+    row = {**column_values(fs), "settings": grid, "stage_settings": json.dumps(dump(fs), sort_keys=True),
+           "wall_time": wall}
+    if fr is None:
+        return {**row, "status": f"error: {error}"[:200]}
+    m = fr.metrics
+    return {**row, "status": fr.status, "rmse": _num(m["rmse"]), "max_error": _num(m["max_error"]),
+            "final_error": _num(m["final_error"]), "time_to_goal": m["time_to_goal"],
+            "collided": int(m["collided"]), "min_clearance": _num(m["min_clearance"]),
+            "saturation_time": m["saturation_time"], "control_effort": _num(m["control_effort"])}
+
+
+def _fly_all(spec: dict, s2, tr, world, source: str) -> list[dict]:
+    """Every flight of the spec, of this trajectory: a row each (a failed flight is a row with its error)."""
+    from ..flight import FlightSettings
+    from ..pipeline import merge, run
+    from ..schema import load
+
+    rows = []
+    for veh, ctl, *more in spec["flights"]:
+        extra = json.loads(more[0]) if more and more[0] else {}  # the flight's [grid] keys
+        fs = load(FlightSettings, merge({"vehicle": veh, "controller": ctl}, extra), source)
+        s3 = replace(s2, flight=fs, stages=("plan", "trajectory", "flight"))
+        _stage("flight")
+        t0 = time.perf_counter()
+        r3 = run(s3, trajectory=tr, world=world)  # this trajectory, flown by this vehicle
+        rows.append(_flight_row(fs, more[0] if more else None, r3.flight, r3.error, time.perf_counter() - t0))
+    return rows
+
+
+def run_spec(spec: dict) -> dict:
+    """Execute a RunSpec dict: plan, then every trajectory variant, then every flight of each."""
+    from ..errors import PlanningError
+    from ..pipeline import merge, run
+    from ..schema import load
+    from ..trajectory import TrajectorySettings
+    from ..trajectory.solvers import ModelCache
+    from ..world import load_world
+
+    run_hook(spec)
+    source = f"run {spec['key']}"
+    scen = _scenario(spec, source)
     world = load_world(spec["map"])
     _stage("plan")
     res = run(scen, world=world)  # the pipeline sequences and judges every stage, here as in the CLI
     pr = res.plan
     if pr is None:  # planning raised (a bad input the sweep's checks let through): the harness records it
         raise PlanningError(res.error)
-    out = {
-        "plan": {
-            "time": pr.time, "status": pr.status_code, "solved": int(pr.solved),
-            "approximate_solution": int(pr.status == "approximate solution"),
-            "solution_length": _num(pr.raw_length) if pr.solved else None,
-            "solution_segments": len(pr.raw_path) - 1 if pr.solved else None,
-            "simplified_solution_length": _num(pr.length) if pr.solved else None,
-            "simplified_solution_segments": len(pr.path) - 1 if pr.solved else None,
-            "simplification_time": pr.simplify_time, "best_cost": _num(pr.cost) if pr.solved else None,
-            "iterations": pr.iterations, "state_checks": pr.state_checks, "edge_checks": pr.edge_checks,
-            "seeded": int(pr.seeded), "settings": pr.settings,
-        },
-        "progress": [[float(t), _num(c)] for t, c in pr.cost_history],
-        "trajectories": [],
-    }
+    out = {"plan": _plan_row(pr), "progress": [[float(t), _num(c)] for t, c in pr.cost_history],
+           "trajectories": []}
     if "trajectory" not in spec["stages"] or not pr.solved:
         return out
     cache = ModelCache()
@@ -113,54 +170,16 @@ def run_spec(spec: dict) -> dict:
         try:
             r2 = run(s2, cache, path=pr, world=world)  # this plan, optimised this way
         except ConfigError as e:  # a setting this variant cannot honour: its row says so, the sweep goes on
-            out["trajectories"].append({**v, "status": f"error: {e}"[:200], "flights": [],
-                                        "stage_settings": json.dumps(dump(ts), sort_keys=True)})
+            out["trajectories"].append({**_settings_row(v, ts), "status": f"error: {e}"[:200], "flights": []})
             continue
         tr = r2.trajectory
         if tr is None:  # a failed variant is a row with its error, the sweep goes on
-            out["trajectories"].append({**v, "status": f"error: {r2.error}"[:200], "flights": [],
-                                        "stage_settings": json.dumps(dump(ts), sort_keys=True)})
+            out["trajectories"].append({**_settings_row(v, ts), "status": f"error: {r2.error}"[:200],
+                                        "flights": []})
             continue
-        row = {**v, "settings": v.get("settings") or None, "status": tr.status, "cost": _num(tr.cost),
-               "solve_time": tr.solve_time,
-               "model_time": tr.model_time, "iterations": tr.iterations,
-               "duration": tr.trajectory.duration if tr.ok else None,
-               "max_violation_mm": _num(tr.max_violation_mm), "collides": int(tr.collides) if tr.ok else None,
-               "max_speed": _num(tr.max_speed), "max_acceleration": _num(tr.max_acceleration),
-               "segments": tr.corridor.n_boxes, "time_allocation": tr.allocation, "resolves": tr.resolves,
-               "allocation_time": tr.allocation_time, "certified": int(tr.certified),
-               "rel_gap": _num(tr.certificate.gap) if tr.certificate else None,
-               "primal_residual": _num(tr.certificate.primal_residual) if tr.certificate else None,
-               "solver_status": tr.solver_status or None, "instance": tr.instance or None,
-               "stage_settings": json.dumps(dump(ts), sort_keys=True),
-               "duration_lower_bound": _num(tr.duration_lower_bound), "duration_gap": _num(tr.duration_gap),
-               "length_lower_bound": _num(tr.bound.length.lower + tr.bound.legs) if tr.bound else None,
-               "length_upper_bound": _num(tr.bound.length.upper + tr.bound.legs) if tr.bound else None,
-               "flights": []}
+        row = _traj_row(v, ts, tr)
         if "flight" in spec["stages"] and tr.ok:
-            for veh, ctl, *more in spec["flights"]:
-                extra = json.loads(more[0]) if more and more[0] else {}  # the flight's [grid] keys
-                fs = load(FlightSettings, merge({"vehicle": veh, "controller": ctl}, extra), source)
-                s3 = replace(s2, flight=fs, stages=("plan", "trajectory", "flight"))
-                flown = json.dumps(dump(fs), sort_keys=True)  # every flight setting: the flight's variant
-                _stage("flight")
-                t0 = time.perf_counter()
-                r3 = run(s3, trajectory=tr, world=world)  # this trajectory, flown by this vehicle
-                fr = r3.flight
-                if fr is None:  # a failed flight is a flight row with its error, not a planner crash
-                    row["flights"].append({"vehicle": veh, "controller": ctl, "settings": more[0] if more else None,
-                                           "stage_settings": flown, "status": f"error: {r3.error}"[:200],
-                                           "wall_time": time.perf_counter() - t0})
-                    continue
-                m = fr.metrics
-                row["flights"].append({"vehicle": veh, "controller": ctl, "settings": more[0] if more else None,
-                                       "stage_settings": flown, "status": fr.status,
-                                       "rmse": _num(m["rmse"]), "max_error": _num(m["max_error"]),
-                                       "final_error": _num(m["final_error"]), "time_to_goal": m["time_to_goal"],
-                                       "collided": int(m["collided"]), "min_clearance": _num(m["min_clearance"]),
-                                       "saturation_time": m["saturation_time"],
-                                       "control_effort": _num(m["control_effort"]),
-                                       "wall_time": time.perf_counter() - t0})
+            row["flights"] = _fly_all(spec, s2, tr, world, source)
         out["trajectories"].append(row)
     return out
 

@@ -21,17 +21,31 @@ from ..planning.registry import parse_planner
 from ..planning.settings import Iterations, Seed, TimeLimit
 from ..schema import NonNegativeInt, PositiveVec3, Str, Strict, Validated, load, no_extra
 from ..tomlfile import read_toml
-from ..trajectory.allocation import DEFAULT_TIME_WEIGHT
 from ..trajectory.optimise import TrajectorySettings, check_settings
-from ..trajectory.solvers import DEFAULT_SOLVER
 from ..world.model import Margin
-from .child import variant_settings
-from .variant import TrajVariant, flatten, grid_label, nest
+from .variant import (
+    TrajVariant,
+    axis_name,
+    flatten,
+    flight_axis_records,
+    grid_label,
+    nest,
+    variant_records,
+    variant_scalars,
+    variant_settings,
+)
 
 _TOP = {"sweep", "planners", "trajectory", "flight", "grid"}
-_TRAJ = {"orders", "minimize", "continuity", "solvers", "corridor", "vmax", "amax", "time_allocation",
-         "time_weight", "skip_incompatible"}
-_FLIGHT = {"vehicles", "controllers"}
+
+
+def traj_table_keys() -> set[str]:
+    """The [trajectory] table's keys: the own axes of the trajectory settings records, and skip_incompatible."""
+    return {axis_name(r) for r in (*variant_records(), *variant_scalars())} | {"skip_incompatible"}
+
+
+def flight_table_keys() -> set[str]:
+    """The [flight] table's keys: the own axes of the flight settings records."""
+    return {axis_name(r) for r in flight_axis_records()}
 
 
 @no_extra
@@ -182,19 +196,16 @@ def random_queries(world, robot, n: int, seed: int, min_fraction: float = 0.3) -
     return out
 
 
-# [grid]: any scenario key as an axis. Keys that have an axis of their own are refused (one way to say each).
-_OWN_AXIS = {
-    "world": "[sweep] maps", "clip": "the map files", "stages": "[sweep] stages", "query.start": "[sweep] queries",
-    "query.goal": "[sweep] queries", "planning.planner": "[[planners]] (with [planners.grid])",
-    "planning.time_limit": "[sweep] time_limit", "planning.iterations": "[sweep] iterations",
-    "planning.seed": "[sweep] seed and runs", "planning.tree": "nothing (sweeps keep no trees)",
-    "trajectory.qp.degree": "[trajectory] orders", "trajectory.qp.minimize": "[trajectory] minimize",
-    "trajectory.qp.continuity": "[trajectory] continuity", "trajectory.qp.corridor": "[trajectory] corridor",
-    "trajectory.solver": "[trajectory] solvers", "trajectory.time_allocation": "[trajectory] time_allocation",
-    "trajectory.time_weight": "[trajectory] time_weight", "trajectory.vmax": "[trajectory] vmax",
-    "trajectory.amax": "[trajectory] amax", "flight.vehicle": "[flight] vehicles",
-    "flight.controller": "[flight] controllers",
-}
+# [grid]: any scenario key as an axis. Keys that have an axis of their own (their settings record's `sweep`) are
+# refused (one way to say each).
+def own_axes() -> dict[str, str]:
+    """{scenario key: its own sweep axis} of every setting that has one (from the settings records)."""
+    from ..pipeline import Scenario
+    from ..schema import records
+
+    return {r.key: r.sweep for r in records(Scenario) if r.own_axis}
+
+
 MAX_RUNS = 1_000_000  # planning runs a sweep may expand to (each is a process); more is refused, with the count
 
 
@@ -219,8 +230,9 @@ def _grid_points(d: dict, source: str, stages: tuple[str, ...] = ("plan", "traje
     flat = flatten(grid)
     axes = {"run": {}, "trajectory": {}, "flight": {}}
     for key, values in flat.items():
-        if key in _OWN_AXIS:
-            raise ConfigError(f"{source}: [grid] {key}: this setting has its own axis: use {_OWN_AXIS[key]}")
+        own = own_axes()
+        if key in own:
+            raise ConfigError(f"{source}: [grid] {key}: this setting has its own axis: use {own[key]}")
         section = key.split(".")[0]
         if section not in ("robot", "query", "planning", "trajectory", "flight"):
             raise ConfigError(f"{source}: [grid] {key}: not a scenario key (sections: robot, query, planning, "
@@ -251,20 +263,13 @@ def _grid_points(d: dict, source: str, stages: tuple[str, ...] = ("plan", "traje
     return points("run"), points("trajectory"), points("flight")
 
 
-def load_sweep(path: str | Path) -> SweepConfig:
-    """Read, validate and expand a sweep TOML (map paths are relative to the file, else to the current
-    directory)."""
-    from ..world import Robot, check_query, load_world
-
-    path = Path(path)
-    source = str(path)
-    d = read_toml(path, "sweep file")
-    _check_keys(d, _TOP, "the top level", source)
-    sw = load(SweepSection, d.get("sweep", {}), f"{source} [sweep]")
+def _sweep_maps(sw: SweepSection, path: Path, source: str) -> list[str]:
+    """The [sweep] maps entries as files: globs relative to the sweep file (else to the current directory), or a
+    shipped map by name ('map1.txt', 'city': the example sweeps run from any directory)."""
     maps = []
     for pattern in _list(list(sw.maps) if isinstance(sw.maps, tuple) else sw.maps):
         hits = sorted(glob.glob(str(path.parent / pattern))) or sorted(glob.glob(pattern))
-        if not hits:  # a shipped map by name ('map1.txt', 'city'): the example sweeps run from any directory
+        if not hits:
             from ..world.shipped import shipped_or_path
 
             shipped = shipped_or_path(pattern)
@@ -274,107 +279,149 @@ def load_sweep(path: str | Path) -> SweepConfig:
         maps += hits
     if not maps:
         raise ConfigError(f"{source}: [sweep] maps is empty; list map files or globs")
-    robot = Robot(tuple(v / 2 for v in sw.robot), sw.margin)
+    return maps
+
+
+def _sweep_planners(d: dict, source: str) -> list[str]:
+    """The [[planners]] as labels, each configuration once."""
     planners = [lbl for e in d.get("planners", ["RRTstar"]) for lbl in _planner_grid(e, source)]
     twice = sorted({lbl for lbl in planners if planners.count(lbl) > 1})
     if twice:
         raise ConfigError(f"{source}: [[planners]]: {', '.join(twice)} is listed twice (the same configuration); "
                           "list each once (repeat runs with [sweep] runs or seeds)")
-    time_limit, iterations = sw.time_limit, sw.iterations
-    if time_limit is None and iterations is None:
-        raise ConfigError(f"{source}: give [sweep] time_limit and/or iterations")
+    if not planners:
+        raise ConfigError(f"{source}: no planners; list at least one [[planners]] (or leave it out for RRTstar)")
+    return planners
+
+
+def _check_run_points(run_points, planners, maps, robot, sw: SweepSection, source: str) -> None:
+    """What a planner cannot honour at a [grid] point is refused here, not in a run (the same loader)."""
     from ..pipeline import Scenario, merge
     from ..planning.plan import check_capabilities
 
+    for point in run_points:
+        where = f"{source} [grid] {grid_label(json.dumps(point))}" if point else source
+        for label in planners:
+            base = {"world": maps[0], "robot": {"half_extents": list(robot.half_extents), "margin": robot.margin},
+                    "planning": {"planner": label, "time_limit": sw.time_limit, "iterations": sw.iterations},
+                    "stages": ["plan"]}
+            scen = load(Scenario, merge(base, point), where)
+            try:
+                check_capabilities(scen.planning.planner, iterations=sw.iterations, space=scen.planning.space,
+                                   objective=scen.planning.objective, goal_tolerance=scen.query.goal_tolerance)
+            except ConfigError as e:
+                raise ConfigError(f"{where}: planner {label}: {e}") from None
+
+
+def _traj_variants(tr: dict, stages, traj_points, source: str) -> tuple[list, list, tuple[float, float]]:
+    """The [trajectory] table's variants (the product of its own axes, each with every [grid] trajectory point),
+    the combinations left out (skip_incompatible), and the sweep's (vmax, amax). Each variant is loaded and
+    checked as the trajectory stage would, before any run."""
+    from ..pipeline import merge
+
+    _check_keys(tr, traj_table_keys(), "[trajectory]", source)
+    skip_incompatible = tr.get("skip_incompatible", False)
+    if not isinstance(skip_incompatible, bool):
+        raise ConfigError(f"{source}: [trajectory] skip_incompatible = {skip_incompatible!r}: true or false")
+    scalars = {r.name: tr.get(axis_name(r), r.default) for r in variant_scalars()}
+    axes = variant_records()
+    variants, skipped, ts = [], [], None
+    # a table whose stage the sweep leaves out is checked all the same (it was silently ignored, even when
+    # invalid), and expands to nothing
+    none = tuple(r.default for r in variant_scalars())  # (vmax, amax) of a sweep without trajectories
+    if "trajectory" not in stages and not tr:
+        return [], [], none
+    for combo in itertools.product(*(_axis(tr.get(axis_name(r), [r.default]), f"[trajectory] {axis_name(r)}",
+                                           source) for r in axes)):
+        v = TrajVariant(**{r.column: val for r, val in zip(axes, combo, strict=True)})
+        if v.time_allocation == "scaled":  # the scaled allocation has no time weight: one variant for it
+            v = replace(v, time_weight=None)
+        if v in variants:
+            continue
+        for tp in traj_points:
+            vp = replace(v, settings=json.dumps(tp["trajectory"], sort_keys=True) if tp else "")
+            # what the trajectory stage would refuse, refused here (before any run), by the same loader
+            ts = load(TrajectorySettings, merge(variant_settings(asdict(vp), scalars["vmax"], scalars["amax"]),
+                                                tp.get("trajectory", {})),
+                      f"{source} [trajectory]" + (" [grid]" if tp else ""))
+            try:
+                check_settings(ts)
+            except QuadplanError as e:
+                if skip_incompatible:  # said in the file: such combinations are left out, and listed
+                    skipped.append(f"{vp.label()}: {e}")
+                    continue
+                raise ConfigError(f"{source}: [trajectory] {vp.label()}: {e} (or set [trajectory] "
+                                  "skip_incompatible = true to leave such combinations out)") from None
+            mn = vp.minimize
+            variants.append(replace(vp, degree=ts.qp.degree, minimize=mn if isinstance(mn, str) else str(mn),
+                                    time_weight=None if vp.time_weight is None else ts.time_weight))
+    if "trajectory" not in stages:
+        return [], [], none
+    return variants, skipped, ((ts.vmax, ts.amax) if variants else none)
+
+
+def _flight_variants(fl: dict, stages, flight_points, maps, source: str) -> list[tuple[str, str, str]]:
+    """The [flight] table's (vehicle, controller, [grid] flight keys as JSON), each checked as the flight
+    stage would (vehicle files, gains against the controller), before any run."""
+    from ..pipeline import Scenario, check_scenario, merge
+
+    _check_keys(fl, flight_table_keys(), "[flight]", source)
+    flights = []
+    if "flight" not in stages and not fl:
+        return []
+    if "flight" in stages and "trajectory" not in stages:
+        raise ConfigError(f"{source}: the flight stage needs the trajectory stage")
+    from ..flight import FlightSettings
+
+    defaults = {r.name: r.default for r in flight_axis_records()}
+    for veh, ctl in itertools.product(_axis(fl.get("vehicles", [defaults["vehicle"]]), "[flight] vehicles", source),
+                                      _axis(fl.get("controllers", [defaults["controller"]]), "[flight] controllers",
+                                            source)):
+        for fp in flight_points:
+            f = load(FlightSettings, merge({"vehicle": veh, "controller": ctl}, fp.get("flight", {})),
+                     f"{source} [flight]" + (" [grid]" if fp else ""))
+            try:
+                check_scenario(Scenario(world=maps[0], flight=f, stages=("plan", "trajectory", "flight")))
+            except QuadplanError as e:
+                where = f" [grid] {grid_label(json.dumps(fp))}" if fp else ""
+                raise ConfigError(f"{source}: [flight] {veh}/{ctl}{where}: {e}") from None
+            flights.append((veh, ctl, json.dumps(fp["flight"], sort_keys=True) if fp else ""))
+    return flights if "flight" in stages else []  # checked, not flown
+
+
+def load_sweep(path: str | Path) -> SweepConfig:
+    """Read, validate and expand a sweep TOML (map paths are relative to the file, else to the current
+    directory)."""
+    from ..world import Query, Robot, check_query, load_world
+
+    path = Path(path)
+    source = str(path)
+    d = read_toml(path, "sweep file")
+    _check_keys(d, _TOP, "the top level", source)
+    sw = load(SweepSection, d.get("sweep", {}), f"{source} [sweep]")
+    maps = _sweep_maps(sw, path, source)
+    robot = Robot(tuple(v / 2 for v in sw.robot), sw.margin)
+    planners = _sweep_planners(d, source)
+    time_limit, iterations = sw.time_limit, sw.iterations
+    if time_limit is None and iterations is None:
+        raise ConfigError(f"{source}: give [sweep] time_limit and/or iterations")
     stages = sw.stages
     n_queries = 1 if sw.queries == "map" else sw.queries.random
     run_points, traj_points, flight_points = _grid_points(d, source, stages,
                                                           len(maps) * n_queries * len(planners) * sw.runs)
-    for point in run_points:  # what a planner cannot honour is refused here, not in a run (the same loader)
-        where = f"{source} [grid] {grid_label(json.dumps(point))}" if point else source
-        for label in planners:
-            base = {"world": maps[0], "robot": {"half_extents": list(robot.half_extents), "margin": robot.margin},
-                    "planning": {"planner": label, "time_limit": time_limit, "iterations": iterations},
-                    "stages": ["plan"]}
-            scen = load(Scenario, merge(base, point), where)
-            try:
-                check_capabilities(scen.planning.planner, iterations=iterations, space=scen.planning.space,
-                                   objective=scen.planning.objective, goal_tolerance=scen.query.goal_tolerance)
-            except ConfigError as e:
-                raise ConfigError(f"{where}: planner {label}: {e}") from None
-    stages = sw.stages
+    _check_run_points(run_points, planners, maps, robot, sw, source)
     if stages != tuple(s for s in ("plan", "trajectory", "flight") if s in stages) or "plan" not in stages:
         raise ConfigError(f"{source}: [sweep] stages: 'plan', then optionally 'trajectory', then 'flight'; "
                           f"got {list(stages)}")
-    tr = d.get("trajectory", {})
-    _check_keys(tr, _TRAJ, "[trajectory]", source)
-    variants, skipped = [], []
-    skip_incompatible = tr.get("skip_incompatible", False)
-    if not isinstance(skip_incompatible, bool):
-        raise ConfigError(f"{source}: [trajectory] skip_incompatible = {skip_incompatible!r}: true or false")
-    # a table whose stage the sweep leaves out is checked all the same (it was silently ignored, even when
-    # invalid), and expands to nothing
-    if "trajectory" in stages or tr:
-        grid = itertools.product(*(_axis(tr.get(k, dflt), f"[trajectory] {k}", source) for k, dflt in (
-            ("orders", [7]), ("minimize", ["snap"]), ("continuity", [None]), ("solvers", [DEFAULT_SOLVER]),
-            ("corridor", ["bernstein"]), ("time_allocation", [None]), ("time_weight", [DEFAULT_TIME_WEIGHT]))))
-        for deg, mn, cont, sv, cor, alloc, tw in grid:
-            # the scaled allocation has no time weight: one variant for it, whatever the weights listed
-            tw = None if alloc == "scaled" else tw
-            v = TrajVariant(deg, mn, cont, sv, cor, alloc, tw)
-            if v in variants:
-                continue
-            for tp in traj_points:
-                vp = replace(v, settings=json.dumps(tp["trajectory"], sort_keys=True) if tp else "")
-                # what the trajectory stage would refuse, refused here (before any run), by the same loader
-                ts = load(TrajectorySettings, merge(variant_settings(asdict(vp), tr.get("vmax", 2.0),
-                                                                     tr.get("amax", 2.0)), tp.get("trajectory", {})),
-                          f"{source} [trajectory]" + (" [grid]" if tp else ""))
-                try:
-                    check_settings(ts)
-                except QuadplanError as e:
-                    if skip_incompatible:  # said in the file: such combinations are left out, and listed
-                        skipped.append(f"{vp.label()}: {e}")
-                        continue
-                    raise ConfigError(f"{source}: [trajectory] {vp.label()}: {e} (or set [trajectory] "
-                                      "skip_incompatible = true to leave such combinations out)") from None
-                variants.append(replace(vp, degree=ts.qp.degree, minimize=mn if isinstance(mn, str) else str(mn),
-                                        time_weight=None if tw is None else ts.time_weight))
-    if "trajectory" not in stages:
-        variants, skipped = [], []
-    limits = (ts.vmax, ts.amax) if variants else (2.0, 2.0)
-    fl = d.get("flight", {})
-    _check_keys(fl, _FLIGHT, "[flight]", source)
-    flights = []
-    if "flight" in stages or fl:
-        if "flight" in stages and "trajectory" not in stages:
-            raise ConfigError(f"{source}: the flight stage needs the trajectory stage")
-        from ..flight import FlightSettings
-        from ..pipeline import check_scenario
-
-        for veh, ctl in itertools.product(_axis(fl.get("vehicles", ["tello"]), "[flight] vehicles", source),
-                                          _axis(fl.get("controllers", ["px4-pid"]), "[flight] controllers", source)):
-            for fp in flight_points:
-                f = load(FlightSettings, merge({"vehicle": veh, "controller": ctl}, fp.get("flight", {})),
-                         f"{source} [flight]" + (" [grid]" if fp else ""))
-                try:
-                    check_scenario(Scenario(world=maps[0], flight=f, stages=("plan", "trajectory", "flight")))
-                except QuadplanError as e:
-                    where = f" [grid] {grid_label(json.dumps(fp))}" if fp else ""
-                    raise ConfigError(f"{source}: [flight] {veh}/{ctl}{where}: {e}") from None
-                flights.append((veh, ctl, json.dumps(fp["flight"], sort_keys=True) if fp else ""))
-    if "flight" not in stages:  # checked, not flown
-        flights = []
+    variants, skipped, limits = _traj_variants(d.get("trajectory", {}), stages, traj_points, source)
+    flights = _flight_variants(d.get("flight", {}), stages, flight_points, maps, source)
     queries, n_runs, seed0 = sw.queries, sw.runs, sw.seed
     timeout = sw.run_timeout or 3 * (time_limit or 10) + 120
-    n_queries = 1 if queries == "map" else queries.random
     total = len(maps) * n_queries * len(planners) * n_runs * len(run_points)
     if total > MAX_RUNS:
         raise ConfigError(f"{source}: the sweep expands to {total:,} planning runs ({len(maps)} maps x {n_queries} "
                           f"queries x {len(planners)} planners x {n_runs} runs x {len(run_points)} grid points), "
                           f"more than {MAX_RUNS:,}; split it or shrink an axis")
-    if not planners:
-        raise ConfigError(f"{source}: no planners; list at least one [[planners]] (or leave it out for RRTstar)")
     runs = []
     for m in maps:
         world = load_world(m)
@@ -385,8 +432,6 @@ def load_sweep(path: str | Path) -> SweepConfig:
         else:
             qs = random_queries(world, robot, queries.random, queries.seed)
         for qi, (s, g) in enumerate(qs):
-            from ..world import Query
-
             for point in run_points:
                 rob = point.get("robot", {})
                 r = Robot(tuple(rob.get("half_extents", robot.half_extents)), rob.get("margin", robot.margin))

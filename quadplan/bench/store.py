@@ -8,9 +8,11 @@ import platform
 import re
 import sqlite3
 import time
+from functools import cache
 from pathlib import Path
 
 from .. import __version__
+from ..errors import ConfigError
 from ..planning.result import STATUS_CODES
 
 SCHEMA_VERSION = 8  # 2: trajectories.time_allocation, time_weight, resolves, allocation_time; 3: experiments keyed
@@ -43,21 +45,61 @@ RUN_ATTRIBUTES = [  # (name, type) after id, experimentid, plannerid; Planner Ar
     ("state_checks", "INTEGER"), ("edge_checks", "INTEGER"), ("query", "INTEGER"), ("seed", "INTEGER"),
     ("run_index", "INTEGER"), ("wall_time", "REAL"),
 ]
-TRAJ_COLUMNS = [("degree", "INTEGER"), ("minimize", "TEXT"), ("continuity", "INTEGER"), ("solver", "TEXT"),
-                ("corridor", "TEXT"), ("status", "TEXT"), ("cost", "REAL"), ("solve_time", "REAL"),
-                ("model_time", "REAL"), ("iterations", "INTEGER"), ("duration", "REAL"),
-                ("max_violation_mm", "REAL"), ("collides", "INTEGER"), ("max_speed", "REAL"),
-                ("max_acceleration", "REAL"), ("segments", "INTEGER"), ("time_allocation", "TEXT"),
-                ("time_weight", "REAL"), ("resolves", "INTEGER"), ("allocation_time", "REAL"), ("settings", "TEXT"),
-                ("certified", "INTEGER"), ("rel_gap", "REAL"), ("primal_residual", "REAL"), ("solver_status", "TEXT"),
-                ("instance", "TEXT"), ("stage_settings", "TEXT"), ("duration_lower_bound", "REAL"),
-                ("duration_gap", "REAL"), ("length_lower_bound", "REAL"), ("length_upper_bound", "REAL")]
-FLIGHT_COLUMNS = [("vehicle", "TEXT"), ("controller", "TEXT"), ("status", "TEXT"), ("rmse", "REAL"),
-                  ("max_error", "REAL"), ("final_error", "REAL"), ("time_to_goal", "REAL"), ("collided", "INTEGER"),
-                  ("min_clearance", "REAL"), ("saturation_time", "REAL"), ("control_effort", "REAL"),
-                  ("wall_time", "REAL"), ("settings", "TEXT"), ("stage_settings", "TEXT")]
+# a stage's columns: one per settings record of its settings class (schema.records: a new setting is a new column,
+# added to an older database on open), then its outcome's
+TRAJ_RESULTS = [("status", "TEXT"), ("cost", "REAL"), ("solve_time", "REAL"), ("model_time", "REAL"),
+                ("iterations", "INTEGER"), ("duration", "REAL"), ("max_violation_mm", "REAL"), ("collides", "INTEGER"),
+                ("max_speed", "REAL"), ("max_acceleration", "REAL"), ("segments", "INTEGER"), ("resolves", "INTEGER"),
+                ("allocation_time", "REAL"), ("settings", "TEXT"), ("certified", "INTEGER"), ("rel_gap", "REAL"),
+                ("primal_residual", "REAL"), ("solver_status", "TEXT"), ("instance", "TEXT"),
+                ("stage_settings", "TEXT"), ("duration_lower_bound", "REAL"), ("duration_gap", "REAL"),
+                ("length_lower_bound", "REAL"), ("length_upper_bound", "REAL")]
+FLIGHT_RESULTS = [("status", "TEXT"), ("rmse", "REAL"), ("max_error", "REAL"), ("final_error", "REAL"),
+                  ("time_to_goal", "REAL"), ("collided", "INTEGER"), ("min_clearance", "REAL"),
+                  ("saturation_time", "REAL"), ("control_effort", "REAL"), ("wall_time", "REAL"), ("settings", "TEXT"),
+                  ("stage_settings", "TEXT")]
 
-_SCHEMA = f"""
+
+def _columns(settings_cls, results) -> list[tuple[str, str]]:
+    from ..schema import records
+
+    own = [(r.column, r.sql_type) for r in records(settings_cls) if r.column]
+    clash = {n for n, _ in own} & {n for n, _ in results}
+    if clash:
+        raise ConfigError(f"{settings_cls.__name__}: the setting column(s) {', '.join(sorted(clash))} are also outcome "
+                          "columns of its table; give the field another column= in its setting()")
+    return own + results
+
+
+@cache
+def traj_columns() -> list[tuple[str, str]]:
+    """The trajectories table's (column, SQLite type): TrajectorySettings' records, then TRAJ_RESULTS."""
+    from ..trajectory.optimise import TrajectorySettings
+
+    return _columns(TrajectorySettings, TRAJ_RESULTS)
+
+
+@cache
+def flight_columns() -> list[tuple[str, str]]:
+    """The flights table's (column, SQLite type): FlightSettings' records, then FLIGHT_RESULTS."""
+    from ..flight import FlightSettings
+
+    return _columns(FlightSettings, FLIGHT_RESULTS)
+
+
+def __getattr__(name: str):
+    """TRAJ_COLUMNS and FLIGHT_COLUMNS, generated when first read (they import the stages' settings)."""
+    if name == "TRAJ_COLUMNS":
+        return traj_columns()
+    if name == "FLIGHT_COLUMNS":
+        return flight_columns()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+@cache
+def _schema() -> str:
+    """The database's CREATE statements."""
+    return f"""
 CREATE TABLE IF NOT EXISTS experiments (id INTEGER PRIMARY KEY AUTOINCREMENT, name VARCHAR(512), totaltime REAL,
   timelimit REAL, memorylimit REAL, runcount INTEGER, version VARCHAR(128), hostname VARCHAR(1024), cpuinfo TEXT,
   date DATETIME, seed VARCHAR(24), setup TEXT, {", ".join(f"{n} {t}" for n, t in PARAMETERS)});
@@ -74,9 +116,9 @@ CREATE TABLE IF NOT EXISTS progress (runid INTEGER, time REAL, best_cost REAL,
   {", ".join(f"{n} {t}" for n, t in PARAMETERS)}, PRIMARY KEY (runid, time),
   FOREIGN KEY(runid) REFERENCES runs(id) ON DELETE CASCADE);
 CREATE TABLE IF NOT EXISTS trajectories (id INTEGER PRIMARY KEY AUTOINCREMENT, runid INTEGER,
-  {", ".join(f"{n} {t}" for n, t in TRAJ_COLUMNS)}, FOREIGN KEY(runid) REFERENCES runs(id) ON DELETE CASCADE);
+  {", ".join(f"{n} {t}" for n, t in traj_columns())}, FOREIGN KEY(runid) REFERENCES runs(id) ON DELETE CASCADE);
 CREATE TABLE IF NOT EXISTS flights (id INTEGER PRIMARY KEY AUTOINCREMENT, runid INTEGER, trajectoryid INTEGER,
-  {", ".join(f"{n} {t}" for n, t in FLIGHT_COLUMNS)}, FOREIGN KEY(runid) REFERENCES runs(id) ON DELETE CASCADE,
+  {", ".join(f"{n} {t}" for n, t in flight_columns())}, FOREIGN KEY(runid) REFERENCES runs(id) ON DELETE CASCADE,
   FOREIGN KEY(trajectoryid) REFERENCES trajectories(id) ON DELETE CASCADE);
 CREATE TABLE IF NOT EXISTS quadplan_runs (runid INTEGER PRIMARY KEY, sweep TEXT, key TEXT UNIQUE, outcome TEXT,
   error TEXT, stage TEXT, FOREIGN KEY(runid) REFERENCES runs(id) ON DELETE CASCADE);
@@ -260,12 +302,12 @@ def _open(path: Path, any_thread: bool) -> sqlite3.Connection:
     try:
         # one write transaction for the whole set-up (executescript commits what is pending first, so the
         # BEGIN is part of the script)
-        conn.executescript("BEGIN IMMEDIATE;\n" + _SCHEMA)
+        conn.executescript("BEGIN IMMEDIATE;\n" + _schema())
         _migrate_experiments(conn)
         _add_parameters(conn)
         _count_runs(conn)
         # an older database gains the new columns (NULL for its old rows)
-        for table, cols in {"trajectories": TRAJ_COLUMNS, **ADDED_COLUMNS}.items():
+        for table, cols in {"trajectories": traj_columns(), **ADDED_COLUMNS, "flights": flight_columns()}.items():
             have = {r[1] for r in conn.execute(f"PRAGMA table_info({table})")}
             for name, kind in cols:
                 if name not in have:
@@ -559,15 +601,14 @@ def write_run(conn: sqlite3.Connection, sweep: str, spec, outcome: dict) -> int:
             conn.executemany(f"INSERT INTO progress (runid, time, best_cost, {names}) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
                              [(runid, t, c, *problem) for t, c in rows])
             for tr in res["trajectories"]:
-                tcols = ", ".join(n for n, _ in TRAJ_COLUMNS)
-                tid = conn.execute(f"INSERT INTO trajectories (runid, {tcols}) VALUES (?, "
-                                   + ", ".join("?" for _ in TRAJ_COLUMNS) + ")",
-                                   (runid, *[tr.get(n) for n, _ in TRAJ_COLUMNS])).lastrowid
+                tc = traj_columns()
+                tid = conn.execute(f"INSERT INTO trajectories (runid, {', '.join(n for n, _ in tc)}) VALUES (?, "
+                                   + ", ".join("?" for _ in tc) + ")", (runid, *[tr.get(n) for n, _ in tc])).lastrowid
+                fc = flight_columns()
                 for fl in tr.get("flights", []):
-                    fcols = ", ".join(n for n, _ in FLIGHT_COLUMNS)
-                    conn.execute(f"INSERT INTO flights (runid, trajectoryid, {fcols}) VALUES (?, ?, "
-                                 + ", ".join("?" for _ in FLIGHT_COLUMNS) + ")",
-                                 (runid, tid, *[fl.get(n) for n, _ in FLIGHT_COLUMNS]))
+                    conn.execute(f"INSERT INTO flights (runid, trajectoryid, {', '.join(n for n, _ in fc)}) VALUES "
+                                 "(?, ?, " + ", ".join("?" for _ in fc) + ")",
+                                 (runid, tid, *[fl.get(n) for n, _ in fc]))
         conn.execute("INSERT INTO quadplan_runs (runid, sweep, key, outcome, error, stage, grid) VALUES "
                      "(?, ?, ?, ?, ?, ?, ?)", (runid, sweep, spec.key, outcome["outcome"], outcome.get("error"),
                                               outcome.get("stage"), getattr(spec, "grid", "") or None))

@@ -11,9 +11,10 @@ and its label names the keys in which the variants of a table differ.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, fields
+from dataclasses import field, fields, make_dataclass
 
-from ..trajectory.allocation import DEFAULT_TIME_WEIGHT
+from ..schema import nested, records
+from ..trajectory.optimise import TrajectorySettings
 
 
 def flatten(d: dict, prefix: str = "") -> dict:
@@ -46,26 +47,70 @@ def grid_label(settings_json: str, section: str | None = None) -> str:
     return ",".join(f"{k}={v}" for k, v in sorted(flat.items()))
 
 
-@dataclass(frozen=True)
-class TrajVariant:
-    """One trajectory configuration of a sweep's grid (its own axes and a [grid] point's trajectory keys)."""
+def _trajectory_records() -> tuple:
+    return records(TrajectorySettings)
 
-    degree: int
-    minimize: str
-    continuity: int | None
-    solver: str
-    corridor: str
-    time_allocation: str | None = None
-    time_weight: float | None = DEFAULT_TIME_WEIGHT
-    settings: str = ""  # a [grid] point's trajectory keys, as JSON ({"qp": {"waypoints": "free"}, ...})
+
+def variant_records() -> tuple:
+    """The trajectory settings records with a list axis of their own in a sweep's [trajectory] table (orders,
+    minimize, ...): the fields of TrajVariant, named by their database columns."""
+    return tuple(r for r in _trajectory_records() if r.own_axis and r.sweep_list and r.sweep.startswith("[trajectory]"))
+
+
+def variant_scalars() -> tuple:
+    """The trajectory settings records a sweep's [trajectory] table sets once for the whole sweep (vmax, amax)."""
+    return tuple(r for r in _trajectory_records() if r.own_axis and not r.sweep_list
+                 and r.sweep.startswith("[trajectory]"))
+
+
+def flight_axis_records() -> tuple:
+    """The flight settings records with an axis of their own in a sweep's [flight] table (vehicles, controllers)."""
+    from ..flight import FlightSettings  # the flight stage's modules only when a sweep flies
+
+    return tuple(r for r in records(FlightSettings) if r.own_axis and r.sweep.startswith("[flight]"))
+
+
+def axis_name(rec) -> str:
+    """A record's key in its sweep table: '[trajectory] orders' -> 'orders'."""
+    return rec.sweep.split("] ", 1)[1]
+
+
+class _Variant:
+    """TrajVariant's behaviour (its fields are generated from the settings records)."""
 
     def label(self) -> str:
-        """Short name."""
-        c = "" if self.continuity is None else f" C{self.continuity}"
-        a = "" if self.time_allocation is None else f" {self.time_allocation}"
-        a += "" if self.time_allocation is None or self.time_weight is None else f" w{self.time_weight:g}"
+        """Short name: each own-axis setting that is set, in its record's label format, then the [grid] keys."""
+        parts = [r.label.format(getattr(self, r.column)) for r in variant_records()
+                 if getattr(self, r.column) is not None]
         g = f" {grid_label(self.settings, 'trajectory')}" if self.settings else ""
-        return f"deg{self.degree} {self.minimize}{c} {self.solver} {self.corridor}{a}{g}"
+        return " ".join(parts) + g
+
+
+def _variant_class():
+    spec = [(r.column, object, field(default=r.default)) for r in variant_records()]
+    spec.append(("settings", str, field(default="")))  # a [grid] point's trajectory keys, as JSON
+    cls = make_dataclass("TrajVariant", spec, bases=(_Variant,), frozen=True)
+    cls.__module__ = __name__
+    cls.__doc__ = ("One trajectory configuration of a sweep's grid: a value per trajectory setting with a [trajectory] "
+                   "axis of its own (fields named by their columns: " + ", ".join(r.column for r in variant_records())
+                   + ") and a [grid] point's trajectory keys (settings, JSON). Generated from the settings records.")
+    return cls
+
+
+TrajVariant = _variant_class()
+
+
+def variant_settings(v: dict, vmax: float, amax: float) -> dict:
+    """A trajectory variant of a sweep (TrajVariant as a dict) as TrajectorySettings keys, with the sweep's
+    vmax and amax: the inverse of TrajVariant, from the same records (a value left None is the setting's
+    default)."""
+    out: dict = {}
+    for r in variant_records():
+        if v.get(r.column) is not None:
+            nested(r, v[r.column], out)
+    for r, value in zip(variant_scalars(), (vmax, amax), strict=True):
+        nested(r, value, out)
+    return out
 
 
 def _loads(text) -> dict:

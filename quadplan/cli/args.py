@@ -15,50 +15,44 @@ from ..errors import ConfigError
 from ..world.shipped import SHIPPED_MAPS as MAPS_DIR  # noqa: F401  (shipped with the package)
 from ..world.shipped import shipped_or_path  # noqa: F401  (a world argument: a path or a shipped map)
 
-# option dest -> the scenario key it sets
-FLAGS = {
-    "clip": ("clip",), "margin": ("robot", "margin"), "goal_tolerance": ("query", "goal_tolerance"),
-    "planner": ("planning", "planner"), "time": ("planning", "time_limit"),
-    "iterations": ("planning", "iterations"), "seed": ("planning", "seed"), "space": ("planning", "space"),
-    "objective": ("planning", "objective"),
-    "preset": ("trajectory", "qp", "preset"), "order": ("trajectory", "qp", "degree"),
-    "minimize": ("trajectory", "qp", "minimize"), "continuity": ("trajectory", "qp", "continuity"),
-    "corridor": ("trajectory", "qp", "corridor"), "waypoints": ("trajectory", "qp", "waypoints"),
-    "solver": ("trajectory", "solver"), "vmax": ("trajectory", "vmax"), "amax": ("trajectory", "amax"),
-    "time_allocation": ("trajectory", "time_allocation"), "time_weight": ("trajectory", "time_weight"),
-    "max_resolves": ("trajectory", "max_resolves"), "solver_time": ("trajectory", "solver_time"),
-    "refine_times": ("trajectory", "refine_times"), "limit_parts": ("trajectory", "qp", "limit_parts"),
-    "limit_refine": ("trajectory", "limit_refine"), "bound_nodes": ("trajectory", "bound_nodes"),
-    "max_piece": ("trajectory", "max_piece"), "max_pieces": ("trajectory", "max_pieces"),
-    "vehicle": ("flight", "vehicle"), "controller": ("flight", "controller"), "gains": ("flight", "gains"),
-    "dt": ("flight", "dt"),
-}
 VECTOR_OPTIONS = ("--start", "--goal", "--robot")
 _NUMBER_LIST = re.compile(r"^-?[\d.]+(e[-+]?\d+)?([, ]+-?[\d.]+(e[-+]?\d+)?)*$", re.IGNORECASE)
 
 
 
-def schema_note(path: tuple[str, ...]) -> str:
-    """' (default D; one of a, b)' for the scenario key at path, read from the settings dataclasses (their
-    defaults and Literal choices) and the registries (planners, back ends): the one place they are written."""
-    import dataclasses
-    import typing
+class _NoneValue:
+    """An option's value 'none': the setting's None (e.g. --time-allocation none: the back end's own)."""
 
+    def __repr__(self) -> str:
+        return "none"
+
+
+NONE = _NoneValue()
+
+
+def setting_records(*sections: str) -> tuple:
+    """The settings records (quadplan.schema.records of Scenario) under the given top-level keys, in declaration
+    order (all of them without sections)."""
     from ..pipeline import Scenario
+    from ..schema import records
 
-    kind, default = Scenario, None
-    for key in path:
-        f = kind.__dataclass_fields__[key]
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-        hint = typing.get_type_hints(kind, include_extras=True)[key]
-        kind = type(default) if dataclasses.is_dataclass(default) else None
-    choices = []
-    for t in [hint, *typing.get_args(hint)]:
-        t = typing.get_args(t)[0] if typing.get_origin(t) is typing.Annotated else t
-        if typing.get_origin(t) is typing.Literal:
-            choices = [a for arg in typing.get_args(t) for a in (arg if isinstance(arg, tuple) else (arg,))]
-    if path == ("planning", "planner"):
-        default = default.label()
+    return tuple(r for r in records(Scenario) if not sections or r.path[0] in sections)
+
+
+def flags() -> dict[str, tuple[str, ...]]:
+    """{option dest: the scenario key path it sets} of every option generated from a settings record."""
+    return {r.dest: r.path for r in setting_records() if r.flag is not None and not r.manual}
+
+
+def _record(path: tuple[str, ...]):
+    return next(r for r in setting_records() if r.path == tuple(path))
+
+
+def schema_note(path: tuple[str, ...]) -> str:
+    """' (default D; one of a, b)' or ' (default D; lo..hi)' for the scenario key at path, read from its
+    settings record (the dataclass's default, Literal choices and range) and the registries (back ends)."""
+    rec = _record(path)
+    default, choices = rec.default, list(rec.choices)
     if path == ("trajectory", "solver"):
         from ..trajectory.solvers import solver_names
 
@@ -66,10 +60,10 @@ def schema_note(path: tuple[str, ...]) -> str:
     if path == ("trajectory", "qp", "minimize"):
         from ..trajectory.qp import DERIVATIVES
 
-        default = next((k for k, v in DERIVATIVES.items() if v == default), default)
         choices = list(DERIVATIVES)
     shown = "none" if default is None else "true" if default is True else "false" if default is False else default
-    text = f"default {shown}" + (f"; one of {', '.join(map(str, choices))}" if choices else "")
+    text = f"default {shown}" + (f"; one of {', '.join(map(str, choices))}" if choices else
+                                 f"; {rec.range}" if rec.range else "")
     return f" ({text})"
 
 
@@ -79,7 +73,7 @@ class SchemaHelpFormatter(argparse.HelpFormatter):
 
     def _get_help_string(self, action):
         text = action.help or ""
-        path = FLAGS.get(action.dest)
+        path = flags().get(action.dest)
         if path is not None and action.option_strings:
             try:
                 text += schema_note(path)
@@ -153,10 +147,10 @@ def scenario_overrides(args) -> dict:
             d = d.setdefault(k, {})
         d[path[-1]] = value
 
-    for dest, path in FLAGS.items():
+    for dest, path in flags().items():
         v = getattr(args, dest, None)
-        if v is not None and v is not False:
-            put(path, v)
+        if v is not None:
+            put(path, None if v is NONE else v)
     if getattr(args, "robot", None) is not None:
         size = _vec3(args.robot, "--robot")
         if min(size) <= 0:
@@ -186,11 +180,8 @@ def scenario_overrides(args) -> dict:
 
 def _flag_label(path: tuple) -> str:
     """A scenario key path as the option that sets it (for error messages)."""
-    for dest, p in FLAGS.items():
-        if tuple(p) == tuple(path):
-            return "--" + dest.replace("_", "-")
-    return {("robot", "half_extents"): "--robot", ("query", "start"): "--start",
-            ("query", "goal"): "--goal"}.get(tuple(path), ".".join(map(str, path)))
+    rec = next((r for r in setting_records() if r.path == tuple(path)), None)
+    return rec.flag if rec is not None and rec.flag else ".".join(map(str, path))
 
 
 
@@ -232,32 +223,76 @@ def _file_sets_time(path) -> bool:
     return isinstance(planning, dict) and "time_limit" in planning
 
 
+class DeferredParser(argparse.ArgumentParser):
+    """An ArgumentParser whose settings options are added when it first parses or shows its help: reading the
+    settings records imports the stages' modules, which a command that does not run them does not pay for."""
+
+    def defer(self, add) -> None:
+        """Call add() before the first parse or help."""
+        self.__dict__.setdefault("_deferred", []).append(add)
+
+    def _materialise(self) -> None:
+        pending = self.__dict__.pop("_deferred", [])
+        for add in pending:
+            add()
+
+    def parse_known_args(self, args=None, namespace=None):
+        self._materialise()
+        return super().parse_known_args(args, namespace)
+
+    def format_help(self) -> str:
+        self._materialise()
+        return super().format_help()
+
+
+def _later(p: argparse.ArgumentParser, add) -> None:
+    if isinstance(p, DeferredParser):
+        p.defer(add)
+    else:
+        add()
+
+
+def _optional(kind):
+    """An option's type for a setting that may be None: 'none' is its None."""
+    def parse(text: str):
+        return NONE if text.strip().lower() == "none" else kind(text)
+
+    parse.__name__ = kind.__name__  # argparse names the type in its message ('invalid int value')
+    return parse
+
+
+def add_setting_options(p: argparse.ArgumentParser, *sections: str) -> None:
+    """One option per settings record under the given top-level keys (its flag, type, help and unit from the
+    record; the default and range said by the help formatter). Options default to None: only what the user
+    typed overrides the scenario. A switch has its --no- form; a setting that may be None takes 'none'."""
+    for r in setting_records(*sections):
+        if r.flag is None or r.manual:
+            continue
+        text = r.help + (f", {r.unit}" if r.unit else "")
+        if r.kind is bool:
+            p.add_argument(r.flag, dest=r.dest, action=argparse.BooleanOptionalAction, default=None, help=text)
+        else:
+            kind = r.kind if r.kind in (int, float) else str
+            p.add_argument(r.flag, dest=r.dest, type=_optional(kind) if r.optional else kind, help=text)
+
+
 def add_world_options(p: argparse.ArgumentParser) -> None:
     """Robot, margin and query options shared by every command that takes a map."""
     p.add_argument("--robot", metavar="SX,SY,SZ", help="robot box size in m (default 0.10,0.10,0.05)")
-    p.add_argument("--margin", type=float, help="safety margin in m")
     p.add_argument("--start", metavar="X,Y,Z", help="start position in m (overrides the map's)")
     p.add_argument("--goal", metavar="X,Y,Z", help="goal position in m (overrides the map's)")
     p.add_argument("--query", metavar="FILE", help="a start/goal file ('start x y z' / 'goal x y z' lines)")
-    p.add_argument("--goal-tolerance", type=float, help="how close to the goal counts as reached, m")
-    p.add_argument("--clip", action="store_true", help="clip boxes that stick out of the boundary")
+    _later(p, lambda: add_setting_options(p, "clip", "robot", "query"))
 
 
 def add_plan_options(p: argparse.ArgumentParser) -> None:
     """Options of the planning stage (shared by plan, traj, fly and run)."""
     add_world_options(p)
-    p.add_argument("--planner", help="NAME or NAME:key=value,... (see `quadplan planners`)")
-    p.add_argument("--time", type=float, help="planning time limit in s (with --iterations, whichever ends first)")
-    p.add_argument("--iterations", type=int,
-                   help="planning iteration limit; without --time there is then no time limit (a scenario file's "
-                        "own time_limit stays)")
-    p.add_argument("--seed", type=int, help="random seed (> 0); with --iterations the path is reproducible")
-    p.add_argument("--space", help="state space")
-    p.add_argument("--objective", help="what the planner minimises")
     p.add_argument("--tree", action="store_true", help="also write the planner's tree (tree.csv)")
     p.add_argument("--out", type=out_dir, help="output directory")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    _later(p, lambda: add_setting_options(p, "planning"))
 
 
 def add_traj_options(p: argparse.ArgumentParser) -> None:
@@ -266,57 +301,16 @@ def add_traj_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--durations", type=Path,
                    help="solve the QP once at the piece durations of this trajectory.json (no allocation, no "
                         "scaling): every back end on one identical instance, its answer certified")
-    p.add_argument("--preset",
-                   help="formulation preset; 'report' is the founding report's (degree 7, snap, C3, sampled bounds)")
-    p.add_argument("--order", type=int, help="polynomial degree")
-    p.add_argument("--minimize", help="derivative to minimise")
-    p.add_argument("--continuity", type=int,
-                   help="continuity order at interior waypoints (none: the most the degree allows)")
-    p.add_argument("--solver", help="QP back end (see `quadplan solvers`)")
-    p.add_argument("--corridor",
-                   help="corridor: bernstein (boxes grown around each segment), decomposition (the exact "
-                        "free-space boxes the path passes through), sampled, none")
-    p.add_argument("--waypoints", help="waypoints fixed or free inside the corridor")
-    p.add_argument("--max-piece", type=float,
-                   help="longest corridor piece in m (shorter pieces: closer to time-optimal, more to solve)")
-    p.add_argument("--max-pieces", type=int,
-                   help="on a path longer than this many --max-piece lengths, pieces grow to its length / this "
-                        "(default 64: a long trajectory's allocation stays bounded)")
-    p.add_argument("--limit-parts", type=int,
-                   help="enforce the v/a limits on the control points of this many sub-intervals of each piece "
-                        "(de Casteljau, 1..8): a tighter hull, more cones")
-    p.add_argument("--limit-refine", type=int,
-                   help="optimised / min-time allocation: once converged, put the limits of the pieces where they "
-                        "bind on this many sub-intervals and go on (2..8; closer to time-optimal, 2-4 x the CPU)")
-    p.add_argument("--bound-nodes", type=int,
-                   help="SOCP solves the certified lower bound on the duration may use (branch and bound over the "
-                        "free boxes; 0: no bound)")
-    p.add_argument("--vmax", type=float, help="speed limit in m/s")
-    p.add_argument("--amax", type=float, help="acceleration limit in m/s^2")
-    p.add_argument("--time-allocation",
-                   help="optimised (durations minimise cost + weight x time, limits as cones in the QP), "
-                        "min-time (the weight driven up until the limits bind), scaled (trapezoid times, one "
-                        "uniform scaling: the first build's method); none: the back end's own")
-    p.add_argument("--time-weight", type=float,
-                   help="price of time against the derivative cost, dimensionless")
-    p.add_argument("--max-resolves", type=int,
-                   help="a guard on the allocation's QP solves (none: 150, or 300 for min-time; it stops on "
-                        "convergence first)")
-    p.add_argument("--solver-time", type=float, help="wall-time limit per back-end solve in s")
     p.add_argument("--qp-limits", action="store_true",
                    help="scaled allocation: also put the v/a limits into the QP (cones where the back end has them)")
-    p.add_argument("--refine-times", action="store_true",
-                   help="scaled allocation: redistribute segment times to lower the cost")
     p.add_argument("--rate", type=float, default=100.0, help="samples.csv rate in Hz, 0.1..10000 (default 100)")
+    _later(p, lambda: add_setting_options(p, "trajectory"))
 
 
 def add_fly_options(p: argparse.ArgumentParser) -> None:
     """Options of the flight stage."""
     p.add_argument("--trajectory", type=Path, help="fly this trajectory.json instead of planning/optimising")
-    p.add_argument("--vehicle", help="vehicle preset name (tello, course-starter) or TOML file")
-    p.add_argument("--controller", help="flight controller (`quadplan controllers`)")
-    p.add_argument("--gains", help="gains preset name or TOML file (none: the vehicle's own for the controller)")
-    p.add_argument("--dt", type=float, help="simulation step in s, 1e-5..0.05")
+    _later(p, lambda: add_setting_options(p, "flight"))
 
 
 def check_rate(rate: float) -> float:

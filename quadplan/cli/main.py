@@ -10,6 +10,7 @@ from pathlib import Path
 from ..errors import ConfigError, QuadplanError
 from .args import (
     MAPS_DIR,
+    DeferredParser,
     add_world_options,
     join_negative_vectors,
     out_dir,
@@ -105,9 +106,10 @@ DESCRIPTION = ("Plan (OMPL), optimise (minimum-snap QP) and fly (quadrotor simul
                "failed, 2 bad input (nothing run).")
 
 
-class _Parser(argparse.ArgumentParser):
+class _Parser(DeferredParser):
     """argparse with the toolkit's error style (one line on stderr naming the option, exit status 2) and help
-    texts that end with each scenario option's default and choices, read from the schema (args.py)."""
+    texts that end with each scenario option's default and choices, read from the schema (args.py); the settings
+    options are generated from the settings records when a command parses (args.DeferredParser)."""
 
     def __init__(self, *args, **kwargs):
         from .args import SchemaHelpFormatter
@@ -131,6 +133,8 @@ class _Parser(argparse.ArgumentParser):
             options, owners = [o for a in self._actions for o in a.option_strings if o.startswith("--")], []
             for sub in self._subparsers._group_actions if self._subparsers else []:
                 for name, parser in getattr(sub, "choices", {}).items():
+                    if isinstance(parser, DeferredParser):
+                        parser._materialise()
                     theirs = [o for a in parser._actions for o in a.option_strings if o.startswith("--")]
                     options += theirs
                     owners += [name] if given in theirs else []

@@ -22,7 +22,7 @@ from annotated_types import Ge, Le
 
 from .._kernel_cache import register as _register_kernel_cache
 from ..errors import FlightError
-from ..schema import PositiveFloat, Str, Strict, Validated, finite, no_extra
+from ..schema import PositiveFloat, Str, Strict, Validated, finite, no_extra, setting
 from ..trajectory.polynomial import Trajectory
 from ..world.model import Robot, World
 from .controllers import (
@@ -115,16 +115,20 @@ class FlightSettings(Validated):
     hover_time: how long to hover after the trajectory at most (s); goal tolerances (m, m/s, rad/s);
     divergence limits (m/s, rad/s)."""
 
-    vehicle: Str = "tello"
-    controller: Literal[CONTROLLERS] = "px4-pid"
-    gains: Str | None = None
-    dt: Annotated[float, Strict, finite, Ge(1e-5), Le(0.05)] = 1e-3
-    hover_time: Annotated[float, Strict, finite, Ge(0), Le(600)] = 5.0
-    goal_position: PositiveFloat = 0.05
-    goal_speed: PositiveFloat = 0.05
-    goal_rate: PositiveFloat = 0.1
-    max_speed: PositiveFloat = 30.0
-    max_rate: PositiveFloat = 60.0
+    vehicle: Str = setting("tello", help="vehicle preset name (tello, course-starter) or TOML file",
+                           sweep="[flight] vehicles", column="vehicle")
+    controller: Literal[CONTROLLERS] = setting("px4-pid", help="flight controller (`quadplan controllers`)",
+                                               sweep="[flight] controllers", column="controller")
+    gains: Str | None = setting(None, help="gains preset name or TOML file (none: the vehicle's own for the "
+                                "controller)")
+    dt: Annotated[float, Strict, finite, Ge(1e-5), Le(0.05)] = setting(1e-3, unit="s", help="simulation step")
+    hover_time: Annotated[float, Strict, finite, Ge(0), Le(600)] = setting(
+        5.0, unit="s", help="how long to hover after the trajectory at most")
+    goal_position: PositiveFloat = setting(0.05, unit="m", help="at rest at the goal: position tolerance")
+    goal_speed: PositiveFloat = setting(0.05, unit="m/s", help="at rest at the goal: speed tolerance")
+    goal_rate: PositiveFloat = setting(0.1, unit="rad/s", help="at rest at the goal: body-rate tolerance")
+    max_speed: PositiveFloat = setting(30.0, unit="m/s", help="a faster flight has diverged (it stops)")
+    max_rate: PositiveFloat = setting(60.0, unit="rad/s", help="a faster body rate has diverged (the flight stops)")
 
 
 @dataclass(frozen=True, eq=False)

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Annotated, Literal
 
 from annotated_types import Ge, Le
 
 from ..errors import ConfigError
-from ..schema import Bool, Parsed, Strict, Validated, no_extra
+from ..schema import Bool, Parsed, Strict, Validated, no_extra, setting
 from .contract import OBJECTIVES, SPACES
 from .registry import PlannerSpec, parse_planner
 
@@ -45,13 +45,21 @@ class PlanningSettings(Validated):
     and/or iterations, seed (> 0; with iterations, the same result on every run), space ('r3' or 'se3'),
     objective, tree (keep the planner's graph for figures)."""
 
-    planner: Annotated[PlannerSpec, Parsed(_planner)] = field(default_factory=lambda: PlannerSpec("RRTstar"))
-    time_limit: TimeLimit | None = 1.0
-    iterations: Iterations | None = None
-    seed: Seed | None = None
-    space: Literal[SPACES] = "r3"
-    objective: Literal[OBJECTIVES] = "length"
-    tree: Bool = True
+    planner: Annotated[PlannerSpec, Parsed(_planner)] = setting(
+        factory=lambda: PlannerSpec("RRTstar"), help="NAME or NAME:key=value,... (see `quadplan planners`)",
+        sweep="[[planners]] (with [planners.grid])", show=PlannerSpec.label)
+    time_limit: TimeLimit | None = setting(
+        1.0, unit="s", flag="--time", help="planning time limit (with --iterations, whichever ends first)",
+        sweep="[sweep] time_limit")
+    iterations: Iterations | None = setting(
+        None, help="planning iteration limit; without --time there is then no time limit (a scenario file's own "
+        "time_limit stays)", sweep="[sweep] iterations")
+    seed: Seed | None = setting(None, help="random seed (> 0); with --iterations the path is reproducible",
+                                sweep="[sweep] seed and runs")
+    space: Literal[SPACES] = setting("r3", help="state space")
+    objective: Literal[OBJECTIVES] = setting("length", help="what the planner minimises")
+    tree: Bool = setting(True, manual=True, help="keep the planner's graph (the CLI: --tree writes tree.csv)",
+                         sweep="nothing (sweeps keep no trees)")
 
     def __post_init__(self):
         super().__post_init__()

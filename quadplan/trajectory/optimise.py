@@ -10,7 +10,7 @@ import numpy as np
 from annotated_types import Ge, Gt, Le
 
 from ..errors import ConfigError, TrajectoryError
-from ..schema import Bool, Parsed, PositiveFloat, Strict, Validated, finite, no_extra
+from ..schema import Bool, Parsed, PositiveFloat, Strict, Validated, finite, no_extra, setting
 from ..world.geometry import ExactChecker, make_checker
 from ..world.model import Robot, World
 from .allocation import ALLOCATIONS, DEFAULT_TIME_WEIGHT, Allocation, optimise_durations
@@ -54,23 +54,43 @@ class TrajectorySettings(Validated):
     over the free boxes; 0: no bound)."""
 
     qp: Annotated[QPSettings, Parsed(preset_fields)] = QPSettings()
-    solver: Annotated[str, Parsed(check_solver), Strict] = DEFAULT_SOLVER
-    vmax: SpeedLimit = 2.0
-    amax: AccelerationLimit = 2.0
-    time_allocation: Literal[ALLOCATIONS] | None = None
-    time_weight: Annotated[float, Strict, finite, Gt(0), Le(1e6)] = DEFAULT_TIME_WEIGHT  # min-time goes beyond
-    max_resolves: Annotated[int, Strict, Ge(2), Le(10_000)] | None = None
-    solver_time: Annotated[float, Strict, finite, Gt(0), Le(86400.0)] | None = None  # s
-    refine_times: Bool = False
-    scale_to_limits: Bool = True
-    corridor_grow: PositiveFloat = 2.0
-    check_samples: Annotated[int, Strict, Ge(10), Le(1_000_000)] = 1000
-    recover: Bool = True
-    max_piece: Annotated[float, Strict, finite, Ge(0.01)] = 3.0  # m; shorter pieces are no trajectory
-    max_pieces: Annotated[int, Strict, Ge(1), Le(1_000_000)] | None = 64
-    min_time_ratio: Annotated[float, Strict, Gt(0), Le(1)] = 0.2
-    limit_refine: Annotated[int, Strict, Ge(1), Le(8)] = 1
-    bound_nodes: Annotated[int, Strict, Ge(0), Le(1_000_000)] = DEFAULT_NODES
+    solver: Annotated[str, Parsed(check_solver), Strict] = setting(
+        DEFAULT_SOLVER, help="QP back end (see `quadplan solvers`)", sweep="[trajectory] solvers", column="solver")
+    vmax: SpeedLimit = setting(2.0, help="speed limit", unit="m/s", sweep="[trajectory] vmax", sweep_list=False)
+    amax: AccelerationLimit = setting(2.0, help="acceleration limit", unit="m/s^2", sweep="[trajectory] amax",
+                                      sweep_list=False)
+    time_allocation: Literal[ALLOCATIONS] | None = setting(
+        None, help="optimised (durations minimise cost + weight x time, limits as cones in the QP), min-time (the "
+        "weight driven up until the limits bind), scaled (trapezoid times, one uniform scaling: the first build's "
+        "method); none: the back end's own", sweep="[trajectory] time_allocation", column="time_allocation")
+    time_weight: Annotated[float, Strict, finite, Gt(0), Le(1e6)] = setting(  # min-time goes beyond
+        DEFAULT_TIME_WEIGHT, help="price of time against the derivative cost, dimensionless",
+        sweep="[trajectory] time_weight", column="time_weight", label="w{:g}")
+    max_resolves: Annotated[int, Strict, Ge(2), Le(10_000)] | None = setting(
+        None, help="a guard on the allocation's QP solves (none: 150, or 300 for min-time; it stops on convergence "
+        "first)")
+    solver_time: Annotated[float, Strict, finite, Gt(0), Le(86400.0)] | None = setting(
+        None, unit="s", help="wall-time limit per back-end solve")
+    refine_times: Bool = setting(False, help="scaled allocation: redistribute segment times to lower the cost")
+    scale_to_limits: Bool = setting(
+        True, help="scaled allocation: scale the trajectory uniformly until it meets the tighter limit")
+    corridor_grow: PositiveFloat = setting(2.0, unit="m", help="how far corridor boxes grow around each segment")
+    check_samples: Annotated[int, Strict, Ge(10), Le(1_000_000)] = setting(
+        1000, help="dense samples per piece of the containment and collision checks")
+    recover: Bool = setting(True, help="retry a failed QP with relaxed formulations (the attempts are logged)")
+    max_piece: Annotated[float, Strict, finite, Ge(0.01)] = setting(  # shorter pieces are no trajectory
+        3.0, unit="m", help="longest corridor piece (shorter pieces: closer to time-optimal, more to solve)")
+    max_pieces: Annotated[int, Strict, Ge(1), Le(1_000_000)] | None = setting(
+        64, help="on a path longer than this many --max-piece lengths, pieces grow to its length / this (a long "
+        "trajectory's allocation stays bounded; none: --max-piece on every path)")
+    min_time_ratio: Annotated[float, Strict, Gt(0), Le(1)] = setting(
+        0.2, help="no piece's initial duration is below this fraction of the longest's")
+    limit_refine: Annotated[int, Strict, Ge(1), Le(8)] = setting(
+        1, help="optimised / min-time allocation: once converged, put the limits of the pieces where they bind on "
+        "this many sub-intervals and go on (2..8; closer to time-optimal, 2-4 x the CPU)")
+    bound_nodes: Annotated[int, Strict, Ge(0), Le(1_000_000)] = setting(
+        DEFAULT_NODES, help="SOCP solves the certified lower bound on the duration may use (branch and bound over "
+        "the free boxes; 0: no bound)")
 
     @property
     def resolve_budget(self) -> int:

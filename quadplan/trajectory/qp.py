@@ -35,7 +35,7 @@ import scipy.sparse as sp
 from annotated_types import Ge, Le
 
 from ..errors import ConfigError
-from ..schema import NonNegativeInt, Parsed, PositiveFloat, Strict, Validated, no_extra
+from ..schema import NonNegativeInt, Parsed, PositiveFloat, Strict, Validated, no_extra, setting
 from .bernstein import basis, cost_factor, derivative_at_ends, difference_matrix, falling, subdivision_matrix
 
 PRESETS_NAMES = ("default", "report")  # the named formulations of preset() below
@@ -55,6 +55,11 @@ def _derivative(value):
     return value
 
 
+def derivative_name(r: int) -> str | int:
+    """4 -> 'snap' (the name the user writes; a number without one stays a number)."""
+    return next((k for k, v in DERIVATIVES.items() if v == r), r)
+
+
 @no_extra
 @dataclass(frozen=True)
 class QPSettings(Validated):
@@ -64,18 +69,34 @@ class QPSettings(Validated):
     the derivative control points: Euclidean-norm cones (limits "norm") or per-axis bounds ("axis"), on the
     control points of limit_parts equal sub-intervals of each piece (de Casteljau; 1: the piece's own)."""
 
-    degree: Annotated[int, Strict, Ge(1), Le(20)] = 7
-    minimize: Annotated[int, Parsed(_derivative), Strict, Ge(1), Le(5)] = 4
-    continuity: NonNegativeInt | None = None
-    waypoints: Literal[WAYPOINT_MODES] = "fixed"
-    corridor: Literal[CORRIDOR_MODES] = "bernstein"
-    samples: Annotated[int, Strict, Ge(2), Le(1000)] = 25
-    end_derivatives: NonNegativeInt | None = None
-    vmax: PositiveFloat | None = None
-    amax: PositiveFloat | None = None
-    limits: Literal[LIMIT_MODES] = "norm"
-    limit_parts: Annotated[int, Strict, Ge(1), Le(8)] = 1  # the limits on the control points of this many pieces
-    preset: Literal[PRESETS_NAMES] = "default"
+    degree: Annotated[int, Strict, Ge(1), Le(20)] = setting(
+        7, help="polynomial degree", flag="--order", sweep="[trajectory] orders", column="degree", label="deg{}")
+    minimize: Annotated[int, Parsed(_derivative), Strict, Ge(1), Le(5)] = setting(
+        4, help="derivative to minimise (a name or 1..5)", sweep="[trajectory] minimize", column="minimize",
+        show=derivative_name)
+    continuity: NonNegativeInt | None = setting(
+        None, help="continuity order at interior waypoints (none: the most the degree allows)",
+        sweep="[trajectory] continuity", column="continuity", label="C{}")
+    waypoints: Literal[WAYPOINT_MODES] = setting("fixed", help="waypoints fixed or free inside the corridor")
+    corridor: Literal[CORRIDOR_MODES] = setting(
+        "bernstein", help="corridor: bernstein (boxes grown around each segment), decomposition (the exact "
+        "free-space boxes the path passes through), sampled, none", sweep="[trajectory] corridor", column="corridor")
+    samples: Annotated[int, Strict, Ge(2), Le(1000)] = setting(
+        25, help="samples per piece of the sampled constraints (corridor 'sampled' or 'none': the boundary)")
+    end_derivatives: NonNegativeInt | None = setting(
+        None, help="derivatives set to zero at each end (none: velocity, acceleration, and jerk where the degree "
+        "allows)")
+    vmax: PositiveFloat | None = setting(None, unit="m/s", flag=None,
+                                         help="speed limit inside the QP (--qp-limits sets it to --vmax)")
+    amax: PositiveFloat | None = setting(None, unit="m/s^2", flag=None,
+                                         help="acceleration limit inside the QP (--qp-limits sets it to --amax)")
+    limits: Literal[LIMIT_MODES] = setting(
+        "norm", help="how the QP poses the limits: norm (cones on the Euclidean norm), axis (per-axis bounds)")
+    limit_parts: Annotated[int, Strict, Ge(1), Le(8)] = setting(
+        1, help="enforce the v/a limits on the control points of this many sub-intervals of each piece (de "
+        "Casteljau): a tighter hull, more cones")
+    preset: Literal[PRESETS_NAMES] = setting(
+        "default", help="formulation preset; 'report' is the founding report's (degree 7, snap, C3, sampled bounds)")
 
     def __post_init__(self):
         super().__post_init__()

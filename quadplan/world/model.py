@@ -8,7 +8,7 @@ from typing import Annotated
 import numpy as np
 from annotated_types import Ge, Le
 
-from ..schema import NonNegativeFloat, Strict, Validated, finite, no_extra
+from ..schema import NonNegativeFloat, Strict, Validated, finite, no_extra, setting
 
 
 def _frozen_array(a, shape_tail: tuple[int, ...] = (3,)) -> np.ndarray:
@@ -54,8 +54,10 @@ class Robot(Validated):
     The default is the founding report's 100 x 100 x 50 mm box with a 0.25 m margin.
     """
 
-    half_extents: tuple[NonNegativeFloat, NonNegativeFloat, NonNegativeFloat] = (0.05, 0.05, 0.025)
-    margin: Margin = 0.25
+    half_extents: tuple[NonNegativeFloat, NonNegativeFloat, NonNegativeFloat] = setting(
+        (0.05, 0.05, 0.025), unit="m", flag="--robot", manual=True,
+        help="half the robot box's size (--robot SX,SY,SZ takes the full size; a sweep's [sweep] robot too)")
+    margin: Margin = setting(0.25, unit="m", help="safety margin")
 
     @property
     def inflation(self) -> np.ndarray:
