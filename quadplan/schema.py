@@ -500,3 +500,33 @@ def column_values(obj) -> dict:
                 value = getattr(value, k)
             out[r.column] = r.column_value(value)
     return out
+
+
+STAGE_TABLES = {"trajectory": "trajectories", "flight": "flights"}  # a stage section's database table
+
+
+def settings_reference() -> list[dict]:
+    """The settings reference, one entry per Scenario field (in declaration order): key (the TOML key,
+    'trajectory.qp.degree'), flag (the CLI option or None), sweep (its own sweep axis, or '[grid] KEY'), unit,
+    range (in words), choices, default (as the user writes it), help, and column ('table.column' for the stage
+    sections stored per row, else None). Generated from the records (quadplan.schema.records)."""
+    from .pipeline import Scenario  # the schema module is below the stages; the reference reads all of them
+
+    out = []
+    for r in records(Scenario):
+        table = STAGE_TABLES.get(r.path[0]) if len(r.path) > 1 else None
+        column = _stage_column(r) if table is not None else None
+        column = f"{table}.{column}" if column else None
+        out.append({"key": r.key, "flag": r.flag, "sweep": r.sweep, "unit": r.unit, "range": r.range,
+                    "choices": list(r.choices), "default": r.default, "help": r.help, "column": column})
+    return out
+
+
+def _stage_column(rec: SettingRecord) -> str:
+    """A Scenario record's column in its stage's table (its record read from the stage's settings class)."""
+    import typing
+
+    from .pipeline import Scenario
+
+    section = _unwrap(typing.get_type_hints(Scenario, include_extras=True)[rec.path[0]])[0]
+    return next(x.column for x in records(section) if x.key == ".".join(rec.path[1:]))  # None: no column

@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from typing import Annotated, Literal
 
 import numpy as np
 from annotated_types import Ge, Gt, Le
 
 from ..errors import ConfigError, TrajectoryError
-from ..schema import Bool, Parsed, PositiveFloat, Strict, Validated, finite, no_extra, setting
+from ..schema import Bool, Parsed, PositiveFloat, Strict, Validated, dump, finite, no_extra, setting
 from ..world.geometry import ExactChecker, make_checker
 from ..world.model import Robot, World
 from .allocation import ALLOCATIONS, DEFAULT_TIME_WEIGHT, Allocation, optimise_durations
@@ -228,7 +228,7 @@ class TrajectoryResult:
             "duration_gap": self.duration_gap if np.isfinite(self.duration_gap) else None,
             **(self.bound.summary() if self.bound is not None else {"duration_lower_bound": None}),
             "certificate": None if self.certificate is None else self.certificate.summary(),
-            "settings": {**asdict(s), "qp": asdict(s.qp)},
+            "settings": dump(s),  # every setting, as the scenario TOML spells it (schema.load reads it back)
         }
 
 
