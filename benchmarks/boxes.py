@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from quadplan.status import PlanStatus
+
 MAPS = Path(__file__).resolve().parent.parent / "maps"
 CHILD = """
 import json, sys
@@ -59,7 +61,7 @@ def sampler_table(seeds: int) -> None:
         for p in SAMPLER_PLANNERS:
             for smp in ("uniform", "boxes"):
                 rs = [r for c, r in zip(cases, res, strict=True) if c[0] == name and c[1] == f"{p}:sampler={smp}"]
-                ok = [r["length"] for r in rs if r["status"] == "exact solution"]
+                ok = [r["length"] for r in rs if r["status"] == PlanStatus.EXACT]
                 print(f"| {name} | {p} | {smp} | {len(ok)}/{len(rs)} | "
                       f"{np.median(ok) if ok else float('nan'):.3f} |")
 
@@ -100,7 +102,7 @@ def main() -> None:
             res = [ompl_run(path, planner, 1.0, margin, seed) for seed in range(1, args.seeds + 1)]
             ompl[planner] = res
         lengths = [x["length"] for v in ompl.values() for x in v if x["length"] is not None]
-        succ = {k: sum(x["status"] == "exact solution" for x in v) for k, v in ompl.items()}
+        succ = {k: sum(x["status"] == PlanStatus.EXACT for x in v) for k, v in ompl.items()}
         length = np.median([L for s, _, L in runs if s == "exact solution"]) if solved else float("nan")
         print(f"| {name} | {margin:.2f} | {fs.n_boxes} | {1e3 * dec:.2f} | {solved}/{args.seeds} |"
               f" {1e3 * np.median([t for _, t, _ in runs]):.1f} | {length:.3f} |"

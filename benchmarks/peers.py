@@ -63,6 +63,8 @@ from pathlib import Path
 
 import numpy as np
 
+from quadplan.status import TrajectoryStatus
+
 ROOT = Path(__file__).resolve().parent.parent
 VMAX = AMAX = 2.0
 REL = 1e-6  # limits: relative tolerance
@@ -225,7 +227,7 @@ def child_quadplan(name: str, map_path: str) -> dict:
     if not res.ok:
         return {**out, "error": f"no trajectory ({res.status})"}
     tr = res.trajectory
-    if not (res.status == "optimal" and res.certified):
+    if not (res.status == TrajectoryStatus.OPTIMAL and res.certified):
         out["invalid"] = f"quadplan says {res.status}, certified {res.certified}"
     return {**out, "durations": tr.durations.tolist(), "points": tr.control_points().tolist()}
 

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from quadplan import Robot, load_world, plan
+from quadplan.status import PlanStatus, SolverStatus
 from quadplan.trajectory import TrajectorySettings, optimise
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -50,7 +51,7 @@ def retime(traj, vmax: float, amax: float, per_second: float) -> float:
     cons.append(cp.norm(acc, 2, axis=1) <= amax)
     prob = cp.Problem(cp.Minimize(2 * ds * cp.sum(cp.inv_pos(c[:-1] + c[1:]))), cons)
     prob.solve(solver="CLARABEL")
-    if prob.status not in ("optimal", "optimal_inaccurate"):
+    if prob.status not in SolverStatus.SOLUTION_PRESENT:
         return float("nan")
     return float(prob.value)
 
@@ -71,7 +72,7 @@ def main() -> None:
         w = load_world(ROOT / "maps" / m)
         p = plan(w, Robot(), planner="RRTstar", iterations=3000, time_limit=120, seed=1)
         label = m
-        if p.status != "exact solution":  # the forest at this seed: an approximate path has no goal leg
+        if p.status != PlanStatus.EXACT:  # the forest at this seed: an approximate path has no goal leg
             p = plan(w, Robot(), planner="boxes", time_limit=120)
             label = f"{m} (boxes path: RRT* seed 1 is approximate)"
         head, tail = p.head, p.tail

@@ -19,6 +19,7 @@ from .flight import FlightResult, FlightSettings, fly
 from .planning import PlanResult, path_length, plan
 from .planning.settings import PlanningSettings
 from .schema import Bool, Str, Strict, Validated, Vec3, dump, finite, no_extra, setting
+from .status import FlightStatus, TrajectoryStatus
 from .tomlfile import read_toml
 from .trajectory import TrajectoryResult, TrajectorySettings, optimise
 from .trajectory.optimise import check_settings
@@ -163,11 +164,11 @@ def trajectory_failure(tr: TrajectoryResult) -> str | None:
     """Why a trajectory is not a success (None if it is): none produced, or it leaves the free space."""
     if not tr.ok:
         return tr.status
-    if tr.status in ("inaccurate", "time limit"):
+    if tr.status in TrajectoryStatus.UNCERTIFIED:
         why = tr.certificate.why() if tr.certificate is not None else next(
             (a for a in reversed(tr.attempts) if "not certified" in a), "not certified")
         return f"{tr.status}: {tr.solver}'s answer is not certified optimal ({why})"
-    if tr.status == "over limits":
+    if tr.status == TrajectoryStatus.OVER_LIMITS:
         return (f"over limits: the trajectory exceeds the limits at dense samples (max speed {tr.max_speed:.4f} "
                 f"m/s, vmax {tr.settings.vmax:g}; max acceleration {tr.max_acceleration:.4f} m/s^2, amax "
                 f"{tr.settings.amax:g}); its QP has no limits that bind them (solve with --vmax/--amax in the QP, or "
@@ -186,7 +187,7 @@ def flight_failure(fr: FlightResult) -> str | None:
         where = f" at t = {fr.t[step]:.2f} s, position {tuple(round(float(v), 3) for v in fr.states[step, :3])}" \
             if step is not None else " (it left the map's bounds)"
         return f"the flight collided{where} ({fr.status})"
-    return None if fr.status == "goal reached" else fr.status
+    return None if fr.status == FlightStatus.GOAL_REACHED else fr.status
 
 
 def plan_failure(pr: PlanResult) -> str | None:

@@ -43,6 +43,7 @@ from pathlib import Path
 
 from .bench import variant as _variant
 from .errors import QuadplanError
+from .status import RunOutcome
 
 _RUN_RENAME = {"id": "run_id", "time": "time_s", "simplification_time": "simplification_time_s",
                "wall_time": "wall_time_s", "memory": "memory_mb", "solution_length": "solution_length_m",
@@ -205,8 +206,8 @@ def summary(res: Results, alpha: float = 0.05):
     ratio = normalised_cost(res).groupby(by)["cost_ratio"].median()
     g = res.runs.groupby(by)
     extra = g.agg(median_time_s=("time_s", "median"), median_best_cost=("best_cost", "median"),
-                  crashes=("outcome", lambda s: int((s == "crash").sum())),
-                  timeouts=("outcome", lambda s: int((s == "timeout").sum())))
+                  crashes=("outcome", lambda s: int((s == RunOutcome.CRASH).sum())),
+                  timeouts=("outcome", lambda s: int((s == RunOutcome.TIMEOUT).sum())))
     extra["median_first_solution_s"] = first
     extra["median_cost_ratio"] = ratio
     return rates.merge(extra.reset_index(), on=by)

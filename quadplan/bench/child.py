@@ -12,6 +12,7 @@ import time
 from dataclasses import replace
 
 from ..errors import ConfigError
+from ..status import PlanStatus
 from .variant import variant_settings
 
 
@@ -68,7 +69,7 @@ def _plan_row(pr) -> dict:
     """A planning result as the runs table's attributes (OMPL's names)."""
     return {
         "time": pr.time, "status": pr.status_code, "solved": int(pr.solved),
-        "approximate_solution": int(pr.status == "approximate solution"),
+        "approximate_solution": int(pr.status == PlanStatus.APPROXIMATE),
         "solution_length": _num(pr.raw_length) if pr.solved else None,
         "solution_segments": len(pr.raw_path) - 1 if pr.solved else None,
         "simplified_solution_length": _num(pr.length) if pr.solved else None,

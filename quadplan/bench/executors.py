@@ -8,6 +8,7 @@ import threading
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, as_completed, wait
 
+from ..status import RunOutcome
 from .config import RunSpec
 from .worker import WorkerPool, isolation_mode
 
@@ -34,7 +35,7 @@ def run_local(specs: list[RunSpec], workers: int, on_result: Callable[[RunSpec, 
         if stop is None:
             for f in as_completed(futures):
                 out = f.result()
-                if out["outcome"] != "stopped":
+                if out["outcome"] != RunOutcome.STOPPED:
                     on_result(by_key[out["key"]], out)
         else:
             waiting = set(futures)
@@ -44,7 +45,7 @@ def run_local(specs: list[RunSpec], workers: int, on_result: Callable[[RunSpec, 
                 done, waiting = wait(waiting, timeout=0.1, return_when=FIRST_COMPLETED)
                 for f in done:
                     out = f.result()
-                    if out["outcome"] != "stopped":
+                    if out["outcome"] != RunOutcome.STOPPED:
                         on_result(by_key[out["key"]], out)
             if stop.is_set():
                 raise KeyboardInterrupt("stopped")

@@ -16,6 +16,7 @@ import numpy as np
 from scipy import stats
 
 from ..results import load as load_results
+from ..status import FlightStatus, RunOutcome, TrajectoryStatus
 
 
 def clopper_pearson(k: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
@@ -182,8 +183,8 @@ def _planning(page: _Page, name: str, er, progress) -> None:
         lo, hi = clopper_pearson(k, n)
         t = r["time_s"].to_numpy(float)
         c = r.loc[r["solved"] == 1, "best_cost"].to_numpy(float)
-        crashed = int((r["outcome"] == "crash").sum())
-        hung = int((r["outcome"] == "timeout").sum())
+        crashed = int((r["outcome"] == RunOutcome.CRASH).sum())
+        hung = int((r["outcome"] == RunOutcome.TIMEOUT).sum())
         rows.append([p, n, f"{k}/{n} ({100 * k / n:.0f} %)", f"[{100 * lo:.0f}, {100 * hi:.0f}] %",
                      _fmt(np.nanmedian(t)) if n else "-", _fmt(np.median(c)) if len(c) else "-",
                      _fmt(np.percentile(c, 25)) + " - " + _fmt(np.percentile(c, 75)) if len(c) else "-",
@@ -281,8 +282,8 @@ def _trajectories(page: _Page, t) -> None:
     for label, g in t.groupby("configuration", sort=True):
         # certified optimal only (schema 6); an older row counts by its status "optimal"
         cert = g["certified"] if "certified" in g else None
-        ok = (cert.fillna(g["status"].astype(str).eq("optimal")).astype(bool) if cert is not None
-              else g["status"].astype(str).eq("optimal"))
+        ok = (cert.fillna(g["status"].astype(str).eq(TrajectoryStatus.OPTIMAL)).astype(bool) if cert is not None
+              else g["status"].astype(str).eq(TrajectoryStatus.OPTIMAL))
         made = g["duration_s"].notna()
         gap = g["duration_gap"] if "duration_gap" in g else g["duration_s"] * np.nan
         rows.append([label, len(g), int(ok.sum()), int((made & ~ok).sum()),
@@ -307,6 +308,6 @@ def _flights(page: _Page, f) -> None:
     for label, g in f.groupby("configuration", sort=True):
         rows.append([label, len(g), _fmt(100 * g["rmse_m"].median()), _fmt(100 * g["rmse_m"].max()),
                      _fmt(100 * g["max_error_m"].max()), int(g["collided"].sum()),
-                     int((g["status"] != "goal reached").sum())])
+                     int((g["status"] != FlightStatus.GOAL_REACHED).sum())])
     page.section("Flights", ["configuration", "flights", "median RMSE (cm)", "worst RMSE (cm)",
                              "worst max error (cm)", "collisions", "goal not reached"], rows)

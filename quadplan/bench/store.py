@@ -13,7 +13,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..errors import ConfigError
-from ..planning.result import STATUS_CODES
+from ..status import PLAN_CODES, PlanStatus, RunOutcome
 
 SCHEMA_VERSION = 8  # 2: trajectories.time_allocation, time_weight, resolves, allocation_time; 3: experiments keyed
 # by their problem (experiments.setup), quadplan_runs.stage, quadplan_claims; 4: experiments keep OMPL's 12 columns
@@ -316,7 +316,7 @@ def _open(path: Path, any_thread: bool) -> sqlite3.Connection:
         conn.execute(f"PRAGMA application_id = {APPLICATION_ID}")
         conn.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
         conn.executemany("INSERT OR IGNORE INTO enums VALUES ('status', ?, ?)",
-                         [(v, k[0].upper() + k[1:]) for k, v in STATUS_CODES.items()])
+                         [(v, k[0].upper() + k[1:]) for k, v in PLAN_CODES.items()])
         conn.execute("COMMIT")
         conn.execute("PRAGMA busy_timeout = 60000")
     except sqlite3.OperationalError as e:
@@ -568,7 +568,7 @@ def write_run(conn: sqlite3.Connection, sweep: str, spec, outcome: dict) -> int:
     conn.execute("BEGIN IMMEDIATE")
     try:
         old = conn.execute("SELECT runid, outcome FROM quadplan_runs WHERE key = ?", (spec.key,)).fetchone()
-        if old and old[1] == "ok":  # stored by another sweep in the meantime: keep the first
+        if old and old[1] == RunOutcome.OK:  # stored by another sweep in the meantime: keep the first
             conn.execute("ROLLBACK")
             return old[0]
         if old:  # --retry-failed: the new attempt replaces the crashed or timed-out one
@@ -578,7 +578,7 @@ def write_run(conn: sqlite3.Connection, sweep: str, spec, outcome: dict) -> int:
             conn.execute("DELETE FROM quadplan_runs WHERE runid = ?", (old[0],))
         exp = _experiment(conn, spec, spec.time_limit or 0.0)
         if res is None:
-            status = STATUS_CODES["timeout"] if outcome["outcome"] == "timeout" else STATUS_CODES["crash"]
+            status = (PlanStatus.TIMEOUT if outcome["outcome"] == RunOutcome.TIMEOUT else PlanStatus.CRASH).code
             plan = {"status": status, "solved": 0, "approximate_solution": 0}
             pid = _planner(conn, spec.planner, None)
         else:

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from ..errors import ConfigError, QuadplanError
+from ..status import RunOutcome
 from .config import load_sweep
 from .executors import check_scheduler, pending, run_dask, run_local, usable_cores
 from .store import claim, connect, done_keys, owner_id, record_software, write_run
@@ -73,7 +74,7 @@ def bench(config: str | Path, db: str | Path, *, workers: int | None = None, sch
         task = progress.add_task(sweep.name, total=len(todo), failures=0)
 
         def on_result(spec, out):
-            if out["outcome"] == "elsewhere":  # another sweep on this database has it
+            if out["outcome"] == RunOutcome.ELSEWHERE:  # another sweep on this database has it
                 counts["elsewhere"] += 1
                 progress.update(task, advance=1)
                 return
@@ -85,7 +86,7 @@ def bench(config: str | Path, db: str | Path, *, workers: int | None = None, sch
                                     f"{len(sweep.runs)}); free some space and run `quadplan bench {config} --db {db} "
                                     "--resume`") from None
             counts["done"] += 1
-            if out["outcome"] != "ok" or not out["result"]["plan"]["solved"]:
+            if out["outcome"] != RunOutcome.OK or not out["result"]["plan"]["solved"]:
                 counts["failed"] += 1
             progress.update(task, advance=1, failures=counts["failed"])
 

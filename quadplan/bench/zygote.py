@@ -32,6 +32,8 @@ import sys
 import tempfile
 import time
 
+from ..status import RunOutcome
+
 PR_SET_PDEATHSIG = 1
 
 
@@ -152,12 +154,12 @@ def run_forked(spec: dict, timeout: float, stdin_fd: int | None = None, target=N
                 break
             chunks.append(b)
     os.close(rfd)
-    if outcome == "timeout":
+    if outcome == RunOutcome.TIMEOUT:
         _kill(pid)
     _, status, usage = os.wait4(pid, 0)
     wall = time.perf_counter() - t0
     memory = usage.ru_maxrss / 1024.0  # kB on Linux: the child's peak resident set (inherited pages included)
-    if os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0 and chunks and outcome != "timeout":
+    if os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0 and chunks and outcome != RunOutcome.TIMEOUT:
         return {"outcome": "ok", "result": json.loads(b"".join(chunks)), "wall": wall, "memory_mb": memory,
                 "error": None, "stage": None}
     from .child import STAGE_MARK, last_stage
@@ -165,7 +167,7 @@ def run_forked(spec: dict, timeout: float, stdin_fd: int | None = None, target=N
     log.seek(0)
     text = log.read().decode(errors="replace")
     stage = last_stage(text)
-    if outcome == "timeout":
+    if outcome == RunOutcome.TIMEOUT:
         return {"outcome": "timeout", "result": None, "wall": wall, "memory_mb": memory, "stage": stage,
                 "error": f"no result after {timeout:g} s (in the {stage or 'set-up'} stage); the process was killed"}
     tail = [ln for ln in text.splitlines() if ln.strip() and not ln.startswith(STAGE_MARK)]

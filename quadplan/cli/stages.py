@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from ..errors import ConfigError
 from ..outputs import check_out
+from ..status import BoundStatus
 from .args import check_rate, scenario_from_args
 
 
@@ -105,7 +106,7 @@ def _bound_text(res) -> str:
     b = res.bound
     if b is None or not b.duration > 0:
         return ""
-    what = "certified lower bound" if b.length.status in ("exact", "budget") else "lower bound (straight line)"
+    what = "certified lower bound" if b.length.status in BoundStatus.CERTIFIED else "lower bound (straight line)"
     return f" ({res.duration_gap:.3f} x the {what} {b.duration:.2f} s)"
 
 

@@ -13,7 +13,6 @@ import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
-from enum import Enum
 from typing import Annotated, Literal
 
 import numba
@@ -23,6 +22,7 @@ from annotated_types import Ge, Le
 from .._kernel_cache import register as _register_kernel_cache
 from ..errors import FlightError
 from ..schema import PositiveFloat, Str, Strict, Validated, finite, no_extra, setting
+from ..status import FlightStatus
 from ..trajectory.polynomial import Trajectory
 from ..world.model import Robot, World
 from .controllers import (
@@ -44,20 +44,6 @@ from .dynamics import NX, hover_state, rk4_step, scratch
 from .vehicle import Vehicle, load_vehicle
 
 _register_kernel_cache()  # compiled kernels go to the user cache, keyed by content (see _kernel_cache)
-
-class FlightStatus(str, Enum):
-    """How a flight ended (a str: compares and prints as its text)."""
-
-    GOAL_REACHED = "goal reached"
-    TIMEOUT = "timeout"
-    DIVERGED = "diverged"
-
-    def __str__(self) -> str:
-        return self.value
-
-    def __format__(self, spec: str) -> str:
-        return format(self.value, spec)
-
 
 STATUS = {0: FlightStatus.GOAL_REACHED, 1: FlightStatus.TIMEOUT, 2: FlightStatus.DIVERGED}  # the loop's codes
 _COLLISION = ("collided", "left_bounds", "bounds_excursion", "first_collision_step", "min_clearance",

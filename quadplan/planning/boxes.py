@@ -24,6 +24,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..status import ClarabelStatus, PlanStatus
 from ..world.decompose import clique_edges, nearest_on_faces
 from ..world.freespace import FreeSpace
 from .contract import PlannerOutput, PlanTask
@@ -136,7 +137,7 @@ def _place(start, goal, flo, fhi, nodes: list[int], m: int) -> tuple[np.ndarray,
     settings.verbose = False
     cones = [clarabel.NonnegativeConeT(n_box)] + [clarabel.SecondOrderConeT(4)] * (k + 1)
     sol = clarabel.DefaultSolver(sp.csc_matrix((nx + nt, nx + nt)), q, A, np.array(b), cones, settings).solve()
-    if str(sol.status) not in ("Solved", "AlmostSolved"):  # cannot happen for a non-empty box sequence
+    if str(sol.status) not in ClarabelStatus.SOLUTION_PRESENT:  # cannot happen for a non-empty box sequence
         X = (lo + hi) / 2
     else:  # clip to the faces: the solver's tolerance must not leave them
         X = np.clip(np.asarray(sol.x)[:nx].reshape(k, 3), lo, hi)
@@ -292,7 +293,7 @@ def solve_boxes_through_pinch(world, robot, checker, start, goal, params: dict, 
 
     out = solve_boxes(free_space(world, robot, relax=PINCH_TOL), start, goal, params, want_tree, deadline,
                       first_round)
-    if out.status != "exact solution":
+    if out.status != PlanStatus.EXACT:
         return out
     P = _snap_to_faces(out.raw, world, robot, 4 * PINCH_TOL)
     P[0], P[-1] = start, goal

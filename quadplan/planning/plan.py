@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..errors import ConfigError
+from ..status import PlanStatus
 from ..world.geometry import make_checker
 from ..world.model import Query, Robot, World
 from ..world.query import CheckedQuery, check_query, rotation_room
@@ -224,17 +225,17 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     if seed is not None and info.deterministic:
         notes += (f"{spec.name} is deterministic and draws no random numbers: the same world and query give the "
                   "same path with any seed (the seed is recorded, it changes nothing)",)
-    elif seed is not None and iterations is None and out.status != "crash":
+    elif seed is not None and iterations is None and out.status != PlanStatus.CRASH:
         notes += (f"seeded, but bounded by time only: how far {spec.name} gets in {time_limit:g} s depends on the "
                   "machine's speed and load; give an iteration budget (--iterations) for the same result on every "
                   "run and machine",)
     raw = out.raw
     path = out.simplified
-    if out.status == "exact solution" and simplify and space == "r3":
+    if out.status == PlanStatus.EXACT and simplify and space == "r3":
         path = shortcut(path, checker, deadline)
     orient = out.orientations
     cost = out.cost
-    if out.status == "approximate solution":
+    if out.status == PlanStatus.APPROXIMATE:
         raw, path, orient, cut = _free_prefix(raw, path, orient, checker, space, start)
         # the part reached is from the start to the prefix's end: its cost is its length (OMPL's was the whole
         # answer's: AORRTC's goal-tree vertex had cost 0.0)
@@ -242,10 +243,10 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         end = path[-1] if len(path) else np.asarray(start, float)
         notes += (f"approximate: the path stops at ({end[0]:.3f}, {end[1]:.3f}, {end[2]:.3f}), "
                   f"{float(np.linalg.norm(np.asarray(goal, float) - end)):.3f} m from the goal{cut}",)
-    if out.status in ("exact solution", "approximate solution"):
+    if out.status in PlanStatus.SOLUTION_PRESENT:
         # an approximate path ends where the planner got to: no segment from there to the goal (it would cut
         # through whatever the planner could not get past)
-        if out.status != "exact solution":
+        if out.status != PlanStatus.EXACT:
             tail = tail[:0]
         if orient is not None:  # the escape legs fly at the planner's first / last attitude
             raw, orient = _join_posed(head, raw, orient, tail)

@@ -6,11 +6,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-# Planner Arena's status enum (runs.status joined with enums 'status')
-STATUS_CODES = {
-    "unknown": 0, "invalid start": 1, "invalid goal": 2, "unrecognized goal type": 3, "timeout": 4,
-    "approximate solution": 5, "exact solution": 6, "crash": 7, "abort": 8, "infeasible": 9,
-}
+from ..status import PLAN_CODES, PlanStatus
+
+STATUS_CODES = PLAN_CODES  # Planner Arena's status enum (runs.status joined with enums 'status'; quadplan.status)
 
 
 def path_length(path: np.ndarray) -> float:
@@ -76,7 +74,7 @@ class PlanResult:
     @property
     def solved(self) -> bool:
         """True for an exact solution."""
-        return self.status == "exact solution"
+        return self.status == PlanStatus.EXACT
 
     @property
     def length(self) -> float:

@@ -28,6 +28,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from ..status import AllocationStatus
+
 if TYPE_CHECKING:
     from .conic import ConicSolution
 
@@ -162,10 +164,10 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
                                  refine_rtol, gtol, t_floor, r)
         history += info_n["history"]
         if final(Tn, sn) <= final(T, sol):
-            T, sol, info = Tn, sn, {**info_n, "status": info_n["status"] if info_n["status"] == "budget"
+            T, sol, info = Tn, sn, {**info_n, "status": info_n["status"] if info_n["status"] == AllocationStatus.BUDGET
                                     else info["status"]}
     status = info["status"]
-    if status == "budget":
+    if status == AllocationStatus.BUDGET:
         fell = "no step taken yet" if not np.isfinite(info["decrease"]) else \
             f"the Newton decrement {info['decrease']:.1e} of F"
         status = (f"stopped after {count[0]} re-solves (the budget), not converged: {fell}, projected gradient "

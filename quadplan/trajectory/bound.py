@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..status import BoundStatus
 from ..world.freespace import FreeSpace
 
 TOUCH = 1e-9  # m: boxes this close count as meeting (a superset of the true contacts keeps the bound valid)
@@ -54,7 +55,7 @@ class LengthBracket:
     @property
     def exact(self) -> bool:
         """True when the bracket is closed."""
-        return self.status == "exact"
+        return self.status == BoundStatus.EXACT
 
 
 @dataclass(frozen=True)
@@ -317,9 +318,9 @@ def duration_bound(world, robot, start, goal, legs: float, vmax: float, amax: fl
 
     t0 = time.process_time()
     br = length_bracket(free_space(world, robot), start, goal, max_nodes)
-    if br.status == "unreachable":
+    if br.status == BoundStatus.UNREACHABLE:
         br = length_bracket(free_space(world, robot, relax=PINCH_TOL), start, goal, max_nodes)
-    if br.status == "unreachable":
+    if br.status == BoundStatus.UNREACHABLE:
         br = LengthBracket(float(np.linalg.norm(np.asarray(goal, float) - np.asarray(start, float))), np.inf,
                            "straight line", br.nodes)
     br = LengthBracket(br.lower, br.upper, br.status, br.nodes, time.process_time() - t0)

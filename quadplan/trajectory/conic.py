@@ -32,6 +32,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.sparse as sp
 
+from ..status import ClarabelStatus, SolverStatus
 from .qp import QPNumbers, QPStructure
 
 TOL = 1e-9
@@ -237,8 +238,8 @@ class ConicModel:
         sol = self.solver.solve()
         solve_time = time.perf_counter() - t1
         status = str(sol.status)
-        ok = status in ("Solved", "AlmostSolved")
-        if not ok and self.regularization is None and status in ("NumericalError", "InsufficientProgress"):
+        ok = status in ClarabelStatus.SOLUTION_PRESENT
+        if not ok and self.regularization is None and status in ClarabelStatus.RETRYABLE:
             # many speed cones active at once (a straight run at v_max: every velocity control point on the
             # cone's rim) leave the KKT system nearly singular; static regularisation 1e-7 (Clarabel's default
             # 1e-8) gets through (maps/city.json); a final solve's retry is also not equilibrated (the
@@ -252,7 +253,7 @@ class ConicModel:
             return ConicSolution(None, _STATUS.get(status, status.lower()), int(sol.iterations), solve_time,
                                  model_time, float("nan"), None, float("nan"))
         out = self._solution(sol, num, data, b, P, scale, gradient, solve_time, model_time, status)
-        if status == "AlmostSolved" and not self.slack and self.equilibrate:
+        if status == ClarabelStatus.ALMOST_SOLVED and not self.slack and self.equilibrate:
             # a long corridor (maps/city.json, 209 pieces): with Ruiz equilibration Clarabel stalls at 152
             # iterations, its dual residual 2.9e-6, not certifiable; regularised 1e-7 without equilibration it
             # gets there in 41 (gap 1.6e-9, dual residual 4e-11). The better of the two answers is kept.
@@ -293,7 +294,8 @@ class ConicModel:
         y = x[3 * self.nx: 3 * (self.nx + self.ny)].reshape(3, -1)
         piece_cost = np.bincount(self.st.cost_rows, weights=np.sum(y**2, axis=0), minlength=self.st.n_pieces)
         kkt = (self, num, x, z, np.asarray(sol.s), data, P, scale) if gradient else None
-        return ConicSolution(X, "optimal" if status == "Solved" else "optimal_inaccurate", int(sol.iterations),
+        said = SolverStatus.OPTIMAL if status == ClarabelStatus.SOLVED else SolverStatus.OPTIMAL_INACCURATE
+        return ConicSolution(X, said, int(sol.iterations),
                              solve_time, model_time, obj * scale, grad, gap, sigma, ratio,
                              piece_cost * num.cost_scale, bound, dual_res, kkt)
 

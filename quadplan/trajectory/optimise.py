@@ -11,6 +11,7 @@ from annotated_types import Ge, Gt, Le
 
 from ..errors import ConfigError, TrajectoryError
 from ..schema import Bool, Parsed, PositiveFloat, Strict, Validated, dump, finite, no_extra, setting
+from ..status import SolverStatus, TrajectoryStatus
 from ..world.geometry import ExactChecker, make_checker
 from ..world.model import Robot, World
 from .allocation import ALLOCATIONS, DEFAULT_TIME_WEIGHT, Allocation, optimise_durations
@@ -402,7 +403,7 @@ def _solve(corridor, relaxed, T, settings: TrajectorySettings, world, robot, cac
         status = "optimal" if cert.certified else "inaccurate"
         if not cert.certified and settings.solver_time is not None and out.solve_time >= 0.9 * settings.solver_time:
             status = "time limit"  # it stopped at its limit with this answer (kept, not certified)
-    elif str(status) in ("user_limit", "user_limit_inaccurate"):  # cvxpy's word for a back end's own limit
+    elif str(status) in SolverStatus.LIMIT_REACHED:  # cvxpy's word for a back end's own limit
         status = "time limit" if settings.solver_time is not None and \
             out.solve_time >= 0.9 * settings.solver_time else "iteration limit"
     parts = st.extra.get("limit_parts")
@@ -574,7 +575,7 @@ def _run_allocation(corridor, relaxed, T0, settings: TrajectorySettings, world, 
         num = numbers(st, T, float(np.max(T ** (1.0 - 2 * qs.minimize))))
         model = conic_model(st, num, settings.solver_time, slack=True, tol=ALLOCATION_TOL, refine=False)
         sol = model.solve(num, True, penalty, cost_ref=10.0 * max(first.cost, j_floor))
-        if sol.X is None and sol.status in ("numerical error", "insufficient progress"):
+        if sol.X is None and sol.status in SolverStatus.RETRYABLE:
             # the other scaling (objective of order 1): slower, but it gets through where this one stalls
             again = model.solve(numbers(st, T, first.cost), True, penalty)
             sol = replace(again, solve_time=again.solve_time + sol.solve_time,
@@ -665,7 +666,7 @@ def _solve_optimised(corridor, relaxed, T0, settings: TrajectorySettings, world,
         solve_t, model_t = solve_t + out.solve_time, model_t + out.model_time
         if out.traj is not None and best is None:
             best = out
-        if out.status == "optimal":
+        if out.status == TrajectoryStatus.OPTIMAL:
             best = out
             break
         notes.append(f"{settings.solver} at the allocated durations x{factor:g}"
@@ -836,7 +837,7 @@ def _over_limits(status: str, vr: float, ar: float, settings: TrajectorySettings
     round-off), which is never 'optimal', whatever its QP's certificate; else the status as it was."""
     if max(vr, ar) <= 1.0 + 1e-6:
         return status
-    if status not in ("optimal", "closed form"):  # already a failure: it keeps its own name, with the note
+    if status not in TrajectoryStatus.SUCCESS:  # already a failure: it keeps its own name, with the note
         attempts.append(f"{status} and over the limits at dense samples: speed {vr * settings.vmax:.4f} m/s, "
                         f"acceleration {ar * settings.amax:.4f} m/s^2")
         return status

@@ -24,6 +24,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import ConfigError
+from ..status import SolverStatus
 from .qp import QPNumbers, QPStructure, standard_form
 
 DEFAULT_SOLVER = "clarabel-direct"  # Clarabel's own API: no cvxpy import or canonicalisation on the default path
@@ -155,7 +156,7 @@ class CvxpyModel:
         if st_time is None:  # PIQP and ProxQP report 0: their solve is the wall time less cvxpy's own work
             st_time = max(0.0, wall - float(getattr(self.problem, "compilation_time", 0.0) or 0.0))
         iters = stats.num_iters if stats is not None and stats.num_iters is not None else -1
-        X = self.X.value if status in ("optimal", "optimal_inaccurate") else None
+        X = self.X.value if status in SolverStatus.SOLUTION_PRESENT else None
         return SolveOutput(None if X is None else np.array(X), status, int(iters), float(st_time),
                            max(0.0, wall - float(st_time)))
 
@@ -347,8 +348,8 @@ def _kkt(st: QPStructure, num: QPNumbers) -> SolveOutput:
             return SolveOutput(None, f"singular KKT system ({e}); the formulation leaves the optimum undefined",
                                0, time.perf_counter() - t1, model_time)
     solve_time = time.perf_counter() - t1
-    status = "optimal" if np.all(np.isfinite(X)) else "singular"
-    return SolveOutput(X if status == "optimal" else None, status, 1, solve_time, model_time)
+    status = SolverStatus.OPTIMAL if np.all(np.isfinite(X)) else SolverStatus.SINGULAR
+    return SolveOutput(X if status == SolverStatus.OPTIMAL else None, status, 1, solve_time, model_time)
 
 
 def _slsqp(st: QPStructure, num: QPNumbers, time_limit: float | None = None) -> SolveOutput:
@@ -405,9 +406,9 @@ def _slsqp(st: QPStructure, num: QPNumbers, time_limit: float | None = None) -> 
         if not res.success:
             # exit 8 (positive directional derivative in the line search): stuck at round-off, keep it if feasible
             feasible = not cons or np.all(cons[0]["fun"](res.x) >= -1e-7)
-            status = "optimal_inaccurate" if res.status == 8 and feasible and status == "optimal" else \
-                f"slsqp: {res.message}"
-    ok = status in ("optimal", "optimal_inaccurate")
+            stuck = res.status == 8 and feasible and status == SolverStatus.OPTIMAL
+            status = SolverStatus.OPTIMAL_INACCURATE if stuck else f"slsqp: {res.message}"
+    ok = status in SolverStatus.SOLUTION_PRESENT
     return SolveOutput(X if ok else None, status, iters, time.perf_counter() - t1, model_time)
 
 
