@@ -51,6 +51,20 @@ class PlanStatus(_Text):
 
 
 PlanStatus.SOLUTION_PRESENT = (PlanStatus.EXACT, PlanStatus.APPROXIMATE)  # a path came back
+
+
+def plan_status_from_ompl(text: str, exact: bool, approximate: bool) -> str:
+    """OMPL's PlannerStatus (its printed text) as quadplan's: exact or approximate when the problem definition
+    holds such a solution; a timeout for OMPL's 'Timeout', 'Exact solution not found'-style and 'Unknown status'
+    texts (the budget ended without a path); else OMPL's own text, lower case (e.g. 'invalid start')."""
+    if exact:
+        return PlanStatus.EXACT
+    if approximate:
+        return PlanStatus.APPROXIMATE
+    text = str(text).lower()
+    if any(word in text for word in ("timeout", "not found", "unknown")):
+        return PlanStatus.TIMEOUT
+    return text
 PLAN_CODES = {s.value: s.code for s in PlanStatus}  # {text: Planner Arena code}
 
 
@@ -134,4 +148,4 @@ RunOutcome.FAILED = (RunOutcome.CRASH, RunOutcome.TIMEOUT)  # no result: the run
 
 
 __all__ = ["PLAN_CODES", "AllocationStatus", "BoundStatus", "ClarabelStatus", "FlightStatus", "PlanStatus",
-           "RunOutcome", "SolverStatus", "TrajectoryStatus"]
+           "RunOutcome", "SolverStatus", "TrajectoryStatus", "plan_status_from_ompl"]

@@ -19,6 +19,7 @@ import time
 import numpy as np
 
 from ..errors import PlanningError
+from ..status import plan_status_from_ompl
 from ..world.geometry import ExactChecker, point_clearance, point_free, segment_free
 from ..world.obb import ObbChecker
 from .contract import OBJECTIVES, SPACES, PlannerOutput, PlanTask, cut_budget_note
@@ -308,12 +309,7 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
             simplified = raw
         if has_best and exact:
             history.append((elapsed, float(planner.bestCost().value())))
-    if exact:
-        status_text = "exact solution"
-    elif approx:
-        status_text = "approximate solution"
-    elif "timeout" in status_text or "not found" in status_text or "unknown" in status_text:
-        status_text = "timeout"
+    status_text = plan_status_from_ompl(status_text, exact, approx)
     tree_v = tree_e = None
     notes = []
     if state["timed"] and iterations is not None:
