@@ -8,6 +8,10 @@ the one loader: a TOML table, the CLI's flags, a sweep variant or the benchmark 
 naming the source, the key path, the value and what is allowed. `dump(obj)` is the inverse (run.json echoes
 the scenario it ran).
 
+Each field also carries its record (`setting(default, help=..., unit=..., flag=..., sweep=..., column=...)`):
+`records(cls)` yields them, and the CLI's options, the sweep's axes, the database's setting columns and
+`settings_reference()` are generated from them, so adding a setting is adding one field.
+
 This module imports only annotated_types; pydantic is imported when something is loaded.
 """
 

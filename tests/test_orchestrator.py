@@ -411,7 +411,7 @@ def test_a_sweep_too_large_is_refused_before_expanding(tmp_path):
 def test_help_reads_defaults_and_choices_from_the_schema_and_typos_get_a_suggestion():
     h = _q(None, "fly", "--help").stdout
     for text in ("(default RRTstar)", "(default r3; one of r3, se3)", "(default px4-pid; one of px4-pid, se3)",
-                 "(default 0.001)", "(default clarabel-direct; one of"):
+                 "(default 0.001; 1e-05..0.05)", "(default clarabel-direct; one of", "(default 5.0; 0..600)"):
         assert text in " ".join(h.split()), text
     top = _q(None, "--help").stdout
     assert "Exit status: 0 success, 1 a stage ran and failed, 2 bad input" in " ".join(top.split())
@@ -561,6 +561,7 @@ def test_every_option_of_every_command_has_a_help_text():
     from quadplan.cli.main import build_parser
 
     def walk(parser, where):
+        getattr(parser, "_materialise", lambda: None)()  # the settings options are added when a command parses
         for a in parser._actions:
             if isinstance(a, argparse._SubParsersAction):
                 for name, sub in a.choices.items():

@@ -1,8 +1,10 @@
 """The command line's options and the one mapping from them to a Scenario (quadplan.schema validates it).
 
-Every option that sets a scenario field defaults to None (or False for a switch), so only what the user typed
-overrides the scenario TOML or the schema's own defaults; FLAGS below says which field each one sets. The
-defaults quoted in the help texts are the dataclasses' (one place).
+The options that set scenario fields are generated from the settings records (quadplan.schema.records: each
+field's flag, type, help and unit, declared once on its dataclass); each defaults to None, so only what the user
+typed overrides the scenario TOML or the schema's own defaults; flags() says which field each one sets. The
+defaults and ranges quoted in the help texts are the records' (one place). Vectors (--robot, --start, --goal),
+--query and --tree are written here by hand.
 """
 
 from __future__ import annotations
