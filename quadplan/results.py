@@ -31,6 +31,9 @@ Tables (units in the column names where there are any; joined on run_id):
   flight's [grid] keys, JSON), plus the run's experiment and planner, variant (the trajectory's and the complete
   FlightSettings) and configuration.
 
+The trajectories and flights tables also have a column per setting of their stage (named by its record,
+quadplan.schema.records: qp_samples, recover, hover_time, ...; NULL in rows written before it existed).
+
 Two rows share a configuration only when every setting is equal (quadplan.bench.variant): a summary never pools
 two configurations.
 """
