@@ -18,7 +18,8 @@ from .errors import ConfigError, QuadplanError
 from .flight import FlightResult, FlightSettings, fly
 from .planning import PlanResult, path_length, plan
 from .planning.settings import PlanningSettings
-from .schema import Bool, Str, Strict, Validated, Vec3, dump, finite, no_extra
+from .schema import Bool, Str, Strict, Validated, Vec3, dump, finite, no_extra, setting
+from .status import FlightStatus, TrajectoryStatus
 from .tomlfile import read_toml
 from .trajectory import TrajectoryResult, TrajectorySettings, optimise
 from .trajectory.optimise import check_settings
@@ -33,9 +34,12 @@ STAGES = ("plan", "trajectory", "flight")
 class QuerySettings(Validated):
     """A start and a goal (m) replacing the map's own (both or neither), and the goal tolerance (m)."""
 
-    start: Vec3 | None = None
-    goal: Vec3 | None = None
-    goal_tolerance: Annotated[float, Strict, finite, Ge(0), Le(1000)] = 0.0
+    start: Vec3 | None = setting(None, unit="m", manual=True, help="start position (overrides the map's)",
+                                 sweep="[sweep] queries")
+    goal: Vec3 | None = setting(None, unit="m", manual=True, help="goal position (overrides the map's)",
+                                sweep="[sweep] queries")
+    goal_tolerance: Annotated[float, Strict, finite, Ge(0), Le(1000)] = setting(
+        0.0, unit="m", help="how close to the goal counts as reached")
 
     def __post_init__(self):
         super().__post_init__()
@@ -51,14 +55,16 @@ class Scenario(Validated):
     stages to run. Every field is validated by quadplan.schema.load; check_scenario() adds what needs the
     registries (vehicle files, gains against the controller)."""
 
-    world: Str
-    clip: Bool = False
+    world: Str = setting(flag=None, help="the map file (the CLI's MAP; in a TOML file, relative to it)",
+                         sweep="[sweep] maps")
+    clip: Bool = setting(False, help="clip boxes that stick out of the boundary", sweep="the map files")
     robot: Robot = Robot()
     query: QuerySettings = QuerySettings()
     planning: PlanningSettings = PlanningSettings()
     trajectory: TrajectorySettings = TrajectorySettings()
     flight: FlightSettings = FlightSettings()
-    stages: tuple[Literal[STAGES], ...] = STAGES
+    stages: tuple[Literal[STAGES], ...] = setting(STAGES, flag=None, help="the stages to run (the CLI: its command)",
+                                                  sweep="[sweep] stages")
 
     def __post_init__(self):
         super().__post_init__()
@@ -158,11 +164,11 @@ def trajectory_failure(tr: TrajectoryResult) -> str | None:
     """Why a trajectory is not a success (None if it is): none produced, or it leaves the free space."""
     if not tr.ok:
         return tr.status
-    if tr.status in ("inaccurate", "time limit"):
+    if tr.status in TrajectoryStatus.UNCERTIFIED:
         why = tr.certificate.why() if tr.certificate is not None else next(
             (a for a in reversed(tr.attempts) if "not certified" in a), "not certified")
         return f"{tr.status}: {tr.solver}'s answer is not certified optimal ({why})"
-    if tr.status == "over limits":
+    if tr.status == TrajectoryStatus.OVER_LIMITS:
         return (f"over limits: the trajectory exceeds the limits at dense samples (max speed {tr.max_speed:.4f} "
                 f"m/s, vmax {tr.settings.vmax:g}; max acceleration {tr.max_acceleration:.4f} m/s^2, amax "
                 f"{tr.settings.amax:g}); its QP has no limits that bind them (solve with --vmax/--amax in the QP, or "
@@ -181,7 +187,7 @@ def flight_failure(fr: FlightResult) -> str | None:
         where = f" at t = {fr.t[step]:.2f} s, position {tuple(round(float(v), 3) for v in fr.states[step, :3])}" \
             if step is not None else " (it left the map's bounds)"
         return f"the flight collided{where} ({fr.status})"
-    return None if fr.status == "goal reached" else fr.status
+    return None if fr.status == FlightStatus.GOAL_REACHED else fr.status
 
 
 def plan_failure(pr: PlanResult) -> str | None:

@@ -31,6 +31,9 @@ Tables (units in the column names where there are any; joined on run_id):
   flight's [grid] keys, JSON), plus the run's experiment and planner, variant (the trajectory's and the complete
   FlightSettings) and configuration.
 
+The trajectories and flights tables also have a column per setting of their stage (named by its record,
+quadplan.schema.records: qp_samples, recover, hover_time, ...; NULL in rows written before it existed).
+
 Two rows share a configuration only when every setting is equal (quadplan.bench.variant): a summary never pools
 two configurations.
 """
@@ -43,6 +46,7 @@ from pathlib import Path
 
 from .bench import variant as _variant
 from .errors import QuadplanError
+from .status import RunOutcome
 
 _RUN_RENAME = {"id": "run_id", "time": "time_s", "simplification_time": "simplification_time_s",
                "wall_time": "wall_time_s", "memory": "memory_mb", "solution_length": "solution_length_m",
@@ -207,8 +211,8 @@ def summary(res: Results, alpha: float = 0.05):
     ratio = normalised_cost(res).groupby(by)["cost_ratio"].median()
     g = res.runs.groupby(by)
     extra = g.agg(median_time_s=("time_s", "median"), median_best_cost=("best_cost", "median"),
-                  crashes=("outcome", lambda s: int((s == "crash").sum())),
-                  timeouts=("outcome", lambda s: int((s == "timeout").sum())))
+                  crashes=("outcome", lambda s: int((s == RunOutcome.CRASH).sum())),
+                  timeouts=("outcome", lambda s: int((s == RunOutcome.TIMEOUT).sum())))
     extra["median_first_solution_s"] = first
     extra["median_cost_ratio"] = ratio
     return rates.merge(extra.reset_index(), on=by)

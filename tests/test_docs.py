@@ -1,5 +1,5 @@
 """The documentation site: `mkdocs build --strict` succeeds (the docs extra; `make test` installs it), its
-generated settings reference lists every field of every settings dataclass with what the field's annotation
+generated settings reference lists every field of every settings dataclass with what the field's record
 says, its command-line reference every option of the parser; the README is a front page whose links resolve."""
 
 from __future__ import annotations
@@ -50,10 +50,10 @@ def test_the_settings_rows_are_every_field_once():
 def test_settings_rows_say_what_the_annotations_and_flags_say():
     rows = {r.key: r for r in settings_rows()}
     dt = rows["flight.dt"]  # Annotated[float, Ge(1e-5), Le(0.05)] = 1e-3, --dt, a [grid] axis
-    assert (dt.unit, dt.range, dt.default, dt.flag, dt.sweep) == ("s", ">= 1e-05, <= 0.05", "0.001", "--dt",
-                                                                  '[grid] "flight.dt"')
+    assert (dt.unit, dt.range, dt.default, dt.flag, dt.sweep) == ("s", "1e-05..0.05", "0.001", "--dt",
+                                                                  "[grid] flight.dt")
     deg = rows["trajectory.qp.degree"]
-    assert (deg.range, deg.default, deg.flag, deg.sweep) == (">= 1, <= 20", "7", "--order", "[trajectory] orders")
+    assert (deg.range, deg.default, deg.flag, deg.sweep) == ("1..20", "7", "--order", "[trajectory] orders")
     mn = rows["trajectory.qp.minimize"]
     assert mn.default == "snap" and "crackle" in mn.range
     assert rows["trajectory.vmax"].unit == "m/s" and rows["trajectory.amax"].unit == "m/s^2"
@@ -62,7 +62,7 @@ def test_settings_rows_say_what_the_annotations_and_flags_say():
     assert rows["robot.margin"].default == "0.25" and rows["robot.margin"].flag == "--margin"
     assert rows["world"].default == "required"
     assert rows["stages"].default == "[plan, trajectory, flight]"
-    assert rows["sweep.runs"].range == ">= 1, <= 100,000" and rows["sweep.runs"].sweep == "[sweep] runs"
+    assert rows["sweep.runs"].range == "1..100,000" and rows["sweep.runs"].sweep == "[sweep] runs"
     solver = rows["trajectory.solver"].range
     assert solver.startswith("one of ") and "clarabel-direct" in solver
     # every field is explained, and every flag named is one the parser has

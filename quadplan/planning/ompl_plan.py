@@ -27,6 +27,7 @@ from dataclasses import astuple, dataclass, replace
 import numpy as np
 
 from ..errors import ConfigError, PlanningError
+from ..status import plan_status_from_ompl
 from ..world.geometry import ExactChecker, make_checker, point_clearance, point_free, segment_free
 from ..world.model import Robot
 from ..world.obb import ObbChecker
@@ -454,18 +455,6 @@ def _solution(og, si, path, obj, req: OmplRequest, budget: _Budget):
     return raw, simplified, orient, cost, time.perf_counter() - ts
 
 
-def _status_text(status, exact: bool, approx: bool) -> str:
-    """OMPL's planner status as ours: exact / approximate solution, timeout, or OMPL's own words."""
-    text = str(status).lower()
-    if exact:
-        return "exact solution"
-    if approx:
-        return "approximate solution"
-    if "timeout" in text or "not found" in text or "unknown" in text:
-        return "timeout"
-    return text
-
-
 def _solve_ompl(req: OmplRequest) -> PlannerOutput:
     """The OMPL run itself (see solve_ompl and OmplRequest)."""
     from ompl import base as ob
@@ -515,7 +504,7 @@ def _solve_ompl(req: OmplRequest) -> PlannerOutput:
     elif req.want_tree:
         tree_v, _, tree_e, _ = _planner_graph(ob, si, planner, req.space)
     out = PlannerOutput(
-        status=_status_text(status, exact, approx), raw=raw, simplified=simplified, orientations=orient,
+        status=plan_status_from_ompl(str(status), exact, approx), raw=raw, simplified=simplified, orientations=orient,
         time=elapsed, iterations=max(state["it"] - 1, 0), cost=cost,
         history=np.array(history, dtype=float).reshape(-1, 2), state_checks=counters.states,
         edge_checks=counters.edges, samples=counters.samples, seeded=seeded, simplify_time=simplify_time,

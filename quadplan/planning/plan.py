@@ -7,6 +7,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..errors import ConfigError
+from ..status import PlanStatus
 from ..world.geometry import make_checker
 from ..world.model import Query, Robot, World
 from ..world.query import CheckedQuery, check_query, rotation_room
@@ -277,7 +278,7 @@ def _run_notes(out: PlannerOutput, st: PlanningSettings, info, check: _ExactChec
     if st.seed is not None and info.deterministic:
         notes += (f"{name} is deterministic and draws no random numbers: the same world and query give the "
                   "same path with any seed (the seed is recorded, it changes nothing)",)
-    elif st.seed is not None and st.iterations is None and out.status != "crash":
+    elif st.seed is not None and st.iterations is None and out.status != PlanStatus.CRASH:
         notes += (f"seeded, but bounded by time only: how far {name} gets in {st.time_limit:g} s depends on the "
                   "machine's speed and load; give an iteration budget (--iterations) for the same result on every "
                   "run and machine",)
@@ -291,11 +292,11 @@ def _finish_path(out: PlannerOutput, task: PlanTask, head, tail, checker, simpli
     raw, path, orient, cost = out.raw, out.simplified, out.orientations, out.cost
     start, goal = task.start, task.goal
     notes: tuple[str, ...] = ()
-    if out.status == "exact solution" and simplify and task.space == "r3":
+    if out.status == PlanStatus.EXACT and simplify and task.space == "r3":
         # a deterministic planner's shortcut runs to its end (at most n^2 / 2 exact checks): cut by the clock, the
         # same plan would give different paths under different loads
         path = shortcut(path, checker, None if task.info is not None and task.info.deterministic else deadline)
-    if out.status == "approximate solution":
+    if out.status == PlanStatus.APPROXIMATE:
         raw, path, orient, cut = _free_prefix(raw, path, orient, checker, task.space, start)
         # the part reached is from the start to the prefix's end: its cost is its length (OMPL's was the whole
         # answer's: AORRTC's goal-tree vertex had cost 0.0)
@@ -303,10 +304,10 @@ def _finish_path(out: PlannerOutput, task: PlanTask, head, tail, checker, simpli
         end = path[-1] if len(path) else np.asarray(start, float)
         notes += (f"approximate: the path stops at ({end[0]:.3f}, {end[1]:.3f}, {end[2]:.3f}), "
                   f"{float(np.linalg.norm(np.asarray(goal, float) - end)):.3f} m from the goal{cut}",)
-    if out.status in ("exact solution", "approximate solution"):
+    if out.status in PlanStatus.SOLUTION_PRESENT:
         # an approximate path ends where the planner got to: no segment from there to the goal (it would cut
         # through whatever the planner could not get past)
-        if out.status != "exact solution":
+        if out.status != PlanStatus.EXACT:
             tail = tail[:0]
         if orient is not None:  # the escape legs fly at the planner's first / last attitude
             raw, orient = _join_posed(head, raw, orient, tail)

@@ -28,6 +28,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from ..status import AllocationStatus
+
 if TYPE_CHECKING:
     from .conic import ConicSolution
 
@@ -140,7 +142,7 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
         Tn, sn, info_n = newton(T, s0, w, refine_rtol)
         history += info_n["history"]
         if _final(Tn, sn) <= _final(T, sol):
-            T, sol, info = Tn, sn, {**info_n, "status": info_n["status"] if info_n["status"] == "budget"
+            T, sol, info = Tn, sn, {**info_n, "status": info_n["status"] if info_n["status"] == AllocationStatus.BUDGET
                                     else info["status"]}
     status = _status(info, runs.count, stages, w, rounds, rtol, gtol)
     left = float(sol.slack.max()) if sol.slack.size else 0.0
@@ -191,7 +193,7 @@ def _status(info: dict, count: int, stages: int, w: float, rounds: int, rtol: fl
     """How the allocation ended, in words: the last stage's status, the budget's note (how far from converged),
     the continuation's weight and stages, the limits' refinement rounds."""
     status = info["status"]
-    if status == "budget":
+    if status == AllocationStatus.BUDGET:
         fell = "no step taken yet" if not np.isfinite(info["decrease"]) else \
             f"the Newton decrement {info['decrease']:.1e} of F"
         status = (f"stopped after {count} re-solves (the budget), not converged: {fell}, projected gradient "
