@@ -129,7 +129,9 @@ class OptionRow:
 
 
 def _commands(parser: argparse.ArgumentParser, prog: str = "quadplan") -> list[tuple[str, argparse.ArgumentParser]]:
-    """(the command's name, its parser) for the parser and every subcommand under it, depth first."""
+    """(the command's name, its parser) for the parser and every subcommand under it, depth first (a
+    DeferredParser's settings options added first)."""
+    getattr(parser, "_materialise", lambda: None)()
     out = [(prog, parser)]
     for a in parser._actions:
         if isinstance(a, argparse._SubParsersAction):
