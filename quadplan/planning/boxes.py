@@ -249,7 +249,7 @@ def _solve_pruned(fs: FreeSpace, start, goal, ia: int, ib: int, params: dict, wa
         where = (f"boxes: the face graph was built on {len(keep)} of the decomposition's {fs.n_boxes} free boxes "
                  f"(more than {prune_at}: those nearest the shortest route through box centres"
                  + (f", grown {passes - 1} time(s)" if passes > 1 else "") + ")")
-        if out.status != "exact solution":
+        if out.status != PlanStatus.EXACT:
             return replace(out, time=time.perf_counter() - t0, notes=out.notes + (
                 f"{where}; the plan on them did not end, so nothing is said of the boxes left out",))
         if not len(near):

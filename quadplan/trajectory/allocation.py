@@ -290,7 +290,7 @@ def _newton(run, T, sol, J0, S0, w, budget, rtol, gtol, t_floor, r, radius=0.5):
         p = zt - z
         pred = -(float(g @ p) + 0.5 * float(p @ H @ p))
         if used >= budget:
-            status = "budget"
+            status = AllocationStatus.BUDGET
             break
         Tt = np.exp(zt)
         st = run(Tt)

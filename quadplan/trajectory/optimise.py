@@ -797,7 +797,7 @@ def _optimise(path, world: World, robot: Robot, settings: TrajectorySettings, he
         o = _retimed(traj, corridor, relaxed, solved.durations, current, world, robot, cache)
         total_solve, total_model, resolves = total_solve + o.solve_time, total_model + o.model_time, resolves + 1
         was, now = _flown(traj, settings), (_flown(o.traj, settings) if o.traj is not None else float("nan"))
-        if o.status in (status, "optimal") and now < was:
+        if o.status in (status, TrajectoryStatus.OPTIMAL) and now < was:
             attempts.append(f"refined times: each piece's from its own limits, {was:.3f} -> {now:.3f} s")
             traj, status, iters, gap, cert, said, inst, solved = o.traj, o.status, o.iterations, o.gap, \
                 o.certificate, o.solver_status, o.instance, o
