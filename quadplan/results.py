@@ -41,6 +41,7 @@ import sqlite3
 from dataclasses import dataclass
 from pathlib import Path
 
+from ._lazy import lazy
 from .bench import variant as _variant
 from .errors import QuadplanError
 
@@ -70,7 +71,7 @@ class Results:
 
 def load(db: str | Path) -> Results:
     """Read a quadplan benchmark database into DataFrames (QuadplanError if it is not one)."""
-    import pandas as pd
+    pd = lazy.pandas
 
     from .bench.store import check_database
 
@@ -157,7 +158,7 @@ def solver_comparison(res: Results):
 def success_rate(runs, by=None, alpha: float = 0.05):
     """Per group (default: experiment and configuration): runs, solved, rate and its exact (Clopper-Pearson)
     1 - alpha interval (scipy.stats.binomtest(...).proportion_ci(method='exact')), and the planner."""
-    import pandas as pd
+    pd = lazy.pandas
     from scipy.stats import binomtest
 
     by = list(by or ("experiment", _configuration(runs)))
@@ -223,7 +224,7 @@ def compare(res: Results, baseline: str, metric: str = "best_cost", alpha: float
     """Each configuration against the baseline planner's run with the same other settings, per problem:
     two-sided Mann-Whitney U, Holm-corrected over all comparisons (statsmodels.stats.multitest.multipletests),
     with the rank-biserial effect size (positive: the configuration's values tend to be larger)."""
-    import pandas as pd
+    pd = lazy.pandas
     from scipy.stats import mannwhitneyu
     from statsmodels.stats.multitest import multipletests
 

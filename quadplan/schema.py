@@ -19,6 +19,7 @@ from typing import Annotated, Any, TypeVar
 
 from annotated_types import Ge, Gt, Le, Predicate
 
+from ._lazy import lazy
 from .errors import ConfigError
 
 T = TypeVar("T")
@@ -50,7 +51,7 @@ class Parsed:
         self.parse = parse
 
     def __get_pydantic_core_schema__(self, source, handler):
-        from pydantic_core import core_schema
+        core_schema = lazy.pydantic_core_schema
 
         def run(value):
             try:
@@ -110,7 +111,7 @@ def _field_adapters(cls) -> dict:
     """{name: pydantic TypeAdapter of the field's annotation} of the dataclass cls."""
     import typing
 
-    from pydantic import TypeAdapter
+    TypeAdapter = lazy.pydantic.TypeAdapter
 
     hints = typing.get_type_hints(cls, include_extras=True)
     return {name: TypeAdapter(hints[name]) for name in _defaults(cls)}
@@ -140,7 +141,7 @@ def check_fields(obj) -> None:
     changed = [n for n, d in _defaults(cls).items() if not _is_default(getattr(obj, n), d)]
     if not changed:
         return
-    from pydantic import ValidationError
+    ValidationError = lazy.pydantic.ValidationError
 
     adapters = _field_adapters(cls)
     for name in changed:
@@ -201,7 +202,7 @@ def check_arg(value, kind: type, what: str, example: str) -> None:
 
 @cache
 def _adapter(kind):
-    from pydantic import TypeAdapter
+    TypeAdapter = lazy.pydantic.TypeAdapter
 
     return TypeAdapter(kind)
 
@@ -265,7 +266,7 @@ def load(kind: type[T], data: Any, source: str = "<settings>", label=None) -> T:
     """Validate `data` (a mapping, nested like `kind`) into the frozen settings dataclass `kind`; ConfigError
     with one line 'source: key.path: what is wrong (got value)' otherwise (more errors are counted).
     label(path) -> str names a key path the user's way (the CLI: the option that sets it)."""
-    from pydantic import ValidationError
+    ValidationError = lazy.pydantic.ValidationError
 
     try:
         return _adapter(kind).validate_python(data)

@@ -3,12 +3,11 @@
 
 from __future__ import annotations
 
-from distributed import WorkerPlugin
-
+from .._lazy import lazy
 from .worker import WorkerPool
 
 
-class ZygotePlugin(WorkerPlugin):
+class ZygotePlugin(lazy.distributed.WorkerPlugin):
     """Starts a WorkerPool(1) (one warm zygote) when a Dask worker starts, stops it when the worker stops."""
 
     name = "quadplan-zygote"

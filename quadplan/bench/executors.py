@@ -8,6 +8,7 @@ import threading
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, as_completed, wait
 
+from .._lazy import lazy
 from .config import RunSpec
 from .worker import WorkerPool, isolation_mode
 
@@ -59,7 +60,7 @@ def run_local(specs: list[RunSpec], workers: int, on_result: Callable[[RunSpec, 
 
 def _execute_on_dask_worker(specs: list[RunSpec]) -> list[dict]:
     """One Dask task: a batch of runs, each forked from this worker's warm zygote in turn."""
-    from dask.distributed import get_worker
+    get_worker = lazy.distributed.get_worker
 
     from .dask_plugin import ZygotePlugin
 
@@ -120,8 +121,8 @@ def run_dask(specs: list[RunSpec], scheduler: str, workers: int, on_result: Call
     Dask worker hosts a warm zygote (ZygotePlugin); a task is a batch of runs (batch_size: by the cluster's
     worker threads), each still isolated in its own fork and stored as its batch returns. Returns the
     isolation mode."""
-    from dask.distributed import Client, LocalCluster
-    from dask.distributed import as_completed as dask_completed
+    Client, LocalCluster = lazy.distributed.Client, lazy.distributed.LocalCluster
+    dask_completed = lazy.distributed.as_completed
 
     cluster = None
     if scheduler == "local":

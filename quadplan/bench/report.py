@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from .._lazy import lazy
 from ..results import load as load_results
 
 
@@ -47,7 +48,7 @@ def median_band(values: np.ndarray, alpha: float = 0.05) -> tuple[float, float, 
 
 
 def _png(fig) -> str:
-    import matplotlib.pyplot as plt
+    plt = lazy.pyplot
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
@@ -172,7 +173,7 @@ def _write_report(db: str | Path, out: Path, baseline: str) -> list[Path]:
 
 def _planning(page: _Page, name: str, er, progress) -> None:
     """The planning table, the time and cost box plots and the cost-over-time figure of one experiment."""
-    import matplotlib.pyplot as plt  # no matplotlib.use(): a caller's backend (a notebook's) stays as it is
+    plt = lazy.pyplot  # no matplotlib.use(): a caller's backend (a notebook's) stays as it is
 
     configs = sorted(er["configuration"].unique())
     rows = []
@@ -209,7 +210,7 @@ def _planning(page: _Page, name: str, er, progress) -> None:
 
 
 def _progress_figure(page: _Page, name: str, er, pr, configs) -> None:
-    import matplotlib.pyplot as plt
+    plt = lazy.pyplot
 
     fig, ax = plt.subplots(figsize=(8, 4))
     grid = np.linspace(0, float(er["time_s"].max()), 100)

@@ -32,6 +32,8 @@ import sys
 import tempfile
 import time
 
+from .._lazy import lazy
+
 PR_SET_PDEATHSIG = 1
 
 
@@ -52,7 +54,7 @@ def _die_with_parent() -> None:
 def warm() -> float:
     """Import every stage and load every compiled kernel a run uses, without touching OMPL's RNG; seconds."""
     t0 = time.perf_counter()
-    import cvxpy  # noqa: F401  (the modelling layer of every back end but clarabel-direct: ~1 s to import)
+    lazy.cvxpy  # noqa: B018  (imported now: every back end's modelling layer but clarabel-direct's, ~1 s)
 
     from .. import pipeline  # noqa: F401  (planning, trajectory, flight, world)
     from ..flight import FlightSettings

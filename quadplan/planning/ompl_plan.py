@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 
+from .._lazy import lazy
 from ..errors import PlanningError
 from ..world.geometry import ExactChecker, point_clearance, point_free, segment_free
 from ..world.obb import ObbChecker
@@ -122,7 +123,7 @@ def _make_clearance_objective(ob, si, F, I, weight: float):
 def seed_ompl(seed: int) -> bool:
     """Seed OMPL's seed generator; every RNG created after this follows the seed (see the module docstring), so a
     solve started after it is reproducible whatever ran before in the process. Returns True."""
-    from ompl import util as ou
+    ou = lazy.ompl_util
 
     if seed <= 0:
         raise PlanningError(f"seed {seed}: OMPL ignores 0 and needs a positive seed")
@@ -179,9 +180,9 @@ def _solve_ompl(checker: ExactChecker, start: np.ndarray, goal: np.ndarray, spec
 
     teardown=False (a forked child that exits right after, planning/isolate.py): OMPL's objects are kept
     alive instead of destroyed, since freeing a large planner's structures can take 0.1-0.3 s."""
-    from ompl import base as ob
-    from ompl import geometric as og
-    from ompl import util as ou
+    ob = lazy.ompl_base
+    og = lazy.ompl_geometric
+    ou = lazy.ompl_util
 
     ou.setLogLevel({"debug": ou.LOG_DEBUG, "info": ou.LOG_INFO, "warn": ou.LOG_WARN,
                     "error": ou.LOG_ERROR, "none": ou.LOG_NONE}[log_level])

@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from .._lazy import lazy
 from ..errors import ConfigError
 from ..world.geometry import make_checker
 from ..world.model import Query, Robot, World
@@ -104,7 +105,7 @@ def load_planning() -> None:
     kernels are kept). Loading the decomposition's kernels from numba's cache costs 30-60 ms per process: a
     fork that loaded them itself spent a 0.05 s time limit before its planner started."""
     import scipy.sparse.csgraph  # noqa: F401
-    from ompl import base, geometric, util  # noqa: F401
+    lazy.ompl_base, lazy.ompl_geometric, lazy.ompl_util  # noqa: B018  (imported now, not at the first OMPL plan)
 
     from ..world import decompose
     from ..world.geometry import load_kernels

@@ -12,6 +12,7 @@ import re
 from dataclasses import astuple, dataclass, field
 from functools import cache
 
+from .._lazy import lazy
 from ..errors import ConfigError
 from ..plugins import load_plugins
 from .contract import PlannerInfo, PlannerOutput, PlanTask
@@ -200,8 +201,8 @@ def _table_rows(names: tuple[str, ...]) -> dict[str, list[tuple]]:
 
 
 def _read_ompl_params(name: str) -> dict[str, Param]:
-    from ompl import base as ob
-    from ompl import geometric as og
+    ob = lazy.ompl_base
+    og = lazy.ompl_geometric
 
     space = ob.RealVectorStateSpace(3)
     b = ob.RealVectorBounds(3)

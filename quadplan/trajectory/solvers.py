@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from .._lazy import lazy
 from ..errors import ConfigError
 from .qp import QPNumbers, QPStructure, standard_form
 
@@ -91,7 +92,7 @@ class CvxpyModel:
     """The QP posed once in cvxpy with Parameters for one structure; reused for every instance of it."""
 
     def __init__(self, st: QPStructure):
-        import cvxpy as cp
+        cp = lazy.cvxpy
 
         t0 = time.perf_counter()
         nx = st.n_vars
@@ -138,7 +139,7 @@ class CvxpyModel:
     def solve(self, backend: Backend, time_limit: float | None = None) -> SolveOutput:
         """Solve with a cvxpy back end (its record's cvxpy name, options and time-limit option); model_time is
         the wall time outside the solver itself."""
-        import cvxpy as cp
+        cp = lazy.cvxpy
 
         cv_name, opts, time_option = backend.cvxpy
         if time_limit is not None and time_option is not None:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._lazy import lazy
 from ..world.fcl_scene import quat_to_matrix
 from .figures import STYLE, draw_world
 
@@ -46,8 +47,8 @@ class FlightAnimator:
 
     def __init__(self, world, flight, *, arm: float | None = None, robot_scale: float = 1.0,
                  follow: float | None = None, speedup: float = 10.0, dpi: int = 90):
-        import matplotlib.pyplot as plt
-        from mpl_toolkits.mplot3d.art3d import Line3DCollection
+        plt = lazy.pyplot
+        Line3DCollection = lazy.mplot3d_art3d.Line3DCollection
 
         if arm is None:
             from ..flight import load_vehicle
@@ -59,7 +60,7 @@ class FlightAnimator:
         draw_world(ax, world, alpha=0.25, boxes=not follow)
         self.world, self.walls = world, None
         if follow:  # matplotlib's 3-D axes draw past their limits: the boxes are cut to the window every frame
-            from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+            Poly3DCollection = lazy.mplot3d_art3d.Poly3DCollection
 
             self.walls = Poly3DCollection([], edgecolors=(0, 0, 0, 0.15), linewidths=0.3)
             ax.add_collection3d(self.walls)
@@ -112,7 +113,7 @@ class FlightAnimator:
         return np.asarray(self.fig.canvas.buffer_rgba()).copy()
 
     def close(self) -> None:
-        import matplotlib.pyplot as plt
+        plt = lazy.pyplot
 
         plt.close(self.fig)
 
@@ -125,7 +126,7 @@ def animate_flight(world, flight, path: Path, *, speedup: float = 10.0, fps: int
     The quadrotor is drawn at the vehicle's arm length (`arm`, default from the flight's vehicle preset) times
     `robot_scale` (it is tiny at map scale). follow (m): a follow camera of that size instead of the whole map.
     half_extents is accepted for callers of the box-drawing version and unused. .mp4 or .gif by extension."""
-    from matplotlib import animation
+    animation = lazy.mpl_animation
 
     path = Path(path)
     t = flight.t
@@ -139,7 +140,7 @@ def animate_flight(world, flight, path: Path, *, speedup: float = 10.0, fps: int
                                    interval=1000 / fps, blit=False)
     if path.suffix.lower() == ".mp4":
         import imageio_ffmpeg
-        import matplotlib
+        matplotlib = lazy.matplotlib
 
         matplotlib.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
         writer = animation.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])

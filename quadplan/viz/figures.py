@@ -5,9 +5,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib.pyplot as plt  # matplotlib chooses its backend (Agg without a display); no use() here
 import numpy as np
-from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+from .._lazy import lazy
+
+plt = lazy.pyplot  # matplotlib chooses its backend (Agg without a display); no use() here
+Poly3DCollection = lazy.mplot3d_art3d.Poly3DCollection
 
 STYLE = {"path": "#d62728", "raw": "#ff9896", "tree": "#7f7f7f", "traj": "#1f77b4", "ref": "#2ca02c",
          "flown": "#1f77b4", "corridor": "#17becf", "start": "#2ca02c", "goal": "#9467bd"}

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._lazy import lazy
 from .figures import STYLE
 
 # the 12 triangles of a box over its 8 corners (x fastest): two per face
@@ -28,7 +29,7 @@ def _corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 def boxes_mesh(lo: np.ndarray, hi: np.ndarray, colors: np.ndarray | None = None, name: str = "obstacles",
                opacity: float = 0.5):
     """All boxes (n, 3) lo/hi as one plotly Mesh3d (colours (n, 3) in 0..1 per box, else grey)."""
-    import plotly.graph_objects as go
+    go = lazy.plotly_go
 
     n = len(lo)
     V = _corners(np.asarray(lo, float), np.asarray(hi, float)).reshape(-1, 3).astype(np.float32)
@@ -45,7 +46,7 @@ def boxes_mesh(lo: np.ndarray, hi: np.ndarray, colors: np.ndarray | None = None,
 
 
 def _segments_trace(A: np.ndarray, B: np.ndarray, name: str, color: str, width: float = 1.0, opacity=1.0):
-    import plotly.graph_objects as go
+    go = lazy.plotly_go
 
     P = np.full((len(A) * 3, 3), np.nan, dtype=np.float32)  # float32: 0.1 mm at 1 km, half the bytes
     P[0::3], P[1::3] = A, B
@@ -54,7 +55,7 @@ def _segments_trace(A: np.ndarray, B: np.ndarray, name: str, color: str, width: 
 
 
 def _line(P: np.ndarray, name: str, color: str, width: float = 4.0, dash: str | None = None, markers=False):
-    import plotly.graph_objects as go
+    go = lazy.plotly_go
 
     P = np.asarray(P, dtype=np.float32)
     return go.Scatter3d(x=P[:, 0], y=P[:, 1], z=P[:, 2], mode="lines+markers" if markers else "lines", name=name,
@@ -64,7 +65,7 @@ def _line(P: np.ndarray, name: str, color: str, width: float = 4.0, dash: str | 
 def run_figure(run_result, max_points: int = 3000, max_edges: int = 5000):
     """The run's world, tree, path, corridor, trajectory and flown path as one interactive figure (lines at
     most max_points samples, the tree at most max_edges edges: a random subset, said in its legend)."""
-    import plotly.graph_objects as go
+    go = lazy.plotly_go
 
     w, p, t, f = run_result.world, run_result.plan, run_result.trajectory, run_result.flight
     traces = []
@@ -161,7 +162,7 @@ def save_html(fig, path: Path) -> Path:
     import gzip
     import html
 
-    from plotly.offline import get_plotlyjs
+    get_plotlyjs = lazy.plotly_offline.get_plotlyjs
 
     path = Path(path)
     packed = base64.b64encode(gzip.compress(get_plotlyjs().encode(), 9, mtime=0)).decode()
