@@ -10,8 +10,9 @@ from pathlib import Path
 import numpy as np
 
 from .._lazy import lazy
+from ..flight import load_vehicle
 from ..world.fcl_scene import quat_to_matrix
-from .figures import STYLE, draw_world
+from .figures import STYLE, box_faces, draw_world
 
 
 def quad_segments(p, q, arm: float, scale: float = 1.0, rotor_points: int = 16) -> np.ndarray:
@@ -51,8 +52,6 @@ class FlightAnimator:
         Line3DCollection = lazy.mplot3d_art3d.Line3DCollection
 
         if arm is None:
-            from ..flight import load_vehicle
-
             arm = load_vehicle(flight.vehicle or "tello").arm
         self.flight, self.arm, self.scale, self.follow, self.speedup = flight, arm, robot_scale, follow, speedup
         self.fig = plt.figure(figsize=(8, 6), dpi=dpi)
@@ -98,8 +97,6 @@ class FlightAnimator:
 
     def _cut_walls(self, lo: np.ndarray, hi: np.ndarray) -> None:
         """Draw each box's part inside the window lo..hi (a box cut by a box is a box; empty parts dropped)."""
-        from .figures import box_faces
-
         w = self.world
         a = np.maximum(np.maximum(w.lo, w.bounds_lo), lo)
         b = np.minimum(np.minimum(w.hi, w.bounds_hi), hi)

@@ -18,6 +18,9 @@ import os
 from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 
+from .._lazy import lazy
+from .figures import save_run_figures
+
 # two groups of about equal drawing time (measured: tree + top-down + trajectory ~ profiles + tracking)
 GROUPS = (("plan_tree_path", "top_down", "trajectory"), ("profiles", "tracking"))
 
@@ -26,7 +29,7 @@ def _import_figures() -> None:
     """Import matplotlib and draw a throw-away 2-D and 3-D figure: fonts, Agg and the 3-D toolkit loaded."""
     import io
 
-    from .figures import plt
+    plt = lazy.pyplot
 
     fig = plt.figure(figsize=(2, 2))
     fig.add_subplot(121).plot([0, 1], [0, 1], label="x")
@@ -41,8 +44,6 @@ def _ready() -> int:
 
 
 def _save_group(res, out: Path, fmt: str, names: tuple[str, ...]) -> list[Path]:
-    from .figures import save_run_figures
-
     return save_run_figures(res, out, fmt, only=names)
 
 
@@ -77,8 +78,6 @@ class FigurePool:
     def submit(self, res, out: Path, fmt: str = "png"):
         """Draw every figure the run supports under out, in the workers (or here)."""
         if self._ex is None:
-            from .figures import save_run_figures
-
             return _Done(save_run_figures(res, out, fmt))
         out.mkdir(parents=True, exist_ok=True)
         return _Gather([self._ex.submit(_save_group, res, out, fmt, names) for names in GROUPS])

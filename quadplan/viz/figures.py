@@ -9,9 +9,6 @@ import numpy as np
 
 from .._lazy import lazy
 
-plt = lazy.pyplot  # matplotlib chooses its backend (Agg without a display); no use() here
-Poly3DCollection = lazy.mplot3d_art3d.Poly3DCollection
-
 STYLE = {"path": "#d62728", "raw": "#ff9896", "tree": "#7f7f7f", "traj": "#1f77b4", "ref": "#2ca02c",
          "flown": "#1f77b4", "corridor": "#17becf", "start": "#2ca02c", "goal": "#9467bd"}
 AXES = ("x", "y", "z")
@@ -44,6 +41,8 @@ def box_faces(lo: np.ndarray, hi: np.ndarray, colors: np.ndarray, alpha: float) 
 
 def draw_world(ax, world, alpha: float = 0.35, boxes: bool = True):
     """Obstacle boxes in the map's colours (boxes=False: the axes only) and the bounds, equal axis scaling."""
+    Poly3DCollection = lazy.mplot3d_art3d.Poly3DCollection
+
     if boxes and len(world.lo):
         faces, colors = box_faces(np.maximum(world.lo, world.bounds_lo), np.minimum(world.hi, world.bounds_hi),
                                   world.colors, alpha)
@@ -67,6 +66,8 @@ def _mark_ends(ax, path, three_d=True):
 
 def plot_world_tree_path(world, plan_result, title: str | None = None):
     """The report's 'RRT* Tree and Path' figure: boxes, the planner's tree, raw and simplified path."""
+    plt = lazy.pyplot  # matplotlib chooses its backend (Agg without a display); no use() here
+
     fig = plt.figure(figsize=(9, 7))
     ax = fig.add_subplot(projection="3d")
     draw_world(ax, world)
@@ -90,6 +91,8 @@ def plot_world_tree_path(world, plan_result, title: str | None = None):
 
 def plot_top_down(world, plan_result=None, trajectory_result=None, flight=None, title: str | None = None):
     """Top-down view: box footprints (darker = taller), path, trajectory and flown track."""
+    plt = lazy.pyplot
+
     fig, ax = plt.subplots(figsize=(8, 8 * world.extent[1] / max(world.extent[0], 1e-9) * 0.9 + 1))
     zmax = max(world.extent[2], 1e-9)
     for lo, hi, c in zip(world.lo, world.hi, world.colors, strict=True):
@@ -117,6 +120,9 @@ def plot_top_down(world, plan_result=None, trajectory_result=None, flight=None, 
 
 def plot_trajectory(world, trajectory_result, title: str | None = None, show_corridor: bool = True):
     """The trajectory in 3-D with its corridor boxes and waypoints."""
+    plt = lazy.pyplot
+    Poly3DCollection = lazy.mplot3d_art3d.Poly3DCollection
+
     tr = trajectory_result
     fig = plt.figure(figsize=(9, 7))
     ax = fig.add_subplot(projection="3d")
@@ -142,6 +148,8 @@ def plot_trajectory(world, trajectory_result, title: str | None = None, show_cor
 
 def plot_profiles(trajectory_result, vmax: float | None = None, amax: float | None = None, title=None):
     """Speed, acceleration and jerk magnitude against time, with the limits drawn."""
+    plt = lazy.pyplot
+
     tr = trajectory_result.trajectory
     t = np.linspace(0, tr.duration, PLOT_POINTS)
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
@@ -169,6 +177,8 @@ def plot_profiles(trajectory_result, vmax: float | None = None, amax: float | No
 
 def plot_tracking(flight, title: str | None = None):
     """Reference vs flown position and velocity per axis, error norm, rotor commands with saturation."""
+    plt = lazy.pyplot
+
     f = flight
     fig, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
     k = _stride(len(f.t))  # the lines at most ~PLOT_POINTS samples (1 kHz flights are far denser than pixels)
@@ -206,6 +216,8 @@ def plot_tracking(flight, title: str | None = None):
 def save_run_figures(run_result, out: Path, fmt: str = "png", dpi: int = 120,
                      only: tuple[str, ...] | None = None) -> list[Path]:
     """Every figure a run supports (or those named in `only`), written under out; returns the files."""
+    plt = lazy.pyplot
+
     out.mkdir(parents=True, exist_ok=True)
     written = []
     w, p, t, f = run_result.world, run_result.plan, run_result.trajectory, run_result.flight
