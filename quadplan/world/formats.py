@@ -22,7 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import WorldFormatError
+from ..errors import ConfigError, QuadplanError, WorldFormatError
+from ..files_in import read_regular_bytes
 from .model import MAX_COORDINATE, Query, World
 
 DEFAULT_COLOR = (0.5, 0.5, 0.5)
@@ -32,8 +33,6 @@ _JSON_OPTIONAL_KEYS = {"start", "goal", "resolution", "margin", "expected_path_l
 
 def _read(path: Path, what: str) -> bytes:
     """The file's bytes (a regular file of bounded size) or a WorldFormatError naming it."""
-    from ..files_in import read_regular_bytes
-
     def error(message: str) -> WorldFormatError:
         prefix = f"{path}: "
         return WorldFormatError(str(path), None, message.removeprefix(prefix))
@@ -49,8 +48,6 @@ def load_world(path: str | Path, *, clip: bool = False) -> World:
     import os
 
     if not isinstance(path, str | os.PathLike):
-        from ..errors import ConfigError
-
         raise ConfigError(f"load_world: a world file's path (e.g. 'maps/map1.txt'); got {type(path).__name__} "
                           f"{path!r:.60}")
     path = Path(path)
@@ -352,8 +349,6 @@ def save_world(world: World, path: str | Path) -> None:
     """Write a world, in JSON when the path ends in .json, else in the text format."""
     import os
     import stat
-
-    from ..errors import QuadplanError
 
     path = Path(path)
     if path.exists() and not stat.S_ISREG(os.stat(path).st_mode):  # never replace a device, FIFO or directory

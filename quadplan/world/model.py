@@ -8,6 +8,7 @@ from typing import Annotated
 import numpy as np
 from annotated_types import Ge, Le
 
+from ..errors import QueryError, WorldFormatError
 from ..schema import NonNegativeFloat, Strict, Validated, finite, no_extra
 
 
@@ -26,8 +27,6 @@ class Query:
     goal_tolerance: float = 0.0
 
     def __post_init__(self):
-        from ..errors import QueryError
-
         for name in ("start", "goal"):
             try:
                 v = np.array(getattr(self, name), dtype=float)
@@ -132,8 +131,6 @@ class World:
             raise ValueError("lo, hi and colors must all have shape (n, 3)")
         problem = check_geometry(self.bounds_lo, self.bounds_hi, lo, hi)
         if problem is not None:
-            from ..errors import WorldFormatError
-
             raise WorldFormatError(self.source, None, problem)
         object.__setattr__(self, "lo", lo)
         object.__setattr__(self, "hi", hi)

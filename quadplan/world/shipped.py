@@ -6,6 +6,9 @@ from __future__ import annotations
 from importlib.resources import files
 from pathlib import Path
 
+from ..errors import ConfigError
+from ..outputs import staged
+
 SHIPPED_MAPS = Path(str(files("quadplan") / "maps"))  # the assignment maps and the held-out worlds
 EXAMPLES = Path(str(files("quadplan") / "examples"))  # sweeps/*.toml, notebooks/*.ipynb
 
@@ -31,15 +34,12 @@ def copy_examples(dest: Path, force: bool = False) -> list[Path]:
     import os
     import shutil
 
-    from ..errors import ConfigError
-
     dest = Path(dest)
     pairs = [(f, dest / sub / f.name) for sub, pattern in (("sweeps", "*.toml"), ("notebooks", "*.ipynb"))
              for f in sorted((EXAMPLES / sub).glob(pattern))]
     taken = [str(t) for _, t in pairs if t.exists()]
     if taken and not force:
         raise ConfigError(f"{taken[0]} exists (and {len(taken) - 1} more); give another directory or --force")
-    from ..outputs import staged
 
     # all or none: a full disk or a read-only folder half-way is one line, and nothing of this copy is left
     with staged(dest) as tmp:
