@@ -22,8 +22,11 @@ from annotated_types import Ge, Le
 
 from .._kernel_cache import register as _register_kernel_cache
 from ..errors import FlightError
-from ..schema import PositiveFloat, Str, Strict, Validated, finite, no_extra
+from ..schema import PositiveFloat, Str, Strict, Validated, check_arg, finite, no_extra
+from ..tables import write_csv
 from ..trajectory.polynomial import Trajectory
+from ..world.fcl_scene import FclScene
+from ..world.geometry import box_distances_capped
 from ..world.model import Robot, World
 from .controllers import (
     CONTROLLERS,
@@ -148,7 +151,6 @@ class FlightResult:
         names = (["t", "x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz",
                   "r1", "r2", "r3", "r4", "ref_x", "ref_y", "ref_z", "ref_vx", "ref_vy", "ref_vz", "ref_ax",
                   "ref_ay", "ref_az", "cmd1", "cmd2", "cmd3", "cmd4"])
-        from ..tables import write_csv
 
         write_csv(path, names, np.hstack([self.t[:, None], self.states, self.reference, self.commands]))
 
@@ -220,7 +222,6 @@ def fly(trajectory: Trajectory, vehicle: str | Vehicle | None = None, controller
     if not isinstance(trajectory, Trajectory):
         raise FlightError(f"fly takes a Trajectory (e.g. optimise(...).trajectory or Trajectory.load(path)); got "
                           f"{type(trajectory).__name__}")
-    from ..schema import check_arg
 
     check_arg(settings, FlightSettings, "fly(settings=...)", "FlightSettings(dt=0.001)")
     if world is not None:
@@ -306,9 +307,6 @@ def collision_metrics(states: np.ndarray, world: World, robot: Robot) -> dict:
     the step of smallest U on a subsample first; then only steps whose L_i is below the best exact distance
     so far are given to FCL, in increasing L_i, stopping at the first L_i above it (branch and bound: the
     minimum is FCL's own, the work a few dozen queries). Every step with L_i <= 0 is checked for collision."""
-    from ..world.fcl_scene import FclScene
-    from ..world.geometry import box_distances_capped
-
     finite = np.all(np.isfinite(states[:, :10]), axis=1)
     if not np.all(finite):  # a diverged flight: the metrics of its finite part (the status says it diverged)
         states = states[: int(np.argmin(finite))] if finite[0] else states[:0]
@@ -365,8 +363,6 @@ def collision_metrics(states: np.ndarray, world: World, robot: Robot) -> dict:
 def warm_kernels() -> None:
     """Load (or compile, once per machine) every flight kernel for the types a flight passes: both controllers,
     the collision metrics' box distances. The warm zygote calls this; a normal fly() needs no warming."""
-    from ..world.geometry import box_distances_capped
-
     veh = load_vehicle("tello")
     P = veh.packed()
     x0 = hover_state(veh, np.zeros(3))

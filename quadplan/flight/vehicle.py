@@ -11,7 +11,7 @@ import numpy as np
 from annotated_types import Ge, Gt, Le
 
 from ..errors import FlightError
-from ..schema import PositiveVec3, Str, Strict, Validated, finite, no_extra
+from ..schema import PositiveVec3, Str, Strict, Validated, finite, load, no_extra
 from ..tomlfile import read_toml
 
 PRESETS = Path(__file__).resolve().parent / "presets"
@@ -107,8 +107,6 @@ def preset_path(name_or_path: str, kind: str) -> Path:
 def load_vehicle(name_or_path: str = "tello") -> Vehicle:
     """Read a vehicle preset or file through the settings schema (quadplan.schema): every missing, unknown,
     non-numeric, non-finite or out-of-range value is named with the file and the key."""
-    from ..schema import load
-
     path = preset_path(name_or_path, "vehicle")
     d = dict(_read_toml(path))
     d.setdefault("name", path.stem)

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Union
 
-from ...errors import FlightError
+from ...errors import ConfigError, FlightError
 from ..vehicle import _read_toml, preset_path
 from . import px4_pid, se3
 from .common import N_STATE, mix
@@ -59,8 +59,6 @@ def controller(name: str) -> Controller:
 def load_gains(name_or_path: str, controller_name: str = "px4-pid") -> Gains:
     """Read a gains preset or file with the controller's own parser: every table and key it does not read, a
     missing gain, a non-numeric or non-finite value and a rate out of order is refused, naming the file."""
-    from ...errors import ConfigError
-
     c = controller(controller_name)
     path = preset_path(name_or_path, "gains")
     d = _read_toml(path)
