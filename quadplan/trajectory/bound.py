@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..world.freespace import FreeSpace
+from ..world.freespace import PINCH_TOL, FreeSpace, free_space
 
 TOUCH = 1e-9  # m: boxes this close count as meeting (a superset of the true contacts keeps the bound valid)
 DEFAULT_NODES = 400  # SOCP solves of the search, the default budget (deterministic: counted, not timed)
@@ -313,8 +313,6 @@ def duration_bound(world, robot, start, goal, legs: float, vmax: float, amax: fl
     plus escape legs of `legs` m: the bracket on L in the exact free space (world.freespace), or, where the
     decomposition joins them only through closed contact (a passage exactly as wide as the grown robot), in the
     decomposition PINCH_TOL wider (a superset: still a bound); else the straight line."""
-    from ..world.freespace import PINCH_TOL, free_space
-
     t0 = time.process_time()
     br = length_bracket(free_space(world, robot), start, goal, max_nodes)
     if br.status == "unreachable":

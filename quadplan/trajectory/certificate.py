@@ -32,6 +32,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .conic import ConicModel
 from .qp import QPNumbers, QPStructure, standard_form
 
 EQ_TOL = 1e-6  # m, relative to max(1, |B|): waypoints and continuity rows (polished to ~1e-12)
@@ -123,8 +124,6 @@ class DualBound:
 def reference_bound(st: QPStructure, num: QPNumbers, cost_ref: float | None = None) -> DualBound | None:
     """The dual bound of a reference Clarabel solve of the same instance (None if the reference fails).
     cost_ref: the cost (SI) its objective is divided by (the candidate's objective: order 1 for the solver)."""
-    from .conic import ConicModel
-
     model = ConicModel(st, num)
     sol = model.solve(num, cost_ref=cost_ref if cost_ref and cost_ref > 0 else None)
     if sol.X is None or sol.bound is None:
@@ -209,8 +208,6 @@ def certify(st: QPStructure, num: QPNumbers, X: np.ndarray, bound: DualBound | N
         Xs = kkt_optimum(st, num, X)
         ref = "exact KKT optimum on the answer's active set"
         if Xs is None:
-            from .conic import ConicModel
-
             sol = ConicModel(st, num).solve(num, cost_ref=f if f > 0 else None)
             Xs = None if sol.X is None else kkt_optimum(st, num, sol.X, act_tol=1e-6)
             ref = "exact KKT optimum on a reference Clarabel solve's active set"

@@ -5,13 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from ..outputs import final, staged
 from .optimise import TrajectoryResult
 
 
 def write_traj(res: TrajectoryResult, out: Path, rate: float = 100.0) -> list[Path]:
     """The trajectory stage's files under out (samples at `rate` Hz), all or none; returns the files."""
-    from ..outputs import final, staged
-
     with staged(out) as tmp:
         files = [tmp / "corridor.json", tmp / "traj.json"]
         files[0].write_text(json.dumps(res.corridor.to_dict()) + "\n")

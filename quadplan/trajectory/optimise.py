@@ -10,16 +10,18 @@ import numpy as np
 from annotated_types import Ge, Gt, Le
 
 from ..errors import ConfigError, TrajectoryError
-from ..schema import Bool, Parsed, PositiveFloat, Strict, Validated, finite, no_extra
+from ..schema import Bool, Parsed, PositiveFloat, Strict, Validated, check_arg, dump, finite, load, no_extra
+from ..world.freespace import free_space
 from ..world.geometry import ExactChecker, make_checker
 from ..world.model import Robot, World
 from .allocation import ALLOCATIONS, DEFAULT_TIME_WEIGHT, Allocation, optimise_durations
 from .bernstein import difference_matrix, gram
 from .bound import DEFAULT_NODES, DurationBound, LengthBracket, duration_bound, rest_to_rest_time
 from .certificate import Certificate, certify
+from .conic import conic_model
 from .corridor import Corridor, boundary_corridor, build_corridor, decomposition_corridor
 from .polynomial import Trajectory
-from .qp import QPSettings, preset_fields, qp_numbers
+from .qp import QPSettings, preset_fields, qp_numbers, standard_form
 from .quintic import quintic_trajectory
 from .solvers import BACKENDS, DEFAULT_SOLVER, ModelCache, check_capabilities, check_solver, solve_qp
 from .timing import dense_times, limits_ratio, scale_to_limits, slow_down_to_limits, trapezoid_times
@@ -101,8 +103,6 @@ class QPInstance:
 
     def to_dict(self) -> dict:
         """JSON-ready form (trajectory.json's "instance")."""
-        from ..schema import dump
-
         return {"key": self.key, "durations": [float(t) for t in self.durations],
                 "limit_parts": None if self.limit_parts is None else list(self.limit_parts),
                 "settings": dump(self.settings)}
@@ -110,8 +110,6 @@ class QPInstance:
     @classmethod
     def from_dict(cls, data, source: str) -> QPInstance:
         """Inverse of to_dict; a bad entry raises ConfigError naming the source."""
-        from ..schema import load
-
         if not isinstance(data, dict) or not {"key", "durations", "settings"} <= set(data):
             raise ConfigError(f"{source}: \"instance\" needs key, durations and settings (as traj writes it)")
         settings = load(TrajectorySettings, data["settings"], f"{source} instance settings")
@@ -280,8 +278,6 @@ def corridor_for_path(path: np.ndarray, world: World, robot: Robot, head: int = 
         if mode == "none":
             c = boundary_corridor(path[a: b + 1], chk)
         elif mode == "decomposition" and chk is full:
-            from ..world.freespace import free_space
-
             fs = free_space(world, robot)
             c = decomposition_corridor(path[a: b + 1], fs.lo, fs.hi, max_piece=max_piece)
         else:  # grown boxes (and always for the bare robot's escape legs, which the decomposition does not see)
@@ -397,8 +393,6 @@ def polish_equalities(st, num, X: np.ndarray) -> np.ndarray:
     the order of that tolerance."""
     import scipy.sparse as sp
     import scipy.sparse.linalg as spla
-
-    from .qp import standard_form
 
     _, A, _ = standard_form(st, num)
     X0 = X
@@ -530,8 +524,6 @@ def _allocate(corridor, relaxed, T0, settings: TrajectorySettings, world, robot,
 
 
 def _run_allocation(corridor, relaxed, T0, settings: TrajectorySettings, world, robot, cache) -> Allocation:
-    from .conic import conic_model
-
     qs = replace(settings.qp, vmax=settings.vmax, amax=settings.amax)
     st = cache.structure(qs, corridor.n_boxes, free_joints=corridor.free_joints)
 
@@ -684,8 +676,6 @@ def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
     the QP has them; a curve over them is 'over limits', never 'optimal'), so that back ends are compared on one
     identical instance.
     """
-    from ..schema import check_arg
-
     check_arg(world, World, "optimise(path, world)", "load_world('maps/map1.txt')")
     check_arg(robot, Robot, "optimise(robot=...)", "Robot(margin=0.25)")
     check_arg(settings, TrajectorySettings, "optimise(settings=...)", "TrajectorySettings(vmax=2.0)")

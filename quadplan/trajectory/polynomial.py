@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import QuadplanError
+from ..files_in import read_regular_bytes
+from ..tables import write_csv
 from .bernstein import basis, difference_matrix
 
 BASES = ("bernstein", "monomial")
@@ -200,8 +202,6 @@ class Trajectory:
     @classmethod
     def load(cls, path: Path) -> Trajectory:
         """Read trajectory.json."""
-        from ..files_in import read_regular_bytes
-
         raw = read_regular_bytes(path, "trajectory.json", QuadplanError)
         try:
             data = json.loads(raw)
@@ -223,6 +223,5 @@ class Trajectory:
         """samples.csv: t and position, velocity, acceleration, jerk, snap (m, s)."""
         t, table = self.sample(rate)
         names = ["t"] + [f"{q}_{a}" for q in ("x", "v", "a", "j", "s") for a in "xyz"]
-        from ..tables import write_csv
 
         write_csv(path, names, np.hstack([t[:, None], table]))

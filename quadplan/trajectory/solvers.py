@@ -25,7 +25,11 @@ import scipy.sparse as sp
 
 from .._lazy import lazy
 from ..errors import ConfigError
-from .qp import QPNumbers, QPStructure, standard_form
+from ..plugins import load_plugins
+from .bernstein import cost_matrix
+from .certificate import DualBound
+from .conic import conic_model
+from .qp import QPNumbers, QPStructure, build_structure, standard_form
 
 DEFAULT_SOLVER = "clarabel-direct"  # Clarabel's own API: no cvxpy import or canonicalisation on the default path
 
@@ -176,8 +180,6 @@ class ModelCache:
                   limit_parts=None) -> QPStructure:
         """The QPStructure for these settings, piece count, free joints and per-piece limit sub-intervals
         (build_structure; built on first use)."""
-        from .qp import build_structure
-
         free_joints = tuple(bool(f) for f in free_joints) if free_joints is not None else None
         if limit_parts is not None and all(int(p) == settings.limit_parts for p in limit_parts):
             limit_parts = None  # the uniform case: the same structure as the settings' own
@@ -248,8 +250,6 @@ def solve_qp(solver: str, st: QPStructure, num: QPNumbers, cache: ModelCache,
 
 def _clarabel_direct(st: QPStructure, num: QPNumbers, time_limit: float | None = None) -> SolveOutput:
     """Clarabel's own API on the factored form (conic.py): the model is resident per structure."""
-    from .conic import conic_model
-
     t0 = time.perf_counter()
     model = conic_model(st, num, time_limit)
     build = time.perf_counter() - t0
@@ -257,8 +257,6 @@ def _clarabel_direct(st: QPStructure, num: QPNumbers, time_limit: float | None =
     out = SolveOutput(sol.X, sol.status, sol.iterations, sol.solve_time, sol.model_time + build)
     out.gap = sol.gap
     if sol.bound is not None:
-        from .certificate import DualBound
-
         out.bound = DualBound(sol.bound, sol.dual_residual, "dual bound of this Clarabel solve (its own x, z)")
     return out
 
@@ -271,8 +269,6 @@ class KKTTemplate:
 
     def __init__(self, st: QPStructure):
         from scipy.sparse.csgraph import reverse_cuthill_mckee
-
-        from .bernstein import cost_matrix
 
         s = st.settings
         m = s.degree + 1
@@ -502,7 +498,5 @@ def honours_time_limit(name: str) -> bool:
 
 def solver_names() -> tuple[str, ...]:
     """Every back end whose package is installed (the plugins' included)."""
-    from ..plugins import load_plugins
-
     load_plugins()
     return tuple(n for n, b in BACKENDS.items() if b.available())
