@@ -25,7 +25,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..world.decompose import clique_edges, nearest_on_faces
-from ..world.freespace import FreeSpace
+from ..world.freespace import PINCH_TOL, FreeSpace, free_space
 from .contract import PlannerOutput, PlanTask
 from .registry import BOXES_DEFAULTS
 
@@ -258,8 +258,6 @@ def solve_boxes(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, params: dict
 def solve_task(task: PlanTask) -> PlannerOutput:
     """The registry's solve for boxes (contract.PlannerInfo.solve). Its time includes the decomposition's, made
     by plan()'s exact reachability check (task.check_time)."""
-    from ..world.freespace import free_space
-
     if task.reach is not None and task.reach.pinch:  # through the closed contact: boxes PINCH_TOL wider, exact
         out = solve_boxes_through_pinch(task.world, task.robot, task.checker, task.start, task.goal, task.params,
                                         want_tree=task.want_tree, deadline=task.deadline, first_round=task.check_time)
@@ -288,8 +286,6 @@ def solve_boxes_through_pinch(world, robot, checker, start, goal, params: dict, 
     grown robot, freespace.Reachability.pinch): planned on the decomposition PINCH_TOL wider, its waypoints
     snapped onto the grown faces they are within a few PINCH_TOL of, and every segment then checked by the
     exact checker at the true margin; status 'abort' (with a note) if that check fails."""
-    from ..world.freespace import PINCH_TOL, free_space
-
     out = solve_boxes(free_space(world, robot, relax=PINCH_TOL), start, goal, params, want_tree, deadline,
                       first_round)
     if out.status != "exact solution":

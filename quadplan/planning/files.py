@@ -7,6 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import QuadplanError
+from ..files_in import read_regular_bytes
+from ..outputs import final, staged
 from .result import PlanResult
 
 
@@ -21,8 +24,6 @@ def write_points_csv(path: Path, points: np.ndarray, header: str = "x,y,z") -> N
 
 def write_plan(result: PlanResult, out: Path, extra: dict | None = None) -> list[Path]:
     """Write a PlanResult under `out`, all files or none (outputs.staged); returns the files written."""
-    from ..outputs import final, staged
-
     with staged(out) as tmp:
         files = [tmp / "path.csv", tmp / "raw_path.csv", tmp / "plan.json"]
         write_points_csv(files[0], result.path)
@@ -43,9 +44,6 @@ def write_plan(result: PlanResult, out: Path, extra: dict | None = None) -> list
 def read_path_csv(path: Path) -> np.ndarray:
     """A path.csv (header x,y,z) -> (n, 3) m."""
     import io
-
-    from ..errors import QuadplanError
-    from ..files_in import read_regular_bytes
 
     raw = read_regular_bytes(path, "path CSV (x,y,z)", QuadplanError)
     import warnings

@@ -8,12 +8,18 @@ import numpy as np
 
 from .._lazy import lazy
 from ..errors import ConfigError
-from ..world.geometry import make_checker
+from ..schema import check_arg
+from ..world import decompose
+from ..world.freespace import DecompositionTimeout, free_space, reachability
+from ..world.geometry import load_kernels, make_checker, point_clearance
 from ..world.model import Query, Robot, World
+from ..world.obb import ObbChecker
 from ..world.query import CheckedQuery, check_query, rotation_room
 from .contract import PlannerOutput, PlanTask
-from .registry import PlannerSpec, planner_info, planner_params
+from .isolate import NativeCrash, call_isolated, crash_note
+from .registry import PlannerSpec, parse_planner, planner_info, planner_params
 from .result import PlanResult, path_length
+from .samplers import box_sampling
 from .settings import DEFAULT_PLANNING, PlanningSettings
 from .simplify import shortcut
 
@@ -23,8 +29,6 @@ def check_capabilities(planner: str | PlannerSpec, *, iterations, space: str, ob
     """Refuse, before any work, a setting the planner cannot honour (instead of ignoring it), read from its
     registry record (contract.PlannerInfo). planner: a name or a parsed PlannerSpec (whose parameters are
     checked too)."""
-    from .registry import parse_planner
-
     spec = planner if isinstance(planner, PlannerSpec) else parse_planner(planner)
     name, info = spec.name, planner_info(spec.name)
     if spec.params.get("sampler") == "boxes" and space != "r3":
@@ -69,8 +73,6 @@ def _reach(world: World, robot: Robot, cq: CheckedQuery, name: str, settings: di
     connect start and goal (else None). deadline: when the decomposition is cut off there, (None, None)."""
     import time
 
-    from ..world.freespace import DecompositionTimeout, reachability
-
     t0 = time.perf_counter()
     try:
         r = reachability(world, robot, cq.start.position, cq.goal.position, deadline=deadline)
@@ -107,9 +109,6 @@ def load_planning() -> None:
     import scipy.sparse.csgraph  # noqa: F401
     lazy.ompl_base, lazy.ompl_geometric, lazy.ompl_util  # noqa: B018  (imported now, not at the first OMPL plan)
 
-    from ..world import decompose
-    from ..world.geometry import load_kernels
-
     load_kernels()  # the collision kernels (the query check uses them before the checker is built)
     decompose.load()  # the exact free-space check's split, adjacency and search kernels
 
@@ -131,8 +130,6 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     path (n, 3) m starts and ends at the original start/goal, escape segments included.
     """
     import time
-
-    from ..schema import check_arg
 
     check_arg(world, World, "plan(world)", "load_world('maps/map1.txt')")
     check_arg(robot, Robot, "plan(robot=...)", "Robot(margin=0.25)")
@@ -187,14 +184,11 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     checker.point_valid(start)
     checker.segment_valid(start, goal)
     if space == "se3":  # the oriented-box kernels too (so an isolated solve's fork inherits them loaded)
-        from ..world.obb import ObbChecker
 
         obb, identity = ObbChecker(world, robot), (1.0, 0.0, 0.0, 0.0)
         obb.pose_valid(start, identity)
         obb.motion_valid(start, identity, start, identity)
     if objective == "length+clearance":
-        from ..world.geometry import point_clearance
-
         point_clearance(*map(float, start), checker.F, checker.I)
     # the time limit counts from the call: the query check, the exact infeasibility check above (also reported
     # as its own time), the planner's set-up, solve and simplification; not loading the compiled kernels
@@ -203,8 +197,6 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     deadline = None if time_limit is None else t_call + float(time_limit)
     box_draws = None
     if params.get("sampler") == "boxes":  # the decomposition was made (and cached) by the check above
-        from ..world.freespace import free_space
-        from .samplers import box_sampling
 
         box_draws = box_sampling(free_space(world, robot))
         if box_draws is None:
@@ -311,8 +303,6 @@ def _solve(info, task: PlanTask, t_begin: float) -> PlannerOutput:
     if not task.exits_after:
         out = info.solve(task)
     else:
-        from .isolate import NativeCrash, call_isolated, crash_note
-
         try:  # the child leaves without destroying what it built (up to 0.3 s for KPIECE's structures)
             out = call_isolated(info.solve, task)
         except NativeCrash as e:
