@@ -15,7 +15,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import ConfigError
+from .errors import ConfigError, OutputError
 
 NAME_MAX = 255  # bytes in one path component (Linux, macOS)
 
@@ -107,8 +107,6 @@ def staged(out: Path) -> Iterator[Path]:
     """A temporary directory whose files replace out's own only if the block succeeds. A write that fails (a full
     disk, a quota, an I/O error) is one OutputError naming out and the reason: the staged files are removed, an
     earlier run's files in out are kept, and a directory this call made is removed again."""
-    from .errors import OutputError
-
     out = Path(out)
     made = [p for p in (out, *out.parents) if not p.exists()]
     tmp = None

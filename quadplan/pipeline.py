@@ -15,15 +15,19 @@ import numpy as np
 from annotated_types import Ge, Le
 
 from .errors import ConfigError, QuadplanError
-from .flight import FlightResult, FlightSettings, fly
+from .flight import FlightResult, FlightSettings, fly, load_gains, load_vehicle
+from .flight.controllers import DEFAULT_GAINS, check_gains, loop_divisors
 from .planning import PlanResult, path_length, plan
+from .planning.plan import check_capabilities
 from .planning.settings import PlanningSettings
-from .schema import Bool, Str, Strict, Validated, Vec3, dump, finite, no_extra
+from .planning.simplify import shortcut
+from .schema import Bool, Str, Strict, Validated, Vec3, check_arg, dump, finite, load, no_extra
 from .tomlfile import read_toml
 from .trajectory import TrajectoryResult, TrajectorySettings, optimise
 from .trajectory.optimise import check_settings
 from .trajectory.solvers import ModelCache
-from .world import CheckedQuery, Query, Robot, World, check_query, load_world
+from .world import CheckedQuery, Query, Robot, World, check_query, load_world, make_checker
+from .world.shipped import shipped_or_path
 
 STAGES = ("plan", "trajectory", "flight")
 
@@ -80,17 +84,12 @@ def scenario_query(s: Scenario, world: World) -> Query | None:
 def check_scenario(s: Scenario) -> None:
     """What the settings' types cannot say, refused before any work: the trajectory back end against the
     formulation, the vehicle and gains files, the gains against the controller."""
-    from .planning.plan import check_capabilities
-
     p = s.planning
     check_capabilities(p.planner, iterations=p.iterations, space=p.space, objective=p.objective,
                        goal_tolerance=s.query.goal_tolerance)
     if "trajectory" in s.stages:
         check_settings(s.trajectory)
     if "flight" in s.stages:
-        from .flight import load_gains, load_vehicle
-        from .flight.controllers import DEFAULT_GAINS
-
         veh = load_vehicle(s.flight.vehicle)
         if any(2 * h < v - 1e-12 for h, v in zip(s.robot.half_extents, veh.size, strict=True)):
             raise ConfigError(f"the robot box planned for ({', '.join(f'{2 * h:g}' for h in s.robot.half_extents)} m) "
@@ -99,7 +98,6 @@ def check_scenario(s: Scenario) -> None:
         gains = s.flight.gains if s.flight.gains is not None else DEFAULT_GAINS.get((s.flight.controller, veh.name))
         if gains is None:
             raise ConfigError(f"no default gains for {s.flight.controller} on {veh.name}; give flight.gains")
-        from .flight.controllers import check_gains, loop_divisors
 
         g = load_gains(gains, s.flight.controller)
         check_gains(g, s.flight.controller, veh.name)  # the type against the controller, the file's vehicles
@@ -204,8 +202,6 @@ def given_path(world: World, robot: Robot, cq: CheckedQuery, path) -> tuple[np.n
     query's start to its goal, collision-free for the robot with its margin, except for escape legs (when the
     start or goal was repaired, a planner's own path.csv begins/ends with the legs plan() adds, flown by the bare
     robot). Returns (path, head, tail): the legs' segment counts. ConfigError naming the segment otherwise."""
-    from .world import make_checker
-
     P = np.asarray(path, float)
     if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2 or not np.all(np.isfinite(P)) or np.any(np.abs(P) > 1e7):
         raise ConfigError(f"a given path is (n >= 2, 3) finite x,y,z in m within 1e7 m of 0; got shape {P.shape}, "
@@ -249,8 +245,6 @@ def thin_path(P: np.ndarray, checker, head: int = 0, tail: int = 0) -> np.ndarra
     search for a later point the straight segment to which the exact checker (robot and margin) accepts, then
     planning.simplify.shortcut drops what is still redundant. O(n log n) exact segment checks; every segment
     of the result is checked; the ends and the legs are kept."""
-    from .planning.simplify import shortcut
-
     n = len(P) - 1
     lo, hi = head, n - tail  # the part with the margin: points lo..hi
     mid, i, keep = P[lo:hi + 1], 0, [0]
@@ -288,8 +282,6 @@ def run(scenario: Scenario, cache: ModelCache | None = None, isolate: bool = Fal
     durations (N,) s to solve the trajectory's QP at, once, instead of allocating them, or a run's QPInstance
     (one identical instance for every back end: `traj --durations trajectory.json`). The query is checked only
     where it is used: to plan, or to check a given path."""
-    from .schema import check_arg
-
     check_arg(scenario, Scenario, "run(scenario)", "load_scenario('run.toml') or Scenario(world='maps/map1.txt')")
     if cache is not None:
         check_arg(cache, ModelCache, "run(cache=...)", "ModelCache(), or None")
@@ -317,8 +309,6 @@ def run(scenario: Scenario, cache: ModelCache | None = None, isolate: bool = Fal
         path, *legs = given_path(world, s.robot, cq, path)
         note, length = f"the path was given ({len(path)} points), not planned", path_length(path)
         if len(path) - 1 > MAX_GIVEN_SEGMENTS:
-            from .world import make_checker
-
             path = thin_path(path, make_checker(world, s.robot), *legs)
             note += (f"; thinned within the same free space to {len(path)} points, {path_length(path):.3f} m of "
                      f"{length:.3f} m (each segment is a corridor piece: a path of more than {MAX_GIVEN_SEGMENTS} "
@@ -369,8 +359,6 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
     (the CLI's flags); the world path is relative to the file. Refused with the file and key on any error."""
     import os
 
-    from .schema import load
-
     if not isinstance(path, str | os.PathLike):
         raise ConfigError(f"load_scenario: a scenario file's path (e.g. 'run.toml'); got {type(path).__name__} "
                           f"{path!r:.60}")
@@ -383,7 +371,6 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
         except OSError:  # a name too long for the file system: the world reader says so
             there = True
         if not there:  # a shipped map by name ('map1', 'city.json'), as on the command line
-            from .world.shipped import shipped_or_path
 
             shipped = Path(shipped_or_path(d["world"]))
             beside = shipped if shipped.is_file() else beside

@@ -6,7 +6,16 @@ from __future__ import annotations
 from pathlib import Path
 
 from .errors import QuadplanError
+from .flight import load_vehicle
+from .flight.files import write_flight
+from .outputs import final, json_text, staged
 from .pipeline import RunResult
+from .planning.files import write_plan
+from .trajectory.files import write_traj
+from .viz import animate_flight
+from .viz.animation import default_body_scale
+from .viz.background import FigurePool
+from .viz.interactive import run_figure, save_html
 
 
 def write_run(res: RunResult, out: Path, rate: float = 100.0, video: bool = False, fmt: str = "png",
@@ -14,9 +23,6 @@ def write_run(res: RunResult, out: Path, rate: float = 100.0, video: bool = Fals
               body_scale: float | None = None, html: bool = False) -> list[Path]:
     """Every stage's files, run.json, the figures and (optionally) the animation of one run under out.
     figures: a viz.background.FigurePool started before the run, else they are drawn in this process."""
-    from .outputs import final, staged
-    from .viz.background import FigurePool
-
     with staged(out) as tmp:  # every file of the run, or (after an error) none of them
         drawing = (figures or FigurePool(workers=0)).submit(res, tmp, fmt)
         try:
@@ -29,10 +35,6 @@ def write_run(res: RunResult, out: Path, rate: float = 100.0, video: bool = Fals
             raise
         files += drawing.result()
         if video and res.flight is not None:
-            from .flight import load_vehicle
-            from .viz import animate_flight
-            from .viz.animation import default_body_scale
-
             # the body at the vehicle's size times body_scale (default: visible at the map's scale)
             try:
                 arm = load_vehicle(res.flight.vehicle or "tello").arm
@@ -49,8 +51,6 @@ def write_run(res: RunResult, out: Path, rate: float = 100.0, video: bool = Fals
 
 
 def _run_json(res: RunResult, directory: Path) -> Path:
-    from .outputs import json_text
-
     (directory / "run.json").write_text(json_text(res.summary()))
     return directory / "run.json"
 
@@ -58,8 +58,6 @@ def _run_json(res: RunResult, directory: Path) -> Path:
 def write_run_json(res: RunResult, out: Path) -> list[Path]:
     """run.json alone under out (headline numbers, ok, failed_stage, error, the scenario): what `fly` writes
     beside the stages' own files, so a script reads why an exit 1 happened."""
-    from .outputs import final, staged
-
     with staged(out) as tmp:
         _run_json(res, tmp)
     return final([out / "run.json"], out)
@@ -67,10 +65,6 @@ def write_run_json(res: RunResult, out: Path) -> list[Path]:
 
 def _write_stages(res: RunResult, tmp: Path, rate: float, html: bool) -> list[Path]:
     """Each stage's files, run.json and (html) run.html under tmp."""
-    from .flight.files import write_flight
-    from .planning.files import write_plan
-    from .trajectory.files import write_traj
-
     files = []
     if res.plan is not None:
         files += write_plan(res.plan, tmp, {"map": res.world.source})
@@ -80,7 +74,6 @@ def _write_stages(res: RunResult, tmp: Path, rate: float, html: bool) -> list[Pa
         files += write_flight(res.flight, tmp)
     files.append(_run_json(res, tmp))
     if html:  # interactive 3-D, one self-contained file (the [viz] extra: plotly)
-        from .viz.interactive import run_figure, save_html
 
         files.append(save_html(run_figure(res), tmp / "run.html"))
     return files
