@@ -11,7 +11,13 @@ import sys
 import time
 from dataclasses import replace
 
-from ..errors import ConfigError
+from ..errors import ConfigError, PlanningError
+from ..flight import FlightSettings
+from ..pipeline import Scenario, merge, run
+from ..schema import dump, load
+from ..trajectory import TrajectorySettings
+from ..trajectory.solvers import ModelCache
+from ..world import load_world
 
 
 def _num(v):
@@ -63,14 +69,6 @@ def run_hook(spec: dict) -> None:
 
 def run_spec(spec: dict) -> dict:
     """Execute a RunSpec dict: plan, then every trajectory variant, then every flight of each."""
-    from ..errors import PlanningError
-    from ..flight import FlightSettings
-    from ..pipeline import Scenario, merge, run
-    from ..schema import dump, load
-    from ..trajectory import TrajectorySettings
-    from ..trajectory.solvers import ModelCache
-    from ..world import load_world
-
     run_hook(spec)
     source = f"run {spec['key']}"
     grid = json.loads(spec["grid"]) if spec.get("grid") else {}  # a [grid] point: a partial Scenario

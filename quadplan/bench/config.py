@@ -17,6 +17,9 @@ import numpy as np
 from annotated_types import Ge, Le
 
 from ..errors import ConfigError, QuadplanError
+from ..flight import FlightSettings
+from ..pipeline import Scenario, check_scenario, merge
+from ..planning.plan import check_capabilities
 from ..planning.registry import parse_planner
 from ..planning.settings import Iterations, Seed, TimeLimit
 from ..schema import NonNegativeInt, PositiveVec3, Str, Strict, Validated, load, no_extra
@@ -24,7 +27,10 @@ from ..tomlfile import read_toml
 from ..trajectory.allocation import DEFAULT_TIME_WEIGHT
 from ..trajectory.optimise import TrajectorySettings, check_settings
 from ..trajectory.solvers import DEFAULT_SOLVER
+from ..world import Query, Robot, check_query, load_world
+from ..world.geometry import make_checker
 from ..world.model import Margin
+from ..world.shipped import shipped_or_path
 from .child import variant_settings
 from .variant import TrajVariant, flatten, grid_label, nest
 
@@ -165,8 +171,6 @@ def _planner_grid(entry, source: str) -> list[str]:
 
 def random_queries(world, robot, n: int, seed: int, min_fraction: float = 0.3) -> list[tuple]:
     """n valid start/goal pairs drawn uniformly in free space, at least min_fraction of the diagonal apart."""
-    from ..world.geometry import make_checker
-
     c = make_checker(world, robot)
     rng = np.random.default_rng(seed)
     diag = float(np.linalg.norm(c.free_hi - c.free_lo))
@@ -254,8 +258,6 @@ def _grid_points(d: dict, source: str, stages: tuple[str, ...] = ("plan", "traje
 def load_sweep(path: str | Path) -> SweepConfig:
     """Read, validate and expand a sweep TOML (map paths are relative to the file, else to the current
     directory)."""
-    from ..world import Robot, check_query, load_world
-
     path = Path(path)
     source = str(path)
     d = read_toml(path, "sweep file")
@@ -265,7 +267,6 @@ def load_sweep(path: str | Path) -> SweepConfig:
     for pattern in _list(list(sw.maps) if isinstance(sw.maps, tuple) else sw.maps):
         hits = sorted(glob.glob(str(path.parent / pattern))) or sorted(glob.glob(pattern))
         if not hits:  # a shipped map by name ('map1.txt', 'city'): the example sweeps run from any directory
-            from ..world.shipped import shipped_or_path
 
             shipped = shipped_or_path(pattern)
             hits = [shipped] if Path(shipped).is_file() else []
@@ -283,8 +284,6 @@ def load_sweep(path: str | Path) -> SweepConfig:
     time_limit, iterations = sw.time_limit, sw.iterations
     if time_limit is None and iterations is None:
         raise ConfigError(f"{source}: give [sweep] time_limit and/or iterations")
-    from ..pipeline import Scenario, merge
-    from ..planning.plan import check_capabilities
 
     stages = sw.stages
     n_queries = 1 if sw.queries == "map" else sw.queries.random
@@ -349,8 +348,6 @@ def load_sweep(path: str | Path) -> SweepConfig:
     if "flight" in stages or fl:
         if "flight" in stages and "trajectory" not in stages:
             raise ConfigError(f"{source}: the flight stage needs the trajectory stage")
-        from ..flight import FlightSettings
-        from ..pipeline import check_scenario
 
         for veh, ctl in itertools.product(_axis(fl.get("vehicles", ["tello"]), "[flight] vehicles", source),
                                           _axis(fl.get("controllers", ["px4-pid"]), "[flight] controllers", source)):
@@ -385,8 +382,6 @@ def load_sweep(path: str | Path) -> SweepConfig:
         else:
             qs = random_queries(world, robot, queries.random, queries.seed)
         for qi, (s, g) in enumerate(qs):
-            from ..world import Query
-
             for point in run_points:
                 rob = point.get("robot", {})
                 r = Robot(tuple(rob.get("half_extents", robot.half_extents)), rob.get("margin", robot.margin))

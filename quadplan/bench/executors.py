@@ -9,6 +9,7 @@ from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, as_completed, wait
 
 from .._lazy import lazy
+from ..errors import ConfigError, QuadplanError
 from .config import RunSpec
 from .worker import WorkerPool, isolation_mode
 
@@ -62,7 +63,7 @@ def _execute_on_dask_worker(specs: list[RunSpec]) -> list[dict]:
     """One Dask task: a batch of runs, each forked from this worker's warm zygote in turn."""
     get_worker = lazy.distributed.get_worker
 
-    from .dask_plugin import ZygotePlugin
+    from .dask_plugin import ZygotePlugin  # here: defining it imports dask.distributed (~1 s)
 
     pool = get_worker().plugins[ZygotePlugin.name].pool
     return [pool.execute(s) for s in specs]
@@ -92,8 +93,6 @@ def check_scheduler(scheduler: str) -> str:
     one line otherwise (was a traceback, after a 30 s wait for a closed port)."""
     import socket
     from urllib.parse import urlsplit
-
-    from ..errors import ConfigError
 
     if scheduler == "local":
         return scheduler
@@ -133,10 +132,8 @@ def run_dask(specs: list[RunSpec], scheduler: str, workers: int, on_result: Call
         try:
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as e:
-            from ..errors import QuadplanError
-
             raise QuadplanError(f"--scheduler {scheduler}: cannot connect ({e}); nothing was run") from None
-    from .dask_plugin import ZygotePlugin
+    from .dask_plugin import ZygotePlugin  # here: defining it imports dask.distributed (~1 s)
 
     by_key = {s.key: s for s in specs}
     plugin = ZygotePlugin(mode)

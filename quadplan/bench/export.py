@@ -9,14 +9,13 @@ import sqlite3
 from pathlib import Path
 
 from ..errors import QuadplanError
-from .store import RUN_ATTRIBUTES
+from ..outputs import final, staged
+from ..results import load as load_results
+from .store import RUN_ATTRIBUTES, check_database
 
 
 def export(db: str | Path, fmt: str, out: str | Path) -> list[Path]:
     """Write the database in `fmt` (ompl-log, csv, parquet) under out, all files or none; returns the files."""
-    from ..outputs import final, staged
-    from .store import check_database
-
     check_database(db, create=False)  # before --out is made: a foreign, corrupt or newer file is refused
     with staged(Path(out)) as tmp:
         files = _export(db, fmt, tmp)
@@ -39,7 +38,6 @@ def _export(db: str | Path, fmt: str, out: Path) -> list[Path]:
         conn.close()
     # the tidy tables of quadplan.results (one row per run / trajectory / flight, units in the column names, the
     # status as text, joined with the experiment and the planner), not the raw database columns
-    from ..results import load as load_results
 
     res = load_results(db)
     tables = {"runs": res.runs, "progress": res.progress, "trajectories": res.trajectories, "flights": res.flights}

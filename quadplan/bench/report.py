@@ -16,7 +16,11 @@ import numpy as np
 from scipy import stats
 
 from .._lazy import lazy
+from ..errors import ConfigError
+from ..outputs import final, staged
+from ..results import baseline_variant
 from ..results import load as load_results
+from .store import check_database, software_rows
 
 
 def clopper_pearson(k: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
@@ -73,8 +77,6 @@ def software_table(db: str | Path) -> list[list[str]]:
     import json
     import sqlite3
 
-    from .store import software_rows
-
     conn = sqlite3.connect(f"file:{Path(db)}?mode=ro", uri=True)
     try:
         rows = software_rows(conn)
@@ -92,10 +94,6 @@ def write_report(db: str | Path, out: str | Path, baseline: str | None = None) -
     """Write report.html and report.md (with its figures as PNG files) under out, all or none. baseline: the
     planner the others are compared with (None: report-rrtstar where the database has it); a baseline the
     database does not have is refused before anything is written."""
-    from ..errors import ConfigError
-    from ..outputs import final, staged
-    from .store import check_database
-
     check_database(db, create=False)  # before --out is made: a foreign, corrupt or newer file is refused
     if baseline is not None:
         import sqlite3
@@ -240,8 +238,6 @@ def _progress_figure(page: _Page, name: str, er, pr, configs) -> None:
 
 def _baseline(page: _Page, er, baseline: str) -> None:
     """Each configuration against the baseline planner with the same other settings (Mann-Whitney U, Holm)."""
-    from ..results import baseline_variant
-
     if baseline not in set(er["planner"]):
         return
     rows, pvals = [], []

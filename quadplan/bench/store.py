@@ -11,7 +11,11 @@ import time
 from pathlib import Path
 
 from .. import __version__
+from ..errors import ConfigError, QuadplanError
+from ..outputs import NAME_MAX, check_out
+from ..planning.registry import config_name as name_of
 from ..planning.result import STATUS_CODES
+from .variant import grid_label
 
 SCHEMA_VERSION = 8  # 2: trajectories.time_allocation, time_weight, resolves, allocation_time; 3: experiments keyed
 # by their problem (experiments.setup), quadplan_runs.stage, quadplan_claims; 4: experiments keep OMPL's 12 columns
@@ -109,9 +113,6 @@ def check_database(path: str | Path, create: bool = True) -> None:
     (report, export, results). A database quadplan wrote before it stamped its id (schema <= 5) is taken."""
     import os
 
-    from ..errors import ConfigError, QuadplanError
-    from ..outputs import NAME_MAX, check_out
-
     p = Path(path)
     long = [c for c in p.parts if len(os.fsencode(c)) > NAME_MAX]
     if long:
@@ -193,8 +194,6 @@ def connect(path: str | Path, any_thread: bool = False) -> sqlite3.Connection:
     Several sweeps may open one database at once: switching it to WAL and creating the schema are retried for
     up to 60 s while another process holds the lock (SQLite returns "database is locked" at once, without its
     busy handler, when two connections would otherwise deadlock on a lock upgrade)."""
-    from ..errors import QuadplanError
-
 
     path = Path(path)
     check_database(path, create=True)
@@ -212,8 +211,6 @@ LOCK_WAIT = 10.0  # s: how long a sweep waits for another process's lock on its 
 
 
 def _connect_retrying(path: Path, any_thread: bool) -> sqlite3.Connection:
-    from ..errors import QuadplanError
-
     deadline, pause, said = time.monotonic() + LOCK_WAIT, 0.005, False
     while True:
         try:
@@ -239,8 +236,6 @@ def _connect_retrying(path: Path, any_thread: bool) -> sqlite3.Connection:
 
 def _open(path: Path, any_thread: bool) -> sqlite3.Connection:
     """One attempt of connect: sqlite3.OperationalError "database is locked" means try again."""
-    from ..errors import QuadplanError
-
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         # a short busy wait while setting up (the caller retries and says that the file is locked); the
@@ -386,8 +381,6 @@ def done_keys(conn: sqlite3.Connection, retry_failed: bool = False) -> set[str]:
 def config_name(label: str) -> str:
     """The plannerConfigs name of a planner label: 'geometric_' + planning.registry.config_name, e.g.
     'RRTstar:range=1' -> 'geometric_RRTstar[range=1]' (Planner Arena and the report show them apart)."""
-    from ..planning.registry import config_name as name_of
-
     return "geometric_" + name_of(label)
 
 
@@ -414,7 +407,6 @@ def _experiment(conn, spec, timelimit) -> int:
     # one word (OMPL's log reader keeps the last word of its Experiment line), the same in the database and logs
     grid = getattr(spec, "grid", "")
     if grid:  # a [grid] point's keys make another problem: the name says which
-        from .variant import grid_label
 
         stages += " " + grid_label(grid)
     name = re.sub(r"\s+", "_", f"{Path(spec.map).stem} q{spec.query_index} robot-{size.replace(',', 'x')} "

@@ -32,7 +32,20 @@ import sys
 import tempfile
 import time
 
+from .. import pipeline  # noqa: F401  (planning, trajectory, flight, world: what every run imports)
 from .._lazy import lazy
+from ..flight import FlightSettings
+from ..flight.simulate import warm_kernels
+from ..pipeline import Scenario
+from ..planning import ompl_plan  # noqa: F401  (OMPL itself is imported by load_planning)
+from ..planning.plan import load_planning, plan
+from ..planning.registry import describe_planners
+from ..schema import _adapter
+from ..trajectory import TrajectorySettings, conic, solvers  # noqa: F401
+from ..world.freespace import clear_cache
+from ..world.model import Query, Robot, World
+from . import child  # noqa: F401
+from .child import STAGE_MARK, last_stage
 
 PR_SET_PDEATHSIG = 1
 
@@ -56,17 +69,6 @@ def warm() -> float:
     t0 = time.perf_counter()
     lazy.cvxpy  # noqa: B018  (imported now: every back end's modelling layer but clarabel-direct's, ~1 s)
 
-    from .. import pipeline  # noqa: F401  (planning, trajectory, flight, world)
-    from ..flight import FlightSettings
-    from ..flight.simulate import warm_kernels
-    from ..pipeline import Scenario
-    from ..planning import ompl_plan  # noqa: F401  (imports ompl; builds nothing)
-    from ..planning.plan import load_planning
-    from ..planning.registry import describe_planners
-    from ..schema import _adapter
-    from ..trajectory import TrajectorySettings, conic, solvers  # noqa: F401
-    from . import child  # noqa: F401
-
     for kind in (Scenario, TrajectorySettings, FlightSettings):  # the settings loaders a run builds
         _adapter(kind)
     describe_planners()  # every planner's parameter table, read in a fork: children inherit them, RNG untouched
@@ -82,10 +84,6 @@ def _warm_plan() -> None:
     shortcut. Without it every fork paid their first calls itself, 60-110 ms per run (measured: RRTConnect on
     map1 at a 0.05 s limit timed out before its planner started in 830 of 1,000 runs; 0 of 1,000 after)."""
     import numpy as np
-
-    from ..planning.plan import plan
-    from ..world.freespace import clear_cache
-    from ..world.model import Query, Robot, World
 
     world = World(np.zeros(3), np.full(3, 10.0), np.array([[4.0, 0.0, 0.0]]), np.array([[6.0, 10.0, 6.0]]),
                   np.full((1, 3), 0.5), source="<zygote warm-up>")
@@ -162,7 +160,6 @@ def run_forked(spec: dict, timeout: float, stdin_fd: int | None = None, target=N
     if os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0 and chunks and outcome != "timeout":
         return {"outcome": "ok", "result": json.loads(b"".join(chunks)), "wall": wall, "memory_mb": memory,
                 "error": None, "stage": None}
-    from .child import STAGE_MARK, last_stage
 
     log.seek(0)
     text = log.read().decode(errors="replace")
