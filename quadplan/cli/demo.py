@@ -2,19 +2,18 @@
 
 from __future__ import annotations
 
+from ..outputs import check_out
+from ..pipeline import Scenario, run
+from ..planning.settings import PlanningSettings
+from ..run_files import write_run
+from ..viz.background import FigurePool
+from .args import MAPS_DIR
 from .stages import run_summary_line
 
 
 def _cmd_demo(args) -> int:
     from rich.console import Console
     from rich.table import Table
-
-    from ..outputs import check_out
-    from ..pipeline import Scenario, run
-    from ..planning.settings import PlanningSettings
-    from ..run_files import write_run
-    from ..viz.background import FigurePool
-    from .args import MAPS_DIR
 
     check_out(args.out)
     console = Console(quiet=args.quiet)

@@ -3,101 +3,26 @@
 from __future__ import annotations
 
 import argparse
-import json
+import difflib
+import importlib
+import os
+import re
 import sys
 from pathlib import Path
 
-from ..errors import ConfigError, QuadplanError
+from .. import __version__
+from ..errors import QuadplanError
+from ..outputs import check_out
+from ..world.shipped import copy_examples
 from .args import (
-    MAPS_DIR,
+    SchemaHelpFormatter,
+    add_fly_options,
+    add_plan_options,
+    add_traj_options,
     add_world_options,
     join_negative_vectors,
     out_dir,
-    query_from_args,
-    robot_from_args,
-    shipped_or_path,
 )
-
-
-def _cmd_maps_list(args) -> int:
-    from ..world import load_world
-
-    for path in sorted(MAPS_DIR.glob("*.txt")) + sorted(MAPS_DIR.glob("*.json")):
-        w = load_world(path)
-        print(f"{path.name:14s} {w.n_boxes:5d} boxes  bounds {_fmt(w.bounds_lo)} - {_fmt(w.bounds_hi)}"
-              f"  {'start/goal' if w.query is not None else 'no start/goal'}")
-    return 0
-
-
-def _fmt(v) -> str:
-    return "(" + ", ".join(f"{x:g}" for x in v) + ")"
-
-
-def _cmd_maps_check(args) -> int:
-    import time
-
-    from ..world import check_query, load_world
-    from ..world.freespace import reachability
-
-    robot = robot_from_args(args)
-    reports = []
-    infeasible = 0
-    for f in map(shipped_or_path, args.files):
-        w = load_world(f, clip=args.clip)
-        import numpy as np
-
-        from ..world.model import occupancy
-
-        query = query_from_args(args, w)
-        cq = None if query is None else check_query(w, robot, query)  # the query first (the quick verdict)
-        vol, how = occupancy(w)
-        rep = {"file": str(f), "boxes": w.n_boxes, "bounds": [list(w.bounds_lo), list(w.bounds_hi)],
-               "occupied_fraction": round(vol / float(np.prod(w.extent)), 6), "occupancy_method": how,
-               "warnings": list(w.warnings)}
-        lines = [f"{f}: {w.n_boxes} boxes, bounds {_fmt(w.bounds_lo)} - {_fmt(w.bounds_hi)}, "
-                 f"occupied {100 * rep['occupied_fraction']:.2f} %" + ("" if how == "exact" else f" ({how})")]
-        lines += [f"  warning: {m}" for m in w.warnings]
-        if query is None:
-            lines.append("  no start/goal in the file (give --start/--goal to check one)")
-        else:
-            for e in (cq.start, cq.goal):
-                lines.append("  " + e.describe())
-                rep[e.name] = {"original": list(e.original), "position": list(e.position),
-                               "repaired": e.repaired, "moved_m": e.moved}
-            t0 = time.perf_counter()
-            r = reachability(w, robot, cq.start.position, cq.goal.position)
-            rep.update(free_boxes=r.boxes, connected=r.connected, connecting_margin=r.connecting_margin,
-                       pinch=r.pinch, decomposition_time=time.perf_counter() - t0)
-            if r.connected:
-                lines.append(f"  {r.describe()}")
-            else:
-                infeasible += 1
-                lines.append(f"  INFEASIBLE: {r.describe()}")
-        reports.append(rep)
-        if not args.json:
-            print("\n".join(lines))
-    if args.json:
-        print(json.dumps(reports, indent=2, default=float))
-    return 1 if infeasible else 0
-
-
-def _cmd_maps_convert(args) -> int:
-    from ..world import load_world, save_world
-
-    src, dst = Path(args.input), Path(args.output)
-    if src.resolve() == dst.resolve():
-        raise ConfigError(f"{dst}: the output would overwrite the input; choose another name")
-    from ..outputs import check_output_file
-
-    check_output_file(dst, "the output world")
-    if dst.suffix.lower() not in (".txt", ".json"):
-        raise ConfigError(f"{dst}: the output's extension picks the format: .txt (the course text format) or .json "
-                          f"(flightsim), not {dst.suffix or 'none'!r}")
-    w = load_world(src, clip=args.clip)
-    save_world(w, dst)
-    print(f"wrote {dst} ({w.n_boxes} boxes)")
-    return 0
-
 
 DESCRIPTION = ("Plan (OMPL), optimise (minimum-snap QP) and fly (quadrotor simulation) through 3-D worlds of boxes, "
                "and benchmark planners, orders and solvers. Start with `quadplan run map1 --out out/run1`; "
@@ -110,15 +35,10 @@ class _Parser(argparse.ArgumentParser):
     texts that end with each scenario option's default and choices, read from the schema (args.py)."""
 
     def __init__(self, *args, **kwargs):
-        from .args import SchemaHelpFormatter
-
         kwargs.setdefault("formatter_class", SchemaHelpFormatter)
         super().__init__(*args, **kwargs)
 
     def error(self, message: str):
-        import difflib
-        import re
-
         m = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
         if m:  # a misspelt command: name the nearest (argparse before 3.12 does not)
             names = re.findall(r"[\w-]+", m.group(2))
@@ -147,26 +67,24 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the `quadplan` command."""
     parser = _Parser(prog="quadplan", description=DESCRIPTION)
-    from .. import __version__
-
     parser.add_argument("--version", action="version", version=f"quadplan {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     maps = sub.add_parser("maps", help="list, check and convert world files")
     msub = maps.add_subparsers(dest="maps_command", required=True)
     p = msub.add_parser("list", help="the maps shipped in maps/")
-    p.set_defaults(func=_cmd_maps_list)
+    p.set_defaults(handler="maps:_cmd_maps_list")
     p = msub.add_parser("check", help="bounds, boxes, occupancy, start/goal validity and whether the free space "
                                       "connects them (exit 1 if not) for world files")
     p.add_argument("files", nargs="+", help="world files (.txt/.json) or shipped maps by name (map1, city)")
     add_world_options(p)
     p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.set_defaults(func=_cmd_maps_check)
+    p.set_defaults(handler="maps:_cmd_maps_check")
     p = msub.add_parser("convert", help="convert text <-> JSON by the output's extension")
     p.add_argument("input", help="the world file to read (.txt or .json)")
     p.add_argument("output", help="the file to write; its extension (.txt or .json) picks the format")
     p.add_argument("--clip", action="store_true", help="clip boxes that stick out of the boundary")
-    p.set_defaults(func=_cmd_maps_convert)
+    p.set_defaults(handler="maps:_cmd_maps_convert")
 
     register_commands(sub)
     return parser
@@ -174,36 +92,30 @@ def build_parser() -> argparse.ArgumentParser:
 
 def register_commands(sub) -> None:
     """Add the listing, stage and benchmark subcommands to the `quadplan` parser."""
-    from .args import add_fly_options, add_plan_options, add_traj_options
-    from .bench import _cmd_bench, _cmd_export, _cmd_report
-    from .demo import _cmd_demo
-    from .listing import _cmd_controllers, _cmd_planners, _cmd_solvers
-    from .stages import _cmd_fly, _cmd_plan, _cmd_run, _cmd_traj
-
     p = sub.add_parser("planners", help="list the planners, their capabilities and parameters")
     p.add_argument("--json", action="store_true", help="print the registry as JSON")
-    p.set_defaults(func=_cmd_planners)
+    p.set_defaults(handler="listing:_cmd_planners")
     p = sub.add_parser("plan", help="plan a path with OMPL (or report-rrtstar)")
     p.add_argument("map", help="world file (.txt or .json)")
     add_plan_options(p)
-    p.set_defaults(func=_cmd_plan)
+    p.set_defaults(handler="stages:_cmd_plan")
     p = sub.add_parser("solvers", help="list the trajectory QP back ends and what each can honour")
     p.add_argument("--json", action="store_true", help="print the registry as JSON")
-    p.set_defaults(func=_cmd_solvers)
+    p.set_defaults(handler="listing:_cmd_solvers")
     p = sub.add_parser("controllers", help="list the flight controllers, their loops and default gains")
     p.add_argument("--json", action="store_true", help="print the listing as JSON")
-    p.set_defaults(func=_cmd_controllers)
+    p.set_defaults(handler="listing:_cmd_controllers")
     p = sub.add_parser("traj", help="plan, then optimise a minimum-snap (or other) trajectory")
     p.add_argument("map", help="world file (.txt or .json)")
     add_plan_options(p)
     add_traj_options(p)
-    p.set_defaults(func=_cmd_traj)
+    p.set_defaults(handler="stages:_cmd_traj")
     p = sub.add_parser("fly", help="plan, optimise and fly a trajectory in the quadrotor simulator")
     p.add_argument("map", help="world file (.txt or .json)")
     add_plan_options(p)
     add_traj_options(p)
     add_fly_options(p)
-    p.set_defaults(func=_cmd_fly)
+    p.set_defaults(handler="stages:_cmd_fly")
     p = sub.add_parser("run", help="the whole pipeline on a map or a scenario TOML, with files and figures")
     p.add_argument("map", help="world file (.txt/.json) or scenario (.toml)")
     add_plan_options(p)
@@ -221,7 +133,7 @@ def register_commands(sub) -> None:
     p.add_argument("--no-files", action="store_true",
                    help="write nothing, print the summary only (without it and without --out, the run's files go "
                         "to out/<map>-<date>-<time>)")
-    p.set_defaults(func=_cmd_run)
+    p.set_defaults(handler="stages:_cmd_run")
     p = sub.add_parser("demo", help="the four assignment maps end to end, with a summary table")
     p.add_argument("--out", type=out_dir, default=Path("out/demo"), help="output directory (default: out/demo)")
     p.add_argument("--maps", default="map1,map2,map3,map4",
@@ -232,7 +144,7 @@ def register_commands(sub) -> None:
                         "machine")
     p.add_argument("--no-video", action="store_true", help="skip the MP4s")
     p.add_argument("--quiet", action="store_true", help="print nothing")
-    p.set_defaults(func=_cmd_demo)
+    p.set_defaults(handler="demo:_cmd_demo")
     p = sub.add_parser("bench", help="run a sweep (TOML) into an SQLite database Planner Arena opens")
     p.add_argument("config", help="the sweep file (TOML; `quadplan examples DIR` copies the ready ones)")
     p.add_argument("--db", type=Path, default=Path("out/bench.db"),
@@ -244,34 +156,31 @@ def register_commands(sub) -> None:
                    help="with --resume: run the crashed and timed-out runs again (their rows are replaced)")
     p.add_argument("--dry-run", action="store_true", help="print the expanded grid and its size")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
-    p.set_defaults(func=_cmd_bench)
+    p.set_defaults(handler="bench:_cmd_bench")
     p = sub.add_parser("report", help="HTML and Markdown comparison report of a benchmark database")
     p.add_argument("db", type=Path, help="a database `quadplan bench` wrote")
     p.add_argument("--out", type=out_dir, default=Path("out/report"),
                    help="where report.html, report.md and the figures go (default: out/report)")
     p.add_argument("--baseline",
                    help="planner the others are compared with (default: report-rrtstar, where the database has it)")
-    p.set_defaults(func=_cmd_report)
+    p.set_defaults(handler="bench:_cmd_report")
     p = sub.add_parser("export", help="export a benchmark database (OMPL log, tidy CSV or Parquet)")
     p.add_argument("db", type=Path, help="a database `quadplan bench` wrote")
     p.add_argument("--format", default="csv", choices=["ompl-log", "csv", "parquet"],
                    help="ompl-log (what ompl_benchmark_statistics reads), csv or parquet (the tidy tables of "
                         "quadplan.results); default: csv")
     p.add_argument("--out", type=out_dir, default=Path("out/export"), help="output directory (default: out/export)")
-    p.set_defaults(func=_cmd_export)
+    p.set_defaults(handler="bench:_cmd_export")
     p = sub.add_parser("examples", help="copy the example sweeps and notebooks to a directory (they run from there)")
     p.add_argument("dir", type=out_dir, help="where: DIR/sweeps/*.toml and DIR/notebooks/*.ipynb")
     p.add_argument("--force", action="store_true", help="replace files of the same names")
-    p.set_defaults(func=_cmd_examples)
+    p.set_defaults(handler="main:_cmd_examples")
     p = sub.add_parser("completion", help="print a shell completion script: eval \"$(quadplan completion bash)\"")
     p.add_argument("shell", choices=["bash", "zsh", "tcsh"], help="the shell the script is for")
-    p.set_defaults(func=_cmd_completion)
+    p.set_defaults(handler="main:_cmd_completion")
 
 
 def _cmd_examples(args) -> int:
-    from ..outputs import check_out
-    from ..world.shipped import copy_examples
-
     check_out(args.dir)
     files = copy_examples(args.dir, force=args.force)
     sweeps = [f for f in files if f.suffix == ".toml"]
@@ -290,12 +199,20 @@ def _cmd_completion(args) -> int:
     return 0
 
 
+def handler(args: argparse.Namespace):
+    """The function of the command parsed: its `handler` default names it as 'module:function' of quadplan.cli,
+    imported only now, so that a command pays for the modules it runs and nothing else (`--help` and the
+    listings import no stage)."""
+    module, _, name = args.handler.partition(":")
+    return getattr(importlib.import_module(f"{__package__}.{module}"), name)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `quadplan` console script."""
     parser = build_parser()
     args = parser.parse_args(join_negative_vectors(sys.argv[1:] if argv is None else list(argv)))
     try:
-        return int(args.func(args) or 0)
+        return int(handler(args)(args) or 0)
     except QuadplanError as e:
         print(f"quadplan: error: {e}", file=sys.stderr)
         return 2
@@ -303,8 +220,6 @@ def main(argv: list[str] | None = None) -> int:
         print("quadplan: interrupted" + (f" ({e.args[0]})" if e.args else ""), file=sys.stderr)
         return 143 if e.args and e.args[0] == "SIGTERM" else 130
     except BrokenPipeError:  # `quadplan planners | head`: the reader left; stop quietly (Python's recipe)
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
 
@@ -312,8 +227,6 @@ def main(argv: list[str] | None = None) -> int:
 def entry() -> None:
     """The console script: main(), then leave without the interpreter's teardown (~0.25 s of finalising OMPL,
     numba and the module graph after every file is closed and both streams are flushed)."""
-    import os
-
     rc = main()
     sys.stdout.flush()
     sys.stderr.flush()

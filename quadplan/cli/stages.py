@@ -7,7 +7,17 @@ QuadplanError, cli.py): bad input, refused before any work."""
 from __future__ import annotations
 
 from ..errors import ConfigError
+from ..files_in import read_regular_bytes
+from ..flight.files import write_flight
 from ..outputs import check_out
+from ..pipeline import run
+from ..planning.files import read_path_csv, write_plan
+from ..run_files import write_run, write_run_json
+from ..schema import dump
+from ..trajectory import Trajectory
+from ..trajectory.files import write_traj
+from ..trajectory.optimise import QPInstance, cost_unit
+from ..viz.background import FigurePool
 from .args import check_rate, scenario_from_args
 
 
@@ -45,12 +55,8 @@ def _given(args):
                           "flown)")
     given = {}
     if path:
-        from ..planning.files import read_path_csv
-
         given["path"] = read_path_csv(path)
     if traj or getattr(args, "durations", None):
-        from ..trajectory import Trajectory
-
         if traj:
             given["trajectory"] = Trajectory.load(traj)
         if getattr(args, "durations", None):
@@ -62,10 +68,6 @@ def _durations(path):
     """--durations FILE: the QP instance FILE's run solved (trajectory.json's "instance": its settings,
     durations and limit sub-intervals), else (a file without one) just its piece durations."""
     import json
-
-    from ..files_in import read_regular_bytes
-    from ..trajectory import Trajectory
-    from ..trajectory.optimise import QPInstance
 
     traj = Trajectory.load(path)
     try:
@@ -81,10 +83,6 @@ def _execute(args, stages: tuple[str, ...] | None):
     """Scenario from the options (refused before any work), then the pipeline on it and the given inputs. With
     --durations of a file that carries its QP instance, the instance's trajectory settings are the base and the
     options typed override them (--solver: another back end on the same instance)."""
-    from ..pipeline import run
-    from ..schema import dump
-    from ..trajectory.optimise import QPInstance
-
     check_out(getattr(args, "out", None))
     given = _given(args)
     inst = given.get("durations")
@@ -111,8 +109,6 @@ def _bound_text(res) -> str:
 
 def trajectory_text(res, source: str) -> str:
     """One line of a trajectory's numbers, then its recovery log."""
-    from ..trajectory.optimise import cost_unit
-
     text = (f"{res.solver} on {source}: {res.status}, {res.corridor.n_boxes} pieces, "
             + (f"duration {res.trajectory.duration:.2f} s{_bound_text(res)}, "
                f"cost {res.cost:.4g} {cost_unit(res.settings.qp.minimize)}, "
@@ -135,10 +131,6 @@ def flight_summary(res) -> str:
 
 def _report_stages(args, res, rate: float) -> int:
     """Print what each stage that ran gave, write its files under --out, and the exit status (0 / 1)."""
-    from ..flight.files import write_flight
-    from ..planning.files import write_plan
-    from ..trajectory.files import write_traj
-
     source = res.world.source
     lines = [] if args.quiet or args.json else [f"note: {n}" for n in res.notes]
     files, data = [], res.summary()
@@ -158,7 +150,6 @@ def _report_stages(args, res, rate: float) -> int:
         if args.out:
             files += write_flight(res.flight, args.out)
     if args.out and "flight" in res.scenario.stages:  # fly: why it failed, for a script (as run writes it)
-        from ..run_files import write_run_json
 
         files += write_run_json(res, args.out)
     if files:
@@ -199,8 +190,6 @@ def _cmd_fly(args) -> int:
 
 def run_summary_line(res, timings: bool = True) -> str:
     """One line per run for the terminal (timings=False: only what a seeded, iteration-bounded run repeats)."""
-    from ..trajectory.optimise import cost_unit
-
     s = res.summary()
     parts = []
     if res.plan is not None:
@@ -217,10 +206,6 @@ def run_summary_line(res, timings: bool = True) -> str:
 
 
 def _cmd_run(args) -> int:
-    from ..pipeline import run
-    from ..run_files import write_run
-    from ..viz.background import FigurePool
-
     rate = check_rate(args.rate)
     if args.no_files and args.out:
         raise ConfigError(f"--no-files and --out {args.out}: give one (files under --out, or none)")
