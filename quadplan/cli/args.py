@@ -12,7 +12,6 @@ import re
 from pathlib import Path
 
 from ..errors import ConfigError, QuadplanError
-from ..schema import load
 from ..tomlfile import read_toml
 from ..world.shipped import SHIPPED_MAPS as MAPS_DIR  # noqa: F401  (shipped with the package)
 from ..world.shipped import shipped_or_path  # noqa: F401  (a world argument: a path or a shipped map)
@@ -125,6 +124,7 @@ def _vec3(text: str, what: str) -> tuple[float, float, float]:
 
 def robot_from_args(args):
     """Robot from --robot SX,SY,SZ (full size, m) and --margin M (m), validated by the schema."""
+    from ..schema import load
     from ..world import Robot
 
     over = scenario_overrides(args).get("robot", {})
@@ -134,6 +134,7 @@ def robot_from_args(args):
 def query_from_args(args, world):
     """Query from --query FILE or --start/--goal (override the file's), else the world's own."""
     from ..pipeline import QuerySettings
+    from ..schema import load
     from ..world import Query
 
     q = scenario_overrides(args).get("query", {})
@@ -201,6 +202,7 @@ def scenario_from_args(args, stages: tuple[str, ...] | None, tree: bool = True, 
     the map with the options; stages to run (None: the scenario's own); base: settings under the options (over
     the TOML's); validated (schema + check_scenario) before any work."""
     from ..pipeline import Scenario, check_scenario, load_scenario, merge
+    from ..schema import load
 
     over = merge(base, scenario_overrides(args)) if base else scenario_overrides(args)
     if stages is not None:
