@@ -156,6 +156,38 @@ def test_graph_finds_a_circle():
     assert "quadplan.world.formats" in graph["quadplan.pipeline"]  # `from .world import load_world`, resolved
 
 
+# the layers (DESIGN.md): a module imports only from lower layers (its own area aside); rank 0 is the shared base
+# (errors, schema, tomlfile, outputs, _lazy, _kernel_cache, ...), which imports nothing above it
+LAYERS = {"world": 1, "planning": 2, "trajectory": 2, "flight": 3, "pipeline": 4, "viz": 4, "run_files": 5, "bench": 5,
+          "results": 6, "cli": 6}
+
+
+def _area(module: str) -> str:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+def test_imports_point_down_the_layers():
+    """Every import of the package's own modules, module-level or in a function, goes to a lower layer: no
+    arrow up (results.py reading bench/store was one: the database reader is bench/results.py now, and
+    quadplan.results its public name)."""
+    src = _sources()
+    up, areas = [], {}
+    for m, (f, tree) in src.items():
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.ImportFrom) or not (node.level or (node.module or "").startswith("quadplan")):
+                continue
+            target = _absolute(m, f.name == "__init__.py", node) if node.level else node.module
+            for t in [target] + [f"{target}.{a.name}" for a in node.names if f"{target}.{a.name}" in src]:
+                a, b = _area(m), _area(t)
+                if b and a != b:
+                    areas.setdefault(a, set()).add(b)
+                if b and a != b and LAYERS.get(b, 0) >= LAYERS.get(a, 0) and (a in LAYERS or b in LAYERS):
+                    up.append(f"{m}:{node.lineno} -> {t}")
+    assert up == []
+    assert cycles(areas) == []  # nor two areas that import each other (bench <-> results was one)
+
+
 def test_local_imports_of_the_package_few():
     count, lines, where = local_imports()
     assert count <= 3 * lines / 1000, f"{count} function-local imports of quadplan in {lines} lines: {where}"

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from ..errors import QuadplanError
 from ..outputs import final, staged
-from ..results import load as load_results
+from .results import load as load_results
 from .store import RUN_ATTRIBUTES, check_database
 
 

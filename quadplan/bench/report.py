@@ -18,8 +18,8 @@ from scipy import stats
 from .._lazy import lazy
 from ..errors import ConfigError
 from ..outputs import final, staged
-from ..results import baseline_variant
-from ..results import load as load_results
+from .results import baseline_variant
+from .results import load as load_results
 from .store import check_database, software_rows
 
 
