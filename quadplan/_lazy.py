@@ -1,8 +1,8 @@
 """The one door to quadplan's heavy third-party modules: `lazy.cvxpy` imports cvxpy on first attribute access.
 
 Importing any quadplan module costs none of them; a command pays for a module when it first reads it (cvxpy
-~1 s, OMPL's bindings ~0.1 s, matplotlib ~0.3 s, pandas ~0.4 s, pydantic ~0.1 s, dask.distributed ~1 s on this
-project's machine). No other quadplan module imports these (tests/test_imports.py checks it):
+~1 s, OMPL's bindings ~0.1 s, matplotlib ~0.3 s, pandas ~0.4 s, pydantic ~0.1 s, dask.distributed ~1 s, python-fcl
+~0.1 s on this project's machine). No other quadplan module imports these (tests/test_imports.py checks it):
 
     from ._lazy import lazy
     cp = lazy.cvxpy                 # the cvxpy module itself, imported now (once: sys.modules keeps it)
@@ -30,6 +30,7 @@ MODULES = {
     "pydantic": "pydantic",
     "pydantic_core_schema": "pydantic_core.core_schema",
     "distributed": "distributed",
+    "fcl": "fcl",
     "plotly_go": "plotly.graph_objects",
     "plotly_offline": "plotly.offline",
 }

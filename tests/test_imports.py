@@ -18,7 +18,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parent.parent / "quadplan"
 HEAVY = ("cvxpy", "ompl", "matplotlib", "mpl_toolkits", "pandas", "pydantic", "pydantic_core", "dask", "distributed",
-         "plotly")
+         "fcl", "plotly")
 
 
 def _name(f: Path) -> str:
@@ -216,7 +216,7 @@ print(json.dumps({"rc": rc, "modules": sorted(m.split('.')[0] for m in sys.modul
 
 def _modules_after(args: list[str], cwd: Path) -> set[str]:
     out = subprocess.run([sys.executable, "-c", _PROBE, *args], capture_output=True, text=True, cwd=cwd,
-                         timeout=120)
+                         timeout=600)  # a guard: a fresh kernel cache compiles first (~11 s CPU)
     assert out.returncode == 0, out.stderr
     last = json.loads(out.stdout.strip().splitlines()[-1])
     assert last["rc"] == 0
@@ -224,10 +224,13 @@ def _modules_after(args: list[str], cwd: Path) -> set[str]:
 
 
 def test_plan_imports_neither_cvxpy_nor_matplotlib(tmp_path):
-    mods = _modules_after(["plan", "map1", "--planner", "boxes", "--out", str(tmp_path / "p"), "--quiet"], tmp_path)
+    """The default boxes plan (a 60 s guard for a loaded machine, not the default 1 s) loads no later stage's
+    modules: no cvxpy, no matplotlib, no FCL (the flight's metrics)."""
+    mods = _modules_after(["plan", "map1", "--planner", "boxes", "--time", "60", "--out", str(tmp_path / "p"),
+                           "--quiet"], tmp_path)
     assert (tmp_path / "p" / "path.csv").is_file()
     assert "quadplan" in mods and "numpy" in mods  # the probe sees what was imported
-    assert {"cvxpy", "matplotlib", "pandas", "dask"} & mods == set()
+    assert {"cvxpy", "matplotlib", "pandas", "dask", "fcl", "plotly"} & mods == set()
 
 
 @pytest.mark.parametrize("args", [["--help"], ["planners"], ["solvers"], ["controllers"]])

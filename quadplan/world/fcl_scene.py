@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import math
 
-import fcl
 import numpy as np
 
+from .._lazy import lazy
 from .model import Robot, World
 
 
@@ -48,6 +48,8 @@ class FclScene:
     """A DynamicAABBTreeCollisionManager over the world's boxes and a robot box to query with."""
 
     def __init__(self, world: World, robot: Robot):
+        fcl = self._fcl = lazy.fcl  # python-fcl, imported with the first scene
+
         self.world = world
         self.robot = robot
         self._objects = []
@@ -65,6 +67,8 @@ class FclScene:
         self._bare = fcl.CollisionObject(fcl.Box(*(2 * h)), fcl.Transform())
 
     def _collides(self, obj) -> bool:
+        fcl = self._fcl
+
         if not self._objects:
             return False
         data = fcl.CollisionData(request=self._req)
@@ -77,6 +81,8 @@ class FclScene:
 
     def pose_valid(self, p, q=(1.0, 0.0, 0.0, 0.0), extra: float = 0.0) -> bool:
         """The robot box grown by the margin (and `extra` m) at position p (m), quaternion q (w,x,y,z)."""
+        fcl = self._fcl
+
         R = quat_to_matrix(q)
         half = self._grown_half + extra
         p = np.asarray(p, float)
@@ -91,6 +97,8 @@ class FclScene:
 
     def clearance(self, p, q=(1.0, 0.0, 0.0, 0.0)) -> float:
         """Distance (m) from the bare robot box at (p, q) to the nearest obstacle; < 0 is penetration depth."""
+        fcl = self._fcl
+
         if not self._objects:
             return math.inf
         self._bare.setTransform(fcl.Transform(quat_to_matrix(q), np.asarray(p, float)))
