@@ -56,6 +56,10 @@ class SettingRow:
     flag: str
     sweep: str
     help: str
+    column: str = ""
+
+
+STAGE_TABLES = {"trajectory": "trajectories", "flight": "flights"}  # a stage section's database table
 
 
 def settings_rows(src: Sources | None = None) -> list[SettingRow]:
@@ -63,6 +67,7 @@ def settings_rows(src: Sources | None = None) -> list[SettingRow]:
     from .cli.args import record_choices, spelled
 
     src = src or sources()
+    columns = _stage_columns()
     rows = []
     for rec, file in src.records:
         choices = record_choices(rec)
@@ -73,8 +78,23 @@ def settings_rows(src: Sources | None = None) -> list[SettingRow]:
             key=rec.key, section=rec.owner.__name__, file=file, type=_type_name(rec, choices), unit=rec.unit,
             range=allowed, default="required" if _required(rec) else spelled(rec.default),
             flag=(rec.flag or "") if file == "scenario" else "",
-            sweep=f"[sweep] {rec.key.split('.', 1)[1]}" if file == "sweep" else rec.sweep, help=rec.help))
+            sweep=f"[sweep] {rec.key.split('.', 1)[1]}" if file == "sweep" else rec.sweep, help=rec.help,
+            column=columns.get(rec.key, "") if file == "scenario" else ""))
     return rows
+
+
+def _stage_columns() -> dict[str, str]:
+    """{Scenario key: 'table.column'} of the stage sections stored a row each (trajectories, flights), read from
+    the records of each stage's own settings class."""
+    from .flight import FlightSettings
+    from .trajectory import TrajectorySettings
+
+    out = {}
+    for section, cls in (("trajectory", TrajectorySettings), ("flight", FlightSettings)):
+        for r in records(cls, (section,)):
+            if r.column:
+                out[r.key] = f"{STAGE_TABLES[section]}.{r.column}"
+    return out
 
 
 def _required(rec: SettingRecord) -> bool:
@@ -106,13 +126,14 @@ def settings_markdown(rows: list[SettingRow] | None = None, src: Sources | None 
               "sweep": ("Sweep files", "The `[sweep]` table of a sweep TOML (`quadplan bench sweep.toml`).")}
     for file, (title, intro) in titles.items():
         out += [f"## {title}", "", intro, "",
-                "| key | type | unit | range | default | flag | sweep | help |",
-                "|---|---|---|---|---|---|---|---|"]
+                "| key | type | unit | range | default | flag | sweep | column | help |",
+                "|---|---|---|---|---|---|---|---|---|"]
         for r in rows:
             if r.file == file:
                 out.append("| " + " | ".join(_cell(x) for x in (
                     f"`{r.key}`", r.type, r.unit, r.range, f"`{r.default}`", f"`{r.flag}`" if r.flag else "",
-                    f"`{r.sweep}`" if r.sweep.startswith("[") else r.sweep, r.help)) + " |")
+                    f"`{r.sweep}`" if r.sweep.startswith("[") else r.sweep, f"`{r.column}`" if r.column else "",
+                    r.help)) + " |")
         out.append("")
     return "\n".join(out)
 

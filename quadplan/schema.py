@@ -24,6 +24,7 @@ from typing import Annotated, Any, TypeVar
 
 from annotated_types import Ge, Gt, Le, Predicate
 
+from ._lazy import lazy
 from .errors import ConfigError
 
 T = TypeVar("T")
@@ -55,7 +56,7 @@ class Parsed:
         self.parse = parse
 
     def __get_pydantic_core_schema__(self, source, handler):
-        from pydantic_core import core_schema
+        core_schema = lazy.pydantic_core_schema
 
         def run(value):
             try:
@@ -113,7 +114,7 @@ def _field_adapters(cls) -> dict:
     """{name: pydantic TypeAdapter of the field's annotation} of the dataclass cls."""
     import typing
 
-    from pydantic import TypeAdapter
+    TypeAdapter = lazy.pydantic.TypeAdapter
 
     hints = typing.get_type_hints(cls, include_extras=True)
     return {name: TypeAdapter(hints[name]) for name in _defaults(cls)}
@@ -143,7 +144,7 @@ def check_fields(obj) -> None:
     changed = [n for n, d in _defaults(cls).items() if not _is_default(getattr(obj, n), d)]
     if not changed:
         return
-    from pydantic import ValidationError
+    ValidationError = lazy.pydantic.ValidationError
 
     adapters = _field_adapters(cls)
     for name in changed:
@@ -206,7 +207,7 @@ def check_arg(value, kind: type, what: str, example: str) -> None:
 
 @cache
 def _adapter(kind):
-    from pydantic import TypeAdapter
+    TypeAdapter = lazy.pydantic.TypeAdapter
 
     return TypeAdapter(kind)
 
@@ -269,7 +270,7 @@ def load(kind: type[T], data: Any, source: str = "<settings>", label=None) -> T:
     """Validate `data` (a mapping, nested like `kind`) into the frozen settings dataclass `kind`; ConfigError
     with one line 'source: key.path: what is wrong (got value)' otherwise (more errors are counted).
     label(path) -> str names a key path the user's way (the CLI: the option that sets it)."""
-    from pydantic import ValidationError
+    ValidationError = lazy.pydantic.ValidationError
 
     try:
         return _adapter(kind).validate_python(data)
@@ -506,33 +507,3 @@ def column_values(obj) -> dict:
                 value = getattr(value, k)
             out[r.column] = r.column_value(value)
     return out
-
-
-STAGE_TABLES = {"trajectory": "trajectories", "flight": "flights"}  # a stage section's database table
-
-
-def settings_reference() -> list[dict]:
-    """The settings reference, one entry per Scenario field (in declaration order): key (the TOML key,
-    'trajectory.qp.degree'), flag (the CLI option or None), sweep (its own sweep axis, or '[grid] KEY'), unit,
-    range (in words), choices, default (as the user writes it), help, and column ('table.column' for the stage
-    sections stored per row, else None). Generated from the records (quadplan.schema.records)."""
-    from .pipeline import Scenario  # the schema module is below the stages; the reference reads all of them
-
-    out = []
-    for r in records(Scenario):
-        table = STAGE_TABLES.get(r.path[0]) if len(r.path) > 1 else None
-        column = _stage_column(r) if table is not None else None
-        column = f"{table}.{column}" if column else None
-        out.append({"key": r.key, "flag": r.flag, "sweep": r.sweep, "unit": r.unit, "range": r.range,
-                    "choices": list(r.choices), "default": r.default, "help": r.help, "column": column})
-    return out
-
-
-def _stage_column(rec: SettingRecord) -> str:
-    """A Scenario record's column in its stage's table (its record read from the stage's settings class)."""
-    import typing
-
-    from .pipeline import Scenario
-
-    section = _unwrap(typing.get_type_hints(Scenario, include_extras=True)[rec.path[0]])[0]
-    return next(x.column for x in records(section) if x.key == ".".join(rec.path[1:]))  # None: no column

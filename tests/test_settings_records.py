@@ -20,7 +20,8 @@ from quadplan.cli.args import flags, scenario_from_args
 from quadplan.cli.main import build_parser
 from quadplan.flight import FlightSettings
 from quadplan.pipeline import Scenario
-from quadplan.schema import load, records, settings_reference
+from quadplan.reference import settings_rows
+from quadplan.schema import load, records
 from quadplan.trajectory import TrajectorySettings
 
 # the 14 stage settings that had no CLI option before the records (issue 36), with a value to give each
@@ -125,16 +126,16 @@ def test_columns_are_one_per_setting_and_an_old_database_gains_them(tmp_path):
 
 
 def test_the_settings_reference_has_every_field():
-    ref = {e["key"]: e for e in settings_reference()}
+    ref = {r.key: r for r in settings_rows() if r.file == "scenario"}
     assert set(ref) == {r.key for r in records(Scenario)}
-    assert all(e["help"] for e in ref.values())
+    assert all(e.help for e in ref.values())
     d = ref["trajectory.qp.degree"]
-    assert (d["flag"], d["sweep"], d["range"], d["default"], d["column"]) == \
-        ("--order", "[trajectory] orders", "1..20", 7, "trajectories.degree")
-    assert ref["trajectory.qp.minimize"]["default"] == "snap"
-    assert ref["flight.hover_time"]["unit"] == "s" and ref["flight.hover_time"]["column"] == "flights.hover_time"
-    assert ref["trajectory.qp.samples"]["sweep"] == "[grid] trajectory.qp.samples"
-    assert ref["planning.seed"]["column"] is None
+    assert (d.flag, d.sweep, d.range, d.default, d.column) == \
+        ("--order", "[trajectory] orders", "1..20", "7", "trajectories.degree")
+    assert ref["trajectory.qp.minimize"].default == "snap"
+    assert ref["flight.hover_time"].unit == "s" and ref["flight.hover_time"].column == "flights.hover_time"
+    assert ref["trajectory.qp.samples"].sweep == "[grid] trajectory.qp.samples"
+    assert ref["planning.seed"].column == ""
 
 
 NEW_FIELD = '''    knob: Annotated[int, Strict, Ge(1), Le(9)] = setting(3, help="a knob added by a test", unit="")

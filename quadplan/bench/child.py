@@ -11,8 +11,14 @@ import sys
 import time
 from dataclasses import replace
 
-from ..errors import ConfigError
+from ..errors import ConfigError, PlanningError
+from ..flight import FlightSettings
+from ..pipeline import Scenario, merge, run
+from ..schema import dump, load
 from ..status import PlanStatus
+from ..trajectory import TrajectorySettings
+from ..trajectory.solvers import ModelCache
+from ..world import load_world
 from .variant import variant_settings
 
 
@@ -82,8 +88,6 @@ def import_parts(parts) -> None:
 
 def _scenario(spec: dict, source: str):
     """The run's Scenario (planning only): the RunSpec's problem and budget, under its [grid] point."""
-    from ..pipeline import Scenario, merge
-    from ..schema import load
 
     grid = json.loads(spec["grid"]) if spec.get("grid") else {}  # a [grid] point: a partial Scenario
     return load(Scenario, merge({"world": spec["map"], "robot": {"half_extents": spec["half_extents"],
@@ -113,7 +117,7 @@ def _plan_row(pr) -> dict:
 def _settings_row(v: dict, ts) -> dict:
     """A trajectory row's setting columns (one per settings record, generated) and the variant's own spelling
     of its axes; stage_settings: every setting, as JSON (the row's variant)."""
-    from ..schema import column_values, dump
+    from ..schema import column_values
 
     return {**column_values(ts), **v, "settings": v.get("settings") or None,
             "stage_settings": json.dumps(dump(ts), sort_keys=True)}
@@ -139,7 +143,7 @@ def _traj_row(v: dict, ts, tr) -> dict:
 
 def _flight_row(fs, grid: str | None, fr, error: str | None, wall: float) -> dict:
     """A flight (or its error) as a flights row: its settings' columns, then its outcome."""
-    from ..schema import column_values, dump
+    from ..schema import column_values
 
     row = {**column_values(fs), "settings": grid, "stage_settings": json.dumps(dump(fs), sort_keys=True),
            "wall_time": wall}
@@ -154,8 +158,7 @@ def _flight_row(fs, grid: str | None, fr, error: str | None, wall: float) -> dic
 
 def _fly_all(spec: dict, s2, tr, world, source: str) -> list[dict]:
     """Every flight of the spec, of this trajectory: a row each (a failed flight is a row with its error)."""
-    from ..flight import FlightSettings
-    from ..pipeline import merge, run
+    from ..pipeline import merge
     from ..schema import load
 
     rows = []
@@ -173,12 +176,8 @@ def _fly_all(spec: dict, s2, tr, world, source: str) -> list[dict]:
 def run_spec(spec: dict) -> dict:
     """Execute a RunSpec dict: import the modules its parts were registered in, then plan, then every trajectory
     variant, then every flight of each."""
-    from ..errors import PlanningError
-    from ..pipeline import merge, run
+    from ..pipeline import merge
     from ..schema import load
-    from ..trajectory import TrajectorySettings
-    from ..trajectory.solvers import ModelCache
-    from ..world import load_world
 
     import_parts(spec.get("parts") or ())
     run_hook(spec)

@@ -17,7 +17,10 @@ import numpy as np
 from annotated_types import Ge, Le
 
 from ..errors import ConfigError, QuadplanError
+from ..flight import FlightSettings
 from ..flight.controllers import controller
+from ..pipeline import Scenario, check_scenario, merge
+from ..planning.plan import check_capabilities
 from ..planning.registry import parse_planner, planner_info
 from ..planning.settings import Iterations, Seed, TimeLimit
 from ..plugins import PLUGINS_ENV
@@ -25,6 +28,8 @@ from ..schema import NonNegativeInt, PositiveVec3, Str, Strict, Validated, load,
 from ..tomlfile import read_toml
 from ..trajectory.optimise import TrajectorySettings, check_settings
 from ..trajectory.solvers import BACKENDS
+from ..world import Query, Robot, check_query, load_world
+from ..world.geometry import make_checker
 from ..world.model import Margin
 from .variant import (
     TrajVariant,
@@ -193,8 +198,6 @@ def _planner_grid(entry, source: str) -> list[str]:
 
 def random_queries(world, robot, n: int, seed: int, min_fraction: float = 0.3) -> list[tuple]:
     """n valid start/goal pairs drawn uniformly in free space, at least min_fraction of the diagonal apart."""
-    from ..world.geometry import make_checker
-
     c = make_checker(world, robot)
     rng = np.random.default_rng(seed)
     diag = float(np.linalg.norm(c.free_hi - c.free_lo))
@@ -214,7 +217,6 @@ def random_queries(world, robot, n: int, seed: int, min_fraction: float = 0.3) -
 # refused (one way to say each).
 def own_axes() -> dict[str, str]:
     """{scenario key: its own sweep axis} of every setting that has one (from the settings records)."""
-    from ..pipeline import Scenario
     from ..schema import records
 
     return {r.key: r.sweep for r in records(Scenario) if r.own_axis}
@@ -314,8 +316,6 @@ def _sweep_planners(d: dict, source: str) -> list[str]:
 
 def _check_run_points(run_points, planners, maps, robot, sw: SweepSection, source: str) -> None:
     """What a planner cannot honour at a [grid] point is refused here, not in a run (the same loader)."""
-    from ..pipeline import Scenario, merge
-    from ..planning.plan import check_capabilities
 
     for point in run_points:
         where = f"{source} [grid] {grid_label(json.dumps(point))}" if point else source
@@ -335,7 +335,6 @@ def _traj_variants(tr: dict, stages, traj_points, source: str) -> tuple[list, li
     """The [trajectory] table's variants (the product of its own axes, each with every [grid] trajectory point),
     the combinations left out (skip_incompatible), and the sweep's (vmax, amax). Each variant is loaded and
     checked as the trajectory stage would, before any run."""
-    from ..pipeline import merge
 
     _check_keys(tr, traj_table_keys(), "[trajectory]", source)
     skip_incompatible = tr.get("skip_incompatible", False)
@@ -381,7 +380,6 @@ def _traj_variants(tr: dict, stages, traj_points, source: str) -> tuple[list, li
 def _flight_variants(fl: dict, stages, flight_points, maps, source: str) -> list[tuple[str, str, str]]:
     """The [flight] table's (vehicle, controller, [grid] flight keys as JSON), each checked as the flight
     stage would (vehicle files, gains against the controller), before any run."""
-    from ..pipeline import Scenario, check_scenario, merge
 
     _check_keys(fl, flight_table_keys(), "[flight]", source)
     flights = []
@@ -389,7 +387,6 @@ def _flight_variants(fl: dict, stages, flight_points, maps, source: str) -> list
         return []
     if "flight" in stages and "trajectory" not in stages:
         raise ConfigError(f"{source}: the flight stage needs the trajectory stage")
-    from ..flight import FlightSettings
 
     defaults = {r.name: r.default for r in flight_axis_records()}
     for veh, ctl in itertools.product(_axis(fl.get("vehicles", [defaults["vehicle"]]), "[flight] vehicles", source),
@@ -410,7 +407,6 @@ def _flight_variants(fl: dict, stages, flight_points, maps, source: str) -> list
 def load_sweep(path: str | Path) -> SweepConfig:
     """Read, validate and expand a sweep TOML (map paths are relative to the file, else to the current
     directory)."""
-    from ..world import Query, Robot, check_query, load_world
 
     path = Path(path)
     source = str(path)

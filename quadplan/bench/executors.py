@@ -8,6 +8,8 @@ import threading
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, as_completed, wait
 
+from .._lazy import lazy
+from ..errors import ConfigError, QuadplanError
 from ..status import RunOutcome
 from .config import RunSpec
 from .worker import WorkerPool, isolation_mode
@@ -60,9 +62,9 @@ def run_local(specs: list[RunSpec], workers: int, on_result: Callable[[RunSpec, 
 
 def _execute_on_dask_worker(specs: list[RunSpec]) -> list[dict]:
     """One Dask task: a batch of runs, each forked from this worker's warm zygote in turn."""
-    from dask.distributed import get_worker
+    get_worker = lazy.distributed.get_worker
 
-    from .dask_plugin import ZygotePlugin
+    from .dask_plugin import ZygotePlugin  # here: defining it imports dask.distributed (~1 s)
 
     pool = get_worker().plugins[ZygotePlugin.name].pool
     return [pool.execute(s) for s in specs]
@@ -93,8 +95,6 @@ def check_scheduler(scheduler: str) -> str:
     import socket
     from urllib.parse import urlsplit
 
-    from ..errors import ConfigError
-
     if scheduler == "local":
         return scheduler
     hint = "give 'local' (a LocalCluster on this machine) or a running scheduler's tcp://HOST:PORT"
@@ -121,8 +121,8 @@ def run_dask(specs: list[RunSpec], scheduler: str, workers: int, on_result: Call
     Dask worker hosts a warm zygote (ZygotePlugin); a task is a batch of runs (batch_size: by the cluster's
     worker threads), each still isolated in its own fork and stored as its batch returns. Returns the
     isolation mode."""
-    from dask.distributed import Client, LocalCluster
-    from dask.distributed import as_completed as dask_completed
+    Client, LocalCluster = lazy.distributed.Client, lazy.distributed.LocalCluster
+    dask_completed = lazy.distributed.as_completed
 
     cluster = None
     if scheduler == "local":
@@ -133,10 +133,8 @@ def run_dask(specs: list[RunSpec], scheduler: str, workers: int, on_result: Call
         try:
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as e:
-            from ..errors import QuadplanError
-
             raise QuadplanError(f"--scheduler {scheduler}: cannot connect ({e}); nothing was run") from None
-    from .dask_plugin import ZygotePlugin
+    from .dask_plugin import ZygotePlugin  # here: defining it imports dask.distributed (~1 s)
 
     by_key = {s.key: s for s in specs}
     plugin = ZygotePlugin(mode)

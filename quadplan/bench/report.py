@@ -15,8 +15,13 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from ..results import load as load_results
+from .._lazy import lazy
+from ..errors import ConfigError
+from ..outputs import final, staged
 from ..status import FlightStatus, RunOutcome, TrajectoryStatus
+from .results import baseline_variant
+from .results import load as load_results
+from .store import check_database, software_rows
 
 
 def clopper_pearson(k: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
@@ -48,7 +53,7 @@ def median_band(values: np.ndarray, alpha: float = 0.05) -> tuple[float, float, 
 
 
 def _png(fig) -> str:
-    import matplotlib.pyplot as plt
+    plt = lazy.pyplot
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
@@ -73,8 +78,6 @@ def software_table(db: str | Path) -> list[list[str]]:
     import json
     import sqlite3
 
-    from .store import software_rows
-
     conn = sqlite3.connect(f"file:{Path(db)}?mode=ro", uri=True)
     try:
         rows = software_rows(conn)
@@ -92,10 +95,6 @@ def write_report(db: str | Path, out: str | Path, baseline: str | None = None) -
     """Write report.html and report.md (with its figures as PNG files) under out, all or none. baseline: the
     planner the others are compared with (None: report-rrtstar where the database has it); a baseline the
     database does not have is refused before anything is written."""
-    from ..errors import ConfigError
-    from ..outputs import final, staged
-    from .store import check_database
-
     check_database(db, create=False)  # before --out is made: a foreign, corrupt or newer file is refused
     if baseline is not None:
         import sqlite3
@@ -173,7 +172,7 @@ def _write_report(db: str | Path, out: Path, baseline: str) -> list[Path]:
 
 def _planning(page: _Page, name: str, er, progress) -> None:
     """The planning table, the time and cost box plots and the cost-over-time figure of one experiment."""
-    import matplotlib.pyplot as plt  # no matplotlib.use(): a caller's backend (a notebook's) stays as it is
+    plt = lazy.pyplot  # no matplotlib.use(): a caller's backend (a notebook's) stays as it is
 
     configs = sorted(er["configuration"].unique())
     rows = []
@@ -210,7 +209,7 @@ def _planning(page: _Page, name: str, er, progress) -> None:
 
 
 def _progress_figure(page: _Page, name: str, er, pr, configs) -> None:
-    import matplotlib.pyplot as plt
+    plt = lazy.pyplot
 
     fig, ax = plt.subplots(figsize=(8, 4))
     grid = np.linspace(0, float(er["time_s"].max()), 100)
@@ -240,8 +239,6 @@ def _progress_figure(page: _Page, name: str, er, pr, configs) -> None:
 
 def _baseline(page: _Page, er, baseline: str) -> None:
     """Each configuration against the baseline planner with the same other settings (Mann-Whitney U, Holm)."""
-    from ..results import baseline_variant
-
     if baseline not in set(er["planner"]):
         return
     rows, pvals = [], []

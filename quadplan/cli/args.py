@@ -13,7 +13,8 @@ import argparse
 import re
 from pathlib import Path
 
-from ..errors import ConfigError
+from ..errors import ConfigError, QuadplanError
+from ..tomlfile import read_toml
 from ..world.shipped import SHIPPED_MAPS as MAPS_DIR  # noqa: F401  (shipped with the package)
 from ..world.shipped import shipped_or_path  # noqa: F401  (a world argument: a path or a shipped map)
 
@@ -90,8 +91,8 @@ class SchemaHelpFormatter(argparse.HelpFormatter):
 
     def _get_help_string(self, action):
         text = action.help or ""
-        path = flags().get(action.dest)
-        if path is not None and action.option_strings:
+        path = getattr(action, "setting", None)  # set on the options made from settings records (no look-up here:
+        if path is not None and action.option_strings:  # the top-level help imports no settings)
             try:
                 text += schema_note(path)
             except (KeyError, ImportError):  # a field the schema does not have: say nothing rather than guess
@@ -230,9 +231,6 @@ def scenario_from_args(args, stages: tuple[str, ...] | None, tree: bool = True, 
 def _file_sets_time(path) -> bool:
     """The scenario TOML sets [planning] time_limit itself (a file that cannot be read says no: loading it
     refuses it with its own message)."""
-    from ..errors import QuadplanError
-    from ..tomlfile import read_toml
-
     try:
         planning = read_toml(Path(path), "scenario file").get("planning")
     except QuadplanError:
@@ -287,10 +285,11 @@ def add_setting_options(p: argparse.ArgumentParser, *sections: str) -> None:
             continue
         text = r.help + (f", {r.unit}" if r.unit else "")
         if r.kind is bool:
-            p.add_argument(r.flag, dest=r.dest, action=argparse.BooleanOptionalAction, default=None, help=text)
+            a = p.add_argument(r.flag, dest=r.dest, action=argparse.BooleanOptionalAction, default=None, help=text)
         else:
             kind = r.kind if r.kind in (int, float) else str
-            p.add_argument(r.flag, dest=r.dest, type=_optional(kind) if r.optional else kind, help=text)
+            a = p.add_argument(r.flag, dest=r.dest, type=_optional(kind) if r.optional else kind, help=text)
+        a.setting = r.path  # the scenario key it sets (SchemaHelpFormatter adds its default and range)
 
 
 def add_world_options(p: argparse.ArgumentParser) -> None:

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..status import ClarabelStatus, PlanStatus
 from ..world.decompose import clique_edges, nearest_on_faces
-from ..world.freespace import FreeSpace
+from ..world.freespace import PINCH_TOL, FreeSpace, free_space
 from .contract import Param, PlannerInfo, PlannerOutput, PlanTask
 
 DEFAULTS = {"rounds": 3}  # rounds of the search (a count of at least 1)
@@ -319,8 +319,6 @@ def _rounds(fs: FreeSpace, start, goal, ia: int, ib: int, params: dict, want_tre
 def solve_task(task: PlanTask) -> PlannerOutput:
     """The registry's solve for boxes (contract.PlannerInfo.solve). Its time includes the decomposition's, made
     by plan()'s exact reachability check (task.check_time)."""
-    from ..world.freespace import free_space
-
     if task.reach is not None and task.reach.pinch:  # through the closed contact: boxes PINCH_TOL wider, exact
         out = solve_boxes_through_pinch(task.world, task.robot, task.checker, task.start, task.goal, task.params,
                                         want_tree=task.want_tree, deadline=task.deadline, first_round=task.check_time)
@@ -349,8 +347,6 @@ def solve_boxes_through_pinch(world, robot, checker, start, goal, params: dict, 
     grown robot, freespace.Reachability.pinch): planned on the decomposition PINCH_TOL wider, its waypoints
     snapped onto the grown faces they are within a few PINCH_TOL of, and every segment then checked by the
     exact checker at the true margin; status 'abort' (with a note) if that check fails."""
-    from ..world.freespace import PINCH_TOL, free_space
-
     out = solve_boxes(free_space(world, robot, relax=PINCH_TOL), start, goal, params, want_tree, deadline,
                       first_round)
     if out.status != PlanStatus.EXACT:

@@ -6,6 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import QuadplanError
+from ..files_in import read_regular_bytes
+from ..outputs import final, json_text, staged
 from .result import PlanResult
 
 
@@ -20,8 +23,6 @@ def write_points_csv(path: Path, points: np.ndarray, header: str = "x,y,z") -> N
 
 def write_plan(result: PlanResult, out: Path, extra: dict | None = None) -> list[Path]:
     """Write a PlanResult under `out`, all files or none (outputs.staged); returns the files written."""
-    from ..outputs import final, json_text, staged
-
     with staged(out) as tmp:
         files = [tmp / "path.csv", tmp / "raw_path.csv", tmp / "plan.json"]
         write_points_csv(files[0], result.path)
@@ -42,9 +43,6 @@ def write_plan(result: PlanResult, out: Path, extra: dict | None = None) -> list
 def read_path_csv(path: Path) -> np.ndarray:
     """A path.csv (header x,y,z) -> (n, 3) m."""
     import io
-
-    from ..errors import QuadplanError
-    from ..files_in import read_regular_bytes
 
     raw = read_regular_bytes(path, "path CSV (x,y,z)", QuadplanError)
     head = raw.split(b"\n", 1)[0].decode("utf-8-sig", errors="replace")

@@ -26,6 +26,7 @@ from dataclasses import astuple, dataclass, replace
 
 import numpy as np
 
+from .._lazy import lazy
 from ..errors import ConfigError, PlanningError
 from ..status import plan_status_from_ompl
 from ..world.geometry import ExactChecker, make_checker, point_clearance, point_free, segment_free
@@ -191,7 +192,7 @@ def _make_clearance_objective(ob, si, F, I, weight: float):
 def seed_ompl(seed: int) -> bool:
     """Seed OMPL's seed generator; every RNG created after this follows the seed (see the module docstring), so a
     solve started after it is reproducible whatever ran before in the process. Returns True."""
-    from ompl import util as ou
+    ou = lazy.ompl_util
 
     if seed <= 0:
         raise PlanningError(f"seed {seed}: OMPL ignores 0 and needs a positive seed")
@@ -457,10 +458,7 @@ def _solution(og, si, path, obj, req: OmplRequest, budget: _Budget):
 
 def _solve_ompl(req: OmplRequest) -> PlannerOutput:
     """The OMPL run itself (see solve_ompl and OmplRequest)."""
-    from ompl import base as ob
-    from ompl import geometric as og
-    from ompl import util as ou
-
+    ob, og, ou = lazy.ompl_base, lazy.ompl_geometric, lazy.ompl_util
     ou.setLogLevel({"debug": ou.LOG_DEBUG, "info": ou.LOG_INFO, "warn": ou.LOG_WARN,
                     "error": ou.LOG_ERROR, "none": ou.LOG_NONE}[req.log_level])
     seeded = seed_ompl(req.seed) if req.seed is not None else False
@@ -621,8 +619,7 @@ def _table_rows(names: tuple[str, ...]) -> dict[str, list[tuple]]:
 
 
 def _read_ompl_params(name: str) -> dict[str, Param]:
-    from ompl import base as ob
-    from ompl import geometric as og
+    ob, og = lazy.ompl_base, lazy.ompl_geometric
 
     space = ob.RealVectorStateSpace(3)
     b = ob.RealVectorBounds(3)

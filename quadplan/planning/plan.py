@@ -6,14 +6,21 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .._lazy import lazy
 from ..errors import ConfigError
+from ..schema import check_arg
 from ..status import PlanStatus
-from ..world.geometry import make_checker
+from ..world import decompose
+from ..world.freespace import DecompositionTimeout, free_space, reachability
+from ..world.geometry import load_kernels, make_checker, point_clearance
 from ..world.model import Query, Robot, World
+from ..world.obb import ObbChecker
 from ..world.query import CheckedQuery, check_query, rotation_room
 from .contract import PlannerOutput, PlanTask
-from .registry import PlannerSpec, planner_info, planner_params
+from .isolate import NativeCrash, call_isolated, crash_note
+from .registry import PlannerSpec, parse_planner, planner_info, planner_params
 from .result import PlanResult, path_length
+from .samplers import box_sampling
 from .settings import DEFAULT_PLANNING, PlanningSettings
 from .simplify import shortcut
 
@@ -23,8 +30,6 @@ def check_capabilities(planner: str | PlannerSpec, *, iterations, space: str, ob
     """Refuse, before any work, a setting the planner cannot honour (instead of ignoring it), read from its
     registry record (contract.PlannerInfo). planner: a name or a parsed PlannerSpec (whose parameters are
     checked too)."""
-    from .registry import parse_planner
-
     spec = planner if isinstance(planner, PlannerSpec) else parse_planner(planner)
     name, info = spec.name, planner_info(spec.name)
     if spec.params.get("sampler") == "boxes" and space != "r3":
@@ -69,8 +74,6 @@ def _reach(world: World, robot: Robot, cq: CheckedQuery, name: str, settings: di
     connect start and goal (else None). deadline: when the decomposition is cut off there, (None, None)."""
     import time
 
-    from ..world.freespace import DecompositionTimeout, reachability
-
     t0 = time.perf_counter()
     try:
         r = reachability(world, robot, cq.start.position, cq.goal.position, deadline=deadline)
@@ -105,10 +108,7 @@ def load_planning() -> None:
     kernels are kept). Loading the decomposition's kernels from numba's cache costs 30-60 ms per process: a
     fork that loaded them itself spent a 0.05 s time limit before its planner started."""
     import scipy.sparse.csgraph  # noqa: F401
-    from ompl import base, geometric, util  # noqa: F401
-
-    from ..world import decompose
-    from ..world.geometry import load_kernels
+    lazy.ompl_base, lazy.ompl_geometric, lazy.ompl_util  # noqa: B018  (imported now, not at the first OMPL plan)
 
     load_kernels()  # the collision kernels (the query check uses them before the checker is built)
     decompose.load()  # the exact free-space check's split, adjacency and search kernels
@@ -131,8 +131,6 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     path (n, 3) m starts and ends at the original start/goal, escape segments included.
     """
     import time
-
-    from ..schema import check_arg
 
     check_arg(world, World, "plan(world)", "load_world('maps/map1.txt')")
     check_arg(robot, Robot, "plan(robot=...)", "Robot(margin=0.25)")
@@ -244,22 +242,17 @@ def _load_kernels(world: World, robot: Robot, checker, cq: CheckedQuery, space: 
     start, goal = cq.start.position, cq.goal.position
     checker.point_valid(start)
     checker.segment_valid(start, goal)
-    if space == "se3":  # the oriented-box kernels too
-        from ..world.obb import ObbChecker
+    if space == "se3":  # the oriented-box kernels too (so an isolated solve's fork inherits them loaded)
 
         obb, identity = ObbChecker(world, robot), (1.0, 0.0, 0.0, 0.0)
         obb.pose_valid(start, identity)
         obb.motion_valid(start, identity, start, identity)
     if objective == "length+clearance":
-        from ..world.geometry import point_clearance
-
         point_clearance(*map(float, start), checker.F, checker.I)
 
 
 def _box_draws(world: World, robot: Robot):
     """sampler=boxes: the draw tables of the decomposition (made and cached by the exact check)."""
-    from ..world.freespace import free_space
-    from .samplers import box_sampling
 
     draws = box_sampling(free_space(world, robot))
     if draws is None:
@@ -365,8 +358,6 @@ def _solve(info, task: PlanTask, t_begin: float) -> PlannerOutput:
     if not task.exits_after:
         out = info.solve(task)
     else:
-        from .isolate import NativeCrash, call_isolated, crash_note
-
         try:  # the child leaves without destroying what it built (up to 0.3 s for KPIECE's structures)
             out = call_isolated(info.solve, task)
         except NativeCrash as e:

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..outputs import final, json_text, staged
 from .optimise import TrajectoryResult
 
 
 def write_traj(res: TrajectoryResult, out: Path, rate: float = 100.0) -> list[Path]:
     """The trajectory stage's files under out (samples at `rate` Hz), all or none; returns the files."""
-    from ..outputs import final, json_text, staged
-
     with staged(out) as tmp:
         files = [tmp / "corridor.json", tmp / "traj.json"]
         files[0].write_text(json_text(res.corridor.to_dict(), indent=None))
