@@ -318,7 +318,8 @@ class SettingInfo:
     sweep axis, e.g. '[trajectory] orders'; None: a [grid] axis under its TOML key), sweep_list (that axis takes
     a list of values; False: one value per sweep), column (its database column; '' derives it from the key,
     None: none), show (value -> the user's spelling, e.g. 4 -> 'snap'), label (how a sweep variant's label
-    shows it, a format with one {})."""
+    shows it, a format with one {}), names (a function returning the values allowed by name, from the registry
+that owns them: back ends, controllers; the CLI's help and the settings reference list them)."""
 
     help: str = ""
     unit: str = ""
@@ -329,6 +330,7 @@ class SettingInfo:
     column: str | None = ""
     show: Any = None
     label: str = "{}"
+    names: Any = None
 
 
 _INFO = "quadplan"  # the dataclasses.field metadata key of a SettingInfo
@@ -367,6 +369,7 @@ class SettingRecord:
     column: str | None
     label: str
     show: Any = None
+    names: Any = None
 
     @property
     def path(self) -> tuple[str, ...]:
@@ -482,7 +485,8 @@ def _records(cls: type, prefix: tuple[str, ...], rel: tuple[str, ...] = ()) -> t
             key=key, rel=rel + (f.name,), owner=cls, name=f.name, kind=kind, optional=_unwrap(hints[f.name])[1],
             choices=choices, range=text, default=shown, help=info.help, unit=info.unit, flag=flag,
             manual=info.manual, sweep=info.sweep or f"[grid] {key}", own_axis=info.sweep is not None,
-            sweep_list=info.sweep_list, column=column, label=info.label, show=info.show))
+            sweep_list=info.sweep_list, column=column, label=info.label, show=info.show,
+            names=info.names))
     return tuple(out)
 
 

@@ -51,17 +51,9 @@ def _record(path: tuple[str, ...]):
 
 
 def record_choices(rec) -> list:
-    """The values a settings record allows by name: its Literal's, or the registry's that owns the names (QP back
-    ends, the minimised derivative's names)."""
-    if rec.path == ("trajectory", "solver"):
-        from ..trajectory.solvers import solver_names
-
-        return list(solver_names())
-    if rec.path == ("trajectory", "qp", "minimize"):
-        from ..trajectory.qp import DERIVATIVES
-
-        return list(DERIVATIVES)
-    return list(rec.choices)
+    """The values a settings record allows by name: those of the registry that owns them (its names(): QP back
+    ends, controllers, the minimised derivative's names), else its Literal's."""
+    return list(rec.names()) if rec.names is not None else list(rec.choices)
 
 
 def spelled(value) -> str:
@@ -258,6 +250,17 @@ class DeferredParser(argparse.ArgumentParser):
     def format_help(self) -> str:
         self._materialise()
         return super().format_help()
+
+
+def materialise(parser: argparse.ArgumentParser) -> None:
+    """Add the deferred settings options of the parser and of every subcommand under it (for what reads the
+    whole parser at once: shell completion, the documentation's reference)."""
+    if isinstance(parser, DeferredParser):
+        parser._materialise()
+    for a in parser._actions:
+        if isinstance(a, argparse._SubParsersAction):
+            for sub in a.choices.values():
+                materialise(sub)
 
 
 def _later(p: argparse.ArgumentParser, add) -> None:

@@ -22,6 +22,7 @@ from .args import (
     add_traj_options,
     add_world_options,
     join_negative_vectors,
+    materialise,
     out_dir,
 )
 
@@ -199,7 +200,9 @@ def _cmd_completion(args) -> int:
     option; a file argument completes file names)."""
     import shtab
 
-    print(shtab.complete(build_parser(), shell=args.shell, root_prefix="quadplan"))
+    parser = build_parser()
+    materialise(parser)  # every command's settings options, which its parser adds when it first parses
+    print(shtab.complete(parser, shell=args.shell, root_prefix="quadplan"))
     return 0
 
 

@@ -107,7 +107,7 @@ class FlightSettings(Validated):
                            sweep="[flight] vehicles", column="vehicle")
     controller: Annotated[str, Parsed(resolve_controller)] = setting(
         "px4-pid", help="flight controller (`quadplan controllers`)", sweep="[flight] controllers",
-        column="controller")
+        column="controller", names=controller_names)
     gains: Str | None = setting(None, help="gains preset name or TOML file (none: the vehicle's own for the "
                                 "controller)")
     dt: Annotated[float, Strict, finite, Ge(1e-5), Le(0.05)] = setting(1e-3, unit="s", help="simulation step")

@@ -24,7 +24,15 @@ from .corridor import Corridor, boundary_corridor, build_corridor, decomposition
 from .polynomial import Trajectory
 from .qp import QPSettings, preset_fields, qp_numbers, standard_form
 from .quintic import quintic_trajectory
-from .solvers import BACKENDS, DEFAULT_SOLVER, ModelCache, check_capabilities, check_solver, solve_qp
+from .solvers import (
+    BACKENDS,
+    DEFAULT_SOLVER,
+    ModelCache,
+    check_capabilities,
+    check_solver,
+    solve_qp,
+    solver_names,
+)
 from .sparse_lu import sparse_lu
 from .timing import dense_times, limits_ratio, piece_ratios, scale_to_limits, slow_down_to_limits, trapezoid_times
 
@@ -60,7 +68,8 @@ class TrajectorySettings(Validated):
 
     qp: Annotated[QPSettings, Parsed(preset_fields)] = QPSettings()
     solver: Annotated[str, Parsed(check_solver), Strict] = setting(
-        DEFAULT_SOLVER, help="QP back end (see `quadplan solvers`)", sweep="[trajectory] solvers", column="solver")
+        DEFAULT_SOLVER, help="QP back end (see `quadplan solvers`)", sweep="[trajectory] solvers", column="solver",
+        names=solver_names)
     vmax: SpeedLimit = setting(2.0, help="speed limit", unit="m/s", sweep="[trajectory] vmax", sweep_list=False)
     amax: AccelerationLimit = setting(2.0, help="acceleration limit", unit="m/s^2", sweep="[trajectory] amax",
                                       sweep_list=False)

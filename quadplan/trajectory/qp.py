@@ -73,7 +73,7 @@ class QPSettings(Validated):
         7, help="polynomial degree", flag="--order", sweep="[trajectory] orders", column="degree", label="deg{}")
     minimize: Annotated[int, Parsed(_derivative), Strict, Ge(1), Le(5)] = setting(
         4, help="derivative to minimise (a name or 1..5)", sweep="[trajectory] minimize", column="minimize",
-        show=derivative_name)
+        show=derivative_name, names=lambda: tuple(DERIVATIVES))
     continuity: NonNegativeInt | None = setting(
         None, help="continuity order at interior waypoints (none: the most the degree allows)",
         sweep="[trajectory] continuity", column="continuity", label="C{}")

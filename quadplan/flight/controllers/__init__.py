@@ -13,6 +13,7 @@ declares the vehicles it was tuned for.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import re
 import sys
 from collections.abc import Callable
@@ -206,7 +207,9 @@ def resolve_controller(name) -> str:
     """A controller's registered name (the settings' parser: an unknown one lists the known)."""
     if isinstance(name, str) and name in controller_names():
         return name
-    raise ConfigError(f"unknown controller {name!r}; known controllers: {', '.join(controller_names())}")
+    close = difflib.get_close_matches(str(name), controller_names(), n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    raise ConfigError(f"unknown controller {name!r}{hint}; known controllers: {', '.join(controller_names())}")
 
 
 def default_gains(controller_name: str, vehicle_name: str) -> str | None:
