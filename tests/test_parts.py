@@ -286,3 +286,59 @@ def test_a_bad_planner_record_is_refused_in_one_line_and_breaks_no_listing(tmp_p
     assert r.returncode == 0 and "\nlabelled\n" in r.stdout and "\nbroken" not in r.stdout and "RRTstar" in r.stdout
     assert "Traceback" not in r.stderr and r.stderr.count("\n") == 1
     assert "plugin 'broken': planner 'broken': objectives=('time',)" in r.stderr
+
+
+NAMED = '''
+"""A planner whose record names its solve by entry point: the straight segment, when it is free."""
+import numpy as np
+
+from quadplan.planning.contract import PlannerInfo, PlannerOutput
+from quadplan.planning.registry import register_planner
+
+
+def solve(task):
+    P = np.vstack([task.start, task.goal])
+    if not task.checker.segment_valid(P[0], P[1]):
+        return PlannerOutput("timeout")
+    return PlannerOutput("exact solution", raw=P, cost=float(np.linalg.norm(P[1] - P[0])))
+
+
+register_planner(PlannerInfo("named-straight", "named_planner:solve", spaces=("r3",), objectives=("length",),
+                             iterations=False, goal_tolerance=False, deterministic=True, native=True), replace=True)
+'''
+
+
+def test_a_planner_names_its_solve_by_entry_point_imported_when_it_first_plans(tmp_path, monkeypatch):
+    """A record's solve may be 'package.module:function' (setuptools' entry-point form), which solver() imports
+    when the planner first plans, so a record's module imports none of the solve's (the built-in records do
+    this: `quadplan planners` imports no numba, tests/test_imports.py). A name of the wrong form is refused when
+    the record is made, one that does not resolve when it is first planned with, each in one line."""
+    from quadplan import Robot, plan
+    from quadplan.planning import boxes, ompl_plan, report_rrtstar
+    from quadplan.planning.contract import PlannerInfo
+    from quadplan.planning.registry import planner_info, unregister_planner
+    from quadplan.world.formats import parse_text_world
+
+    assert planner_info("RRTstar").solve == "quadplan.planning.ompl_plan:solve_task"
+    assert planner_info("RRTstar").solver() is ompl_plan.solve_task
+    assert planner_info("boxes").solver() is boxes.solve_task
+    assert planner_info("report-rrtstar").solver() is report_rrtstar.solve_task
+    for bad in ("solve_task", "quadplan.planning.boxes", "quadplan..boxes:solve", "quadplan.boxes:solve task",
+                ":solve", "quadplan.boxes:", ""):
+        with pytest.raises(ConfigError, match=r"^planner 'odd': solve=.*; name the function as "
+                                              r"'package\.module:function'$"):
+            PlannerInfo("odd", bad)
+    for name, says in (("no_such_module_q:solve", "its module cannot be imported (ModuleNotFoundError"),
+                       ("quadplan.planning.boxes:no_such_solve", "module quadplan.planning.boxes has no no_such_solve"),
+                       ("quadplan.planning.boxes:DEFAULTS", "is a dict, not a function")):
+        with pytest.raises(ConfigError, match=f"^planner 'odd': solve='{name}'") as e:
+            PlannerInfo("odd", name).solver()
+        assert says in str(e.value) and "\n" not in str(e.value)
+    _import(tmp_path, monkeypatch, "named_planner", NAMED)
+    try:
+        world = parse_text_world(OPEN_WORLD, "open")
+        for isolate in (False, True):  # in this process, and in a fork (call_isolated) with the resolved solve
+            p = plan(world, Robot(), planner="named-straight", time_limit=60, isolate=isolate)
+            assert p.solved and p.planner == "named-straight" and len(p.raw_path) == 2
+    finally:
+        unregister_planner("named-straight")

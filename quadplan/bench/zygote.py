@@ -37,7 +37,7 @@ from .._lazy import lazy
 from ..flight import FlightSettings
 from ..flight.simulate import warm_kernels
 from ..pipeline import Scenario
-from ..planning import ompl_plan  # noqa: F401  (OMPL itself is imported by load_planning)
+from ..planning import boxes, ompl_plan, report_rrtstar  # noqa: F401  (the solves the records name; OMPL itself: load_planning)
 from ..planning.plan import load_planning, plan
 from ..planning.registry import describe_planners
 from ..schema import _adapter

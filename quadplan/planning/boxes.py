@@ -29,9 +29,8 @@ import numpy as np
 from ..status import ClarabelStatus, PlanStatus
 from ..world.decompose import clique_edges, nearest_on_faces
 from ..world.freespace import PINCH_TOL, FreeSpace, free_space
-from .contract import Param, PlannerInfo, PlannerOutput, PlanTask
-
-DEFAULTS = {"rounds": 3}  # rounds of the search (a count of at least 1)
+from .boxes_planner import DEFAULTS, PLANNER  # noqa: F401  (the record: there, importable here as before)
+from .contract import PlannerOutput, PlanTask
 
 
 def _faces(fs: FreeSpace) -> tuple[np.ndarray, np.ndarray]:
@@ -363,10 +362,3 @@ def solve_boxes_through_pinch(world, robot, checker, start, goal, params: dict, 
     return replace(out, status="abort", raw=empty, simplified=empty, cost=float("nan"), notes=(
         "the path through the passage exactly as wide as the grown robot did not pass the exact check at the "
         "true margin after snapping onto the faces",))
-
-
-PLANNER = PlannerInfo(
-    "boxes", solve_task, {k: Param(k, "", int, v) for k, v in DEFAULTS.items()}, spaces=("r3",),
-    objectives=("length",), iterations=False, iterations_why="is exact and needs no iteration budget",
-    goal_tolerance=False, deterministic=True, needs_decomposition=True, proves_infeasible=True,
-    summary="shortest paths through the exact free-space decomposition")

@@ -6,6 +6,7 @@ one module and one registration; nothing else names it.
 
 from __future__ import annotations
 
+import importlib
 import re
 import time
 from collections.abc import Callable, Mapping
@@ -19,6 +20,7 @@ from ..plugins import check_record
 
 SPACES = ("r3", "se3")
 OBJECTIVES = ("length", "length+clearance")
+ENTRY_POINT = r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*"  # a solve named 'package.module:function'
 # every planner class OMPL 2.0.1 binds in ompl.geometric (a record's ompl_class is one of them)
 OMPL_CLASSES = ("RRT", "RRTConnect", "RRTstar", "InformedRRTstar", "SORRTstar", "AORRTC", "BITstar", "FMT",
                 "BFMT", "PRM", "PRMstar", "KPIECE1", "BKPIECE1", "LBKPIECE1")
@@ -137,7 +139,9 @@ class PlannerInfo:
     fields, never the planner's name.
 
     name: the registry key (a variant of a planner has a name of its own and the same ompl_class);
-    solve(task: PlanTask) -> PlannerOutput; params: its parameter table (a mapping key -> Param, or a function
+    solve(task: PlanTask) -> PlannerOutput, the function or its entry point 'package.module:function' (imported
+    when the planner first plans, by solver(): so a record's module imports none of the solve's, and listing
+    the planners costs none of them); params: its parameter table (a mapping key -> Param, or a function
     returning one, read when first needed); spaces and objectives it plans in; iterations: it honours an
     iteration budget (iterations_why: why not); goal_tolerance: it takes one; box_sampling: it draws from
     task.box_draws (sampler=boxes); deterministic: it draws no random numbers (a seed changes nothing, no
@@ -150,7 +154,7 @@ class PlannerInfo:
     registered from (filled by register_planner; a sweep's workers import it)."""
 
     name: str
-    solve: Callable[[PlanTask], PlannerOutput]
+    solve: Callable[[PlanTask], PlannerOutput] | str
     params: Mapping | Callable[[], Mapping] = field(default_factory=dict)
     spaces: tuple[str, ...] = SPACES
     objectives: tuple[str, ...] = OBJECTIVES
@@ -173,9 +177,12 @@ class PlannerInfo:
     def __post_init__(self):
         check_record(self, "planner")
         where = f"planner {self.name!r}"
-        if not callable(self.solve):
-            raise ConfigError(f"{where}: solve must be a function solve(task) -> PlannerOutput, got "
-                              f"{type(self.solve).__name__}")
+        if isinstance(self.solve, str):
+            if not re.fullmatch(ENTRY_POINT, self.solve):
+                raise ConfigError(f"{where}: solve={self.solve!r}; name the function as 'package.module:function'")
+        elif not callable(self.solve):
+            raise ConfigError(f"{where}: solve must be a function solve(task) -> PlannerOutput or its name "
+                              f"'package.module:function', got {type(self.solve).__name__}")
         if not (callable(self.params) or isinstance(self.params, Mapping)):
             raise ConfigError(f"{where}: params must be a mapping key -> Param or a function returning one, got "
                               f"{type(self.params).__name__}")
@@ -188,6 +195,27 @@ class PlannerInfo:
                               f"{', '.join(OMPL_CLASSES)} (or '' for a planner of your own)")
         if self.multithreaded and self.iterations:
             raise ConfigError(f"{where}: a multithreaded planner stops on a time limit only: set iterations=False")
+
+    def solver(self) -> Callable[[PlanTask], PlannerOutput]:
+        """The solve function itself: solve, or the function its 'module:function' names (its module imported
+        now, once: sys.modules keeps it); a name that does not resolve to a function is a ConfigError."""
+        return self.solve if callable(self.solve) else entry_point(self.solve, f"planner {self.name!r}")
+
+
+def entry_point(text: str, where: str) -> Callable:
+    """The function 'package.module:function' names (setuptools' entry-point form), its module imported now; a
+    module that cannot be imported, or a name that is not a function of it, is a ConfigError in one line."""
+    module, _, attr = text.partition(":")
+    try:
+        fn = getattr(importlib.import_module(module), attr)
+    except ImportError as e:
+        raise ConfigError(f"{where}: solve={text!r}: its module cannot be imported ({type(e).__name__}: {e})") \
+            from None
+    except AttributeError:
+        raise ConfigError(f"{where}: solve={text!r}: module {module} has no {attr}") from None
+    if not callable(fn):
+        raise ConfigError(f"{where}: solve={text!r} is a {type(fn).__name__}, not a function")
+    return fn
 
 
 def snake(name: str) -> str:
@@ -202,5 +230,5 @@ def cut_budget_note(name: str, time_limit: float, done: int, iterations: int) ->
             "budget is run to its end (time_limit=None; on the command line --iterations without --time)")
 
 
-__all__ = ["OBJECTIVES", "OMPL_CLASSES", "SPACES", "Param", "PlanTask", "PlannerInfo", "PlannerOutput", "PlannerSpec",
-           "cut_budget_note", "snake"]
+__all__ = ["ENTRY_POINT", "OBJECTIVES", "OMPL_CLASSES", "SPACES", "Param", "PlanTask", "PlannerInfo", "PlannerOutput",
+           "PlannerSpec", "cut_budget_note", "entry_point", "snake"]

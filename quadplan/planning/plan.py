@@ -140,6 +140,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
         settings = PlanningSettings(planner=settings, **fields)
     elif fields:
         settings = replace(settings, **fields)
+    solve = planner_info(settings.planner.name).solver()  # its module imported now (once), not in a fork
     load_planning()  # once per process, not charged to the time limit
     t_call = time.perf_counter()  # a time limit bounds the whole call (less loading compiled kernels, below)
     st = settings
@@ -171,7 +172,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
                     iterations=st.iterations, seed=st.seed, want_tree=st.tree, simplify=simplify,
                     box_draws=box_draws, reach=check.reach, check_time=check.seconds,
                     exits_after=isolate and info.native, info=info)
-    out = _solve(info, task, t_begin)
+    out = _solve(solve, task, t_begin)
     notes = tuple(e.describe() for e in (cq0.start, cq0.goal) if e.repaired) + turn_notes + out.notes + \
         _run_notes(out, st, info, check, box_draws)
     head, tail = cq.start.escape, cq.goal.escape[::-1]
@@ -351,15 +352,16 @@ def _free_prefix(raw, path, orient, checker, space: str, start):
     return keep["raw"], keep["path"], orient, cut
 
 
-def _solve(info, task: PlanTask, t_begin: float) -> PlannerOutput:
-    """The planner's solve (in a fork when the task says it exits after: a native crash is status 'crash')."""
+def _solve(solve, task: PlanTask, t_begin: float) -> PlannerOutput:
+    """The planner's solve function (in a fork when the task says it exits after: a native crash is status
+    'crash')."""
     import time
 
     if not task.exits_after:
-        out = info.solve(task)
+        out = solve(task)
     else:
         try:  # the child leaves without destroying what it built (up to 0.3 s for KPIECE's structures)
-            out = call_isolated(info.solve, task)
+            out = call_isolated(solve, task)
         except NativeCrash as e:
             return PlannerOutput("crash", time=time.perf_counter() - t_begin,
                                  notes=(crash_note(task.name, e.signal_name),))

@@ -1,6 +1,8 @@
 """Planner registry: every planner OMPL 2.0.1 binds in ompl.geometric, the report's RRT* and boxes, by name. Each
-planner module defines its own record(s) (contract.PlannerInfo: ompl_plan.PLANNERS, report_rrtstar.PLANNER,
-boxes.PLANNER); this module imports them, and none of them imports it.
+planner defines its own record(s) (contract.PlannerInfo: ompl_planners.PLANNERS, report_rrtstar_planner.PLANNER,
+boxes_planner.PLANNER) in a module that imports no compiled kernel, its solve named by its entry point
+('quadplan.planning.boxes:solve_task', imported when the planner first plans: PlannerInfo.solver), so reading
+the registry (`quadplan planners`) costs no numba; this module imports the records, and no planner imports it.
 
 A planner is written ``NAME`` or ``NAME:key=value,key=value`` (CLI and config files alike). Keys are the
 snake_case names of the planner's typed setters (``range``, ``goal_bias``, ``rewire_factor``,
@@ -16,7 +18,7 @@ from functools import cache
 
 from ..errors import ConfigError
 from ..plugins import load_plugins, registered_from
-from . import boxes, ompl_plan, report_rrtstar
+from . import boxes_planner, ompl_planners, report_rrtstar_planner
 from .contract import OMPL_CLASSES, Param, PlannerInfo, PlannerSpec, snake
 
 OMPL_PLANNERS = OMPL_CLASSES
@@ -25,7 +27,7 @@ SAMPLERS = ("uniform", "boxes")  # where samples come from (planning/samplers.py
 
 def _builtin() -> dict[str, PlannerInfo]:
     """The planners quadplan ships, each its own module's record."""
-    return {p.name: p for p in (*ompl_plan.PLANNERS, report_rrtstar.PLANNER, boxes.PLANNER)}
+    return {p.name: p for p in (*ompl_planners.PLANNERS, report_rrtstar_planner.PLANNER, boxes_planner.PLANNER)}
 
 
 _PLANNERS: dict[str, PlannerInfo] = _builtin()
@@ -218,7 +220,7 @@ def config_name(planner: str | PlannerSpec) -> str:
 def describe_planners() -> list[tuple[str, list[tuple[str, str, object]]]]:
     """(name, [(key, type name, default)]) for every planner, for `quadplan planners`."""
     load_plugins()  # before the registry is read
-    ompl_plan.ompl_tables({i.ompl_class for i in _PLANNERS.values() if i.ompl_class})  # one fork for all
+    ompl_planners.ompl_tables({i.ompl_class for i in _PLANNERS.values() if i.ompl_class})  # one fork for all
     # a parameter with a single choice is not a choice: a planner that can only draw uniform samples does not
     # list `sampler` (it still refuses sampler=boxes with the reason, Param.unavailable)
     return [(n, [(p.key, "|".join(p.choices) if len(p.choices) > 1 else p.type.__name__, p.default)

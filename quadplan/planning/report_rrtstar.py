@@ -15,7 +15,8 @@ from dataclasses import replace
 import numpy as np
 
 from ..world.geometry import ExactChecker, segment_free
-from .contract import Param, PlannerInfo, PlannerOutput, PlanTask, cut_budget_note
+from .contract import PlannerOutput, PlanTask, cut_budget_note
+from .report_rrtstar_planner import DEFAULTS, PLANNER  # noqa: F401  (the record: there, importable here as before)
 
 
 class _Tree:
@@ -173,10 +174,3 @@ def _lower_subtree(root: int, delta: float, children: list[list[int]], cost: np.
         j = stack.pop()
         cost[j] -= delta
         stack.extend(children[j])
-
-
-DEFAULTS = {"step_size": 1.0, "goal_bias": 0.1, "radius": 2.5, "goal_radius": 1.0}  # m, a probability, m, m
-PLANNER = PlannerInfo(
-    "report-rrtstar", solve_task, {k: Param(k, "", float, v) for k, v in DEFAULTS.items()}, spaces=("r3",),
-    objectives=("length",), goal_tolerance=False, box_sampling=True,
-    summary="the founding report's RRT* (numpy), for comparison")
