@@ -248,4 +248,5 @@ def test_listings_import_no_stage(args, tmp_path):
         mods = _modules_after(args, tmp_path)
     heavy = {"cvxpy", "matplotlib", "pandas", "dask", "ompl"}
     heavy |= set() if args == ["controllers"] else {"numba", "pydantic"}  # gains files: schema-checked
+    heavy |= {"numpy", "scipy"} if args == ["planners"] else set()  # the records only (~0.14 s of CPU, not 0.26)
     assert heavy & mods == set()

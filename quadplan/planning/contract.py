@@ -11,12 +11,13 @@ import re
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from ..errors import ConfigError
 from ..plugins import check_record
+
+if TYPE_CHECKING:
+    import numpy as np
 
 SPACES = ("r3", "se3")
 OBJECTIVES = ("length", "length+clearance")
@@ -53,8 +54,18 @@ class PlannerSpec:
         return self.name + ":" + ",".join(f"{k}={v}" for k, v in sorted(self.params.items()))
 
 
+# numpy is imported where a task or an output is made, not with the records: reading the registry (`quadplan
+# planners`) needs no numpy (its import is 0.1-0.15 s of CPU, most of what listing the planners would cost)
 def _empty() -> np.ndarray:
+    import numpy as np
+
     return np.zeros((0, 3))
+
+
+def _no_history() -> np.ndarray:
+    import numpy as np
+
+    return np.zeros((0, 2))
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,7 +125,7 @@ class PlannerOutput:
     time: float = 0.0
     iterations: int = 0
     cost: float = float("nan")
-    history: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    history: np.ndarray = field(default_factory=_no_history)
     orientations: np.ndarray | None = None
     state_checks: int = 0
     edge_checks: int = 0
@@ -126,6 +137,8 @@ class PlannerOutput:
     notes: tuple[str, ...] = ()
 
     def __post_init__(self):
+        import numpy as np
+
         object.__setattr__(self, "raw", np.asarray(self.raw, float).reshape(-1, 3))
         simplified = self.raw if self.simplified is None else np.asarray(self.simplified, float).reshape(-1, 3)
         object.__setattr__(self, "simplified", simplified)
