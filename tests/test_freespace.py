@@ -136,7 +136,7 @@ def test_boxes_planner_on_a_large_decomposition_gives_the_whole_graphs_path():
     path is the one the whole face graph gives (bit for bit), collision-free at dense samples, and the note
     says which boxes were searched and why the rest cannot hold a shorter path."""
     from quadplan.planning.boxes import detour_bound, solve_boxes
-    from quadplan.planning.registry import BOXES_DEFAULTS
+    from quadplan.planning.boxes_planner import DEFAULTS as BOXES_DEFAULTS
     from quadplan.world.generate import random_boxes
 
     w, r = random_boxes(300), Robot()

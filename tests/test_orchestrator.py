@@ -37,7 +37,8 @@ EXE = str(Path(sys.executable).parent / "quadplan")
 
 @pytest.mark.parametrize("make, match", [
     (lambda: FlightSettings(dt=-1.0), r"FlightSettings: dt: .*greater than or equal to .*\(got -1.0\)"),
-    (lambda: FlightSettings(controller="lqr"), r"FlightSettings: controller: unknown controller 'lqr'; known controllers: px4-pid, se3 \(got 'lqr'\)"),
+    (lambda: FlightSettings(controller="lqr"),
+     r"FlightSettings: controller: unknown controller 'lqr'; known controllers: px4-pid, se3 \(got 'lqr'\)"),
     (lambda: PlanningSettings(space="r4"), r"PlanningSettings: space: .*'r3' or 'se3'"),
     (lambda: PlanningSettings(seed=-5), r"PlanningSettings: seed: .*greater than or equal to 1"),
     (lambda: PlanningSettings(planner="RRTstr"), r"did you mean 'RRTstar'"),
