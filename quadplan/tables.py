@@ -1,8 +1,7 @@
 """Writing numeric tables (flight.csv, samples.csv) fast: Arrow's CSV writer over zero-copy columns.
 
-Values are written as the shortest text that reads back to the same float64 (exact round trip, unlike a
-fixed %.8g), about 2 x faster than numpy.savetxt for a 15,000 x 31 flight (benchmarks/flight.py), and with
-an optional Parquet twin for tools that read it."""
+Values are written as the shortest text that reads back to the same float64 (an exact round trip, unlike a
+fixed %.8g), with an optional Parquet twin for tools that read it (speed: docs/notes/measurements.md)."""
 
 from __future__ import annotations
 

@@ -71,10 +71,8 @@ def _execute_on_dask_worker(specs: list[RunSpec]) -> list[dict]:
 
 
 def batch_size(runs: int, workers: int) -> int:
-    """Runs per Dask task: a run of a plan-only sweep is 30-80 ms, and each task costs the scheduler, the worker
-    and this client some 20 ms of CPU besides (measured: 1 worker used 1.19 cores at one run per task), so runs
-    go in batches of up to 16, with at least 8 tasks per worker so that the work still spreads evenly and the
-    progress moves. 1 for a small sweep."""
+    """Runs per Dask task: batches of up to 16, with at least 8 tasks per worker (so the work spreads evenly and
+    the progress moves); 1 for a small sweep. Why batches: docs/notes/measurements.md, "Benchmarks"."""
     return max(1, min(16, runs // (8 * max(1, workers))))
 
 

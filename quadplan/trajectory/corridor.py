@@ -99,9 +99,9 @@ def _split_until_free(a, b, checker, depth=0):
 def _merge_splits(pts: list, checker: ExactChecker, max_piece: float | None) -> list:
     """Drop split points where the two pieces around one fit in one free bounding box (shortest pieces first).
 
-    Splitting at every crossing plane leaves slivers (a diagonal past a corner crosses two planes 2 cm apart):
-    a 2 cm piece flown at speed lasts 10 ms, and a float64 control point 30 m from the origin then resolves
-    its snap to ~1e-6 only. Every merged piece still has a free bounding box, so containment is unchanged."""
+    Splitting at every crossing plane leaves slivers (a diagonal past a corner crosses two planes close together),
+    whose very short pieces the QP resolves poorly (docs/notes/measurements.md, "Trajectories"). Every merged
+    piece still has a free bounding box, so containment is unchanged."""
     pts = list(pts)
     while len(pts) > 2:
         lengths = [float(np.linalg.norm(q - p)) for p, q in zip(pts[:-1], pts[1:], strict=True)]
