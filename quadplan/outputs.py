@@ -103,10 +103,11 @@ def check_output_file(path: Path, what: str = "output") -> None:
 
 
 @contextmanager
-def staged(out: Path) -> Iterator[Path]:
+def staged(out: Path, written: str = "the results", instead: str = "another --out") -> Iterator[Path]:
     """A temporary directory whose files replace out's own only if the block succeeds. A write that fails (a full
     disk, a quota, an I/O error) is one OutputError naming out and the reason: the staged files are removed, an
-    earlier run's files in out are kept, and a directory this call made is removed again."""
+    earlier run's files in out are kept, and a directory this call made is removed again. `written` and `instead`
+    word the line for the caller (what was being written; where else to put it)."""
     out = Path(out)
     made = [p for p in (out, *out.parents) if not p.exists()]
     tmp = None
@@ -129,9 +130,9 @@ def staged(out: Path) -> Iterator[Path]:
             # named by the directory the user gave (not a staging folder of a nested write)
             shown = next((p for p in (out, *out.parents) if not p.name.startswith(".quadplan-")), out)
             where = f" ({Path(e.filename).name})" if getattr(e, "filename", None) else ""
-            raise OutputError(f"{shown}: writing the results failed: {e.strerror or e}{where}; none of this run's "
-                              "files were written (earlier files there are kept); free some space or give another "
-                              "--out, and run it again") from None
+            raise OutputError(f"{shown}: writing {written} failed: {e.strerror or e}{where}; none of this run's "
+                              f"files were written (earlier files there are kept); free some space or give {instead}, "
+                              "and run it again") from None
         raise
 
 

@@ -16,9 +16,8 @@ from .files_in import read_regular_text
 def read_toml(path: str | Path, what: str = "TOML file", error: type[QuadplanError] = ConfigError) -> dict:
     """The file's table; `error` naming the file for a missing file, a directory, non-UTF-8 text or bad TOML."""
     path = Path(path)
-    try:
-        # a UTF-8 byte-order mark (Windows editors write one) is not TOML, but it is read as worlds are read
-        return tomllib.loads(read_regular_text(path, what, error).removeprefix("\ufeff"))
+    try:  # the reader's own one-line errors (a missing file, a FIFO) pass as they are: not parse errors below
+        text = read_regular_text(path, what, error)
     except FileNotFoundError:
         raise error(f"{path}: no such file") from None
     except IsADirectoryError:
@@ -27,6 +26,9 @@ def read_toml(path: str | Path, what: str = "TOML file", error: type[QuadplanErr
         raise error(f"{path}: not UTF-8 text (byte {e.start}); save it as UTF-8") from None
     except OSError as e:
         raise error(f"{path}: cannot be read ({e.strerror})") from None
+    try:
+        # a UTF-8 byte-order mark (Windows editors write one) is not TOML, but it is read as worlds are read
+        return tomllib.loads(text.removeprefix("\ufeff"))
     except tomllib.TOMLDecodeError as e:
         raise error(f"{path}: invalid TOML ({e})") from None
     except RecursionError:

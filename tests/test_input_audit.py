@@ -683,6 +683,67 @@ def test_a_toml_file_with_a_utf8_bom_is_read(tmp_path, capsys):
     assert "boxes" not in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("command", ["run", "bench"])
+@pytest.mark.parametrize("kind", ["missing", "fifo"])
+def test_a_toml_file_that_cannot_be_read_is_not_called_invalid_toml(tmp_path, capsys, command, kind):
+    """`run nope.toml` said 'invalid TOML (an integer of more than 4300 digits: nope.toml: no such file)': the
+    reader's own ConfigError (a ValueError) was caught as the integer limit's ValueError."""
+    import os
+
+    f = tmp_path / "s.toml"
+    if kind == "fifo":
+        os.mkfifo(f)
+    needle = "no such file" if kind == "missing" else "FIFO"
+    assert main([command, str(f)]) == 2
+    line = capsys.readouterr().err.strip()
+    assert len(line.splitlines()) == 1 and str(f) in line and needle in line, line
+    assert "invalid TOML" not in line and "4300" not in line, line
+
+
+@pytest.mark.parametrize("argv, said, unsaid", [
+    (["traj", MAP1, "--no-file"], "did you mean '--no-files' (an option of `quadplan run`)?",
+     "did you mean '--no-files'?"),
+    (["plan", MAP1, "--contoller", "x"], "did you mean '--controller' (an option of `quadplan fly`, `quadplan run`)?",
+     "did you mean '--controller'?"),
+    (["fly", MAP1, "--contoller", "x"], "did you mean '--controller'?", "an option of"),
+    (["plan", MAP1, "--no-json"], "did you mean '--json'?", "an option of"),
+])
+def test_a_misspelt_option_is_never_offered_as_the_commands_own_when_it_is_not(tmp_path, capsys, argv, said, unsaid):
+    """`traj --no-file` was told "did you mean '--no-files'?", an option traj rejects too: the nearest option of
+    the command given is offered as is; another command's only when closer, with the commands that take it."""
+    _refused(tmp_path, capsys, argv, [said], out=False)
+    with pytest.raises(SystemExit):
+        main(argv)
+    assert unsaid not in capsys.readouterr().err
+
+
+def test_examples_on_a_full_disk_is_one_line_naming_the_directory(tmp_path, monkeypatch):
+    """A full disk half-way through `quadplan examples DIR`: one line naming DIR and what to do there (it said
+    'give another --out', an option examples does not have), nothing of the copy left."""
+    import errno
+    import os
+    import shutil
+
+    from quadplan.errors import OutputError
+    from quadplan.world.shipped import copy_examples
+
+    real, calls = shutil.copyfile, []
+
+    def copy_until_full(src, dst, *a, **k):
+        calls.append(src)
+        if len(calls) > 3:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(dst))
+        return real(src, dst, *a, **k)
+
+    monkeypatch.setattr(shutil, "copyfile", copy_until_full)
+    with pytest.raises(OutputError) as e:
+        copy_examples(tmp_path / "ex")
+    line = str(e.value)
+    assert "\n" not in line and str(tmp_path / "ex") in line and "No space left on device" in line, line
+    assert "another directory" in line and "--out" not in line, line
+    assert not (tmp_path / "ex").exists()
+
+
 def test_a_second_goal_line_is_refused_naming_both_lines(tmp_path, capsys):
     w = tmp_path / "w.txt"
     w.write_text("boundary 0 0 0 10 10 10\nstart 1 1 1\ngoal 9 9 9\ngoal 8 8 8\n")
@@ -723,11 +784,15 @@ def _trajectory_file(tmp_path: Path, change) -> Path:
     return f
 
 
-@pytest.mark.parametrize("what, needle", [("1e300", "1e+300"), ("nan", "= nan"), ("order 99", "order 99")])
+@pytest.mark.parametrize("what, needle", [("1e300", "1e+300"), ("nan", "= nan"), ("order 99", "order 99"),
+                                          ("origin 1e300", "origin[0][2] = 1e+300")])
 def test_fly_refuses_a_trajectory_file_with_absurd_numbers(tmp_path, capsys, what, needle):
+    """An origin of 1e300 is named as the origin (it was named as its piece's coefficient, -0.45 or so)."""
     def change(d):
         if what == "order 99":
             d["order"] = 99
+        elif what == "origin 1e300":
+            d["origin"][0][2] = 1e300
         else:
             d["coefficients"][0][2][0] = float(what)
 

@@ -49,24 +49,57 @@ class _Parser(DeferredParser):
             if close:
                 message += f"; did you mean {close[0]!r}?"
         m = re.search(r"unrecognized arguments: (--[\w-]+)", message)
-        if m:  # a misspelt option: the nearest other option (never the rejected one itself), or its commands
-            given = m.group(1).split("=")[0]
-            options, owners = [o for a in self._actions for o in a.option_strings if o.startswith("--")], []
-            for sub in self._subparsers._group_actions if self._subparsers else []:
-                for name, parser in getattr(sub, "choices", {}).items():
-                    if isinstance(parser, DeferredParser):
-                        parser._materialise()
-                    theirs = [o for a in parser._actions for o in a.option_strings if o.startswith("--")]
-                    options += theirs
-                    owners += [name] if given in theirs else []
-            if owners:  # a real option, of other commands than the one given
-                message += f"; {given} is an option of `quadplan {'`, `quadplan '.join(owners)}` only"
-            else:
-                close = difflib.get_close_matches(given, sorted(set(options) - {given}), n=1, cutoff=0.6)
-                if close:
-                    message += f"; did you mean {close[0]!r}?"
+        if m:  # a misspelt option: the nearest option of the command given (never one it rejects), or its commands
+            message += self._option_hint(m.group(1).split("=")[0])
         sys.stderr.write(f"quadplan: error: {message} (see `{self.prog} --help`)\n")
         sys.exit(2)
+
+    def parse_known_args(self, args=None, namespace=None):
+        namespace, extras = super().parse_known_args(args, namespace)
+        self.__dict__["_command"] = getattr(namespace, "command", None)  # which command's options a hint names
+        return namespace, extras
+
+    def _option_hint(self, given: str) -> str:
+        """'; did you mean X?' with X the nearest option of the command given or, when closer, another command's
+        said with the commands that take it (`traj --no-file` was sent to run's --no-files as if traj took it);
+        an option of other commands only is said to be theirs."""
+        mine, others = [o for a in self._actions for o in a.option_strings if o.startswith("--")], {}
+        for sub in self._subparsers._group_actions if self._subparsers else []:
+            for name, parser in getattr(sub, "choices", {}).items():
+                if isinstance(parser, DeferredParser):
+                    parser._materialise()
+                for o in (o for a in _all_actions(parser) for o in a.option_strings if o.startswith("--")):
+                    if name == self.__dict__.get("_command"):
+                        mine.append(o)
+                    else:
+                        others.setdefault(o, []).append(name)
+        if given in others and given not in mine:  # a real option, of other commands than the one given
+            return f"; {given} is an option of `quadplan {'`, `quadplan '.join(others[given])}` only"
+        own, elsewhere = (_nearest(given, set(names) - {given}) for names in (mine, set(others) - set(mine)))
+        if own[0] and own[1] >= elsewhere[1]:
+            return f"; did you mean {own[0]!r}?"
+        if elsewhere[0]:  # closer than any of this command's: said with the commands that take it
+            takers = "`, `quadplan ".join(others[elsewhere[0]])
+            return f"; did you mean {elsewhere[0]!r} (an option of `quadplan {takers}`)?"
+        return ""
+
+
+def _nearest(given: str, names) -> tuple[str | None, float]:
+    """The name nearest to `given` (difflib's ratio, at least 0.6) and its ratio, or (None, 0)."""
+    close = difflib.get_close_matches(given, sorted(names), n=1, cutoff=0.6)
+    return (close[0], difflib.SequenceMatcher(None, given, close[0]).ratio()) if close else (None, 0.0)
+
+
+def _all_actions(parser: argparse.ArgumentParser) -> list:
+    """A parser's actions and those of its subcommands (`maps check`'s options count as the maps command's)."""
+    actions = list(parser._actions)
+    for a in parser._actions:
+        if isinstance(a, argparse._SubParsersAction):
+            for sub in a.choices.values():
+                if isinstance(sub, DeferredParser):
+                    sub._materialise()
+                actions += _all_actions(sub)
+    return actions
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -188,9 +188,11 @@ class Trajectory:
         big = np.abs(c) + np.abs(traj.origin)[:, None, :]
         if np.any(big > MAX_COORDINATE):
             i = np.unravel_index(int(np.argmax(big)), big.shape)
-            raise QuadplanError(f"{source}: coefficients[{i[0]}][{i[1]}][{i[2]}] = {c[i]:g}: a position more than "
-                                f"{MAX_COORDINATE:g} m from the origin; give coefficients in m as written by `quadplan "
-                                "traj`")
+            # named by the larger part: an origin of 1e300 is not its piece's coefficient -0.45
+            key, v = ((f"origin[{i[0]}][{i[2]}]", traj.origin[i[0], i[2]]) if abs(traj.origin[i[0], i[2]]) > abs(c[i])
+                      else (f"coefficients[{i[0]}][{i[1]}][{i[2]}]", c[i]))
+            raise QuadplanError(f"{source}: {key} = {v:g}: a position more than {MAX_COORDINATE:g} m from the "
+                                "origin; give the origin and coefficients in m as written by `quadplan traj`")
         if float(np.sum(traj.durations)) > MAX_DURATION:
             raise QuadplanError(f"{source}: durations add up to {float(np.sum(traj.durations)):g} s, more than "
                                 f"{MAX_DURATION:g} s")

@@ -42,7 +42,7 @@ def copy_examples(dest: Path, force: bool = False) -> list[Path]:
         raise ConfigError(f"{taken[0]} exists (and {len(taken) - 1} more); give another directory or --force")
 
     # all or none: a full disk or a read-only folder half-way is one line, and nothing of this copy is left
-    with staged(dest) as tmp:
+    with staged(dest, "the examples", "another directory") as tmp:
         for src, dst in pairs:
             (tmp / dst.parent.name).mkdir(exist_ok=True)
             shutil.copyfile(src, tmp / dst.parent.name / dst.name)
