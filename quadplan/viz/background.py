@@ -1,6 +1,8 @@
-"""Figures drawn beside the work: a small pool of forked processes imports matplotlib while the pipeline runs
-(on the other core) and draws one run's figures in parallel once its results exist, while the caller writes
-the CSV and JSON files.
+"""Figures drawn beside the work: one forked process imports matplotlib while the pipeline runs (on the other
+core) and, once a run's results exist, draws its figure groups in parallel (the first group itself, each other
+one in a fork of itself, which inherits matplotlib loaded), while the caller writes the CSV and JSON files.
+One import, not one per drawer: a second worker importing matplotlib cost ~0.55 s of CPU; a fork of the loaded
+one costs a few ms.
 
     figures = FigurePool()          # before the work: forks now, before OMPL or any thread is started
     res = run(scenario)             # meanwhile the workers import matplotlib (off the critical path)
@@ -15,7 +17,8 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
-from concurrent.futures import Future, ProcessPoolExecutor
+import pickle
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from .._lazy import lazy
@@ -47,6 +50,68 @@ def _save_group(res, out: Path, fmt: str, names: tuple[str, ...]) -> list[Path]:
     return save_run_figures(res, out, fmt, only=names)
 
 
+def _fork_group(res, out: Path, fmt: str, names: tuple[str, ...]) -> tuple[int, int]:
+    """Draw one group in a fork of this (matplotlib-loaded, single-threaded) worker: (pid, the pipe to read its
+    pickled ('ok', files) or ('error', exception) from)."""
+    rfd, wfd = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover (the child's coverage is not collected)
+        os.close(rfd)
+        code = 0
+        try:
+            try:
+                payload = ("ok", _save_group(res, out, fmt, names))
+            except Exception as e:  # noqa: BLE001  (re-raised by the worker)
+                payload = ("error", e)
+            try:
+                data = pickle.dumps(payload)
+            except Exception as e:  # noqa: BLE001  (an exception that does not pickle: its text)
+                data = pickle.dumps(("error", RuntimeError(f"{type(payload[1]).__name__}: {e}")))
+            view = memoryview(data)
+            while view:
+                view = view[os.write(wfd, view):]
+        except BaseException:  # noqa: BLE001  (no result: the worker reports an exit without one)
+            code = 3
+        os._exit(code)
+    os.close(wfd)
+    return pid, rfd
+
+
+def _join_group(pid: int, rfd: int, names: tuple[str, ...]) -> list[Path]:
+    chunks = []
+    try:
+        while chunk := os.read(rfd, 1 << 16):
+            chunks.append(chunk)
+    finally:
+        os.close(rfd)
+        _, status = os.waitpid(pid, 0)
+    if not chunks:
+        raise RuntimeError(f"the figure drawer of {', '.join(names)} exited (status {status}) without a result")
+    kind, value = pickle.loads(b"".join(chunks))
+    if kind == "error":
+        raise value
+    return value
+
+
+def _save_groups(res, out: Path, fmt: str, groups: tuple[tuple[str, ...], ...]) -> list[Path]:
+    """In the worker: every group but the first drawn in a fork of it, the first here; the files in group
+    order."""
+    forks = [(_fork_group(res, out, fmt, names), names) for names in groups[1:]]
+    try:
+        files = _save_group(res, out, fmt, groups[0])
+    finally:
+        rest = []
+        errors = []
+        for (pid, rfd), names in forks:  # every fork waited for, even after an error
+            try:
+                rest += _join_group(pid, rfd, names)
+            except Exception as e:  # noqa: BLE001  (the first one is raised below)
+                errors.append(e)
+    if errors:
+        raise errors[0]
+    return files + rest
+
+
 class _Done:
     def __init__(self, files: list[Path]):
         self._files = files
@@ -55,32 +120,28 @@ class _Done:
         return self._files
 
 
-class _Gather:
-    def __init__(self, futures: list[Future]):
-        self._futures = futures
-
-    def result(self) -> list[Path]:
-        return [p for f in self._futures for p in f.result()]
-
-
 class FigurePool:
-    """Forked figure workers (one per group); submit(run_result, out, fmt) -> an object whose result() is the
-    list of files written. Use as a context manager, or call close()."""
+    """A forked figure worker that draws up to `workers` groups at once (itself and forks of itself);
+    submit(run_result, out, fmt) -> an object whose result() is the list of files written. Use as a context
+    manager, or call close()."""
 
     def __init__(self, workers: int = len(GROUPS)) -> None:
-        """workers = 0: no processes, submit() draws in this process."""
+        """workers = 0: no processes, submit() draws in this process; else one process imports matplotlib now
+        and draws the GROUPS, `workers` of them in parallel."""
         self._ex = None
+        self._groups = GROUPS
         if workers > 0 and hasattr(os, "fork"):
-            self._ex = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"), initializer=_import_figures)
-            for _ in range(workers):
-                self._ex.submit(_ready)  # start them now, so the imports overlap the caller's work
+            size = -(-len(GROUPS) // workers)  # groups merged so that `workers` drawers cover them
+            self._groups = tuple(sum(GROUPS[i:i + size], ()) for i in range(0, len(GROUPS), size))
+            self._ex = ProcessPoolExecutor(1, mp_context=mp.get_context("fork"), initializer=_import_figures)
+            self._ex.submit(_ready)  # start it now, so the import overlaps the caller's work
 
     def submit(self, res, out: Path, fmt: str = "png"):
-        """Draw every figure the run supports under out, in the workers (or here)."""
+        """Draw every figure the run supports under out, in the worker and its forks (or here)."""
         if self._ex is None:
             return _Done(save_run_figures(res, out, fmt))
         out.mkdir(parents=True, exist_ok=True)
-        return _Gather([self._ex.submit(_save_group, res, out, fmt, names) for names in GROUPS])
+        return self._ex.submit(_save_groups, res, out, fmt, self._groups)
 
     def close(self) -> None:
         if self._ex is not None:
