@@ -24,7 +24,6 @@ Registering is idempotent and affects no function outside this package.
 
 from __future__ import annotations
 
-import ast
 import hashlib
 import os
 import re
@@ -44,19 +43,26 @@ def _module_file(package: Path, parts) -> Path | None:
     return p / "__init__.py" if (p / "__init__.py").is_file() else None
 
 
+# a module-level relative import: `from .x import a, b` at the start of a line (a statement inside a function, a
+# class or an `if`/`try` block is indented), its names up to the end of the line or inside its parentheses
+_FROM = re.compile(r"^from[ \t]+(\.+)([\w.]*)[ \t]+import[ \t]*(\([^)]*\)|[^\n]*)", re.M)
+
+
 def _imports(package: Path, f: Path) -> set[Path]:
-    """The package's own modules that f imports at module level (relative imports)."""
+    """The package's own modules that f imports at module level (relative imports), read with a regular
+    expression, not ast (parsing the 24 kernel sources cost ~0.06 s of every command's start). A line inside a
+    string that looks like one adds a file to the key at worst: a needless recompile, never a stale kernel."""
     try:
-        tree = ast.parse(f.read_text(encoding="utf-8"))
-    except (SyntaxError, UnicodeDecodeError):
+        text = f.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
         return set()
     here = f.relative_to(package).parts[:-1]
     out = set()
-    for node in tree.body:
-        if not (isinstance(node, ast.ImportFrom) and node.level):
-            continue
-        base = list(here[: len(here) - node.level + 1]) + (node.module.split(".") if node.module else [])
-        for parts in [base] + [base + [a.name] for a in node.names]:
+    for dots, module, names in _FROM.findall(text):
+        level = len(dots)
+        base = list(here[: len(here) - level + 1]) + (module.split(".") if module else [])
+        names = re.sub(r"#[^\n]*", "", names).strip("()")
+        for parts in [base] + [base + [n.split()[0]] for n in names.split(",") if n.split() and n.split()[0] != "*"]:
             m = _module_file(package, parts)
             if m is not None:
                 out.add(m)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import os
 import subprocess
 import sys
@@ -77,3 +78,37 @@ def test_a_new_kernel_module_is_found_and_its_edit_is_compiled(tmp_path):
     assert run() == "3.0" and run() == "3.0"  # compiled, then loaded from the cache
     (copy / "flight" / "gain.py").write_text("GAIN = 5.0\n")  # a global the kernel froze at compile time
     assert run() == "7.5"  # a new key: compiled again, the edit runs
+
+
+def _ast_imports(package: Path, f: Path) -> set[Path]:
+    """The reference: the package modules f imports by module-level relative imports, read with ast."""
+    here = f.relative_to(package).parts[:-1]
+    out = set()
+    for node in ast.parse(f.read_text(encoding="utf-8")).body:
+        if isinstance(node, ast.ImportFrom) and node.level:
+            base = list(here[: len(here) - node.level + 1]) + (node.module.split(".") if node.module else [])
+            for parts in [base] + [base + [a.name] for a in node.names]:
+                m = _kernel_cache._module_file(package, parts)
+                if m is not None:
+                    out.add(m)
+    return out
+
+
+def test_the_import_scan_finds_what_ast_finds(tmp_path):
+    """_imports reads module-level relative imports with a regular expression (ast cost ~0.06 s per command):
+    over every module of the package it finds exactly the modules ast finds, and a parenthesised, commented,
+    aliased import is read as ast reads it, an indented one (not module level) not at all."""
+    package = _kernel_cache.PACKAGE
+    for f in sorted(package.rglob("*.py")):
+        assert _kernel_cache._imports(package, f) == _ast_imports(package, f), f
+    pkg = tmp_path / "pkg"
+    for rel in ("__init__.py", "flight/__init__.py", "flight/vehicle.py", "flight/simulate.py",
+                "flight/controllers/__init__.py", "world/__init__.py", "world/model.py", "world/geometry.py"):
+        (pkg / rel).parent.mkdir(parents=True, exist_ok=True)
+        (pkg / rel).write_text("")
+    probe = pkg / "flight" / "probe.py"
+    probe.write_text("from .vehicle import (Vehicle,  # a comment\n    load_vehicle as lv)\nfrom ..world import model, "
+                     "geometry as g\nfrom . import controllers\n\n\ndef f():\n    from .simulate import fly\n")
+    expected = {pkg / r for r in ("flight/vehicle.py", "world/__init__.py", "world/model.py", "world/geometry.py",
+                                  "flight/__init__.py", "flight/controllers/__init__.py")}
+    assert _kernel_cache._imports(pkg, probe) == _ast_imports(pkg, probe) == expected
