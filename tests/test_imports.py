@@ -225,12 +225,13 @@ def _modules_after(args: list[str], cwd: Path) -> set[str]:
 
 def test_plan_imports_neither_cvxpy_nor_matplotlib(tmp_path):
     """The default boxes plan (a 60 s guard for a loaded machine, not the default 1 s) loads no later stage's
-    modules: no cvxpy, no matplotlib, no FCL (the flight's metrics)."""
+    modules: no cvxpy, no matplotlib, no FCL (the flight's metrics), and no OMPL (boxes is not an OMPL
+    planner: load_planning(ompl=False))."""
     mods = _modules_after(["plan", "map1", "--planner", "boxes", "--time", "60", "--out", str(tmp_path / "p"),
                            "--quiet"], tmp_path)
     assert (tmp_path / "p" / "path.csv").is_file()
     assert "quadplan" in mods and "numpy" in mods  # the probe sees what was imported
-    assert {"cvxpy", "matplotlib", "pandas", "dask", "fcl", "plotly"} & mods == set()
+    assert {"cvxpy", "matplotlib", "pandas", "dask", "fcl", "plotly", "ompl"} & mods == set()
 
 
 @pytest.mark.parametrize("args", [["--help"], ["planners"], ["solvers"], ["controllers"]])

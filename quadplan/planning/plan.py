@@ -101,14 +101,16 @@ def _empty_result(status: str, name: str, settings: dict, seed, cq: CheckedQuery
 CHECK_SHARE = 0.5
 
 
-def load_planning() -> None:
+def load_planning(ompl: bool = True) -> None:
     """Import and load what a plan needs (OMPL's modules, the decomposition's graph code and compiled kernels,
     the compiled collision kernels) so that the first plan of a process is not charged for it, and a fork
     (an isolated solve, a sweep's warm zygote) inherits them; fast after the first call (modules and loaded
     kernels are kept). Loading the decomposition's kernels from numba's cache costs 30-60 ms per process: a
-    fork that loaded them itself spent a 0.05 s time limit before its planner started."""
+    fork that loaded them itself spent a 0.05 s time limit before its planner started. ompl=False: not OMPL's
+    modules (a planner that is not native never reads them: ~0.05 s of a boxes plan's command)."""
     import scipy.sparse.csgraph  # noqa: F401
-    lazy.ompl_base, lazy.ompl_geometric, lazy.ompl_util  # noqa: B018  (imported now, not at the first OMPL plan)
+    if ompl:
+        lazy.ompl_base, lazy.ompl_geometric, lazy.ompl_util  # noqa: B018  (imported now, not at the first OMPL plan)
 
     load_kernels()  # the collision kernels (the query check uses them before the checker is built)
     decompose.load()  # the exact free-space check's split, adjacency and search kernels
@@ -141,7 +143,7 @@ def plan(world: World, robot: Robot = Robot(), query: Query | CheckedQuery | Non
     elif fields:
         settings = replace(settings, **fields)
     solve = planner_info(settings.planner.name).solver()  # its module imported now (once), not in a fork
-    load_planning()  # once per process, not charged to the time limit
+    load_planning(ompl=planner_info(settings.planner.name).native)  # once per process, not charged to the limit
     t_call = time.perf_counter()  # a time limit bounds the whole call (less loading compiled kernels, below)
     st = settings
     spec, space = st.planner, st.space
