@@ -3,7 +3,10 @@ and each map's trajectory duration against its certified lower bound, beside the
 
 CPU, not wall: this machine is shared and often loaded. A command's CPU is its process and its children's
 (resource.getrusage(RUSAGE_CHILDREN) around it), the median of --rounds runs; 'cold' runs with an empty kernel
-cache (QUADPLAN_CACHE_DIR in a fresh directory: numba compiles), 'warm' with the user's cache.
+cache (QUADPLAN_CACHE_DIR in a fresh directory: numba compiles), 'warm' with the user's cache. Beside the targets:
+the run without its files and figures (the difference is what the figures, drawn in a background process, and
+the files cost) and the floor (python importing numpy, scipy and numba and loading the collision kernels: what a
+plan pays before any of quadplan's own work).
 
 Run: .venv/bin/python benchmarks/loop.py [--rounds 3] [--maps map1,map2,map3,map4] [--cold] [--baseline REV]
      [--no-commands]
@@ -26,10 +29,18 @@ ROOT = Path(__file__).resolve().parent.parent
 QUADPLAN = [sys.executable, "-m", "quadplan.cli"]
 
 
+# what any command that loads a kernel pays before quadplan's own work: the interpreter, numpy, scipy (the graph
+# search; numba's first kernel load imports scipy.linalg too), numba and its target context (the first kernel)
+FLOOR = ("import numpy, scipy.sparse.csgraph, numba\nfrom quadplan.world.geometry import load_kernels\n"
+         "load_kernels()")
+
+
 def command_cpu(args: list[str], env: dict | None = None) -> float:
-    """CPU seconds (user + system) of one command and its children."""
+    """CPU seconds (user + system) of one command and its children (args: the quadplan command's arguments, or
+    ['-c', code]: python running code)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    subprocess.run([*QUADPLAN, *args], check=False, capture_output=True, env=env, cwd=ROOT)
+    cmd = [sys.executable, *args] if args[:1] == ["-c"] else [*QUADPLAN, *args]
+    subprocess.run(cmd, check=False, capture_output=True, env=env, cwd=ROOT)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
@@ -43,7 +54,11 @@ def commands(rounds: int, cold: bool) -> list[tuple[str, float, str]]:
             ("traj map1 --planner boxes", ["traj", "maps/map1.txt", "--planner", "boxes", "--out", f"{out}/t",
                                            "--quiet"], "<= 1.2"),
             ("run map1 --seed 1 --iterations 3000", ["run", "maps/map1.txt", "--seed", "1", "--iterations", "3000",
-                                                     "--out", f"{out}/r", "--quiet"], "<= 2.0")]
+                                                     "--out", f"{out}/r", "--quiet"], "<= 2.0"),
+            ("  run map1 ... --no-files (no figures)", ["run", "maps/map1.txt", "--seed", "1",
+                                                                  "--iterations", "3000", "--no-files", "--quiet"],
+             "-"),
+            ("floor: numpy+scipy+numba+kernel load", ["-c", FLOOR], "-")]
     table = []
     for name, args, target in rows:
         cpu = statistics.median(command_cpu(args) for _ in range(rounds))
