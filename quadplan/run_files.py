@@ -1,5 +1,5 @@
 """Writing a whole run: every stage's files (each stage's own I/O module), run.json, the figures (drawn in
-forked workers while the files are written, viz.background) and optionally the flight animation."""
+a forked worker and its forks while the files are written, viz.background) and optionally the flight animation."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ def write_run(res: RunResult, out: Path, rate: float = 100.0, video: bool = Fals
         try:
             files = _write_stages(res, tmp, rate, html)
         except BaseException:
-            try:  # the figure workers draw into tmp: let them finish before it is removed
+            try:  # the figure drawers draw into tmp: let them finish before it is removed
                 drawing.result()
             except Exception:  # noqa: BLE001  (the first error is the one to report)
                 pass

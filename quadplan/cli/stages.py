@@ -220,7 +220,7 @@ def _cmd_run(args) -> int:
             raise ConfigError("--html needs plotly: pip install 'quadplan[viz]' (or plotly)")
     scen = scenario_from_args(args, None)  # the scenario's own stages; every option refused before any work
     given = _given(args)
-    with FigurePool(workers=2 if args.out else 0) as figures:  # forked now, they import while we plan
+    with FigurePool(workers=2 if args.out else 0) as figures:  # forked now, it imports while we plan
         res = run(scen, isolate=True, **given)
         text = "\n".join([*(f"note: {n}" for n in res.notes), run_summary_line(res)])
         if args.out:
