@@ -108,7 +108,7 @@ def trajectory_text(res, source: str) -> str:
     """One line of a trajectory's numbers, then its recovery log."""
     text = (f"{res.solver} on {source}: {res.status}, {res.corridor.n_boxes} pieces, "
             + (f"duration {res.trajectory.duration:.2f} s{_bound_text(res)}, "
-               f"cost {res.cost:.4g} {cost_unit(res.settings.qp.minimize)}, "
+               f"cost {res.cost:.4g} {cost_unit(res.settings.qp)}, "
                f"max violation "
                f"{res.max_violation_mm:.3g} mm, max speed {res.max_speed:.3f} m/s, max acc "
                f"{res.max_acceleration:.3f} m/s^2, solver {1e3 * res.solve_time:.1f} ms, modelling "
@@ -193,7 +193,7 @@ def run_summary_line(res, timings: bool = True) -> str:
         parts.append((f"plan {s['plan_time']:.2f} s, " if timings else f"plan {res.plan.iterations} iterations, ")
                      + f"path {s['path_length']:.1f} m")
     if res.trajectory is not None and res.trajectory.ok:
-        unit = cost_unit(res.trajectory.settings.qp.minimize)
+        unit = cost_unit(res.trajectory.settings.qp)
         parts.append(f"trajectory {s['traj_duration']:.1f} s, cost {s['traj_cost']:.3g} {unit}")
     if res.flight is not None:
         parts.append(f"RMSE {100 * s['rmse']:.2f} cm, max {100 * s['max_error']:.2f} cm, collided {s['collided']}")

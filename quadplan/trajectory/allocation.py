@@ -67,7 +67,7 @@ class Allocation:
 def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: np.ndarray, J0: float, *,
                        time_weight: float = DEFAULT_TIME_WEIGHT, min_time: bool = False, max_resolves: int = 150,
                        rtol: float = 1e-3, gtol: float = 1e-5, t_floor: float = 1e-2, backoff: float = 1e-3,
-                       rescale_steps: int = 3, price: float = 3.0, minimize: int = 4,
+                       rescale_steps: int = 3, price: float = 3.0,
                        j_floor: float = 0.0, refine: Callable[[ConicSolution], bool] | None = None,
                        refine_rounds: int = 2, refine_rtol: float = 1e-3) -> Allocation:
     """Durations (N,) s minimising F (module docstring) from the start T0 (N,) s.
@@ -93,8 +93,7 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
     gtol; max_resolves is a guard, and when it stops the loop the status says so, with the last Newton
     decrement and the projected gradient (how far from converged).
     The result's durations are scaled by (1 + the largest slack left) (1 + backoff), so that the limits hold
-    strictly there for any back end. t_floor: no piece gets less than this (s); minimize: the derivative order
-    of the cost (its curvature model)."""
+    strictly there for any back end. t_floor: no piece gets less than this (s)."""
     T = np.maximum(np.asarray(T0, float), t_floor)
     S0 = float(T.sum())
     w_goal = float(time_weight)
@@ -102,8 +101,7 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
     runs = _Runs(solve, price, J0)
 
     def newton(T, sol, w, tol):  # one Newton stage at weight w, within what is left of the budget
-        return _newton(lambda t: runs(t, w), T, sol, J0, S0, w, max_resolves - runs.count, tol, gtol, t_floor,
-                       int(minimize))
+        return _newton(lambda t: runs(t, w), T, sol, J0, S0, w, max_resolves - runs.count, tol, gtol, t_floor)
 
     w = min(w_goal, DEFAULT_TIME_WEIGHT)
     sol = runs(T, w)
@@ -205,10 +203,10 @@ def _status(info: dict, count: int, stages: int, w: float, rounds: int, rtol: fl
     return status
 
 
-def _model_hessian(sol, J0, r):
-    """A diagonal model of F's curvature in z = log T, for a solution whose exact curvature is not to be had: each
-    piece's cost scales as T_i^(1-2r), curvature (2r-1)^2 J_i / J0."""
-    h = (2 * r - 1) ** 2 * sol.piece_cost / J0
+def _model_hessian(sol, J0):
+    """A diagonal model of F's curvature in z = log T, for a solution whose exact curvature is not to be had: the
+    part of each piece's cost J_ip that scales as T_i^p has curvature p^2 J_ip / J0 (a derivative r: p = 1-2r)."""
+    h = sum(p ** 2 * c for p, c in sol.power_cost) / J0
     return np.diag(np.maximum(h, 1e-3 * max(float(h.max()), 1e-12)))
 
 
@@ -245,7 +243,7 @@ def _tr_step(H, g, radius):
     return step(hi)
 
 
-def _newton(run, T, sol, J0, S0, w, budget, rtol, gtol, t_floor, r, radius=0.5):
+def _newton(run, T, sol, J0, S0, w, budget, rtol, gtol, t_floor, radius=0.5):
     """A trust-region Newton method on z = log T with the exact curvature of J* (ConicSolution.curvature: the
     KKT sensitivity, one sparse factorisation per accepted iterate). J* is not convex in log T and its curvature
     changes where a limit starts to bind, so the step is the model's minimiser within a radius (in log T) that
@@ -277,7 +275,7 @@ def _newton(run, T, sol, J0, S0, w, budget, rtol, gtol, t_floor, r, radius=0.5):
             break
         if H is None:
             C = sol.curvature()
-            H = (C / J0 if C is not None else _model_hessian(sol, J0, r)) + np.diag(w * T / S0)
+            H = (C / J0 if C is not None else _model_hessian(sol, J0)) + np.diag(w * T / S0)
         Hf, gf = H[np.ix_(free, free)], g[free]
         lam, V = np.linalg.eigh(Hf)
         lam = np.maximum(np.abs(lam), 1e-6 * max(float(np.abs(lam).max()), 1e-300))

@@ -3,7 +3,8 @@
 For one QP instance (QPStructure + QPNumbers) and an answer X (nx, 3, local coordinates), `certify` computes
 
 - the objective at X, sum over axes of ||W L x||^2 times the instance's cost scale (SI units: the integral of the
-  squared r-th derivative), from the model's own matrices;
+  squared r-th derivative, or the weighted sum of every cost term of trajectory.qp.costs: L stacks every term's
+  rows, costs.py), from the model's own matrices;
 - primal residuals: equalities max |A_eq X - B| (m), inequalities max(lo - G X, G X - hi, 0) (m; corridor faces,
   free bounds, per-axis limits), cones max(||K_k X|| - t_k, 0) / t_k (relative; Euclidean speed and acceleration
   limits);
@@ -33,7 +34,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .conic import ConicModel
-from .qp import QPNumbers, QPStructure, standard_form
+from .qp import QPNumbers, QPStructure, piece_weights, standard_form
 
 EQ_TOL = 1e-6  # m, relative to max(1, |B|): waypoints and continuity rows (polished to ~1e-12)
 INEQ_TOL = 1e-6  # m: 1 um outside a corridor face or a bound
@@ -185,15 +186,15 @@ def kkt_optimum(st: QPStructure, num: QPNumbers, X: np.ndarray, act_tol: float =
 
 def cost_reference(st: QPStructure, num: QPNumbers) -> float:
     """The instance's own cost scale (SI): sum over pieces of diag_i^2 T_i^(1-2r), the cost of pieces whose r-th
-    derivative is the diagonal of their corridor box (m) over T_i^r; 0 when the instance has no boxes."""
+    derivative is the diagonal of their corridor box (m) over T_i^r (a combination of terms: diag_i^2 times the
+    piece's summed part weights, qp.piece_weights); 0 when the instance has no boxes."""
     box = st.in_kind == 0
     if not np.any(box):
         return 0.0
     size = np.linalg.norm(num.hi[box] - num.lo[box], axis=1)
     diag = np.zeros(st.n_pieces)
     np.maximum.at(diag, st.in_ref[box], np.where(np.isfinite(size), size, 0.0))
-    T = num.durations
-    return float(np.sum(diag ** 2 * T ** (1.0 - 2 * st.settings.minimize)))
+    return float(np.sum(diag ** 2 * piece_weights(st.cost_parts, num.durations)))
 
 
 def certify(st: QPStructure, num: QPNumbers, X: np.ndarray, bound: DualBound | None = None) -> Certificate:

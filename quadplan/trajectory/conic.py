@@ -67,6 +67,7 @@ class ConicSolution:
     bound: float | None = None
     dual_residual: float = float("nan")
     kkt: tuple | None = field(default=None, repr=False)  # (model, num, x, z, s, data, P, scale): for curvature()
+    power_cost: tuple = ()  # ((p, the cost of each piece's rows whose weight goes as T^p (N,) SI), ...)
 
     def curvature(self, smooth: float = SMOOTH) -> np.ndarray | None:
         """d^2 J* / d(log T)^2 (N, N) in SI cost units at this solution (the KKT sensitivity, ConicModel.curvature;
@@ -284,12 +285,17 @@ class ConicModel:
             ratio = np.zeros(self.st.n_pieces)
             np.maximum.at(ratio, self.st.cone_ref, norms)
         y = x[3 * self.nx: 3 * (self.nx + self.ny)].reshape(3, -1)
-        piece_cost = np.bincount(self.st.cost_rows, weights=np.sum(y**2, axis=0), minlength=self.st.n_pieces)
+        yy = np.sum(y**2, axis=0)
+        piece_cost = np.bincount(self.st.cost_rows, weights=yy, minlength=self.st.n_pieces)
+        powers = np.unique(self.st.cost_power)
+        power_cost = ((float(powers[0]), piece_cost * num.cost_scale),) if len(powers) == 1 else tuple(
+            (float(p), np.bincount(self.st.cost_rows[on], weights=yy[on], minlength=self.st.n_pieces)
+             * num.cost_scale) for p in powers for on in [self.st.cost_power == p])
         kkt = (self, num, x, z, np.asarray(sol.s), data, P, scale) if gradient else None
         said = SolverStatus.OPTIMAL if status == ClarabelStatus.SOLVED else SolverStatus.OPTIMAL_INACCURATE
         return ConicSolution(X, said, int(sol.iterations),
                              solve_time, model_time, obj * scale, grad, gap, sigma, ratio,
-                             piece_cost * num.cost_scale, bound, dual_res, kkt)
+                             piece_cost * num.cost_scale, bound, dual_res, kkt, power_cost)
 
     def _dependence(self, num: QPNumbers):
         """How the T-dependent numbers depend on u = log T: every one is a constant times exp(c' u) with at most
@@ -297,12 +303,11 @@ class ConicModel:
         coefficients (n_mult, 2); for the entries of b: rows, values, pieces and coefficients."""
         st = self.st
         T = num.durations
-        r = st.settings.minimize
         n_mult = self.off_t + st.n_cones
         mp = np.zeros((n_mult, 2), int)
         mc = np.zeros((n_mult, 2))
-        mp[: self.ny, 0] = st.cost_rows  # sqrt(T^(1-2r) / s)
-        mc[: self.ny, 0] = 0.5 * (1 - 2 * r)
+        mp[: self.ny, 0] = st.cost_rows  # sqrt(c T^p / s)
+        mc[: self.ny, 0] = 0.5 * st.cost_power
         cont = st.eq_kind == 2
         if np.any(cont):
             e = np.flatnonzero(cont)
@@ -528,14 +533,13 @@ class ConicModel:
         st = self.st
         T = num.durations
         N = st.n_pieces
-        r = st.settings.minimize
         g = np.zeros(N)
         contrib = z[self.rows] * self.vals * x[self.cols]  # d(entry)/d(its multiplier) times z_row x_col
         ny = self.ny
-        # cost rows: multiplier sqrt(w_i / s) = sqrt(T_i^(1-2r) / s): d/dT_i = (1-2r)/(2 T_i) * multiplier
+        # cost rows: multiplier sqrt(c T_i^p / s) (a derivative r: p = 1-2r): d/dT_i = p/(2 T_i) * multiplier
         c = self.src < ny
         piece = st.cost_rows[self.src[c]]
-        np.add.at(g, piece, contrib[c] * num.sqrt_w[self.src[c]] * (1 - 2 * r) / (2 * T[piece]))
+        np.add.at(g, piece, contrib[c] * num.sqrt_w[self.src[c]] * st.cost_power[self.src[c]] / (2 * T[piece]))
         # continuity rows: a = 1/max(1, rho^j), b = rho^j a with rho = T_i / T_{i+1} of joint i
         for off, is_a in ((self.off_a, True), (self.off_b, False)):
             sel = (self.src >= off) & (self.src < off + len(num.a))

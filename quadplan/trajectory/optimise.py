@@ -21,8 +21,9 @@ from .bound import DEFAULT_NODES, DurationBound, LengthBracket, duration_bound, 
 from .certificate import Certificate, certify
 from .conic import conic_model
 from .corridor import Corridor, boundary_corridor, build_corridor, decomposition_corridor
+from .costs import cost_term
 from .polynomial import Trajectory
-from .qp import QPSettings, preset_fields, qp_numbers, standard_form
+from .qp import QPSettings, piece_weights, preset_fields, qp_numbers, scale_cost, standard_form
 from .quintic import quintic_trajectory
 from .solvers import (
     BACKENDS,
@@ -244,13 +245,23 @@ class TrajectoryResult:
         }
 
 
-def cost_unit(r: int) -> str:
-    """The unit of the integral over time of the squared r-th derivative of position: m^2/s^(2r-1)."""
+def cost_unit(r: int | QPSettings) -> str:
+    """The unit of the integral over time of the squared r-th derivative of position: m^2/s^(2r-1); given
+    QPSettings, its objective's (its terms' common unit; a sum of quantities of different units: 'SI, a weighted
+    sum')."""
+    if isinstance(r, QPSettings):
+        units = {cost_term(name).unit for name, _ in r.objective}
+        return units.pop() if len(units) == 1 and "" not in units else "SI, a weighted sum"
     return f"m^2/s^{2 * int(r) - 1}" if int(r) > 1 else "m^2/s"
 
 
-def trajectory_cost(traj: Trajectory, r: int) -> float:
-    """Exact integral over time of the squared r-th derivative, summed over axes (SI units)."""
+def trajectory_cost(traj: Trajectory, r: int | QPSettings) -> float:
+    """Exact integral over time of the squared r-th derivative, summed over axes (SI units); given QPSettings,
+    its objective (every cost term, weighted: QPSettings.cost_parts at the trajectory's degree)."""
+    if isinstance(r, QPSettings):
+        parts = [(q, w) for name, w in r.objective for q in cost_term(name).parts(traj.degree)]
+        return sum(w * (trajectory_cost(traj, q.order) if q.order is not None else _part_cost(traj, q))
+                   for q, w in parts)
     n = traj.degree
     if r > n:
         return 0.0
@@ -258,6 +269,13 @@ def trajectory_cost(traj: Trajectory, r: int) -> float:
     d = np.einsum("ij,njd->nid", difference_matrix(n, r), traj.control_points(local=True))
     per = np.einsum("nid,ij,njd->n", d, gram(n - r), d)
     return float(np.sum(per * traj.durations ** (1.0 - 2 * r)))
+
+
+def _part_cost(traj: Trajectory, q) -> float:
+    """sum_i T_i^power c_i' M c_i over pieces and axes of one Quadratic part (SI)."""
+    c = traj.control_points(local=True)
+    per = np.einsum("nid,ij,njd->n", c, q.matrix, c)
+    return float(np.sum(per * traj.durations ** q.power))
 
 
 def segment_checkers(world: World, robot: Robot) -> tuple[ExactChecker, ExactChecker]:
@@ -569,7 +587,7 @@ def _run_allocation(corridor, relaxed, T0, settings: TrajectorySettings, world, 
         # short piece's T^-7) the objective was ~1e-6, its gap test absolute, and F off by up to 16 %
         # (maps/city.json: F jumped 0.5 % between durations 1e-5 apart; the allocation stopped at 330.6 s, not
         # 301.4 s)
-        num = numbers(st, T, float(np.max(T ** (1.0 - 2 * qs.minimize))))
+        num = numbers(st, T, float(np.max(piece_weights(st.cost_parts, T))))
         model = conic_model(st, num, settings.solver_time, slack=True, tol=ALLOCATION_TOL, refine=False)
         sol = model.solve(num, True, penalty, cost_ref=10.0 * max(first.cost, j_floor))
         if sol.X is None and sol.status in SolverStatus.RETRYABLE:
@@ -580,9 +598,9 @@ def _run_allocation(corridor, relaxed, T0, settings: TrajectorySettings, world, 
         return sol
 
     # a floor for the normalising cost, of the limits' own scale: N pieces of the mean duration tau at amax have
-    # a cost of about N amax^2 tau^(5-2r) (a corridor that a zero-cost spline fits gives J0 ~ 1e-22)
+    # a cost of about N amax^2 tau^(5-2r) (a corridor that a zero-cost spline fits gives J0 ~ 1e-22; scale_cost)
     N, tau = len(T0), float(np.mean(T0))
-    j_floor = 1e-2 * N * settings.amax ** 2 * tau ** (5.0 - 2 * qs.minimize)
+    j_floor = 1e-2 * N * settings.amax ** 2 * scale_cost(st.cost_parts, tau)
     parts = np.full(corridor.n_boxes, qs.limit_parts)
     fine = settings.limit_refine
 
@@ -599,7 +617,7 @@ def _run_allocation(corridor, relaxed, T0, settings: TrajectorySettings, world, 
 
     alloc = optimise_durations(solve, T0, first.cost, time_weight=settings.time_weight,
                                min_time=settings.allocation == "min-time", max_resolves=settings.resolve_budget - 1,
-                               t_floor=max(1e-2, 0.02 * float(np.max(T0))), minimize=qs.minimize, j_floor=j_floor,
+                               t_floor=max(1e-2, 0.02 * float(np.max(T0))), j_floor=j_floor,
                                refine=refine if fine > 1 else None)
     return replace(alloc, resolves=alloc.resolves + 1, solve_time=alloc.solve_time + first.solve_time,
                    model_time=alloc.model_time + first.model_time, limit_parts=tuple(int(p) for p in parts))
@@ -653,7 +671,7 @@ def _solve_optimised(corridor, relaxed, T0, settings: TrajectorySettings, world,
     # order 1 it solves to 1e-9 where one scaled by the largest weight, a short piece's T^-7, stalls near 1e-6:
     # measured on map1 and map3), then by the weights' geometric mean; a stalled solve gets 1 % more time.
     if BACKENDS[settings.solver].scaled:
-        gmean = float(np.exp(np.mean(np.log(T ** (1.0 - 2 * qs.minimize)))))
+        gmean = float(np.exp(np.mean(np.log(piece_weights(qs.cost_parts(), T)))))
         tries = [(1.0, alloc.solution.cost), (1.0, gmean), (1.01, alloc.solution.cost)]
     else:
         tries = [(1.0, None), (1.01, None)]
@@ -818,7 +836,7 @@ def _optimise(path, world: World, robot: Robot, settings: TrajectorySettings, he
     k = current.qp.continuity if BACKENDS[settings.solver].qp else 1
     result = TrajectoryResult(
         status=status, trajectory=traj, corridor=corridor,
-        solver=settings.solver, settings=current, cost=trajectory_cost(traj, current.qp.minimize),
+        solver=settings.solver, settings=current, cost=trajectory_cost(traj, current.qp),
         model_time=total_model, solve_time=total_solve, iterations=iters, max_violation_mm=viol,
         collides=collides, max_speed=vr * settings.vmax, max_acceleration=ar * settings.amax,
         continuity=traj.continuity_residuals(k), time_factor=factor, attempts=tuple(attempts), allocation=mode,
@@ -888,7 +906,7 @@ def _at_durations(corridor, relaxed, durations, settings: TrajectorySettings, wo
     viol, collides = _metrics(traj, corridor, relaxed, world, robot, settings.check_samples)
     return TrajectoryResult(
         status=status, trajectory=traj, corridor=corridor, solver=settings.solver, settings=settings,
-        cost=trajectory_cost(traj, settings.qp.minimize), model_time=o.model_time, solve_time=o.solve_time,
+        cost=trajectory_cost(traj, settings.qp), model_time=o.model_time, solve_time=o.solve_time,
         iterations=o.iterations, max_violation_mm=viol, collides=collides, max_speed=vr * settings.vmax,
         max_acceleration=ar * settings.amax, continuity=traj.continuity_residuals(settings.qp.continuity),
         time_factor=1.0, attempts=tuple(attempts), allocation="given", resolves=1, allocation_time=0.0,
@@ -905,6 +923,7 @@ def instance_key(corridor: Corridor, T: np.ndarray, settings: TrajectorySettings
     qp = settings.qp
     own = limit_parts is None or not qp.has_limits or all(int(k) == qp.limit_parts for k in limit_parts)
     parts = [repr((qp.degree, qp.minimize, qp.continuity, qp.corridor, qp.waypoints, qp.limits, qp.vmax, qp.amax)
+                  + ((qp.costs,) if qp.costs and qp.costs != QPSettings().objective else ())
                   + ((qp.limit_parts,) if qp.limit_parts != 1 else ())
                   + (() if own else (tuple(int(k) for k in limit_parts),))),
              np.round(corridor.lo, 9).tobytes(), np.round(corridor.hi, 9).tobytes(),

@@ -35,11 +35,11 @@ import scipy.sparse as sp
 from annotated_types import Ge, Le
 
 from ..errors import ConfigError
-from ..schema import NonNegativeInt, Parsed, PositiveFloat, Strict, Validated, no_extra, setting
-from .bernstein import basis, cost_factor, derivative_at_ends, difference_matrix, falling, subdivision_matrix
+from ..schema import NonNegativeInt, Parsed, PositiveFloat, Str, Strict, Validated, no_extra, setting
+from .bernstein import basis, derivative_at_ends, difference_matrix, falling, subdivision_matrix
+from .costs import DERIVATIVES, Quadratic, cost_names, cost_term, parse_costs, show_costs
 
 PRESETS_NAMES = ("default", "report")  # the named formulations of preset() below
-DERIVATIVES = {"velocity": 1, "acceleration": 2, "jerk": 3, "snap": 4, "crackle": 5}
 CORRIDOR_MODES = ("bernstein", "decomposition", "sampled", "none")  # decomposition: Bernstein containment in
 # the exact free-space decomposition's boxes (corridor.py) instead of boxes grown around each segment
 WAYPOINT_MODES = ("fixed", "free")
@@ -74,6 +74,10 @@ class QPSettings(Validated):
     minimize: Annotated[int, Parsed(_derivative), Strict, Ge(1), Le(5)] = setting(
         4, help="derivative to minimise (a name or 1..5)", sweep="[trajectory] minimize", column="minimize",
         show=derivative_name, names=lambda: tuple(DERIVATIVES))
+    costs: Annotated[tuple[tuple[Str, PositiveFloat], ...], Parsed(parse_costs)] = setting(
+        (), help="the objective as a weighted sum of cost terms, {jerk = 1.0, snap = 0.1} or 'jerk=1,snap=0.1' "
+        "(any registered term: trajectory.costs.register_cost); it replaces minimize (none: minimize alone)",
+        show=show_costs, names=cost_names)
     continuity: NonNegativeInt | None = setting(
         None, help="continuity order at interior waypoints (none: the most the degree allows)",
         sweep="[trajectory] continuity", column="continuity", label="C{}")
@@ -103,9 +107,16 @@ class QPSettings(Validated):
         if self.continuity is None:  # C4 for degree >= 7, fewer below (degree 5 with C4 has no freedom left)
             object.__setattr__(self, "continuity", default_continuity(self.degree))
         n, r, k = self.degree, self.minimize, self.continuity  # each in range (schema); here: how they relate
-        if r > n:
+        if self.costs and r != 4:
+            raise ConfigError(f"minimize = {derivative_name(r)} and costs = {show_costs(self.costs)!r}: give the "
+                              "objective once (costs replaces minimize: add the term to costs)")
+        if r > n and not self.costs:
             raise ConfigError(f"cannot minimise derivative {r} of a degree-{n} polynomial (it is zero); "
                               f"use --order >= {r}")
+        for name, _ in self.costs:
+            d = cost_term(name).min_degree
+            if d > n:
+                raise ConfigError(f"cost term {name} needs degree >= {d} (it is zero below); use --order >= {d}")
         if k > n - 1:
             raise ConfigError(f"continuity C{k} needs degree >= {k + 1}; got --order {n}")
         e = self.ends
@@ -113,6 +124,17 @@ class QPSettings(Validated):
             raise ConfigError(f"degree {n} cannot take {e} zero end derivatives at both ends; lower them")
         if self.amax is not None and n < 2:
             raise ConfigError(f"an acceleration limit needs degree >= 2; got --order {n}")
+
+    @property
+    def objective(self) -> tuple[tuple[str, float], ...]:
+        """The cost terms and their weights: costs, or minimize's derivative alone (weight 1)."""
+        return self.costs or ((derivative_name(self.minimize), 1.0),)
+
+    def cost_parts(self) -> tuple[tuple[Quadratic, float], ...]:
+        """Every (Quadratic part, its term's weight) of the objective at this degree, parts without rows left
+        out (a term that is zero at this degree)."""
+        return tuple((q, w) for name, w in self.objective for q in cost_term(name).parts(self.degree)
+                     if q.factor.shape[0])
 
     @property
     def has_limits(self) -> bool:
@@ -187,6 +209,12 @@ class QPStructure:
     cone_kind: np.ndarray  # 2 velocity, 3 acceleration
     cone_ref: np.ndarray  # piece of each cone
     extra: dict = field(default_factory=dict)
+    # the objective's parts (QPSettings.cost_parts): per part its Quadratic and weight; per cost row its part,
+    # the exponent of its piece's duration and its weight (row weight = weight T_i^power)
+    cost_parts: tuple = ()
+    cost_part: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    cost_power: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    cost_coef: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def n_cones(self) -> int:
@@ -208,21 +236,26 @@ def build_structure(settings: QPSettings, n_pieces: int, *, with_inequalities: b
     settings.limit_parts on every piece; the allocation refines the pieces whose limits bind)."""
     s, N = settings, n_pieces
     free_joints = tuple(free_joints) if free_joints is not None else (False,) * max(N - 1, 0)
-    parts = tuple(int(p) for p in limit_parts) if limit_parts is not None else (s.limit_parts,) * N
-    if len(parts) != N or min(parts, default=1) < 1:
-        raise ValueError(f"limit_parts: {len(parts)} values >= 1 for {N} pieces")
-    Lp = cost_factor(s.degree, s.minimize)
+    limit = tuple(int(p) for p in limit_parts) if limit_parts is not None else (s.limit_parts,) * N
+    if len(limit) != N or min(limit, default=1) < 1:
+        raise ValueError(f"limit_parts: {len(limit)} values >= 1 for {N} pieces")
+    parts = s.cost_parts()
+    Lp = parts[0][0].factor if len(parts) == 1 else np.vstack([q.factor for q, _ in parts])
+    part = np.concatenate([np.full(q.factor.shape[0], j) for j, (q, _) in enumerate(parts)])
     L = sp.block_diag([Lp] * N, format="csr")
     cost_rows = np.repeat(np.arange(N), Lp.shape[0])
+    cost_part = np.tile(part, N)
+    cost_power = np.array([q.power for q, _ in parts])[cost_part]
+    cost_coef = np.array([w for _, w in parts])[cost_part]
     eq = _equality_rows(s, N, free_joints)
     if with_inequalities:
-        G, in_kind, in_ref = _inequality_rows(s, N, parts)
-        K, cone_kind, cone_ref = _limit_rows(s, parts, cones=True)
+        G, in_kind, in_ref = _inequality_rows(s, N, limit)
+        K, cone_kind, cone_ref = _limit_rows(s, limit, cones=True)
     else:
         G, K = sp.csr_matrix((0, N * (s.degree + 1))), sp.csr_matrix((0, N * (s.degree + 1)))
         in_kind = in_ref = cone_kind = cone_ref = np.zeros(0, int)
     return QPStructure(s, N, L, cost_rows, *eq, G, in_kind, in_ref, K, cone_kind, cone_ref,
-                       {"free_joints": free_joints, "limit_parts": parts})
+                       {"free_joints": free_joints, "limit_parts": limit}, parts, cost_part, cost_power, cost_coef)
 
 
 class _Rows:
@@ -372,10 +405,10 @@ def qp_numbers(st: QPStructure, durations: np.ndarray, waypoints: np.ndarray, bo
     T = np.asarray(durations, float)
     if T.shape != (st.n_pieces,) or not np.all(np.isfinite(T)) or np.any(T <= 0):
         raise ConfigError(f"durations must be {st.n_pieces} finite values > 0 s")
-    r = s.minimize
-    w = T ** (1.0 - 2 * r)
+    W = part_weights(st.cost_parts, T)
+    w = W.sum(axis=1)
     scale = float(cost_scale) if cost_scale is not None and cost_scale > 0 else float(w.max())
-    sqrt_w = np.sqrt(w / scale)[st.cost_rows]
+    sqrt_w = np.sqrt(W / scale)[st.cost_rows, st.cost_part]
     m_eq = len(st.eq_kind)
     a = np.zeros(m_eq)
     b = np.zeros(m_eq)
@@ -422,6 +455,24 @@ def qp_numbers(st: QPStructure, durations: np.ndarray, waypoints: np.ndarray, bo
         GO = st.G @ O
         lo, hi = lo - GO, hi - GO
     return QPNumbers(sqrt_w, a, b, B, lo, hi, scale, cone_t, T, O)
+
+
+def part_weights(parts, T: np.ndarray) -> np.ndarray:
+    """(N, parts): each part's weight on each piece, weight x T_i^power (SI: the part's cost is this times
+    || L c_i ||^2); parts: QPStructure.cost_parts (QPSettings.cost_parts())."""
+    T = np.asarray(T, float)
+    return np.column_stack([w * T ** q.power for q, w in parts])
+
+
+def piece_weights(parts, T: np.ndarray) -> np.ndarray:
+    """(N,): the sum of the parts' weights on each piece (a single derivative r: T_i^(1-2r)), the cost's scale."""
+    return part_weights(parts, T).sum(axis=1)
+
+
+def scale_cost(parts, tau: float) -> float:
+    """sum over parts of weight x tau^(power + 4) (a derivative r: tau^(5-2r)): the cost of a piece of duration
+    tau whose acceleration is of unit size (m/s^2), the quantity each part measures then of size tau^-(k-2)."""
+    return sum(w * float(tau) ** (q.power + 4.0) for q, w in parts)
 
 
 def limit_bound(st: QPStructure, kind: int, T: np.ndarray) -> np.ndarray:

@@ -29,7 +29,6 @@ from .._lazy import lazy
 from ..errors import ConfigError
 from ..plugins import load_plugins
 from ..status import SolverStatus
-from .bernstein import cost_matrix
 from .certificate import DualBound
 from .conic import conic_model
 from .qp import QPNumbers, QPStructure, build_structure, standard_form
@@ -278,16 +277,21 @@ class KKTTemplate:
         s = st.settings
         m = s.degree + 1
         N, nx = st.n_pieces, st.n_vars
-        H = 2.0 * cost_matrix(s.degree, s.minimize)
+        nq = len(st.cost_parts)  # one cost block per piece and part (a single derivative: H_r)
         r_i, c_i = np.nonzero(np.ones((m, m)))
         rows, cols, vals, src = [], [], [], []  # src: index into the multiplier vector
         for i in range(N):
-            rows.append(i * m + r_i)
-            cols.append(i * m + c_i)
-            vals.append(H[r_i, c_i])
-            src.append(np.full(len(r_i), i))
+            for j, (q, _) in enumerate(st.cost_parts):
+                H = 2.0 * q.matrix
+                rows.append(i * m + r_i)
+                cols.append(i * m + c_i)
+                vals.append(H[r_i, c_i])
+                src.append(np.full(len(r_i), i * nq + j))
+        # the first cost row of each (piece, part): its sqrt weight is the part's on that piece
+        self.first = np.flatnonzero(np.r_[True, np.diff(st.cost_rows * nq + st.cost_part) != 0])
+        self.dup = nq > 1  # entries of several parts on one (row, column): summed
         m_eq = st.A_C.shape[0]
-        off_a, off_b, one = N, N + m_eq, N + 2 * m_eq
+        off_a, off_b, one = N * nq, N * nq + m_eq, N * nq + 2 * m_eq
         self.n, self.nx = nx + m_eq, nx
         for M, base in ((st.A_C.tocoo(), None), (st.A_L.tocoo(), off_a), (st.A_R.tocoo(), off_b)):
             idx = np.full(M.nnz, one) if base is None else base + M.row
@@ -306,17 +310,20 @@ class KKTTemplate:
         self.l = self.u = int(np.max(np.abs(pr - pc)))
         # banded storage for solve_banded: ab[u + i - j, j] = K[i, j]
         self.flat = (self.u + pr - pc) * self.n + pc
-        self.rows_per_piece = st.L.shape[0] // N
 
     def solve(self, num: QPNumbers, rhs_b: np.ndarray) -> np.ndarray:
         """x (nx, 3) solving K [x; lambda] = [0; B]."""
         from scipy.linalg import solve_banded
 
-        w = num.sqrt_w[:: self.rows_per_piece] ** 2  # sqrt(w_i) is repeated over the cost rows of piece i
+        w = num.sqrt_w[self.first] ** 2  # sqrt(w_iq) is repeated over the cost rows of part q of piece i
         mult = np.concatenate([w, num.a, num.b, [1.0]])
         data = self.vals * mult[self.src]
-        ab = np.zeros((self.l + self.u + 1) * self.n)
-        ab[self.flat] = data  # every (row, column) appears once
+        size = (self.l + self.u + 1) * self.n
+        if self.dup:  # several cost parts: their blocks add up
+            ab = np.bincount(self.flat, data, minlength=size)
+        else:
+            ab = np.zeros(size)
+            ab[self.flat] = data  # every (row, column) appears once
         rhs = np.vstack([np.zeros((self.nx, 3)), rhs_b])[self.perm]
         y = solve_banded((self.l, self.u), ab.reshape(self.l + self.u + 1, self.n), rhs, check_finite=False)
         out = np.empty_like(y)

@@ -1,0 +1,195 @@
+"""Cost terms from outside the package: a module written here registers a term (one module, one registration
+call), map1 is planned with it, and the answer is checked against independent references: the integral of the
+squared derivatives of the returned trajectory by scipy.integrate.quad, the certificate's objective, the same
+objective spelled with the built-in terms, and optimality against the snap-only trajectory at the same
+durations. minimize = snap alone stays what it was."""
+
+import importlib
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import MAPS
+from scipy.integrate import quad
+
+from quadplan.errors import ConfigError
+from quadplan.planning import plan
+from quadplan.schema import column_values, dump, load, records
+from quadplan.trajectory import QPSettings, TrajectorySettings, optimise, trajectory_cost
+from quadplan.trajectory.costs import CostTerm, Quadratic, cost_names, from_matrix, register_cost, unregister_cost
+from quadplan.world import Robot, load_world
+
+# the whole extension: its own matrices (Gauss-Legendre quadrature of numpy's Bernstein polynomials, not
+# quadplan's Gram matrices), one registration
+PLUGIN = '''
+"""The integral of the squared acceleration plus the squared velocity, as a cost term of quadplan's QP."""
+from math import comb
+
+import numpy as np
+
+from quadplan.trajectory.costs import CostTerm, from_matrix, register_cost
+
+
+def gram_of_derivative(degree, k):
+    """M (n+1, n+1): int_0^1 q^(k)(s) q^(k)(s) ds = c' M c for q = sum c_j B_j^n, by Gauss-Legendre quadrature."""
+    s, w = np.polynomial.legendre.leggauss(degree + 2)
+    s, w = (s + 1) / 2, w / 2
+    P = np.polynomial.Polynomial
+    basis = [comb(degree, j) * P([0, 1]) ** j * P([1, -1]) ** (degree - j) for j in range(degree + 1)]
+    V = np.array([b.deriv(k)(s) for b in basis])  # (n+1, nodes)
+    return (V * w) @ V.T
+
+
+def acc_vel(degree):
+    return (from_matrix(gram_of_derivative(degree, 2), -3.0),  # int |a|^2 dt = T^-3 c' M_2 c
+            from_matrix(gram_of_derivative(degree, 1), -1.0))  # int |v|^2 dt = T^-1 c' M_1 c
+
+
+register_cost(CostTerm("acc_vel", acc_vel, min_degree=1, summary="integral of |a|^2 + |v|^2"))
+'''
+
+
+@pytest.fixture(scope="module")
+def plugin(tmp_path_factory):
+    where = tmp_path_factory.mktemp("plugin")
+    (where / "acc_vel_cost.py").write_text(PLUGIN)
+    sys.path.insert(0, str(where))
+    try:
+        importlib.import_module("acc_vel_cost")
+        yield where
+    finally:
+        sys.path.remove(str(where))
+        sys.modules.pop("acc_vel_cost", None)
+        unregister_cost("acc_vel")
+
+
+@pytest.fixture(scope="module")
+def map1():
+    w = load_world(MAPS / "map1.txt")
+    p = plan(w, Robot(), time_limit=None, iterations=3000, seed=3)
+    assert p.solved
+    return w, p
+
+
+def run(map1, durations=None, **qp):
+    w, p = map1
+    return optimise(p.path, w, Robot(), TrajectorySettings(qp=QPSettings(**qp)), head=len(p.start_escape) - 1,
+                    tail=len(p.goal_escape) - 1, durations=durations)
+
+
+def integral(traj, orders_weights):
+    """sum of weight x int |d^k x / dt^k|^2 dt over every piece and axis, by scipy.integrate.quad."""
+    total = 0.0
+    for a, b in zip(traj.breaks[:-1], traj.breaks[1:], strict=True):
+        mid = (a + b) / 2  # evaluate inside the piece (a break belongs to the next one)
+        h = (b - a) / 2
+        for k, wt in orders_weights:
+            f = lambda u, k=k, m=mid, h=h: float(np.sum(traj.evaluate([m + h * u], k)[0] ** 2))  # noqa: E731
+            total += wt * h * quad(f, -1 + 1e-15, 1 - 1e-15, epsabs=0, epsrel=1e-12, limit=200)[0]
+    return total
+
+
+def test_a_term_registered_from_outside_is_planned_with_and_certified(plugin, map1):
+    assert "acc_vel" in cost_names()
+    res = run(map1, costs={"acc_vel": 1.0})
+    assert res.ok and res.certificate is not None and res.certificate.certified, res.attempts
+    ref = integral(res.trajectory, [(2, 1.0), (1, 1.0)])
+    assert res.cost == pytest.approx(ref, rel=1e-6)
+    # the certificate's objective is the model's (every part's rows): the same sum of terms
+    assert res.certificate.objective == pytest.approx(ref, rel=1e-6)
+    # the same objective spelled with the built-in terms (quadplan's own Gram matrices) is the same optimum
+    same = run(map1, costs={"acceleration": 1.0, "velocity": 1.0})
+    assert same.cost == pytest.approx(res.cost, rel=1e-6)
+    np.testing.assert_allclose(same.trajectory.durations, res.trajectory.durations, rtol=1e-5)
+
+
+def test_a_weighted_sum_is_the_optimum_of_its_own_objective(map1):
+    snap = run(map1)
+    T = snap.trajectory.durations
+    both = run(map1, durations=T, costs={"jerk": 1.0, "snap": 0.25})
+    assert both.ok and both.certificate.certified, both.attempts
+    ref = integral(both.trajectory, [(3, 1.0), (4, 0.25)])
+    assert both.cost == pytest.approx(ref, rel=1e-6)
+    assert both.certificate.objective == pytest.approx(ref, rel=1e-6)
+    # at the same durations and corridor, each trajectory is the better one under its own objective
+    snap_at = run(map1, durations=T)
+    assert snap_at.ok
+    joint = QPSettings(costs={"jerk": 1.0, "snap": 0.25})
+    assert trajectory_cost(both.trajectory, joint) <= trajectory_cost(snap_at.trajectory, joint) * (1 + 1e-9)
+    assert trajectory_cost(snap_at.trajectory, 4) <= trajectory_cost(both.trajectory, 4) * (1 + 1e-9)
+    assert trajectory_cost(both.trajectory, joint) < 0.999 * trajectory_cost(snap_at.trajectory, joint)
+
+
+def test_snap_alone_is_unchanged_however_it_is_spelled(map1):
+    default = run(map1)
+    for qp in ({"minimize": "snap"}, {"minimize": 4}, {"costs": {"snap": 1.0}}, {"costs": "snap"}):
+        other = run(map1, **qp)
+        np.testing.assert_array_equal(other.trajectory.coefficients, default.trajectory.coefficients)
+        np.testing.assert_array_equal(other.trajectory.durations, default.trajectory.durations)
+        assert other.cost == default.cost
+    assert default.cost == pytest.approx(integral(default.trajectory, [(4, 1.0)]), rel=1e-6)
+
+
+def _bad_form(degree):
+    return np.eye(degree + 1)
+
+
+@pytest.mark.parametrize("term, said", [
+    ({"name": "x"}, "register_cost takes a CostTerm"),
+    (CostTerm("bad name", lambda n: ()), "letters, digits"),
+    (CostTerm("snap", lambda n: ()), "registered already"),
+    (CostTerm("t1", 3), "form must be a function"),
+    (CostTerm("t2", lambda n: (), min_degree=0), "min_degree 0"),
+    (CostTerm("t3", _bad_form), "Quadratic parts"),
+    (CostTerm("t4", lambda n: Quadratic(np.ones((1, n)), -1.0)), "control points"),
+    (CostTerm("t5", lambda n: Quadratic(np.eye(n + 1), -1.0)), "sees the piece's position"),
+    (CostTerm("t6", lambda n: 1 / 0), "ZeroDivisionError"),
+    (CostTerm("t7", lambda n: ()), "gave no parts"),
+])
+def test_a_bad_record_is_refused_in_one_line(term, said):
+    with pytest.raises(ConfigError, match=said) as e:
+        register_cost(term)
+    assert "\n" not in str(e.value)
+    assert "t1" not in cost_names() and "t5" not in cost_names()
+
+
+def test_from_matrix_refuses_what_is_not_positive_semi_definite():
+    with pytest.raises(ConfigError, match="semi-definite"):
+        from_matrix(np.diag([1.0, -1.0]), -1.0)
+    with pytest.raises(ConfigError, match="not symmetric"):
+        from_matrix(np.array([[1.0, 2.0], [0.0, 1.0]]), -1.0)
+    q = from_matrix(np.array([[1.0, -1.0], [-1.0, 1.0]]), -1.0)
+    np.testing.assert_allclose(q.factor.T @ q.factor, [[1.0, -1.0], [-1.0, 1.0]], atol=1e-14)
+
+
+def test_the_costs_setting_comes_from_its_record_and_keeps_the_old_spellings():
+    rec = {r.key: r for r in records(QPSettings, ("trajectory", "qp"))}["trajectory.qp.costs"]
+    assert rec.flag == "--costs" and rec.column == "costs" and rec.sweep == "[grid] trajectory.qp.costs"
+    qs = QPSettings(costs="snap=0.5,jerk=2")
+    assert qs.costs == (("jerk", 2.0), ("snap", 0.5)) and qs.objective == qs.costs
+    assert column_values(qs)["costs"] == "jerk=2,snap=0.5" and column_values(QPSettings())["costs"] == ""
+    assert load(QPSettings, dump(qs)) == qs  # run.json's echo reads back
+    assert load(QPSettings, {"costs": {"jerk": 2, "snap": 0.5}}) == qs  # a TOML table
+    assert QPSettings(minimize="jerk").objective == (("jerk", 1.0),) and QPSettings().objective == (("snap", 1.0),)
+    with pytest.raises(ConfigError, match="registered: velocity, acceleration, jerk, snap, crackle"):
+        QPSettings(costs="jerkk=1")
+    with pytest.raises(ConfigError, match="weight must be a finite number > 0"):
+        QPSettings(costs={"jerk": 0.0})
+    with pytest.raises(ConfigError, match="give the objective once"):
+        QPSettings(minimize="jerk", costs="snap")
+    with pytest.raises(ConfigError, match="needs degree >= 5"):
+        QPSettings(degree=4, costs="crackle", continuity=1, end_derivatives=1)
+
+
+def test_a_plugin_term_reaches_the_cli_through_quadplan_plugins(plugin, tmp_path):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(plugin), os.environ.get("PYTHONPATH", "")]),
+           "QUADPLAN_PLUGINS": "acc_vel_cost"}
+    exe = str(Path(sys.executable).parent / "quadplan")
+    r = subprocess.run([exe, "traj", str(MAPS / "map1.txt"), "--seed", "3",
+                        "--iterations", "3000", "--costs", "acc_vel=1", "--out", str(tmp_path / "t")],
+                       capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "optimal" in r.stdout and "SI, a weighted sum" in r.stdout
