@@ -14,12 +14,25 @@ import numpy as np
 import pytest
 from conftest import MAPS
 from scipy.integrate import quad
+from scipy.linalg import null_space
 
 from quadplan.errors import ConfigError
 from quadplan.planning import plan
 from quadplan.schema import column_values, dump, load, records
-from quadplan.trajectory import QPSettings, TrajectorySettings, optimise, trajectory_cost
+from quadplan.trajectory import (
+    ModelCache,
+    QPSettings,
+    TrajectorySettings,
+    build_structure,
+    optimise,
+    qp_numbers,
+    solve_qp,
+    trajectory_cost,
+)
+from quadplan.trajectory.certificate import objective
+from quadplan.trajectory.conic import ConicModel
 from quadplan.trajectory.costs import CostTerm, Quadratic, cost_names, from_matrix, register_cost, unregister_cost
+from quadplan.trajectory.qp import standard_form
 from quadplan.world import Robot, load_world
 
 # the whole extension: its own matrices (Gauss-Legendre quadrature of numpy's Bernstein polynomials, not
@@ -30,6 +43,7 @@ from math import comb
 
 import numpy as np
 
+from quadplan.trajectory.qp import standard_form
 from quadplan.trajectory.costs import CostTerm, from_matrix, register_cost
 
 
@@ -193,3 +207,70 @@ def test_a_plugin_term_reaches_the_cli_through_quadplan_plugins(plugin, tmp_path
                        capture_output=True, text=True, env=env, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "optimal" in r.stdout and "SI, a weighted sum" in r.stdout
+
+
+@pytest.mark.parametrize("solver", ["kkt", "clarabel-direct", "clarabel", "slsqp"])
+def test_every_back_end_takes_the_sum_of_terms(plugin, solver):
+    """jerk + 0.25 snap on 4 pieces with inactive bounds: each back end's answer against a dense KKT solve whose
+    cost matrices come from the plugin's own quadrature (not quadplan's Gram matrices)."""
+    gram_of_derivative = sys.modules["acc_vel_cost"].gram_of_derivative
+    qs = QPSettings(corridor="none", costs={"jerk": 1.0, "snap": 0.25})
+    N, n = 4, qs.degree
+    st = build_structure(qs, N, with_inequalities=solver != "kkt")
+    rng = np.random.default_rng(4)
+    T = rng.uniform(0.5, 2.0, N)
+    wp = np.cumsum(rng.normal(0, 2, size=(N + 1, 3)), axis=0)
+    big = np.full((N, 3), 1e3)
+    num = qp_numbers(st, T, wp, -big, big, np.full(3, -1e3), np.full(3, 1e3))
+    out = solve_qp(solver, st, num, ModelCache())
+    assert out.X is not None, out.status
+    P = np.zeros((N * (n + 1),) * 2)
+    for i in range(N):
+        blk = slice(i * (n + 1), (i + 1) * (n + 1))
+        P[blk, blk] = T[i] ** -5 * gram_of_derivative(n, 3) + 0.25 * T[i] ** -7 * gram_of_derivative(n, 4)
+    _, A, _ = standard_form(st, num)
+    A = A.toarray()
+    xp = np.linalg.lstsq(A, num.B, rcond=None)[0]  # on the equalities' null space: x = xp + Z z
+    Z = null_space(A)
+    ref = xp + Z @ np.linalg.solve(Z.T @ P @ Z, -Z.T @ P @ xp)
+    J = lambda X: float(np.einsum("id,ij,jd->", X, P, X))  # noqa: E731
+    assert J(out.X) == pytest.approx(J(ref), rel=1e-6)
+    assert objective(st, num, out.X) == pytest.approx(J(out.X), rel=1e-9)  # the model's objective: the sum
+    np.testing.assert_allclose(out.X, ref, atol=1e-5 * float(np.abs(ref).max()))
+
+
+def test_the_gradient_and_curvature_of_a_sum_of_terms_match_finite_differences():
+    """The allocation's dJ*/dT and d^2J*/d(log T)^2 with two powers of T in the cost rows (jerk T^-5, snap T^-7)
+    against central differences of re-solved optima (corridor boxes, no limits)."""
+    qs = QPSettings(costs={"jerk": 1.0, "snap": 0.25})
+    N = 4
+    st = build_structure(qs, N)
+    rng = np.random.default_rng(5)
+    T0 = rng.uniform(0.8, 1.6, N)
+    wp = np.cumsum(rng.normal(0, 1.5, size=(N + 1, 3)), axis=0)
+    lo = np.minimum(wp[:-1], wp[1:]) - 0.2  # tight boxes around each segment: some faces bind
+    hi = np.maximum(wp[:-1], wp[1:]) + 0.2
+
+    def numbers(T):
+        return qp_numbers(st, T, wp, lo, hi, np.full(3, -1e3), np.full(3, 1e3))
+
+    model = ConicModel(st, numbers(T0))
+    sol = model.solve(numbers(T0), True)
+    assert sol.X is not None and sol.grad is not None
+    assert sorted(p for p, _ in sol.power_cost) == [-7.0, -5.0]
+    fd = np.zeros(N)
+    for i in range(N):
+        h = 1e-5 * T0[i]
+        up, dn = T0.copy(), T0.copy()
+        up[i] += h
+        dn[i] -= h
+        fd[i] = (model.solve(numbers(up)).cost - model.solve(numbers(dn)).cost) / (2 * h)
+    np.testing.assert_allclose(sol.grad, fd, rtol=1e-4, atol=1e-6 * np.abs(fd).max())
+    H = sol.curvature(smooth=0.0)
+    fh = np.zeros((N, N))
+    for k in range(N):
+        up, dn = T0.copy(), T0.copy()
+        up[k] *= np.exp(1e-4)
+        dn[k] *= np.exp(-1e-4)
+        fh[:, k] = (up * model.solve(numbers(up), True).grad - dn * model.solve(numbers(dn), True).grad) / 2e-4
+    np.testing.assert_allclose(H, fh, rtol=1e-3, atol=1e-4 * np.abs(fh).max())
