@@ -184,9 +184,10 @@ def test_the_costs_setting_comes_from_its_record_and_keeps_the_old_spellings():
     assert rec.flag == "--costs" and rec.column == "costs" and rec.sweep == "[grid] trajectory.qp.costs"
     qs = QPSettings(costs="snap=0.5,jerk=2")
     assert qs.costs == (("jerk", 2.0), ("snap", 0.5)) and qs.objective == qs.costs
-    assert column_values(qs)["costs"] == "jerk=2,snap=0.5" and column_values(QPSettings())["costs"] == ""
+    assert column_values(qs)["costs"] == "jerk=2,snap=0.5" and column_values(QPSettings())["costs"] == "none"
     assert load(QPSettings, dump(qs)) == qs  # run.json's echo reads back
     assert load(QPSettings, {"costs": {"jerk": 2, "snap": 0.5}}) == qs  # a TOML table
+    assert QPSettings(costs="none").costs == () and QPSettings(costs="").costs == ()
     assert QPSettings(minimize="jerk").objective == (("jerk", 1.0),) and QPSettings().objective == (("snap", 1.0),)
     with pytest.raises(ConfigError, match="registered: velocity, acceleration, jerk, snap, crackle"):
         QPSettings(costs="jerkk=1")

@@ -206,8 +206,10 @@ def cost_term(name: str) -> CostTerm:
 
 def parse_costs(value) -> tuple[tuple[str, float], ...]:
     """The user's spelling of a combination of terms -> ((name, weight), ...) sorted by name: a table
-    {jerk = 1.0, snap = 0.1}, the text 'jerk=1,snap=0.1' (a name alone has weight 1; '' is no table: minimize
-    alone), or pairs [[name, weight], ...] (as run.json echoes it). Weights are finite numbers > 0."""
+    {jerk = 1.0, snap = 0.1}, the text 'jerk=1,snap=0.1' (a name alone has weight 1; '' or 'none' is no
+    table: minimize alone), or pairs [[name, weight], ...] (as run.json echoes it). Weights are finite numbers > 0."""
+    if isinstance(value, str) and value.strip().lower() == "none":
+        return ()
     if isinstance(value, str):
         items = []
         for part in (p.strip() for p in value.split(",")):
@@ -241,7 +243,9 @@ def parse_costs(value) -> tuple[tuple[str, float], ...]:
 
 
 def show_costs(value) -> str:
-    """((name, weight), ...) -> 'jerk=1,snap=0.1' (what --costs takes; '' for none)."""
+    """((name, weight), ...) -> 'jerk=1,snap=0.1' (what --costs takes; 'none' for none)."""
+    if not value:
+        return "none"
     return ",".join(f"{n}={w:g}" if float(f"{w:g}") == w else f"{n}={w!r}" for n, w in value)
 
 
