@@ -117,7 +117,9 @@ def test_a_term_registered_from_outside_is_planned_with_and_certified(plugin, ma
     # the same objective spelled with the built-in terms (quadplan's own Gram matrices) is the same optimum
     same = run(map1, costs={"acceleration": 1.0, "velocity": 1.0})
     assert same.cost == pytest.approx(res.cost, rel=1e-6)
-    np.testing.assert_allclose(same.trajectory.durations, res.trajectory.durations, rtol=1e-5)
+    # the durations come from the allocation's iterative optimum: near it the cost is flat (second order), so
+    # costs equal to 1e-6 leave the durations equal to ~1e-3 only (5e-5 apart with Python 3.10's numpy/scipy)
+    np.testing.assert_allclose(same.trajectory.durations, res.trajectory.durations, rtol=1e-3)
 
 
 def test_a_weighted_sum_is_the_optimum_of_its_own_objective(map1):
