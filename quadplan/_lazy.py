@@ -25,6 +25,7 @@ MODULES = {
     "matplotlib": "matplotlib",
     "pyplot": "matplotlib.pyplot",
     "mpl_animation": "matplotlib.animation",
+    "mpl_backend_agg": "matplotlib.backends.backend_agg",
     "mplot3d_art3d": "mpl_toolkits.mplot3d.art3d",
     "pandas": "pandas",
     "pydantic": "pydantic",

@@ -6,6 +6,8 @@ QuadplanError, cli.py): bad input, refused before any work."""
 
 from __future__ import annotations
 
+import gc
+
 from ..errors import ConfigError
 from ..files_in import read_json
 from ..flight.files import write_flight
@@ -220,6 +222,7 @@ def _cmd_run(args) -> int:
             raise ConfigError("--html needs plotly: pip install 'quadplan[viz]' (or plotly)")
     scen = scenario_from_args(args, None)  # the scenario's own stages; every option refused before any work
     given = _given(args)
+    gc.freeze()  # what is imported so far lives as long as the process: no collection scans it again
     with FigurePool(workers=2 if args.out else 0) as figures:  # forked now, it imports while we plan
         res = run(scen, isolate=True, **given)
         text = "\n".join([*(f"note: {n}" for n in res.notes), run_summary_line(res)])

@@ -15,6 +15,7 @@ Where fork is unavailable the figures are drawn in this process, one after anoth
 
 from __future__ import annotations
 
+import gc
 import multiprocessing as mp
 import os
 import pickle
@@ -29,17 +30,14 @@ GROUPS = (("plan_tree_path", "top_down", "trajectory"), ("profiles", "tracking")
 
 
 def _import_figures() -> None:
-    """Import matplotlib and draw a throw-away 2-D and 3-D figure: fonts, Agg and the 3-D toolkit loaded."""
-    import io
-
-    plt = lazy.pyplot
-
-    fig = plt.figure(figsize=(2, 2))
-    fig.add_subplot(121).plot([0, 1], [0, 1], label="x")
-    fig.add_subplot(122, projection="3d").plot([0, 1], [0, 1], [0, 1])
-    fig.legends.append(fig.axes[0].legend())
-    fig.savefig(io.BytesIO(), format="png", dpi=50)
-    plt.close(fig)
+    """Import matplotlib (pyplot, Agg, the 3-D toolkit) and open its default font: what every drawer needs,
+    loaded once here and inherited by the forks. Nothing is drawn (a throw-away figure cost ~0.09 s of CPU
+    for what the first real figure does anyway)."""
+    gc.freeze()  # the heap inherited from the caller is never scanned here: no copy-on-write of its pages
+    for name in ("pyplot", "mplot3d_art3d", "mpl_backend_agg"):
+        getattr(lazy, name)
+    font_manager = lazy.matplotlib.font_manager  # imported by pyplot
+    font_manager.get_font(font_manager.findfont(font_manager.FontProperties()))
 
 
 def _ready() -> int:
@@ -96,6 +94,7 @@ def _join_group(pid: int, rfd: int, names: tuple[str, ...]) -> list[Path]:
 def _save_groups(res, out: Path, fmt: str, groups: tuple[tuple[str, ...], ...]) -> list[Path]:
     """In the worker: every group but the first drawn in a fork of it, the first here; the files in group
     order."""
+    gc.freeze()  # matplotlib's objects are not scanned by the forks either
     forks = [(_fork_group(res, out, fmt, names), names) for names in groups[1:]]
     try:
         files = _save_group(res, out, fmt, groups[0])

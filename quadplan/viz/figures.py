@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 
 from .._lazy import lazy
+from .png import save_png
 
 STYLE = {"path": "#d62728", "raw": "#ff9896", "tree": "#7f7f7f", "traj": "#1f77b4", "ref": "#2ca02c",
          "flown": "#1f77b4", "corridor": "#17becf", "start": "#2ca02c", "goal": "#9467bd"}
 AXES = ("x", "y", "z")
 PLOT_POINTS = 1500  # samples per time-series line: more than the ~1000 pixels a line spans at 120 dpi
-PNG_OPTIONS = {"compress_level": 1}  # zlib level 1: ~4 x faster to encode than the default 6, files ~1.3 x
 
 
 def _stride(n: int) -> int:
@@ -164,8 +164,8 @@ def plot_profiles(trajectory_result, vmax: float | None = None, amax: float | No
         if lim is not None:
             ax.axhline(lim, color="r", ls="--", lw=1, label="limit")
             ax.axhline(-lim, color="r", ls="--", lw=1)
-        for b in tr.breaks[1:-1]:
-            ax.axvline(b, color="0.85", lw=0.5, zorder=0)
+        # one collection, not a Line2D per boundary (the same pixels, a tenth of the artists)
+        ax.vlines(tr.breaks[1:-1], 0, 1, transform=ax.get_xaxis_transform(), colors="0.85", lw=0.5, zorder=0)
         ax.set_ylabel(f"{name} ({unit})")
         ax.legend(loc="upper right", fontsize=7, ncol=5)
         ax.grid(alpha=0.3)
@@ -234,7 +234,10 @@ def save_run_figures(run_result, out: Path, fmt: str = "png", dpi: int = 120,
             continue
         fig = make()
         path = out / f"{name}.{fmt}"
-        fig.savefig(path, dpi=dpi, **({"pil_kwargs": PNG_OPTIONS} if fmt == "png" else {}))
+        if fmt == "png":
+            save_png(fig, path, dpi)
+        else:
+            fig.savefig(path, dpi=dpi)
         plt.close(fig)
         written.append(path)
     return written
