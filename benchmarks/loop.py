@@ -9,18 +9,20 @@ the files cost) and the floor (python importing numpy, scipy and numba and loadi
 plan pays before any of quadplan's own work).
 
 Run: .venv/bin/python benchmarks/loop.py [--rounds 3] [--maps map1,map2,map3,map4] [--cold] [--baseline REV]
-     [--no-commands]
+     [--no-commands] [--no-stages]
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import io
 import os
 import resource
 import statistics
 import subprocess
 import sys
+import tarfile
 import tempfile
 import time
 from pathlib import Path
@@ -35,17 +37,31 @@ FLOOR = ("import numpy, scipy.sparse.csgraph, numba\nfrom quadplan.world.geometr
          "load_kernels()")
 
 
-def command_cpu(args: list[str], env: dict | None = None) -> float:
+def command_cpu(args: list[str], env: dict | None = None, cwd: Path = ROOT) -> float:
     """CPU seconds (user + system) of one command and its children (args: the quadplan command's arguments, or
-    ['-c', code]: python running code)."""
+    ['-c', code]: python running code), run in cwd (whose quadplan package it imports: `python -m` and `-c`
+    put the working directory first on sys.path)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     cmd = [sys.executable, *args] if args[:1] == ["-c"] else [*QUADPLAN, *args]
-    subprocess.run(cmd, check=False, capture_output=True, env=env, cwd=ROOT)
+    subprocess.run(cmd, check=False, capture_output=True, env=env, cwd=cwd)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
-def commands(rounds: int, cold: bool) -> list[tuple[str, float, str]]:
+def baseline_tree(rev: str) -> Path:
+    """Revision rev's quadplan package and maps in a temporary directory (a command run there uses them)."""
+    tmp = Path(tempfile.mkdtemp(prefix="loop-base-"))
+    got = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "quadplan", "maps"], capture_output=True)
+    if got.returncode:
+        sys.exit(f"baseline {rev!r}: {got.stderr.decode().strip()}")
+    with tarfile.open(fileobj=io.BytesIO(got.stdout)) as tar:
+        tar.extractall(tmp, filter="data")
+    return tmp
+
+
+def commands(rounds: int, cold: bool, base: Path | None = None) -> list[tuple]:
+    """(name, CPU s, target, baseline CPU s or None) per command: medians of `rounds`, this tree's and (base) the
+    baseline tree's runs interleaved, after one untimed run of each tree's `run` (its kernels cached)."""
     out = tempfile.mkdtemp(prefix="loop-")
     rows = [("--help", ["--help"], "<= 0.15"), ("--version", ["--version"], "<= 0.15"),
             ("planners", ["planners"], "<= 0.15"),
@@ -59,15 +75,23 @@ def commands(rounds: int, cold: bool) -> list[tuple[str, float, str]]:
                                                                   "--iterations", "3000", "--no-files", "--quiet"],
              "-"),
             ("floor: numpy+scipy+numba+kernel load", ["-c", FLOOR], "-")]
+    trees = [ROOT] + ([base] if base is not None else [])
+    if base is not None:
+        for tree in trees:
+            command_cpu(rows[5][1], cwd=tree)
     table = []
     for name, args, target in rows:
-        cpu = statistics.median(command_cpu(args) for _ in range(rounds))
-        table.append((f"{name} (warm)", cpu, target))
+        cpu = {tree: [] for tree in trees}
+        for _ in range(rounds):
+            for tree in trees:
+                cpu[tree].append(command_cpu(args, cwd=tree))
+        was = statistics.median(cpu[base]) if base is not None else None
+        table.append((f"{name} (warm)", statistics.median(cpu[ROOT]), target, was))
     if cold:
         with tempfile.TemporaryDirectory() as cache:
             env = {**os.environ, "QUADPLAN_CACHE_DIR": cache}
             env.pop("NUMBA_CACHE_DIR", None)
-            table.append(("plan map1 --planner boxes (cold cache)", command_cpu(rows[3][1], env), "-"))
+            table.append(("plan map1 --planner boxes (cold cache)", command_cpu(rows[3][1], env), "-", None))
     return table
 
 
@@ -127,14 +151,19 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--maps", default="map1,map2,map3,map4")
     ap.add_argument("--cold", action="store_true", help="also one command with an empty kernel cache")
-    ap.add_argument("--baseline", help="a git revision whose stages are measured beside (e.g. 3a880aa)")
+    ap.add_argument("--baseline", help="a git revision whose commands and stages are measured beside (e.g. 3a880aa)")
     ap.add_argument("--no-commands", action="store_true", help="only the stages")
+    ap.add_argument("--no-stages", action="store_true", help="only the commands")
     a = ap.parse_args()
     if not a.no_commands:
-        print("## Commands: CPU s (process and children), median of", a.rounds)
-        print(f"{'command':48s} {'CPU s':>8s}  target")
-        for name, cpu, target in commands(a.rounds, a.cold):
-            print(f"{name:48s} {cpu:8.3f}  {target}")
+        base = baseline_tree(a.baseline) if a.baseline else None
+        print("## Commands: CPU s (process and children), median of", a.rounds,
+              f"(was: revision {a.baseline}, interleaved)" if base else "")
+        print(f"{'command':48s} {'CPU s':>8s}" + (f" {'was s':>8s}" if base else "") + "  target")
+        for name, cpu, target, was in commands(a.rounds, a.cold, base):
+            print(f"{name:48s} {cpu:8.3f}" + (f" {was:8.3f}" if base else "") + f"  {target}")
+    if a.no_stages:
+        return
     before = None
     maps = [x.strip() for x in a.maps.split(",") if x.strip()]
     if a.baseline:

@@ -26,6 +26,7 @@ MODULES = {
     "pyplot": "matplotlib.pyplot",
     "mpl_animation": "matplotlib.animation",
     "mpl_backend_agg": "matplotlib.backends.backend_agg",
+    "mpl_collections": "matplotlib.collections",
     "mplot3d_art3d": "mpl_toolkits.mplot3d.art3d",
     "pandas": "pandas",
     "pydantic": "pydantic",

@@ -94,10 +94,14 @@ def plot_top_down(world, plan_result=None, trajectory_result=None, flight=None, 
     plt = lazy.pyplot
 
     fig, ax = plt.subplots(figsize=(8, 8 * world.extent[1] / max(world.extent[0], 1e-9) * 0.9 + 1))
-    zmax = max(world.extent[2], 1e-9)
-    for lo, hi, c in zip(world.lo, world.hi, world.colors, strict=True):
-        a = 0.25 + 0.6 * (min(hi[2], world.bounds_hi[2]) - world.bounds_lo[2]) / zmax
-        ax.add_patch(plt.Rectangle(lo[:2], *(hi - lo)[:2], color=c, alpha=min(a, 0.9), lw=0))
+    if len(world.lo):  # every footprint in one collection (a Rectangle each cost ~0.6 ms: 0.7 s for a city)
+        zmax = max(world.extent[2], 1e-9)
+        alpha = np.minimum(0.25 + 0.6 * (np.minimum(world.hi[:, 2], world.bounds_hi[2]) - world.bounds_lo[2]) / zmax,
+                           0.9)
+        (x0, y0), (x1, y1) = world.lo[:, :2].T, world.hi[:, :2].T
+        corners = np.stack([np.stack(c, axis=1) for c in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))], axis=1)
+        ax.add_collection(lazy.mpl_collections.PolyCollection(
+            corners, facecolors=np.column_stack([world.colors, alpha]), linewidths=0), autolim=False)
     if plan_result is not None and len(plan_result.path):
         ax.plot(*plan_result.path[:, :2].T, color=STYLE["path"], lw=2, marker="o", ms=3, label="path")
         _mark_ends(ax, plan_result.path, three_d=False)
@@ -164,8 +168,12 @@ def plot_profiles(trajectory_result, vmax: float | None = None, amax: float | No
         if lim is not None:
             ax.axhline(lim, color="r", ls="--", lw=1, label="limit")
             ax.axhline(-lim, color="r", ls="--", lw=1)
-        # one collection, not a Line2D per boundary (the same pixels, a tenth of the artists)
-        ax.vlines(tr.breaks[1:-1], 0, 1, transform=ax.get_xaxis_transform(), colors="0.85", lw=0.5, zorder=0)
+        # the piece boundaries, full height: one collection, not an axvline (a Line2D) each; like axvline it leaves
+        # the y limits alone (vlines would stretch them to 0..1)
+        b = tr.breaks[1:-1]
+        ax.add_collection(lazy.mpl_collections.LineCollection(
+            np.stack([np.column_stack([b, np.zeros_like(b)]), np.column_stack([b, np.ones_like(b)])], axis=1),
+            colors="0.85", linewidths=0.5, zorder=0, transform=ax.get_xaxis_transform()), autolim=False)
         ax.set_ylabel(f"{name} ({unit})")
         ax.legend(loc="upper right", fontsize=7, ncol=5)
         ax.grid(alpha=0.3)
