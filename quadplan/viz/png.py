@@ -3,8 +3,9 @@
 
 Pillow's PNG encoder tries all five scanline filters on every row and keeps the best (its only mode for RGBA),
 which costs ~25 ms of a run figure's ~35 ms of encoding; our figures are flat colours and thin lines, which
-zlib compresses as well unfiltered (filter 0: within ~15 % of the size). The file is the PNG standard's
-minimum plus what matplotlib writes: IHDR (8-bit RGBA), tEXt Software, pHYs (the dpi), IDAT, IEND."""
+zlib compresses about as well unfiltered (filter 0: map1's five files 0.99 MB, 0.98 MB filtered; -10 to +20 %
+each). The file is the PNG standard's minimum plus what matplotlib writes: IHDR (8-bit RGBA), tEXt Software,
+pHYs (the dpi), IDAT, IEND."""
 
 from __future__ import annotations
 
