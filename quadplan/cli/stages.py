@@ -222,14 +222,17 @@ def _cmd_run(args) -> int:
             raise ConfigError("--html needs plotly: pip install 'quadplan[viz]' (or plotly)")
     scen = scenario_from_args(args, None)  # the scenario's own stages; every option refused before any work
     given = _given(args)
-    gc.freeze()  # what is imported so far lives as long as the process: no collection scans it again
-    with FigurePool(workers=2 if args.out else 0) as figures:  # forked now, it imports while we plan
-        res = run(scen, isolate=True, **given)
-        text = "\n".join([*(f"note: {n}" for n in res.notes), run_summary_line(res)])
-        if args.out:
-            files = write_run(res, args.out, rate, args.video, args.format, figures=figures, speed=args.speed,
-                              follow=args.follow, body_scale=args.body_scale, html=args.html)
-            text += f"\nwrote {len(files)} files under {args.out}"
+    gc.freeze()  # the heap so far (the imports) is not scanned during the run, nor copied by the forks' collections
+    try:
+        with FigurePool(workers=2 if args.out else 0) as figures:  # forked now, it imports while we plan
+            res = run(scen, isolate=True, **given)
+            text = "\n".join([*(f"note: {n}" for n in res.notes), run_summary_line(res)])
+            if args.out:
+                files = write_run(res, args.out, rate, args.video, args.format, figures=figures, speed=args.speed,
+                                  follow=args.follow, body_scale=args.body_scale, html=args.html)
+                text += f"\nwrote {len(files)} files under {args.out}"
+    finally:
+        gc.unfreeze()  # collectable again (main() called in a process that goes on: a test, a notebook)
     _print_summary(args, text, res.summary())
     _quiet_failure(args, res)
     return 0 if res.ok else 1
