@@ -10,6 +10,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e ".[dev,solvers,dask,viz,docs]"
+	$(PY) -m quadplan._aot  # the plan path's kernels compiled ahead of time (~30 s CPU once; numba's JIT if it fails)
 	touch $(STAMP)
 
 demo: $(STAMP)

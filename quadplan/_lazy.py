@@ -9,7 +9,8 @@ Importing any quadplan module costs none of them; a command pays for a module wh
     plt = lazy.pyplot
 
 The names and the modules they stand for are MODULES; an unknown name is an AttributeError naming the known
-ones. Nothing is stored here: Python's own module cache is the only state.
+ones. Nothing is stored here: Python's own module cache is the only state. lazy_module(name) is a module alias
+that imports on first use (scipy.sparse for the trajectory stage's modules, which `plan` imports but never runs).
 """
 
 from __future__ import annotations
@@ -54,4 +55,19 @@ class _Lazy:
 
 lazy = _Lazy()
 
-__all__ = ["MODULES", "lazy"]
+
+class _LazyModule(ModuleType):
+    """Stands for a module, importing it on the first attribute read (each read then goes to the real module)."""
+
+    def __getattr__(self, attr: str):
+        return getattr(importlib.import_module(self.__name__), attr)
+
+
+def lazy_module(name: str) -> ModuleType:
+    """A module-level alias that imports `name` only when first used: `sp = lazy_module("scipy.sparse")` in a
+    module whose functions use scipy.sparse but whose import (by a command that never calls them: `plan`
+    imports the trajectory stage's modules) must not pay its ~0.2 s. For the modules not in MODULES."""
+    return _LazyModule(name)
+
+
+__all__ = ["MODULES", "lazy", "lazy_module"]

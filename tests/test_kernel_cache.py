@@ -17,7 +17,7 @@ SNIPPET = ("import numpy as np; from quadplan.world import load_world, Robot, ma
 
 
 def test_kernels_are_cached_under_quadplan_cache_dir_and_not_in_the_package(tmp_path):
-    env = {**os.environ, "QUADPLAN_CACHE_DIR": str(tmp_path)}
+    env = {**os.environ, "QUADPLAN_CACHE_DIR": str(tmp_path), "QUADPLAN_KERNELS": "jit"}  # numba's own, not _aot
     env.pop("NUMBA_CACHE_DIR", None)
     before = set(PACKAGE.rglob("*.nbi"))
     code = SNIPPET.format(map=PACKAGE.parent / "maps" / "map1.txt")

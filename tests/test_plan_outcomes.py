@@ -102,15 +102,17 @@ def test_an_iteration_budget_cut_by_the_time_limit_says_so():
 
 
 def test_seeded_iteration_budget_gives_one_path_from_a_cold_or_a_warm_kernel_cache(tmp_path):
-    """The issue's case through the CLI: a fresh, empty kernel cache (everything compiled in the run) and the
-    warm one give the same path, bit for bit, and the whole budget."""
+    """The issue's case through the CLI: a fresh, empty kernel cache (everything compiled in the run by numba's
+    JIT, not the ahead-of-time build: quadplan._aot) and the warm one give the same path, bit for bit, and the
+    whole budget."""
     import json
     import os
     import subprocess
     import sys
 
     runs = {}
-    for kind, env in (("cold", {**os.environ, "QUADPLAN_CACHE_DIR": str(tmp_path / "cache")}),
+    cold = {**os.environ, "QUADPLAN_CACHE_DIR": str(tmp_path / "cache"), "QUADPLAN_KERNELS": "jit"}
+    for kind, env in (("cold", cold),
                       ("warm", os.environ)):
         out = tmp_path / kind
         p = subprocess.run([sys.executable, "-m", "quadplan.cli", "plan", "map1", "--iterations", "2000", "--seed",

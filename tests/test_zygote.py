@@ -136,13 +136,13 @@ gc.collect()
 gc.freeze()
 
 def kernels():
-    import numba.core.registry
+    from quadplan import _aot
     out = {}
     for name, mod in list(sys.modules.items()):
         if name.startswith("quadplan"):
             for attr, obj in list(vars(mod).items()):
-                if isinstance(obj, numba.core.registry.CPUDispatcher):
-                    out[f"{name}.{attr}"] = len(obj.overloads)
+                if isinstance(obj, _aot.Kernel):  # resolved (extension or numba), and numba's loaded overloads
+                    out[f"{name}.{attr}"] = (obj._impl is not None) + (len(obj._jit.overloads) if obj._jit else 0)
     return out
 
 def target(spec):

@@ -11,14 +11,11 @@ linear drag; gyroscopic term of the rotors; first-order motor lag towards the co
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
-from .._kernel_cache import register as _register_kernel_cache
+from .._aot import kernel
 from ..world.obb import quat_to_rot  # one kernel for body -> world rotations
 from .vehicle import P_A, P_DRAG, P_FMAX, P_G, P_J, P_JR, P_K, P_KM, P_MASS, P_QUAD, P_TAU, P_WMAX
-
-_register_kernel_cache()  # compiled kernels go to the user cache, keyed by content (see _kernel_cache)
 
 RX = np.array([-1.0, 1.0, -1.0, 1.0])
 RY = np.array([-1.0, 1.0, 1.0, -1.0])
@@ -27,7 +24,7 @@ MIX = np.array([[1.0, -1.0, 1.0, 1.0], [1.0, 1.0, -1.0, 1.0], [1.0, 1.0, 1.0, -1
 NX = 17
 
 
-@numba.njit(cache=True)
+@kernel()
 def rotor_thrust(r, P):
     """Thrust (N) of one rotor in state r."""
     if P[P_QUAD] > 0.5:
@@ -35,7 +32,7 @@ def rotor_thrust(r, P):
     return P[P_FMAX] * r
 
 
-@numba.njit(cache=True)
+@kernel()
 def derivative(x, rcmd, P, dx, R):
     """dx/dt (17,) for state x and commanded rotor states rcmd (4,)."""
     q0, q1, q2, q3 = x[6], x[7], x[8], x[9]
@@ -76,7 +73,7 @@ def derivative(x, rcmd, P, dx, R):
         dx[13 + i] = (rcmd[i] - x[13 + i]) / tau if tau > 0 else 0.0
 
 
-@numba.njit(cache=True)
+@kernel()
 def rk4_step(x, rcmd, P, dt, W, R):
     """Advance x in place by one RK4 step of dt s with rotor commands held; renormalise the quaternion.
     W (5, 17) and R (3, 3) are scratch space (see scratch())."""
@@ -104,13 +101,13 @@ def rk4_step(x, rcmd, P, dt, W, R):
         x[13 + i] = min(max(x[13 + i], 0.0), wmax)
 
 
-@numba.njit(cache=True)
+@kernel()
 def scratch():
     """Scratch arrays for rk4_step: the four stages and a temporary state (5, 17), a rotation matrix."""
     return np.empty((5, NX)), np.empty((3, 3))
 
 
-@numba.njit(cache=True)
+@kernel()
 def simulate_open_loop(x0, commands, P, dt):
     """States (n+1, 17) from x0 under rotor commands (n, 4) held for dt each (for tests and baselines)."""
     n = commands.shape[0]

@@ -16,11 +16,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from typing import Annotated
 
-import numba
 import numpy as np
 from annotated_types import Ge, Le
 
-from .._kernel_cache import register as _register_kernel_cache
+from .._aot import kernel
 from ..errors import FlightError
 from ..schema import Parsed, PositiveFloat, Str, Strict, Validated, check_arg, finite, no_extra, setting
 from ..status import FlightStatus
@@ -43,8 +42,6 @@ from .controllers import (
 from .controllers import controller as registered_controller
 from .dynamics import NX, hover_state, rk4_step, scratch
 from .vehicle import Vehicle, load_vehicle
-
-_register_kernel_cache()  # compiled kernels go to the user cache, keyed by content (see _kernel_cache)
 
 STATUS = {0: FlightStatus.GOAL_REACHED, 1: FlightStatus.TIMEOUT, 2: FlightStatus.DIVERGED}  # the loop's codes
 _COLLISION = ("collided", "left_bounds", "bounds_excursion", "first_collision_step", "min_clearance",
@@ -145,7 +142,7 @@ class FlightResult:
         write_csv(path, names, np.hstack([self.t[:, None], self.states, self.reference, self.commands]))
 
 
-@numba.njit(cache=True)
+@kernel()
 def _run(x0, ref, P, G, step, dt, div, n_traj, goal, tol_p, tol_v, tol_w, vmax_div, wmax_div):
     n = ref.shape[0]
     states = np.empty((n, NX))

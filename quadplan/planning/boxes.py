@@ -4,7 +4,7 @@ In the spirit of Marcucci et al., "Fast Path Planning Through Large Collections 
 fastpathplanning package): (1) a graph of points on the faces shared by adjacent free boxes (each face's
 centre and its point nearest the straight start-goal segment, plus start and goal), two points joined when
 their faces bound a common box, weighted by their distance: the segment lies in that box (closed and convex),
-so every graph path is a free polyline of exactly its graph length. Dijkstra (scipy) gives a sequence of
+so every graph path is a free polyline of exactly its graph length. Dijkstra (decompose.dijkstra) gives a sequence of
 faces; (2) a small convex program (an SOCP for Clarabel) places one point on each face of the sequence so
 that the polyline start -> faces -> goal is as short as possible, each segment inside one box; (3) up to
 `rounds` times, the placed points join the graph and (1)-(2) repeat while the path shortens (the graph then
@@ -27,7 +27,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..status import ClarabelStatus, PlanStatus
-from ..world.decompose import clique_edges, nearest_on_faces
+from ..world.decompose import clique_edges, dijkstra, nearest_on_faces
 from ..world.freespace import PINCH_TOL, FreeSpace, free_space
 from .boxes_planner import DEFAULTS, PLANNER  # noqa: F401  (the record: there, importable here as before)
 from .contract import PlannerOutput, PlanTask
@@ -66,16 +66,12 @@ class _PointGraph:
     def shortest(self, late=lambda: False) -> tuple[list[int], float] | None:
         """The faces (m = start, m + 1 = goal) along the shortest start-goal path and its length (m), or None when
         none exists (or when late() says the deadline passed after the edges were made)."""
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import dijkstra
-
         n = len(self.pts)
         rows, cols, wts = clique_edges(np.ascontiguousarray(self.pts), self.box0[self.face], self.box1[self.face],
                                        self.n_boxes)
         if not len(rows) or late():
             return None
-        g = coo_matrix((wts, (rows, cols)), shape=(n, n)).tocsr()
-        dist, pred = dijkstra(g, directed=False, indices=0, return_predecessors=True)
+        dist, pred = dijkstra(n, rows, cols, wts, 0, 1)  # from the start; stops once the goal's path is final
         if not np.isfinite(dist[1]):
             return None
         nodes = [1]
@@ -85,12 +81,37 @@ class _PointGraph:
         return [f for k, f in enumerate(faces) if k == 0 or f != faces[k - 1]], float(dist[1])
 
 
+class CSC:
+    """A compressed-sparse-column matrix from triplets (rows, cols, vals; no repeated position), as clarabel's
+    Python API reads one (shape, indptr, indices, data, in canonical form: rows sorted within each column):
+    the arrays scipy.sparse.csc_matrix((vals, (rows, cols)), shape) holds, without importing scipy.sparse
+    (~0.3 s of a plan's command; tests/test_boxes_planner.py compares the two)."""
+
+    format = "csc"
+    has_canonical_format = True
+    has_sorted_indices = True
+
+    def __init__(self, rows, cols, vals, shape: tuple[int, int]):
+        rows, cols = np.asarray(rows, np.int64).reshape(-1), np.asarray(cols, np.int64).reshape(-1)
+        order = np.lexsort((rows, cols))
+        self.shape = (int(shape[0]), int(shape[1]))
+        self.indices = rows[order].astype(np.int32)
+        self.data = np.asarray(vals, float).reshape(-1)[order]
+        self.indptr = np.searchsorted(cols[order], np.arange(self.shape[1] + 1)).astype(np.int32)
+        key = cols[order] * self.shape[0] + rows[order]
+        if len(key) and (np.any(np.diff(key) == 0) or rows.min() < 0 or rows.max() >= self.shape[0]):
+            raise ValueError("CSC: a repeated or out-of-range position")
+
+    @property
+    def nnz(self) -> int:
+        return len(self.data)
+
+
 def _place(start, goal, flo, fhi, nodes: list[int], m: int) -> tuple[np.ndarray, float]:
     """Points on the faces along `nodes` (start and goal fixed) minimising the polyline's length: a small SOCP
     (min sum t_j, ||p_{j+1} - p_j|| <= t_j, lo <= p <= hi) in Clarabel's own API (cvxpy's import alone would
     take 50 x the solve)."""
     import clarabel
-    import scipy.sparse as sp
 
     inner = [k for k in nodes if k < m]
     if not inner:
@@ -133,12 +154,12 @@ def _place(start, goal, flo, fhi, nodes: list[int], m: int) -> tuple[np.ndarray,
                 vals.append(1.0)
             b.append(const)
         r += 4
-    A = sp.csc_matrix((vals, (rows, cols)), shape=(r, nx + nt))
+    A = CSC(rows, cols, vals, (r, nx + nt))
     q = np.concatenate([np.zeros(nx), np.ones(nt)])
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     cones = [clarabel.NonnegativeConeT(n_box)] + [clarabel.SecondOrderConeT(4)] * (k + 1)
-    sol = clarabel.DefaultSolver(sp.csc_matrix((nx + nt, nx + nt)), q, A, np.array(b), cones, settings).solve()
+    sol = clarabel.DefaultSolver(CSC([], [], [], (nx + nt, nx + nt)), q, A, np.array(b), cones, settings).solve()
     if str(sol.status) not in ClarabelStatus.SOLUTION_PRESENT:  # cannot happen for a non-empty box sequence
         X = (lo + hi) / 2
     else:  # clip to the faces: the solver's tolerance must not leave them
@@ -165,16 +186,12 @@ def _prune(fs: FreeSpace, start: np.ndarray, goal: np.ndarray, ia: int, ib: int,
            prune_at: int = PRUNE_AT) -> np.ndarray | None:
     """The indices of the free boxes near the best centre route (above); None when the box graph does not
     connect start and goal."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import dijkstra
-
     n = fs.n_boxes
     c = (fs.lo + fs.hi) / 2
     i, j = fs.edges[:, 0], fs.edges[:, 1]
     f = (np.maximum(fs.lo[i], fs.lo[j]) + np.minimum(fs.hi[i], fs.hi[j])) / 2
     w = np.linalg.norm(c[i] - f, axis=1) + np.linalg.norm(f - c[j], axis=1) + 1e-9
-    g = coo_matrix((w, (i, j)), shape=(n, n)).tocsr()
-    d = dijkstra(g, directed=False, indices=[ia, ib])
+    d = np.vstack([dijkstra(n, i, j, w, a, -1)[0] for a in (ia, ib)])
     total = d[0] + np.linalg.norm(start - c[ia]) + d[1] + np.linalg.norm(goal - c[ib])
     best = float(total.min())
     if not np.isfinite(d[0, ib]):

@@ -108,7 +108,6 @@ def load_planning(ompl: bool = True) -> None:
     kernels are kept). Loading the decomposition's kernels from numba's cache costs 30-60 ms per process: a
     fork that loaded them itself spent a 0.05 s time limit before its planner started. ompl=False: not OMPL's
     modules (a planner that is not native never reads them: ~0.05 s of a boxes plan's command)."""
-    import scipy.sparse.csgraph  # noqa: F401
     if ompl:
         lazy.ompl_base, lazy.ompl_geometric, lazy.ompl_util  # noqa: B018  (imported now, not at the first OMPL plan)
 

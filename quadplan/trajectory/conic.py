@@ -30,11 +30,13 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-import scipy.sparse as sp
 
+from .._lazy import lazy_module
 from ..status import ClarabelStatus, SolverStatus
 from .qp import QPNumbers, QPStructure
 from .sparse_lu import sparse_lu
+
+sp = lazy_module("scipy.sparse")  # imported when first used (a `plan` imports this module, never runs it)
 
 TOL = 1e-9
 PROBE = 24  # the curvature's solves on a corridor of more pieces (ConicModel._reduced_hessian)

@@ -31,13 +31,15 @@ from dataclasses import dataclass, field
 from typing import Annotated, Literal
 
 import numpy as np
-import scipy.sparse as sp
 from annotated_types import Ge, Le
 
+from .._lazy import lazy_module
 from ..errors import ConfigError
 from ..schema import NonNegativeInt, Parsed, PositiveFloat, Str, Strict, Validated, no_extra, setting
 from .bernstein import basis, derivative_at_ends, difference_matrix, falling, subdivision_matrix
 from .costs import DERIVATIVES, Quadratic, cost_names, cost_term, parse_costs, show_costs
+
+sp = lazy_module("scipy.sparse")  # imported when first used (a `plan` imports this module, never runs it)
 
 PRESETS_NAMES = ("default", "report")  # the named formulations of preset() below
 CORRIDOR_MODES = ("bernstein", "decomposition", "sampled", "none")  # decomposition: Bernstein containment in

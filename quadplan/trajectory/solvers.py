@@ -23,15 +23,16 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 
-from .._lazy import lazy
+from .._lazy import lazy, lazy_module
 from ..errors import ConfigError
 from ..plugins import load_plugins
 from ..status import SolverStatus
 from .certificate import DualBound
 from .conic import conic_model
 from .qp import QPNumbers, QPStructure, build_structure, standard_form
+
+sp = lazy_module("scipy.sparse")  # imported when first used (a `plan` imports this module, never runs it)
 
 DEFAULT_SOLVER = "clarabel-direct"  # Clarabel's own API: no cvxpy import or canonicalisation on the default path
 

@@ -12,7 +12,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
+
+from .._lazy import lazy_module
+
+sp = lazy_module("scipy.sparse")  # imported when first used (a `plan` imports this module, never runs it)
 
 BLOCK = 16  # right-hand sides per SuperLU call: 4 / 8 / 16 / 32 / all took 357 / 322 / 235 / 711 / 6954 ms (241 pieces)
 

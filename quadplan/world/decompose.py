@@ -1,14 +1,16 @@
-"""Compiled kernels of the exact free-space decomposition (freespace.py): the k-d split, the merge and the
-face adjacency, each near-linear in the number of boxes in practice.
+"""Compiled kernels (quadplan._aot) of the exact free-space decomposition (freespace.py): the k-d split, the
+merge and the face adjacency, each near-linear in the number of boxes in practice; and the graph searches the
+boxes planner and the reachability check run on them (a heap Dijkstra, connected components).
 
 The split is the algorithm freespace.py documents, run on an explicit stack: a region's overlapping obstacles
 are one segment of an index pool, the stack's segments lie in the pool in stack order, so a popped region's
 segment is the pool's top and its two children overwrite it (memory: the depth-first frontier, not the tree).
 Leaves come out in the order of the reference implementation (tests/reference_freespace.py), box for box.
 
-`deadline` is a time.perf_counter() value (inf: none): the split looks at the clock every 2,048 regions and
-stops when it has passed, returning what it has with `done` False (the caller says the decomposition was cut
-off; a partial decomposition is never used as an answer).
+`deadline` is a time.perf_counter() value (inf: none): the split runs in chunks of 2,048 regions (its state kept
+in arrays between them) and looks at the clock between chunks, stopping when it has passed, returning what it
+has with `done` False (the caller says the decomposition was cut off; a partial decomposition is never used as
+an answer).
 """
 
 from __future__ import annotations
@@ -16,36 +18,26 @@ from __future__ import annotations
 import math
 import time
 
-import numba
 import numpy as np
 
-from .._kernel_cache import register as _register_kernel_cache
-
-_register_kernel_cache()
+from .._aot import kernel
 
 
-@numba.njit(cache=True)
-def _now():
-    with numba.objmode(t="float64"):
-        t = time.perf_counter()
-    return t
-
-
-@numba.njit(cache=True)
+@kernel()
 def _grow_f(a, n):
     b = np.empty((max(2 * a.shape[0], n), a.shape[1]))
     b[: a.shape[0]] = a
     return b
 
 
-@numba.njit(cache=True)
+@kernel()
 def _grow_i(a, n):
     b = np.empty(max(2 * a.shape[0], n), dtype=np.int64)
     b[: a.shape[0]] = a
     return b
 
 
-@numba.njit(cache=True)
+@kernel("f8[:] f8[:] f8[:,:] f8[:,:] i8[:] -> i8")
 def _overlapping(flo, fhi, olo, ohi, pool):
     """Write into pool the indices of the open boxes (olo, ohi) that overlap the region [flo, fhi]; their count."""
     c = 0
@@ -57,7 +49,7 @@ def _overlapping(flo, fhi, olo, ohi, pool):
     return c
 
 
-@numba.njit(cache=True)
+@kernel()
 def _covered(lo, hi, olo, ohi, pool, s0, cnt):
     """True when one of the region's obstacles pool[s0: s0 + cnt] holds the whole region [lo, hi]."""
     for q in range(cnt):
@@ -68,7 +60,7 @@ def _covered(lo, hi, olo, ohi, pool, s0, cnt):
     return False
 
 
-@numba.njit(cache=True)
+@kernel()
 def _split_plane(lo, hi, olo, ohi, pool, s0, cnt, faces):
     """The region's split: the axis with the most obstacle faces strictly inside [lo, hi] and the median of
     those faces (in the reference's order: all lower faces, then all upper faces); faces is scratch space."""
@@ -100,7 +92,7 @@ def _split_plane(lo, hi, olo, ohi, pool, s0, cnt, faces):
     return axis, np.sort(faces[:m])[m // 2]
 
 
-@numba.njit(cache=True)
+@kernel()
 def _partition(olo, ohi, pool, s0, cnt, axis, plane, tmp_l, tmp_r):
     """The region's obstacles that reach into its left child (below plane on axis) into tmp_l and those that
     reach into its right child into tmp_r; their counts."""
@@ -116,37 +108,49 @@ def _partition(olo, ohi, pool, s0, cnt, axis, plane, tmp_l, tmp_r):
     return nl, nr
 
 
-@numba.njit(cache=True)
+SPLIT_CHUNK = 2048  # regions between two looks at the clock
+
+
 def split(flo, fhi, olo, ohi, deadline):
     """Free leaves (lo, hi) (k, 3) m of the region [flo, fhi] among the open boxes (olo, ohi) (n, 3), and
-    whether the split finished before `deadline` (perf_counter seconds)."""
+    whether the split finished before `deadline` (perf_counter seconds; looked at every SPLIT_CHUNK regions)."""
+    flo, fhi = np.ascontiguousarray(flo, float), np.ascontiguousarray(fhi, float)
+    olo, ohi = np.ascontiguousarray(olo, float), np.ascontiguousarray(ohi, float)
     n = olo.shape[0]
     pool = np.empty(max(16, 4 * n), dtype=np.int64)
-    tmp_l = np.empty(max(1, n), dtype=np.int64)
-    tmp_r = np.empty(max(1, n), dtype=np.int64)
-    faces = np.empty(2 * max(1, n))
-    cap = 64
-    st_lo = np.empty((cap, 3))
-    st_hi = np.empty((cap, 3))
-    st_start = np.empty(cap, dtype=np.int64)
-    st_count = np.empty(cap, dtype=np.int64)
-    out_lo = np.empty((256, 3))
-    out_hi = np.empty((256, 3))
-    n_out = 0
-    st_lo[0] = flo
-    st_hi[0] = fhi
-    st_start[0] = 0
+    scratch = (np.empty(max(1, n), dtype=np.int64), np.empty(max(1, n), dtype=np.int64), np.empty(2 * max(1, n)))
+    st_lo, st_hi = np.empty((64, 3)), np.empty((64, 3))
+    st_start, st_count = np.empty(64, dtype=np.int64), np.empty(64, dtype=np.int64)
+    st_lo[0], st_hi[0], st_start[0] = flo, fhi, 0
     st_count[0] = _overlapping(flo, fhi, olo, ohi, pool)  # the root's overlapping obstacles
-    top = 1
-    visited = 0
-    done = True
-    lo = np.empty(3)
-    hi = np.empty(3)
-    while top > 0:
-        visited += 1
-        if (visited & 2047) == 0 and _now() > deadline:
+    state = (pool, st_lo, st_hi, st_start, st_count, np.empty((256, 3)), np.empty((256, 3)))
+    ctr = np.array([1, 0], dtype=np.int64)  # stack top, leaves out
+    budget = SPLIT_CHUNK - 1  # the clock is read before regions 2048, 4096, ... as it always was
+    while True:
+        state = _split_chunk(olo, ohi, *scratch, *state, ctr, budget)
+        if ctr[0] == 0:
+            done = True
+            break
+        if time.perf_counter() > deadline:
             done = False
             break
+        budget = SPLIT_CHUNK
+    n_out = int(ctr[1])
+    return state[5][:n_out].copy(), state[6][:n_out].copy(), done
+
+
+@kernel("f8[:,:] f8[:,:] i8[:] i8[:] f8[:] i8[:] f8[:,:] f8[:,:] i8[:] i8[:] f8[:,:] f8[:,:] i8[:] i8 -> "
+        "i8[:] f8[:,:] f8[:,:] i8[:] i8[:] f8[:,:] f8[:,:]")
+def _split_chunk(olo, ohi, tmp_l, tmp_r, faces, pool, st_lo, st_hi, st_start, st_count, out_lo, out_hi, ctr,
+                 budget):
+    """At most `budget` regions of split's loop from the state given (ctr: stack top, leaves out; updated); the
+    state's arrays, grown where needed."""
+    top, n_out = ctr[0], ctr[1]
+    lo = np.empty(3)
+    hi = np.empty(3)
+    visited = 0
+    while top > 0 and visited < budget:
+        visited += 1
         top -= 1
         lo[:] = st_lo[top]
         hi[:] = st_hi[top]
@@ -186,7 +190,9 @@ def split(flo, fhi, olo, ohi, deadline):
         st_start[top + 1] = s0 + nl
         st_count[top + 1] = nr
         top += 2
-    return out_lo[:n_out].copy(), out_hi[:n_out].copy(), done
+    ctr[0] = top
+    ctr[1] = n_out
+    return pool, st_lo, st_hi, st_start, st_count, out_lo, out_hi
 
 
 def merge(lo: np.ndarray, hi: np.ndarray, deadline: float = np.inf) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -216,7 +222,7 @@ def merge(lo: np.ndarray, hi: np.ndarray, deadline: float = np.inf) -> tuple[np.
     return lo, hi, True
 
 
-@numba.njit(cache=True)
+@kernel("f8[:,:] f8[:,:] i8 i8 i8 i8[:] i8[:] -> i8[:] i8[:] f8[:]")
 def _touching(lo, hi, axis, o0, o1, by_hi, by_lo):
     """Pairs (i, j) with hi[i, axis] == lo[j, axis] whose faces overlap with positive area, and the areas.
     by_hi / by_lo: the box indices sorted by hi[:, axis] / lo[:, axis]."""
@@ -283,7 +289,7 @@ def adjacency(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(pairs).astype(int).reshape(-1, 2), np.concatenate(areas).astype(float)
 
 
-@numba.njit(cache=True)
+@kernel("f8[:,:] f8[:,:] f8[:,:] f8 -> i8[:]")
 def locate(P, lo, hi, eps):
     """Index of the first box (closed, eps m wider) holding each point of P (k, 3), or -1 (k,)."""
     out = np.full(P.shape[0], -1, dtype=np.int64)
@@ -297,7 +303,7 @@ def locate(P, lo, hi, eps):
     return out
 
 
-@numba.njit(cache=True)
+@kernel("f8[:,:] f8[:,:] f8[:] f8[:] -> f8[:,:]")
 def nearest_on_faces(flo, fhi, a, b):
     """The point of each face (box lo, hi (m, 3)) nearest the segment a-b (3,): (m, 3). dist(a + t (b - a),
     box) is convex in t, so a ternary search over t finds it (60 steps: (2/3)^60 ~ 3e-11 of the segment)."""
@@ -327,7 +333,7 @@ def nearest_on_faces(flo, fhi, a, b):
     return out
 
 
-@numba.njit(cache=True)
+@kernel("f8[:,:] i8[:] i8[:] i8 -> i8[:] i8[:] f8[:]")
 def clique_edges(pts, pt_box0, pt_box1, n_boxes):
     """The point graph's edges: two points are joined when a box holds both (each point lies on a face of at
     most two boxes, pt_box0 and pt_box1, -1 for none). Every pair once (a pair on one face, so in both its
@@ -375,12 +381,132 @@ def clique_edges(pts, pt_box0, pt_box1, n_boxes):
     return rows[:e].copy(), cols[:e].copy(), wts[:e].copy()
 
 
+@kernel("i8 i8[:] i8[:] f8[:] -> i8[:] i8[:] f8[:]")
+def _undirected(n, rows, cols, wts):
+    """The undirected graph of the edges rows[e] - cols[e] (weights wts) as adjacency lists: starts (n + 1,),
+    neighbours and weights (each edge listed at both ends, in edge order)."""
+    counts = np.zeros(n + 1, dtype=np.int64)
+    for e in range(rows.shape[0]):
+        counts[rows[e] + 1] += 1
+        counts[cols[e] + 1] += 1
+    starts = np.cumsum(counts)
+    nbr = np.empty(starts[n], dtype=np.int64)
+    w = np.empty(starts[n])
+    fill = starts[:n].copy()
+    for e in range(rows.shape[0]):
+        a, b = rows[e], cols[e]
+        nbr[fill[a]], w[fill[a]] = b, wts[e]
+        fill[a] += 1
+        nbr[fill[b]], w[fill[b]] = a, wts[e]
+        fill[b] += 1
+    return starts, nbr, w
+
+
+@kernel()
+def _sift_down(keys, vals, size, i):
+    while True:
+        c = 2 * i + 1
+        if c >= size:
+            return
+        if c + 1 < size and keys[c + 1] < keys[c]:
+            c += 1
+        if keys[c] >= keys[i]:
+            return
+        keys[i], keys[c] = keys[c], keys[i]
+        vals[i], vals[c] = vals[c], vals[i]
+        i = c
+
+
+@kernel()
+def _sift_up(keys, vals, i):
+    while i > 0:
+        p = (i - 1) // 2
+        if keys[p] <= keys[i]:
+            return
+        keys[i], keys[p] = keys[p], keys[i]
+        vals[i], vals[p] = vals[p], vals[i]
+        i = p
+
+
+@kernel("i8 i8[:] i8[:] f8[:] i8 i8 -> f8[:] i8[:]")
+def dijkstra(n, rows, cols, wts, source, target):
+    """Shortest path lengths (inf: unreachable) from source over the undirected graph of n nodes with edges
+    rows[e] - cols[e] of weights wts[e] > 0, and each node's predecessor on its path (-9999 for none, as
+    scipy.sparse.csgraph.dijkstra); a binary heap with lazy deletion. target >= 0: stop once its path is final
+    (the other nodes' values are then partial)."""
+    starts, nbr, w = _undirected(n, rows, cols, wts)
+    dist = np.full(n, np.inf)
+    pred = np.full(n, -9999, dtype=np.int64)
+    done = np.zeros(n, dtype=np.bool_)
+    keys = np.empty(nbr.shape[0] + 1)
+    vals = np.empty(nbr.shape[0] + 1, dtype=np.int64)
+    dist[source] = 0.0
+    keys[0], vals[0], size = 0.0, source, 1
+    while size > 0:
+        d, u = keys[0], vals[0]
+        size -= 1
+        keys[0], vals[0] = keys[size], vals[size]
+        _sift_down(keys, vals, size, 0)
+        if done[u]:
+            continue
+        done[u] = True
+        if u == target:
+            break
+        for j in range(starts[u], starts[u + 1]):
+            v = nbr[j]
+            nd = d + w[j]
+            if not done[v] and nd < dist[v]:
+                dist[v] = nd
+                pred[v] = u
+                keys[size], vals[size] = nd, v
+                _sift_up(keys, vals, size)
+                size += 1
+    return dist, pred
+
+
+@kernel("i8 i8[:] i8[:] -> i8[:]")
+def components(n, rows, cols):
+    """The connected-component label of each of n nodes of the undirected graph of edges rows[e] - cols[e]:
+    0, 1, ... in the order of each component's smallest node (union-find with path halving)."""
+    parent = np.arange(n)
+    for e in range(rows.shape[0]):
+        a, b = rows[e], cols[e]
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        while parent[b] != b:
+            parent[b] = parent[parent[b]]
+            b = parent[b]
+        if a != b:
+            parent[max(a, b)] = min(a, b)
+    label = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):  # a root is its component's smallest node (roots are always the smaller of two)
+        r = i
+        while parent[r] != r:
+            r = parent[r]
+        if r == i:
+            label[i] = m
+            m += 1
+        else:
+            label[i] = label[r]
+    return label
+
+
 def load() -> None:
     """Load (or compile once per machine) the split and adjacency kernels."""
     z = np.zeros(3)
     u = np.ones(3)
     split(z, u, np.full((1, 3), 0.25), np.full((1, 3), 0.5), np.inf)
     adjacency(np.zeros((2, 3)), np.array([[1.0, 1, 1], [2, 1, 1]]))
-    locate(np.zeros((1, 3)), np.zeros((1, 3)), np.ones((1, 3)), 1e-12)
-    nearest_on_faces(np.zeros((1, 3)), np.ones((1, 3)), np.zeros(3), np.ones(3))
+    lo, hi, a, b = np.zeros((1, 3)), np.ones((1, 3)), np.zeros(3), np.ones(3)
+    frozen = [x.copy() for x in (lo, hi, a, b)]
+    for x in frozen:  # read-only as the planner passes them (a free space's boxes, a query's points): numba's
+        x.setflags(write=False)  # JIT types read-only arrays apart
+    locate(np.zeros((1, 3)), lo, hi, 1e-12)
+    locate(np.zeros((1, 3)), frozen[0], frozen[1], 1e-12)
+    nearest_on_faces(lo, hi, a, b)
+    nearest_on_faces(lo, hi, frozen[2], frozen[3])
     clique_edges(np.zeros((2, 3)), np.zeros(2, np.int64), np.full(2, -1, np.int64), 1)
+    dijkstra(2, np.zeros(1, np.int64), np.ones(1, np.int64), np.ones(1), 0, 1)
+    components(2, np.zeros(1, np.int64), np.ones(1, np.int64))

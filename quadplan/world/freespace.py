@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .decompose import adjacency, locate, merge, split
+from .decompose import adjacency, components, locate, merge, split
 from .model import Robot, World
 
 
@@ -50,15 +50,8 @@ class FreeSpace:
 
     def components(self) -> np.ndarray:
         """Connected-component label of every box (n,)."""
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-
-        n = self.n_boxes
-        if n == 0:
-            return np.zeros(0, int)
-        e = self.edges
-        g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)) if len(e) else coo_matrix((n, n))
-        return connected_components(g, directed=False)[1]
+        e = np.asarray(self.edges, np.int64).reshape(-1, 2)
+        return components(self.n_boxes, e[:, 0], e[:, 1])
 
     def connected(self, a, b) -> bool:
         """True when the robot centre can move from point a to point b inside the free space (m)."""

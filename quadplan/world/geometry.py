@@ -1,4 +1,5 @@
-"""Exact collision tests for the axis-aligned robot box against box obstacles (numba, uniform-grid broadphase).
+"""Exact collision tests for the axis-aligned robot box against box obstacles (compiled: quadplan._aot; a
+uniform-grid broadphase).
 
 Model: the robot is an axis-aligned box of half extents h plus a margin m. Its centre p is valid when
  - p lies in the bounds shrunk by h + m (closed: touching the shrunk bounds is allowed), and
@@ -18,26 +19,23 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
-from .._kernel_cache import register as _register_kernel_cache
+from .._aot import kernel
 from .model import Robot, World
-
-_register_kernel_cache()  # compiled kernels go to the user cache, keyed by content (see _kernel_cache)
 
 _F_HEADER = 12  # free lo (3), free hi (3), grid origin (3), cell size (3)
 _I_HEADER = 5  # dims (3), n boxes, n cells
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline="always")
 def _open_box_hit(x, y, z, F, k, n):
     b = _F_HEADER + 3 * k
     t = _F_HEADER + 3 * n + 3 * k
     return F[b] < x < F[t] and F[b + 1] < y < F[t + 1] and F[b + 2] < z < F[t + 2]
 
 
-@numba.njit(cache=True)
+@kernel("f8 f8 f8 f8[:] i8[:] -> b1")
 def point_free(x, y, z, F, I):
     """True when a robot centred at (x, y, z) is valid (see module docstring)."""
     if not (F[0] <= x <= F[3] and F[1] <= y <= F[4] and F[2] <= z <= F[5]):
@@ -54,7 +52,7 @@ def point_free(x, y, z, F, I):
     return True
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline="always")
 def _segment_hits_box(ax, ay, az, dx, dy, dz, F, k, n):
     """Open-box slab test: True when the segment a + t d, t in [0, 1] (m), meets the open interior of the
     k-th of the n grown boxes packed in F. Unrolled per axis on purpose (docs/notes/measurements.md)."""
@@ -102,7 +100,7 @@ def _segment_hits_box(ax, ay, az, dx, dy, dz, F, k, n):
     return True
 
 
-@numba.njit(cache=True)
+@kernel("f8 f8 f8 f8 f8 f8 f8[:] i8[:] -> b1")
 def segment_free(ax, ay, az, bx, by, bz, F, I):
     """True when the robot translating straight from a to b stays valid (exact, no sampling)."""
     if not (F[0] <= ax <= F[3] and F[1] <= ay <= F[4] and F[2] <= az <= F[5]):
@@ -171,7 +169,7 @@ def segment_free(ax, ay, az, bx, by, bz, F, I):
     return True
 
 
-@numba.njit(cache=True)
+@kernel("f8[:,:] f8[:] i8[:] -> b1[:]")
 def points_free(P, F, I):
     """Vectorised point_free over P (n, 3)."""
     out = np.empty(P.shape[0], dtype=np.bool_)
@@ -180,7 +178,7 @@ def points_free(P, F, I):
     return out
 
 
-@numba.njit(cache=True)
+@kernel("f8[:,:] f8[:,:] f8[:] i8[:] -> b1[:]")
 def segments_free(A, B, F, I):
     """Vectorised segment_free over A, B (n, 3)."""
     out = np.empty(A.shape[0], dtype=np.bool_)
@@ -189,7 +187,7 @@ def segments_free(A, B, F, I):
     return out
 
 
-@numba.njit(cache=True)
+@kernel("f8 f8 f8 f8 f8 f8 f8[:] i8[:] -> b1")
 def segment_free_brute(ax, ay, az, bx, by, bz, F, I):
     """The same as segment_free without the broadphase (every box tested); a benchmark baseline."""
     if not (F[0] <= ax <= F[3] and F[1] <= ay <= F[4] and F[2] <= az <= F[5]):
@@ -203,7 +201,7 @@ def segment_free_brute(ax, ay, az, bx, by, bz, F, I):
     return True
 
 
-@numba.njit(cache=True)
+@kernel("f8 f8 f8 f8[:] i8[:] -> b1")
 def point_free_brute(x, y, z, F, I):
     """The same as point_free without the broadphase; a benchmark baseline."""
     if not (F[0] <= x <= F[3] and F[1] <= y <= F[4] and F[2] <= z <= F[5]):
@@ -264,7 +262,7 @@ class ExactChecker:
         return bool(np.any(self.free_lo > self.free_hi))
 
 
-@numba.njit(cache=True)
+@kernel("f8[:,:] f8[:,:] f8[:] f8[:] i8[:] f8 f8[:] -> i8[:] i8[:]")
 def _bin_boxes(ilo, ihi, origin, size, dims, pad, ext):
     """The uniform grid's cell lists: starts (cells + 1,) and items, each cell's boxes in increasing order (a
     counting sort; a box entirely outside the bounds is listed nowhere)."""
@@ -336,7 +334,7 @@ def make_checker(world: World, robot: Robot, *, cells_per_box: float = 4.0, max_
     return ExactChecker(world, robot, ilo, ihi, flo, fhi, F, I)
 
 
-@numba.njit(cache=True)
+@kernel("f8 f8 f8 f8[:] i8[:] -> f8")
 def point_clearance(x, y, z, F, I):
     """Euclidean distance (m) from a robot centre to the nearest grown obstacle: how far beyond the margin
     the robot box is from any obstacle (0 when touching or inside). inf in an empty world."""
@@ -354,7 +352,7 @@ def point_clearance(x, y, z, F, I):
     return np.sqrt(best)
 
 
-@numba.njit(cache=True)
+@kernel("f8[:,:] f8[:,:] f8[:,:] f8[:,:] f8 -> f8[:]")
 def box_distances_capped(C, H, LO, HI, cap):
     """min(distance, cap) (m) from each box [C_i - H_i, C_i + H_i] (C, H (n, 3)) to the boxes [LO_k, HI_k]
     (m, 3), which must be sorted by LO[:, 0]; 0 where they touch or overlap. Only boxes whose x-extent comes

@@ -13,18 +13,15 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
-from .._kernel_cache import register as _register_kernel_cache
+from .._aot import kernel
 from .model import Robot, World
-
-_register_kernel_cache()
 
 _EPS = 1e-12
 
 
-@numba.njit(cache=True)
+@kernel()
 def quat_to_rot(qw, qx, qy, qz, R):
     """Rotation matrix (body -> world) of a unit quaternion (w, x, y, z) into R (3, 3); the flight dynamics
     and controllers use this kernel too."""
@@ -39,7 +36,7 @@ def quat_to_rot(qw, qx, qy, qz, R):
     R[2, 2] = 1 - 2 * (qx * qx + qy * qy)
 
 
-@numba.njit(cache=True)
+@kernel()
 def _separated(t0, t1, t2, e, R, A, h):
     """True when one of the box's 3 axes or the 9 edge-edge axes separates the AABB (half e, centre offset -t)
     from the OBB (rotation R, |R| + eps = A, half h): Ericson's tests with the AABB's frame as the world frame
@@ -73,7 +70,7 @@ def _separated(t0, t1, t2, e, R, A, h):
     return False
 
 
-@numba.njit(cache=True)
+@kernel("f8[:] f8[:] f8[:] f8[:,:] f8[:,:] f8 f8[:] f8[:] -> b1")
 def pose_free(p, q, h, LO, HI, widest, blo, bhi):
     """The box of half extents h (3,) m at position p (3,) m, quaternion q (w, x, y, z), is inside the bounds
     (its bounding box) and overlaps no box [LO_k, HI_k] (sorted by LO[:, 0]; widest: the largest x-width)."""
@@ -81,7 +78,7 @@ def pose_free(p, q, h, LO, HI, widest, blo, bhi):
                       np.empty(3))
 
 
-@numba.njit(cache=True)
+@kernel()
 def _pose_free(p, q, h, LO, HI, widest, blo, bhi, R, A, reach, e):
     """pose_free with its scratch arrays given (a motion check reuses them for every piece)."""
     quat_to_rot(q[0], q[1], q[2], q[3], R)
@@ -114,7 +111,7 @@ def _pose_free(p, q, h, LO, HI, widest, blo, bhi, R, A, reach, e):
     return True
 
 
-@numba.njit(cache=True)
+@kernel()
 def _slerp(q0, q1, s, out):
     d = q0[0] * q1[0] + q0[1] * q1[1] + q0[2] * q1[2] + q0[3] * q1[3]
     sign = 1.0
@@ -135,7 +132,7 @@ def _slerp(q0, q1, s, out):
         out[i] = a * q0[i] + b * sign * q1[i]
 
 
-@numba.njit(cache=True)
+@kernel()
 def _room(p, reach, LO, HI, widest, blo, bhi, cap):
     """min(cap, distance from the axis-aligned box p +- reach to the obstacles and to the bounds' faces)."""
     best = cap
@@ -151,7 +148,7 @@ def _room(p, reach, LO, HI, widest, blo, bhi, cap):
     return math.sqrt(b2)
 
 
-@numba.njit(cache=True)
+@kernel()
 def _gap2(p, reach, LO, HI, k):
     """Squared distance (m^2) between the axis-aligned box p +- reach and obstacle k."""
     gx = max(LO[k, 0] - p[0] - reach[0], 0.0, p[0] - reach[0] - HI[k, 0])
@@ -160,7 +157,7 @@ def _gap2(p, reach, LO, HI, k):
     return gx * gx + gy * gy + gz * gz
 
 
-@numba.njit(cache=True)
+@kernel()
 def _gap_step(g, rate):
     """How long (in motion fraction s) a gap g (m, touching = 0 allowed) whose rate is at least `rate` (m per
     unit s) stays >= 0: -1 if it is already negative, inf if it never shrinks."""
@@ -171,7 +168,7 @@ def _gap_step(g, rate):
     return g / -rate
 
 
-@numba.njit(cache=True)
+@kernel()
 def _face_step(p, reach, dp, spin, LO, HI, widest, blo, bhi, near):
     """A certified stretch of a motion along the world's axes: from the pose (centre p, bounding-box half
     widths reach), moving dp (3,) m and spinning so that half width i grows by at most spin[i] m per unit s,
@@ -200,7 +197,7 @@ def _face_step(p, reach, dp, spin, LO, HI, widest, blo, bhi, near):
     return best
 
 
-@numba.njit(cache=True)
+@kernel()
 def _advance(p0, q0, p1, q1, h, LO, HI, widest, blo, bhi, tolerance):
     """A guaranteed-free check of the straight translation p0 -> p1 with rotation slerped q0 -> q1, by
     conservative advancement: no point of the box moves further than move = translation + circumscribed radius
@@ -263,7 +260,7 @@ def _advance(p0, q0, p1, q1, h, LO, HI, widest, blo, bhi, tolerance):
         s = min(1.0, s + step / move)
 
 
-@numba.njit(cache=True)
+@kernel("f8[:] f8[:] f8[:] f8[:] f8[:] f8[:,:] f8[:,:] f8 f8[:] f8[:] f8 -> b1")
 def motion_free(p0, q0, p1, q1, h, LO, HI, widest, blo, bhi, tolerance):
     """The motion p0, q0 -> p1, q1 (straight translation, slerped rotation) is free (a guarantee): each half
     is advanced from its own end towards the middle pose (_advance), so a motion that leaves or arrives at a

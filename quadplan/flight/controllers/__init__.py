@@ -22,10 +22,9 @@ from functools import cache
 from pathlib import Path
 from typing import Any, Union
 
-import numba
 import numpy as np
-from numba import types
 
+from ... import _kernel_cache
 from ...errors import ConfigError, FlightError
 from ...plugins import NAME_PATTERN, load_plugins, registered_from
 from ...schema import Validated, load
@@ -36,12 +35,12 @@ from .px4_pid import PX4Gains, px4_attitude, px4_outer, px4_rate
 from .schema import PX4File, SE3File, _Header
 from .se3 import SE3Gains, se3_control
 
-_F1 = types.float64[::1]
 # step(k, x (17,), ref (9,: p v a), G (packed gains), C (N_STATE controller state: thrust at common.C_T, torques
 # at C_TAU), P (packed vehicle), dt (s), div (int64: steps of dt between runs of each loop, outer to inner),
-# R (3, 3 scratch), qd (4, scratch)) -> None: writes C, which the mixer then reads
-STEP_SIGNATURE = types.void(types.int64, _F1, _F1, _F1, _F1, _F1, types.float64, types.int64[::1],
-                            types.float64[:, ::1], _F1)
+# R (3, 3 scratch), qd (4, scratch)) -> None: writes C, which the mixer then reads. In numba's signature syntax:
+# numba is imported only when a step is compiled
+STEP_SIGNATURE = ("void(int64, float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, "
+                  "int64[::1], float64[:, ::1], float64[::1])")
 
 
 @dataclass(frozen=True)
@@ -93,8 +92,11 @@ def compiled_step(step: Callable):
     """step compiled to STEP_SIGNATURE (its Python function when an @njit dispatcher is given), cached on disk
     by the content of its file and quadplan's kernel sources (_kernel_cache serves it even from outside the
     package: the compiled loop calls it through a pointer, so an edit of it never flies stale code)."""
+    import numba
+
     py_func = getattr(step, "py_func", step)
     py_func._quadplan_kernel = True  # noqa: SLF001  (the cache locator serves it: _kernel_cache)
+    _kernel_cache.register()
     return numba.cfunc(STEP_SIGNATURE, cache=True)(py_func)
 
 

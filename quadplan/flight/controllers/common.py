@@ -5,14 +5,11 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
-from ..._kernel_cache import register as _register_kernel_cache
+from ..._aot import kernel
 from ..dynamics import MIX
 from ..vehicle import P_QUAD, P_WMAX
-
-_register_kernel_cache()  # compiled kernels go to the user cache, keyed by content (see _kernel_cache)
 
 # packed gains layout (PX4Gains.packed / SE3Gains.packed write it, the kernels read it)
 G_PKP, G_PKI, G_PKD, G_POUT = 0, 3, 6, 9
@@ -25,12 +22,12 @@ N_GAINS = 48
 C_PI, C_PE, C_VI, C_VE, C_RI, C_WP, C_FIRST, C_RSP, C_T, C_TAU, C_ASP = 0, 3, 6, 9, 12, 15, 18, 19, 22, 23, 26
 N_STATE = 29
 
-@numba.njit(cache=True)
+@kernel()
 def clip(v, lo, hi):
     return min(max(v, lo), hi)
 
 
-@numba.njit(cache=True)
+@kernel()
 def attitude_target(F0, F1, F2, qd):
     """Desired attitude quaternion qd (w x y z) with body z along F and yaw 0."""
     n = math.sqrt(F0 * F0 + F1 * F1 + F2 * F2)
@@ -70,7 +67,7 @@ def attitude_target(F0, F1, F2, qd):
         qd[3] = 0.25 * s
 
 
-@numba.njit(cache=True)
+@kernel()
 def mix(C, P, rcmd):
     """Mixer: per-rotor thrust fractions u in [0, 1] -> rotor-state commands; returns 1 if any clipped."""
     sat = 0

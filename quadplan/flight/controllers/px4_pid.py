@@ -17,10 +17,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-import numba
 import numpy as np
 
-from ..._kernel_cache import register as _register_kernel_cache
+from ..._aot import kernel
 from ...schema import load
 from ...world.obb import quat_to_rot
 from ..vehicle import P_A, P_FMAX, P_G, P_J, P_KM, P_MASS
@@ -57,8 +56,6 @@ from .common import (
     clip,
 )
 from .schema import PX4File
-
-_register_kernel_cache()
 
 NAME = "px4-pid"
 LOOPS = ("position", "attitude", "rate")  # its [rates] keys, outer to inner
@@ -131,7 +128,7 @@ def parse(d: dict, path: Path) -> PX4Gains:
         rate_position=hz.position, rate_attitude=hz.attitude, rate_rate=hz.rate, vehicles=f.tuned_for)
 
 
-@numba.njit(cache=True)
+@kernel()
 def px4_outer(x, ref, G, C, P, dt, R, qd):
     """Position and velocity loops: set C's acceleration set-point, collective thrust and attitude target."""
     first = C[C_FIRST] == 0.0
@@ -165,7 +162,7 @@ def px4_outer(x, ref, G, C, P, dt, R, qd):
     attitude_target(F0, F1, F2, qd)
 
 
-@numba.njit(cache=True)
+@kernel()
 def px4_attitude(x, G, C, qd):
     """Attitude P loop: body-rate set-point from the quaternion error."""
     q0, q1, q2, q3 = x[6], -x[7], -x[8], -x[9]  # conjugate
@@ -179,7 +176,7 @@ def px4_attitude(x, G, C, qd):
     C[C_RSP + 2] = clip(2 * s * ez * G[G_AKP + 2], -G[G_AMAX], G[G_AMAX])
 
 
-@numba.njit(cache=True)
+@kernel()
 def px4_rate(x, G, C, P, dt):
     """Rate PID loop: normalised torques into C[C_TAU:C_TAU+3]."""
     a = P[P_A]

@@ -6,10 +6,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import numba
 import numpy as np
 
-from ..._kernel_cache import register as _register_kernel_cache
+from ..._aot import kernel
 from ...schema import load
 from ...world.obb import quat_to_rot
 from ..vehicle import P_A, P_FMAX, P_G, P_J, P_KM, P_MASS
@@ -22,8 +21,6 @@ from .common import (
     clip,
 )
 from .schema import SE3File
-
-_register_kernel_cache()
 
 NAME = "se3"
 LOOPS = ("position",)  # one loop: force and moments together
@@ -66,7 +63,7 @@ def parse(d: dict, path: Path) -> SE3Gains:
                     vehicles=f.tuned_for)
 
 
-@numba.njit(cache=True)
+@kernel()
 def se3_control(x, ref, G, C, P, R, qd):
     """Lee et al. geometric controller: collective thrust and normalised torques into C."""
     m, g = P[P_MASS], P[P_G]
