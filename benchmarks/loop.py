@@ -3,13 +3,14 @@ and each map's trajectory duration against its certified lower bound, beside the
 
 CPU, not wall: this machine is shared and often loaded. A command's CPU is its process and its children's
 (resource.getrusage(RUSAGE_CHILDREN) around it), the median of --rounds runs; 'cold' runs with an empty kernel
-cache (QUADPLAN_CACHE_DIR in a fresh directory: numba compiles), 'warm' with the user's cache. Beside the targets:
-the run without its files and figures (the difference is what the figures, drawn in a background process, and
-the files cost) and the floor (python importing numpy, scipy and numba and loading the collision kernels: what a
-plan pays before any of quadplan's own work).
+cache (QUADPLAN_CACHE_DIR in a fresh directory: the kernels' extension is built, or numba compiles them),
+'warm' with the user's cache. Beside the targets: the run without its files and figures (the difference is what
+the figures, drawn in a background process, and the files cost), the floor (python importing numpy and loading
+the collision kernels: what a plan pays before any of quadplan's own work), and the plan and the floor through
+numba's JIT instead of the ahead-of-time extension (QUADPLAN_KERNELS=jit).
 
 Run: .venv/bin/python benchmarks/loop.py [--rounds 3] [--maps map1,map2,map3,map4] [--cold] [--baseline REV]
-     [--no-commands]
+     [--no-commands] [--no-stages]
 """
 
 from __future__ import annotations
@@ -29,10 +30,12 @@ ROOT = Path(__file__).resolve().parent.parent
 QUADPLAN = [sys.executable, "-m", "quadplan.cli"]
 
 
-# what any command that loads a kernel pays before quadplan's own work: the interpreter, numpy, scipy (the graph
-# search; numba's first kernel load imports scipy.linalg too), numba and its target context (the first kernel)
-FLOOR = ("import numpy, scipy.sparse.csgraph, numba\nfrom quadplan.world.geometry import load_kernels\n"
-         "load_kernels()")
+# what any command that loads a kernel pays before quadplan's own work: the interpreter, numpy and the kernels
+# (the extension compiled ahead of time, quadplan._aot); and what it paid through numba's JIT (numba and its
+# target context, scipy: the graph search then, and numba's first kernel load imports scipy.linalg)
+FLOOR = "import numpy\nfrom quadplan.world.geometry import load_kernels\nload_kernels()"
+FLOOR_JIT = ("import numpy, scipy.sparse.csgraph, numba\nfrom quadplan.world.geometry import load_kernels\n"
+             "load_kernels()")
 
 
 def command_cpu(args: list[str], env: dict | None = None) -> float:
@@ -58,16 +61,21 @@ def commands(rounds: int, cold: bool) -> list[tuple[str, float, str]]:
             ("  run map1 ... --no-files (no figures)", ["run", "maps/map1.txt", "--seed", "1",
                                                                   "--iterations", "3000", "--no-files", "--quiet"],
              "-"),
-            ("floor: numpy+scipy+numba+kernel load", ["-c", FLOOR], "-")]
+            ("floor: numpy + kernel load", ["-c", FLOOR], "-")]
     table = []
     for name, args, target in rows:
         cpu = statistics.median(command_cpu(args) for _ in range(rounds))
         table.append((f"{name} (warm)", cpu, target))
+    jit = {**os.environ, "QUADPLAN_KERNELS": "jit"}  # numba's JIT (its cache) instead of the extension
+    for name, args in (("  plan map1 --planner boxes, numba's JIT", rows[3][1]),
+                       ("  floor, numba's JIT: numpy+scipy+numba+kernels", ["-c", FLOOR_JIT])):
+        table.append((f"{name} (warm)", statistics.median(command_cpu(args, jit) for _ in range(rounds)), "-"))
     if cold:
-        with tempfile.TemporaryDirectory() as cache:
-            env = {**os.environ, "QUADPLAN_CACHE_DIR": cache}
-            env.pop("NUMBA_CACHE_DIR", None)
-            table.append(("plan map1 --planner boxes (cold cache)", command_cpu(rows[3][1], env), "-"))
+        for name, extra in (("builds the extension", {}), ("numba's JIT compiles", {"QUADPLAN_KERNELS": "jit"})):
+            with tempfile.TemporaryDirectory() as cache:
+                env = {**os.environ, "QUADPLAN_CACHE_DIR": cache, **extra}
+                env.pop("NUMBA_CACHE_DIR", None)
+                table.append((f"plan map1 --planner boxes (cold cache: {name})", command_cpu(rows[3][1], env), "-"))
     return table
 
 
@@ -129,12 +137,15 @@ def main() -> None:
     ap.add_argument("--cold", action="store_true", help="also one command with an empty kernel cache")
     ap.add_argument("--baseline", help="a git revision whose stages are measured beside (e.g. 3a880aa)")
     ap.add_argument("--no-commands", action="store_true", help="only the stages")
+    ap.add_argument("--no-stages", action="store_true", help="only the commands")
     a = ap.parse_args()
     if not a.no_commands:
         print("## Commands: CPU s (process and children), median of", a.rounds)
         print(f"{'command':48s} {'CPU s':>8s}  target")
         for name, cpu, target in commands(a.rounds, a.cold):
             print(f"{name:48s} {cpu:8.3f}  {target}")
+    if a.no_stages:
+        return
     before = None
     maps = [x.strip() for x in a.maps.split(",") if x.strip()]
     if a.baseline:

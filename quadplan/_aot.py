@@ -125,6 +125,9 @@ class Kernel:
             self._jit = numba.njit(cache=True, **self.options)(self.py_func)
         return self._jit
 
+    def __reduce__(self):  # pickled by name, as a function is (its module's attribute)
+        return _by_key, (self.key,)
+
     @property
     def _numba_type_(self):
         """What numba types this object as (numba's typeof protocol): a kernel calling another one, or a numba
@@ -132,6 +135,14 @@ class Kernel:
         from numba.core import types
 
         return types.Dispatcher(self.jit())
+
+
+def _by_key(key: str) -> Kernel:
+    """The kernel registered as 'module:name' (importing its module: an unpickled kernel in a fresh process)."""
+    import importlib
+
+    module, _, name = key.partition(":")
+    return getattr(importlib.import_module(module), name)
 
 
 def kernel(spec: str | None = None, **options):

@@ -57,10 +57,13 @@ lazy = _Lazy()
 
 
 class _LazyModule(ModuleType):
-    """Stands for a module, importing it on the first attribute read (each read then goes to the real module)."""
+    """Stands for a module, importing it on the first attribute read (its names then copied in, so later reads
+    cost a plain attribute's; a name the module gains later is read from it)."""
 
     def __getattr__(self, attr: str):
-        return getattr(importlib.import_module(self.__name__), attr)
+        module = importlib.import_module(self.__name__)
+        self.__dict__.update({k: v for k, v in vars(module).items() if k not in ("__name__", "__spec__")})
+        return getattr(module, attr)
 
 
 def lazy_module(name: str) -> ModuleType:

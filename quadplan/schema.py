@@ -22,7 +22,7 @@ import math
 from functools import cache
 from typing import Annotated, Any, TypeVar
 
-from annotated_types import Ge, Gt, Le, Predicate
+from annotated_types import Ge, Gt, Le, Lt, Predicate
 
 from ._lazy import lazy
 from .errors import ConfigError
@@ -110,14 +110,105 @@ def _defaults(cls) -> dict:
 
 
 @cache
-def _field_adapters(cls) -> dict:
-    """{name: pydantic TypeAdapter of the field's annotation} of the dataclass cls."""
+def _hints(cls) -> dict:
+    """{name: the field's annotation, extras included} of the dataclass cls."""
     import typing
 
-    TypeAdapter = lazy.pydantic.TypeAdapter
+    return typing.get_type_hints(cls, include_extras=True)
 
-    hints = typing.get_type_hints(cls, include_extras=True)
-    return {name: TypeAdapter(hints[name]) for name in _defaults(cls)}
+
+@cache
+def _field_adapter(cls, name: str):
+    """The pydantic TypeAdapter of the field's annotation."""
+    return lazy.pydantic.TypeAdapter(_hints(cls)[name])
+
+
+_MISS = object()  # _plain: not a plain case (pydantic decides)
+
+
+def _bound_ok(m, value) -> bool:
+    """value meets one annotated_types bound (an unknown kind of metadata: not plain)."""
+    if type(m) is Ge:
+        return bool(value >= m.ge)
+    if type(m) is Gt:
+        return bool(value > m.gt)
+    if type(m) is Le:
+        return bool(value <= m.le)
+    if type(m) is Lt:
+        return bool(value < m.lt)
+    if type(m) is Predicate:
+        return bool(m.func(value))
+    return False
+
+
+def _plain(hint, value):
+    """value validated against the annotation hint without pydantic, in the plain cases the command line and
+    most files give (an exact str, bool, int or float within its bounds, a Literal's value, a tuple of such, a
+    dataclass instance, None where allowed, a Parsed value its parser accepts): the value as pydantic would
+    return it, else _MISS (pydantic then decides, and words any error). Never accepts what pydantic refuses."""
+    import types
+    import typing
+
+    origin, meta = typing.get_origin(hint), []
+    if origin is Annotated:
+        hint, meta = typing.get_args(hint)[0], [m for m in hint.__metadata__ if m is not Strict]
+        origin = typing.get_origin(hint)
+    parsed = [m for m in meta if isinstance(m, Parsed)]
+    if parsed:
+        if len(meta) != 1 or not dataclasses.is_dataclass(hint):
+            return _MISS
+        try:
+            out = parsed[0].parse(value)
+        except Exception:  # noqa: BLE001  (pydantic runs it again and words the error)
+            return _MISS
+        return out if type(out) is hint else _MISS
+    if hint in (str, bool, int, float):
+        return value if type(value) is hint and all(_bound_ok(m, value) for m in meta) else _MISS
+    if meta:
+        return _MISS
+    if origin is typing.Literal:
+        return value if any(type(value) is type(c) and value == c for c in typing.get_args(hint)) else _MISS
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(hint)
+        if value is None:
+            return None if type(None) in args else _MISS
+        rest = [a for a in args if a is not type(None)]
+        return _plain(rest[0], value) if len(rest) == 1 else _MISS
+    if origin is tuple and type(value) in (list, tuple):
+        args = typing.get_args(hint)
+        items = ([args[0]] * len(value) if len(args) == 2 and args[1] is Ellipsis else
+                 list(args) if len(args) == len(value) and Ellipsis not in args else None)
+        if items is None:
+            return _MISS
+        out = tuple(_plain(h, v) for h, v in zip(items, value, strict=True))
+        return _MISS if any(v is _MISS for v in out) else out
+    if dataclasses.is_dataclass(hint) and isinstance(hint, type) and type(value) is hint:
+        return value
+    return _MISS
+
+
+def _construct(kind, data):
+    """load(kind, data) without pydantic where every value given is plain (_plain; a section a mapping of such):
+    only what is given is checked, by the classes' own __init__ and checks; _MISS otherwise (an unknown key, a
+    value pydantic must convert or refuse, a failing check: load then validates all of it with pydantic, which
+    words the error)."""
+    if not (isinstance(kind, type) and issubclass(kind, Validated) and dataclasses.is_dataclass(kind)
+            and type(data) is dict):
+        return _MISS
+    hints, names = _hints(kind), _defaults(kind)
+    kwargs = {}
+    for key, value in data.items():
+        if key not in names:
+            return _MISS
+        hint = hints[key]
+        value = _construct(hint, value) if type(value) is dict else _plain(hint, value)
+        if value is _MISS:
+            return _MISS
+        kwargs[key] = value
+    try:
+        return kind(**kwargs)
+    except Exception:  # noqa: BLE001  (a section's own check: pydantic's path words it as it always has)
+        return _MISS
 
 
 _REQUIRED = object()
@@ -144,13 +235,17 @@ def check_fields(obj) -> None:
     changed = [n for n, d in _defaults(cls).items() if not _is_default(getattr(obj, n), d)]
     if not changed:
         return
-    ValidationError = lazy.pydantic.ValidationError
-
-    adapters = _field_adapters(cls)
+    hints = _hints(cls)
     for name in changed:
         value = getattr(obj, name)
+        new = _plain(hints[name], value)
+        if new is not _MISS:
+            if new is not value:
+                object.__setattr__(obj, name, new)
+            continue
+        ValidationError = lazy.pydantic.ValidationError
         try:
-            new = adapters[name].validate_python(value)
+            new = _field_adapter(cls, name).validate_python(value)
         except ValidationError as e:
             own = _own_error(e)
             if own is not None:
@@ -269,7 +364,11 @@ def _describe(kind, err: dict, label=None) -> str:
 def load(kind: type[T], data: Any, source: str = "<settings>", label=None) -> T:
     """Validate `data` (a mapping, nested like `kind`) into the frozen settings dataclass `kind`; ConfigError
     with one line 'source: key.path: what is wrong (got value)' otherwise (more errors are counted).
-    label(path) -> str names a key path the user's way (the CLI: the option that sets it)."""
+    label(path) -> str names a key path the user's way (the CLI: the option that sets it). Plain values (the
+    command line's, most files') are checked without pydantic (_construct: the same result)."""
+    fast = _construct(kind, data)
+    if fast is not _MISS:
+        return fast
     ValidationError = lazy.pydantic.ValidationError
 
     try:
@@ -297,8 +396,31 @@ def _own_error(e) -> ConfigError | None:
 
 
 def dump(obj) -> dict:
-    """The settings as plain JSON-able data (the inverse of load)."""
-    return _adapter(type(obj)).dump_python(obj, mode="json")
+    """The settings as plain JSON-able data (the inverse of load): pydantic's JSON-mode dump, made without
+    pydantic when every value is plain (_plain_dump)."""
+    out = _plain_dump(obj)
+    return out if out is not _MISS else _adapter(type(obj)).dump_python(obj, mode="json")
+
+
+def _plain_dump(value):
+    """value as pydantic's JSON-mode dump gives it, for dataclasses of plain values (None, bool, int, str, a
+    float: non-finite ones as None, tuples and lists as lists, dicts with str keys); _MISS for anything else."""
+    t = type(value)
+    if value is None or t in (bool, int, str):
+        return value
+    if t is float:
+        return value if math.isfinite(value) else None
+    if t in (list, tuple):
+        out = [_plain_dump(v) for v in value]
+    elif t is dict and all(type(k) is str for k in value):
+        out = {k: _plain_dump(v) for k, v in value.items()}
+        return _MISS if any(v is _MISS for v in out.values()) else out
+    elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+        out = {f.name: _plain_dump(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return _MISS if any(v is _MISS for v in out.values()) else out
+    else:
+        return _MISS
+    return _MISS if any(v is _MISS for v in out) else out
 
 
 def known_keys(kind) -> list[str]:

@@ -82,6 +82,12 @@ def test_every_kernel_module_is_built_and_every_kernel_module_listed():
         assert any(k.py_func.__module__ == m and k.spec for k in _aot._KERNELS.values()), m
 
 
+def test_a_kernel_pickles_by_name():
+    import pickle
+
+    assert pickle.loads(pickle.dumps(geometry.point_free)) is geometry.point_free
+
+
 @settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 2**31), n=st.integers(0, 25))
 def test_collision_kernels_agree(seed, n):

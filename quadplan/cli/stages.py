@@ -130,7 +130,7 @@ def _report_stages(args, res, rate: float) -> int:
     """Print what each stage that ran gave, write its files under --out, and the exit status (0 / 1)."""
     source = res.world.source
     lines = [] if args.quiet or args.json else [f"note: {n}" for n in res.notes]
-    files, data = [], res.summary()
+    files, data = [], None  # the last stage's numbers; the run's summary (a dump of the scenario) only without one
     if res.plan is not None:
         lines.append(plan_text(res.plan, source))
         data = res.plan.summary()
@@ -153,7 +153,7 @@ def _report_stages(args, res, rate: float) -> int:
         lines.append(f"wrote {', '.join(str(f) for f in files)}")
     if not res.ok:
         lines.append(failed_line(res))
-    _print_summary(args, "\n".join(lines), data)
+    _print_summary(args, "\n".join(lines), res.summary() if data is None else data)
     _quiet_failure(args, res)
     return 0 if res.ok else 1
 
