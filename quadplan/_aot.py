@@ -25,7 +25,6 @@ from __future__ import annotations
 import hashlib
 import importlib.machinery
 import importlib.util
-import logging
 import os
 import sys
 from pathlib import Path
@@ -40,7 +39,6 @@ _DTYPES = {"f8": np.float64, "i8": np.int64, "b1": np.bool_}
 _SCALARS = {"f8": float, "i8": int, "b1": bool}
 _KERNELS: dict[str, Kernel] = {}  # "module:name" -> Kernel, in definition order
 _STATE: dict = {}  # "mode": "aot" | "jit", "module": the loaded extension
-log = logging.getLogger("quadplan")
 
 
 def _parse(spec: str) -> tuple[list[str], list[str]]:
@@ -217,8 +215,11 @@ def extension():
             if module is None:
                 module = _build_locked(directory())
         except Exception as e:  # noqa: BLE001  (a failed build or load of any kind falls back to numba)
-            log.info("compiled kernels: ahead-of-time build unavailable (%s); numba compiles them instead",
-                     str(e).splitlines()[0] if str(e) else type(e).__name__)
+            import logging
+
+            logging.getLogger("quadplan").info(
+                "compiled kernels: ahead-of-time build unavailable (%s); numba compiles them instead",
+                str(e).splitlines()[0] if str(e) else type(e).__name__)
             module = None
     _STATE["mode"], _STATE["module"] = ("aot" if module is not None else "jit"), module
     return module
@@ -297,6 +298,8 @@ def build(d: Path) -> Path:
 
 
 if __name__ == "__main__":  # python -m quadplan._aot: build the extension now (the Makefile's install step)
+    import logging
+
     from quadplan import _aot  # the package's own copy (this file runs as __main__), where kernels register
 
     logging.basicConfig(level=logging.INFO, format="%(message)s")

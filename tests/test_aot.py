@@ -249,8 +249,8 @@ def test_a_plan_through_the_extension_imports_neither_numba_nor_scipy_and_numba_
 
 
 def test_a_failed_build_falls_back_to_numba_once_noted(tmp_path):
-    """A build that failed is recorded beside the extension's place; later processes go straight to numba and
-    say so in one line at INFO (--verbose), and the plan is the same."""
+    """A build that failed is recorded beside the extension's place; later processes go straight to numba (one
+    small kernel compiled here, in a fresh cache) and say so in one line at INFO of the 'quadplan' logger."""
     cache = tmp_path / "cache"
     env = {**os.environ, "QUADPLAN_CACHE_DIR": str(cache)}
     env.pop("QUADPLAN_KERNELS", None)
@@ -258,11 +258,12 @@ def test_a_failed_build_falls_back_to_numba_once_noted(tmp_path):
     d.mkdir(parents=True)
     (d / "FAILED").write_text("CompilerError: no C compiler\n")
     code = ("import logging, sys; logging.basicConfig(level=logging.INFO, stream=sys.stdout, format='%(message)s');"
-            "from quadplan import _aot; from quadplan.world import decompose; decompose.load(); print(_aot.mode());"
-            "print('numba' in sys.modules)")
+            "import numpy as np; from quadplan import _aot; from quadplan.world import decompose;"
+            "print(decompose.locate(np.zeros((1, 3)), np.zeros((1, 3)), np.ones((1, 3)), 0.0)[0]);"
+            "print(_aot.mode()); print('numba' in sys.modules)")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
     assert p.returncode == 0, p.stderr[-2000:]
     lines = p.stdout.strip().splitlines()
-    assert lines[-2:] == ["jit", "True"]
+    assert lines[-3:] == ["0", "jit", "True"]
     notes = [ln for ln in lines if "ahead-of-time" in ln]
     assert len(notes) == 1 and "no C compiler" in notes[0]
