@@ -409,7 +409,7 @@ def test_per_piece_limit_sub_intervals_are_the_uniform_rows_and_hold_the_curve_d
     from quadplan.trajectory.bernstein import basis
     from quadplan.trajectory.qp import build_structure
 
-    qs = QPSettings(vmax=VMAX, amax=AMAX)
+    qs = QPSettings(vmax=VMAX, amax=AMAX, limit_parts=1)  # the piece's own hull (the default is 2 parts)
     N, parts = 3, (1, 4, 2)
     mixed = build_structure(qs, N, limit_parts=parts)
     assert build_structure(qs, N, limit_parts=(1, 1, 1)).K.shape == build_structure(qs, N).K.shape
@@ -445,8 +445,9 @@ def test_refined_limits_where_they_bind_shorten_the_trajectory_and_keep_every_co
     allocation goes on: never longer than without, limits still exact at 10 kHz, corridor and continuity
     dense-checked, the final solve certified, and the instance key tells the two formulations apart."""
     w = zigzag_world()
-    base = optimise(PATH, w, Robot(), TrajectorySettings())
-    fine = optimise(PATH, w, Robot(), TrajectorySettings(limit_refine=4))
+    one = QPSettings(limit_parts=1)  # the piece's own hull (the default puts the limits on 2 sub-intervals)
+    base = optimise(PATH, w, Robot(), TrajectorySettings(qp=one))
+    fine = optimise(PATH, w, Robot(), TrajectorySettings(limit_refine=4, qp=one))
     assert base.certified and fine.certified and fine.status == "optimal"
     dense_check(fine, w)
     # 10.23 s against 10.78 s here (the speed limit binds on every piece, and the piece's own hull of a turning

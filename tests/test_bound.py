@@ -5,6 +5,7 @@ time, and map1's known shortest path."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import cvxpy as cp
 import numpy as np
@@ -14,10 +15,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import trapezoid
 
-from quadplan import Robot, load_world
-from quadplan.trajectory.bound import length_bracket, rest_to_rest_time
+from quadplan import Robot, TrajectorySettings, load_world, plan
+from quadplan.trajectory.bound import _with_boxes, length_bracket, rest_to_rest_time
+from quadplan.trajectory.optimise import corridor_for_path, trajectory_bound
+from quadplan.trajectory.qp import QPSettings
 from quadplan.world import World, check_query
-from quadplan.world.freespace import free_space
+from quadplan.world.freespace import FreeSpace, free_space
 
 
 def _exhaustive(fs, s, g, limit=150):
@@ -117,7 +120,9 @@ def test_map1_bound_is_its_exact_shortest_path():
 def test_every_default_trajectory_carries_a_bound_it_does_not_beat(name, tmp_path):
     """The default `traj` (boxes planner's path) on every assignment map: traj.json carries the bound and the
     gap; the duration is not below the bound (a valid trajectory cannot be), and the bound's length is the
-    exhaustive L of the repaired ends plus the escape legs."""
+    exhaustive L: with the default's free waypoints, from the start to the goal over the free boxes and the
+    escape legs' corridor boxes (maps 2 and 3 start or end inside the margin); with fixed waypoints, that of the
+    repaired ends plus the escape legs."""
     from quadplan.cli import main
 
     rc = main(["traj", str(MAPS / name), "--planner", "boxes", "--time", "60", "--out", str(tmp_path), "--quiet"])
@@ -127,7 +132,36 @@ def test_every_default_trajectory_carries_a_bound_it_does_not_beat(name, tmp_pat
     assert d["duration_gap"] == pytest.approx(d["duration"] / d["duration_lower_bound"])
     w = load_world(MAPS / name)
     cq = check_query(w, Robot(), w.query)
-    exact = _exhaustive(free_space(w, Robot()), cq.start.position, cq.goal.position)
+    fs = free_space(w, Robot())
+    p = plan(w, Robot(), planner="boxes", time_limit=60.0)
+    corridor, relaxed = corridor_for_path(p.path, w, Robot(), p.head, p.tail)
     legs = cq.start.moved + cq.goal.moved
-    assert d["length_lower_bound"] == pytest.approx(exact + legs, rel=1e-7)
-    assert d["duration_lower_bound"] == pytest.approx(rest_to_rest_time(exact + legs, 2.0, 2.0), rel=1e-7)
+    assert (legs > 0) == bool(relaxed.any()) == (name in ("map2.txt", "map3.txt"))
+    union = replace(fs, lo=np.vstack([fs.lo, corridor.lo[relaxed]]), hi=np.vstack([fs.hi, corridor.hi[relaxed]]))
+    exact = _exhaustive(union, p.path[0], p.path[-1], limit=2000)
+    assert exact is not None and exact <= _exhaustive(fs, cq.start.position, cq.goal.position) + legs + 1e-9
+    assert d["length_lower_bound"] == pytest.approx(exact, rel=1e-7)
+    assert d["duration_lower_bound"] == pytest.approx(rest_to_rest_time(exact, 2.0, 2.0), rel=1e-7)
+    # fixed waypoints: the trajectory passes through the repaired ends, so the legs add their own length
+    fixed = trajectory_bound(w, Robot(), TrajectorySettings(qp=QPSettings(waypoints="fixed")), p.path, p.head,
+                             p.tail)
+    exact = _exhaustive(fs, cq.start.position, cq.goal.position)
+    assert fixed.length.lower + fixed.legs == pytest.approx(exact + legs, rel=1e-7)
+    assert fixed.duration == pytest.approx(rest_to_rest_time(exact + legs, 2.0, 2.0), rel=1e-7)
+
+
+def test_extra_boxes_join_the_search_and_shorten_it_only_where_they_open_a_way():
+    """duration_bound's extra boxes (free waypoints: the escape legs' corridor boxes), on an L of two boxes
+    with closed forms: a box that opens no shorter way leaves L = 2 sqrt(8.5^2 + 0.5^2) (the polyline through the
+    corner (9, 1)); one covering the diagonal makes it the straight segment, 9 sqrt(2)."""
+    fs = FreeSpace(np.array([[0.0, 0, 0], [9, 0, 0]]), np.array([[10.0, 1, 1], [10, 10, 1]]), np.zeros((0, 2), int),
+                   np.zeros(0), (0.0, 0.0, 0.0), 0.0)
+    s, g = np.array([0.5, 0.5, 0.5]), np.array([9.5, 9.5, 0.5])
+    corner = 2 * np.hypot(8.5, 0.5)
+    assert length_bracket(fs, s, g).lower == pytest.approx(corner, rel=1e-7)
+    useless = (np.array([[0.0, 0, 0]]), np.array([[5.0, 5, 1]]))  # meets the first box only, short of x = 9
+    br = length_bracket(_with_boxes(fs, useless), s, g)
+    assert br.exact and br.lower == pytest.approx(corner, rel=1e-7)
+    diagonal = (np.array([[0.0, 0, 0]]), np.array([[10.0, 10, 1]]))
+    br = length_bracket(_with_boxes(fs, diagonal), s, g)
+    assert br.exact and br.lower == pytest.approx(9 * np.sqrt(2), rel=1e-7)

@@ -146,7 +146,9 @@ def test_traj_durations_compares_back_ends_on_one_instance(tmp_path):
     formulation; an uncertified answer exits 1 and says why, a certified one over the limits ('over limits')
     exits 1 too; traj.json carries the numbers."""
     w, path, head, tail, T = _map1()
-    res = optimise(path, w, Robot(), head=head, tail=tail)
+    # the pinned durations (the default's free waypoints: an instance DAQP does not solve to the certificate's
+    # tolerance)
+    res = optimise(path, w, Robot(), head=head, tail=tail, durations=T)
     res.trajectory.save(tmp_path / "trajectory.json")
     from quadplan.planning.files import write_points_csv
 

@@ -116,10 +116,14 @@ def test_a_term_registered_from_outside_is_planned_with_and_certified(plugin, ma
     assert res.certificate.objective == pytest.approx(ref, rel=1e-6)
     # the same objective spelled with the built-in terms (quadplan's own Gram matrices) is the same optimum
     same = run(map1, costs={"acceleration": 1.0, "velocity": 1.0})
-    assert same.cost == pytest.approx(res.cost, rel=1e-6)
-    # the durations come from the allocation's iterative optimum: near it the cost is flat (second order), so
-    # costs equal to 1e-6 leave the durations equal to ~1e-3 only (5e-5 apart with Python 3.10's numpy/scipy)
+    # the durations come from the allocation's iterative optimum, which stops at a relative fall of F of 1e-2
+    # over 3 steps: near it the cost is flat (second order), and two spellings whose matrices differ in round-off
+    # stop at iterates 1e-3 apart, their costs 1e-5 apart (5e-5 with Python 3.10's numpy/scipy) ...
+    assert same.cost == pytest.approx(res.cost, rel=1e-4)
     np.testing.assert_allclose(same.trajectory.durations, res.trajectory.durations, rtol=1e-3)
+    # ... while at the same durations the two are one QP: the same certified optimum
+    at = run(map1, durations=res.qp_instance, costs={"acceleration": 1.0, "velocity": 1.0}, vmax=2.0, amax=2.0)
+    assert at.certified and at.cost == pytest.approx(res.cost, rel=1e-6)
 
 
 def test_a_weighted_sum_is_the_optimum_of_its_own_objective(map1):

@@ -239,15 +239,17 @@ def test_json_round_trip_and_samples(tmp_path, planned):
 
 
 def test_infeasible_is_reported_and_recovered():
-    """Degree 5 with C4 has no freedom left: the QP is infeasible with hard boxes; recovery is logged."""
+    """Degree 5 with C4 through fixed waypoints has no freedom left: the QP is infeasible with hard boxes;
+    recovery is logged."""
     w = load_world(MAPS / "map3.txt")
     p = plan(w, Robot(), **BOUNDED)
-    res = optimise(p.path, w, Robot(), TrajectorySettings(qp=QPSettings(degree=5, continuity=4)),
+    res = optimise(p.path, w, Robot(), TrajectorySettings(qp=QPSettings(degree=5, continuity=4, waypoints="fixed")),
                    head=len(p.start_escape) - 1, tail=len(p.goal_escape) - 1)
     assert res.attempts and "infeasible" in res.attempts[0]
     if res.ok:
         assert res.max_violation_mm < 1e-4 or res.settings.qp.corridor == "sampled"  # 0.1 um: solver accuracy
-    no = optimise(p.path, w, Robot(), TrajectorySettings(qp=QPSettings(degree=5, continuity=4), recover=False),
+    no = optimise(p.path, w, Robot(), TrajectorySettings(qp=QPSettings(degree=5, continuity=4, waypoints="fixed"),
+                                                          recover=False),
                   head=len(p.start_escape) - 1, tail=len(p.goal_escape) - 1)
     assert not no.ok and no.status.startswith("failed")
 
@@ -269,8 +271,12 @@ def _time_limited_back_ends():
 
 @pytest.mark.parametrize("solver", _time_limited_back_ends())
 def test_every_back_end_that_claims_a_time_limit_takes_it_under_its_own_name(planned, solver):
-    """The option is passed in each installed package's own name (a wrong one is a traceback after the work)."""
-    res = run(planned, "map4", solver=solver, solver_time=30.0)
+    """The option is passed in each installed package's own name (a wrong one is a traceback after the work). On
+    the default before issue 38 (weight 200, fixed waypoints, the limits on each piece's own hull): SLSQP takes
+    its cones as general constraints, and twice as many ran past the 30 s on a loaded machine; OSQP (first order)
+    stopped at its iteration limit on the limits' edge at weight 2,000 with fixed waypoints."""
+    res = run(planned, "map4", solver=solver, solver_time=30.0, time_weight=200.0,
+              qp=QPSettings(waypoints="fixed", limit_parts=1))
     assert res.ok, res.status
 
 
@@ -316,8 +322,8 @@ def test_limits_on_sub_intervals_are_held_and_loosen_the_fixed_duration_optimum(
     """At fixed durations the sub-interval hulls are a superset of the piece's own (the same limits hold on a
     larger set of curves), so the certified optimum can only fall, and the limits still hold densely."""
     w, p = planned["map1"]
-    base = run(planned, "map1")
-    T = base.trajectory.durations * 1.05  # off the limits' edge: an instance both hulls solve cleanly
+    base = run(planned, "map1", qp=QPSettings(limit_parts=1))
+    T = base.trajectory.durations * 1.05  # off the 1-part limits' edge: an instance both hulls solve cleanly
     costs = []
     for parts in (1, 2):
         s = TrajectorySettings(qp=QPSettings(limit_parts=parts, vmax=2.0, amax=2.0))

@@ -16,7 +16,9 @@ the curvature of J* from the KKT sensitivity (conic.py), smoothed over the limit
 the Newton decrement or F's fall over 3 steps is below `rtol` (relative) or the projected gradient is flat;
 `max_resolves` solves is only a guard (the status then says how far from converged). A weight above the
 default is reached by continuation (x10 stages, each kept only if it does not lengthen the trajectory);
-'min-time' goes on with w x 10 until a stage gains < 0.01 % of the duration, so the limits bind.
+'min-time' goes on with w x 10 until a stage gains < 0.01 % of the duration (the limits bind) or its continuation
+has used half again the solves of its first stage (min_time_share: issue 38 asked min-time for at most 1.5 x the
+default's CPU; run to the end it took 1.5-5.7 x for the last 0.1-1 % of the duration).
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ if TYPE_CHECKING:
     from .conic import ConicSolution
 
 ALLOCATIONS = ("optimised", "min-time", "scaled")
-DEFAULT_TIME_WEIGHT = 200.0
+DEFAULT_TIME_WEIGHT = 2000.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,10 +68,11 @@ class Allocation:
 @threadpool_limits.wrap(limits=1, user_api="blas")
 def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: np.ndarray, J0: float, *,
                        time_weight: float = DEFAULT_TIME_WEIGHT, min_time: bool = False, max_resolves: int = 150,
-                       rtol: float = 1e-3, gtol: float = 1e-5, t_floor: float = 1e-2, backoff: float = 1e-3,
+                       rtol: float = 1e-2, gtol: float = 1e-5, t_floor: float = 1e-2, backoff: float = 1e-3,
                        rescale_steps: int = 3, price: float = 3.0,
                        j_floor: float = 0.0, refine: Callable[[ConicSolution], bool] | None = None,
-                       refine_rounds: int = 2, refine_rtol: float = 1e-3) -> Allocation:
+                       refine_rounds: int = 2, refine_rtol: float = 1e-3, stage_factor: float = 10.0,
+                       min_time_gain: float = 1e-4, min_time_share: float | None = None) -> Allocation:
     """Durations (N,) s minimising F (module docstring) from the start T0 (N,) s.
 
     solve(T, penalty) re-solves the assembled slack model (conic.py) for durations T, pricing the squared
@@ -87,7 +90,9 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
 
     Continuation: a weight above the default is reached through the default's optimum and steps of x10
     (200, 2000, ..., w), each stage warm-started from the last and kept only if it is not longer, so a larger
-    weight never gives a longer trajectory; 'min-time' goes on x10 until a stage gains < 0.01 % of the duration.
+    weight never gives a longer trajectory; 'min-time' goes on x stage_factor until a stage gains < min_time_gain
+    of the duration or, with min_time_share, its stages past the first have used that share of the solves the
+    first one took (the stage running then is kept if it is not longer, and the status says so).
     Each stage stops when the Newton decrement is below rtol / 10 of F, or F falls by less than rtol (relative)
     over its last 3 steps, or the projected gradient (in log T, the floor's active bounds taken out) is below
     gtol; max_resolves is a guard, and when it stops the loop the status says so, with the last Newton
@@ -100,8 +105,10 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
     J0 = max(float(J0), float(j_floor), 1e-300)
     runs = _Runs(solve, price, J0)
 
+    cap = max_resolves  # min-time's continuation: lowered once the first stage is done (min_time_share)
+
     def newton(T, sol, w, tol):  # one Newton stage at weight w, within what is left of the budget
-        return _newton(lambda t: runs(t, w), T, sol, J0, S0, w, max_resolves - runs.count, tol, gtol, t_floor)
+        return _newton(lambda t: runs(t, w), T, sol, J0, S0, w, cap - runs.count, tol, gtol, t_floor)
 
     w = min(w_goal, DEFAULT_TIME_WEIGHT)
     sol = runs(T, w)
@@ -111,8 +118,14 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
     T, sol, info = newton(T, sol, w, rtol)
     history = list(info["history"])
     stages = 1
-    while runs.count < max_resolves and (w < w_goal or min_time) and w < 1e8:
-        w_next = min(w * 10.0, w_goal) if w < w_goal else w * 10.0
+    capped = False
+    while (w < w_goal or min_time) and w < 1e8:
+        if min_time and w >= w_goal and min_time_share is not None and cap == max_resolves:
+            cap = min(max_resolves, int(np.ceil(runs.count * (1.0 + min_time_share))))
+        if runs.count >= cap:
+            capped = cap < max_resolves
+            break
+        w_next = min(w * 10.0, w_goal) if w < w_goal else w * stage_factor
         s0 = runs(T, w_next)  # the start again at this stage's slack price (F's cost term includes it)
         if s0.X is None:
             break
@@ -121,18 +134,23 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
         stages += 1
         gain = _final(T, sol) - _final(Tn, sn)
         w = w_next
+        capped = cap < max_resolves and info_n["status"] == AllocationStatus.BUDGET
+        if capped:  # min-time's share spent in this stage: it is kept if it gained, and said as its own status
+            info_n = {**info_n, "status": info["status"]}
         if gain >= 0:  # a stage that would lengthen the trajectory is not taken (monotone in the weight)
             T, sol, info = Tn, sn, info_n
         else:
             info = {**info_n, "status": info["status"]}
-        if min_time and w >= w_goal and gain < 1e-4 * _final(T, sol):
+        if capped:
+            break
+        if min_time and w >= w_goal and gain < min_time_gain * _final(T, sol):
             break
     # a tighter formulation of the limits where they bind (refine: switches solve's model and says whether it
     # changed; its feasible set contains the last one's, so T stays feasible), then the Newton loop again there,
     # to refine_rtol: from a near-optimal start F creeps down ~1e-4 a step (map2: 27 more solves at 1e-4, 10 at
     # 1e-3, and 0.06 % shorter)
     rounds = 0
-    while refine is not None and rounds < refine_rounds and runs.count < max_resolves and refine(sol):
+    while refine is not None and rounds < refine_rounds and runs.count < cap and refine(sol):
         rounds += 1
         s0 = runs(T, w)
         if s0.X is None:
@@ -143,6 +161,8 @@ def optimise_durations(solve: Callable[[np.ndarray, float], ConicSolution], T0: 
             T, sol, info = Tn, sn, {**info_n, "status": info_n["status"] if info_n["status"] == AllocationStatus.BUDGET
                                     else info["status"]}
     status = _status(info, runs.count, stages, w, rounds, rtol, gtol)
+    if capped:
+        status += f"; min-time's continuation stopped at its share of solves ({min_time_share:g} x the first stage's)"
     left = float(sol.slack.max()) if sol.slack.size else 0.0
     T = T * (1.0 + left) * (1.0 + backoff)
     return Allocation(T, sol, runs.count, runs.solve_time, runs.model_time, tuple(history), w, status, left)

@@ -21,14 +21,15 @@ portals), not the solver's word; the upper value is the exact length of a polyli
 T. A rest-to-rest motion with |v| <= vmax and |a| <= amax (Euclidean) covers at most the trapezoid's distance:
 T >= L / vmax + vmax / amax when L >= vmax^2 / amax, else 2 sqrt(L / amax) (L / vmax when the ends are not at
 rest). Escape legs (a start or goal inside the margin, flown by the bare robot to the repaired point) add their
-own length: the trajectory passes through their fixed waypoints.
+own length: the trajectory passes through their fixed waypoints. With free waypoints it need not: the search
+then starts at the start itself and runs over the free boxes together with the legs' corridor boxes (duration_bound).
 """
 
 from __future__ import annotations
 
 import heapq
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -308,16 +309,32 @@ def length_bracket(fs: FreeSpace | None, start, goal, max_nodes: int = DEFAULT_N
     return LengthBracket(lower, upper, "exact" if exact else "budget", nodes, cpu)
 
 
+def _with_boxes(fs: FreeSpace | None, extra: tuple[np.ndarray, np.ndarray] | None) -> FreeSpace | None:
+    """fs with the boxes extra = (lo, hi) (k, 3) m appended (their contacts are found by the search itself)."""
+    if extra is None or not len(extra[0]):
+        return fs
+    lo, hi = (np.asarray(a, float).reshape(-1, 3) for a in extra)
+    if fs is None:
+        return FreeSpace(lo, hi, np.zeros((0, 2), int), np.zeros(0), (0.0, 0.0, 0.0), 0.0)
+    return replace(fs, lo=np.vstack([fs.lo, lo]), hi=np.vstack([fs.hi, hi]))
+
+
 def duration_bound(world, robot, start, goal, legs: float, vmax: float, amax: float, rest: bool = True,
-                   max_nodes: int = DEFAULT_NODES) -> DurationBound:
+                   max_nodes: int = DEFAULT_NODES, extra: tuple[np.ndarray, np.ndarray] | None = None
+                   ) -> DurationBound:
     """T_lb for a trajectory whose free part runs from start to goal (m, valid for the robot with its margin)
     plus escape legs of `legs` m: the bracket on L in the exact free space (world.freespace), or, where the
     decomposition joins them only through closed contact (a passage exactly as wide as the grown robot), in the
-    decomposition PINCH_TOL wider (a superset: still a bound); else the straight line."""
+    decomposition PINCH_TOL wider (a superset: still a bound); else the straight line.
+
+    extra (lo, hi) (k, 3) m: boxes the trajectory may also use (free waypoints: the escape legs' corridor boxes,
+    in which the bare robot flies from a start inside the margin); the search then runs over the free boxes and
+    these together. Any curve from start to goal inside that union visits a chain of its boxes, so the module's
+    argument holds for the union as it does for the free boxes (a superset of the curve's region: still a bound)."""
     t0 = time.process_time()
-    br = length_bracket(free_space(world, robot), start, goal, max_nodes)
+    br = length_bracket(_with_boxes(free_space(world, robot), extra), start, goal, max_nodes)
     if br.status == BoundStatus.UNREACHABLE:
-        br = length_bracket(free_space(world, robot, relax=PINCH_TOL), start, goal, max_nodes)
+        br = length_bracket(_with_boxes(free_space(world, robot, relax=PINCH_TOL), extra), start, goal, max_nodes)
     if br.status == BoundStatus.UNREACHABLE:
         br = LengthBracket(float(np.linalg.norm(np.asarray(goal, float) - np.asarray(start, float))), np.inf,
                            "straight line", br.nodes)

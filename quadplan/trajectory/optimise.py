@@ -17,7 +17,7 @@ from ..world.geometry import ExactChecker, make_checker
 from ..world.model import Robot, World
 from .allocation import ALLOCATIONS, DEFAULT_TIME_WEIGHT, Allocation, optimise_durations
 from .bernstein import difference_matrix, gram
-from .bound import DEFAULT_NODES, DurationBound, LengthBracket, duration_bound, rest_to_rest_time
+from .bound import DEFAULT_NODES, DurationBound, duration_bound
 from .certificate import Certificate, certify
 from .conic import conic_model
 from .corridor import Corridor, boundary_corridor, build_corridor, decomposition_corridor
@@ -51,8 +51,9 @@ class TrajectorySettings(Validated):
 
     time_allocation: 'optimised' (minimise cost / J0 + time_weight x duration / T0 over the piece durations, limits
     as hard constraints in the QP; allocation.py), 'min-time' (the same with the weight driven up until the limits
-    bind), or 'scaled' (trapezoid times per piece, then one uniform scaling that meets the tighter limit; the first
-    build's method). None: 'optimised' for a QP back end with inequalities, 'scaled' for kkt and quintic.
+    bind, within 1.5 x the solves of the default's stage), or 'scaled' (trapezoid times per piece, then one
+    uniform scaling that meets the tighter limit; the first build's method). None: 'optimised' for a QP back end
+    with inequalities, 'scaled' for kkt and quintic.
     refine_times ('scaled' only): one more solve with each piece's duration times its own limit ratio (so every
     piece, not only the worst, sets the scaling), kept only when it flies faster. solver_time: a wall-time limit (s)
     for each back-end solve, where the back end has one. max_resolves: a guard on the allocation's QP solves, its
@@ -549,6 +550,10 @@ def _recovery_steps(qs: QPSettings):
 # certificate without reaching its tolerance) is not one, so it does not start recovery; it is reported as it is
 INFEASIBLE = ("infeasible", "primal infeasible")
 ALLOCATION_TOL = 1e-6  # the allocation loop's solver tolerance (its gradients agree to ~1e-7 relative)
+# min-time: past the default's weight, stages of x10 within 50 % more solves than its first stage took (issue
+# 38: x10 stages until one gained < 0.01 % took 1.5-5.7 x the default's CPU for the last 0.1-1 % of duration)
+MIN_TIME_SHARE = 0.5
+MIN_TIME_STEP = 10.0
 REFINE_RATIO = 0.9  # limit_refine: a piece whose largest limit ratio (control points / limit) is above this binds
 
 
@@ -618,7 +623,8 @@ def _run_allocation(corridor, relaxed, T0, settings: TrajectorySettings, world, 
     alloc = optimise_durations(solve, T0, first.cost, time_weight=settings.time_weight,
                                min_time=settings.allocation == "min-time", max_resolves=settings.resolve_budget - 1,
                                t_floor=max(1e-2, 0.02 * float(np.max(T0))), j_floor=j_floor,
-                               refine=refine if fine > 1 else None)
+                               refine=refine if fine > 1 else None, min_time_share=MIN_TIME_SHARE,
+                               stage_factor=MIN_TIME_STEP)
     return replace(alloc, resolves=alloc.resolves + 1, solve_time=alloc.solve_time + first.solve_time,
                    model_time=alloc.model_time + first.model_time, limit_parts=tuple(int(p) for p in parts))
 
@@ -723,24 +729,43 @@ def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
     check_arg(world, World, "optimise(path, world)", "load_world('maps/map1.txt')")
     check_arg(robot, Robot, "optimise(robot=...)", "Robot(margin=0.25)")
     check_arg(settings, TrajectorySettings, "optimise(settings=...)", "TrajectorySettings(vmax=2.0)")
+    settings = resolve_waypoints(settings)
     res = _optimise(path, world, robot, settings, head, tail, cache, durations)
     if not settings.bound_nodes:
         return res
     return replace(res, bound=trajectory_bound(world, robot, settings, path, head, tail))
 
 
+def resolve_waypoints(settings: TrajectorySettings) -> TrajectorySettings:
+    """The settings with their waypoint mode decided (QPSettings.waypoints None): free inside the corridor's
+    overlaps for the optimised and min-time allocations with a back end that keeps the corridor (maps 1-4: 2-9 %
+    shorter flights, the escape legs' corners most), fixed for the scaled allocation (free waypoints made it slower
+    to fly on map1 and its --refine-times 5 x dearer on map3), for back ends without inequalities and without a
+    corridor. An explicit mode is kept."""
+    qp = settings.qp
+    if qp.waypoints is not None:
+        return settings
+    free = settings.allocation != "scaled" and BACKENDS[settings.solver].inequalities and qp.corridor != "none"
+    return replace(settings, qp=replace(qp, waypoints="free" if free else "fixed"))
+
+
 def trajectory_bound(world: World, robot: Robot, settings: TrajectorySettings, path, head: int = 0,
                      tail: int = 0) -> DurationBound:
-    """The certified lower bound on the duration of a trajectory from path[0] to path[-1] (bound.py): the free
-    part from path[head] to path[-1 - tail] (the repaired ends), the escape legs' polylines added (their points
-    are fixed waypoints; with free waypoints and escape legs, only the straight line start -> goal is sure)."""
+    """The certified lower bound on the duration of a trajectory from path[0] to path[-1] (bound.py). Fixed
+    waypoints: the free part from path[head] to path[-1 - tail] (the repaired ends) in the free space, the escape
+    legs' polylines added (the trajectory passes through their points). Free waypoints with escape legs: the
+    whole path from path[0] to path[-1] in the free space together with the escape legs' corridor boxes (every
+    piece lies in its box, certified, and the full robot's boxes lie in the free space, so the curve lies in that
+    union; the free part no longer passes through path[head] and path[-1 - tail])."""
+    settings = resolve_waypoints(settings)
     P = np.asarray(path, float)
     n = len(P) - 1
     rest = settings.qp.ends >= 1
     if (head or tail) and settings.qp.waypoints != "fixed":
-        straight = float(np.linalg.norm(P[-1] - P[0]))
-        return DurationBound(rest_to_rest_time(straight, settings.vmax, settings.amax, rest),
-                             LengthBracket(straight, np.inf, "straight line"), 0.0, settings.vmax, settings.amax, rest)
+        corridor, relaxed = corridor_for_path(P, world, robot, head, tail, settings.corridor_grow,
+                                              settings.qp.corridor, settings.max_piece, settings.max_pieces)
+        return duration_bound(world, robot, P[0], P[n], 0.0, settings.vmax, settings.amax, rest,
+                              settings.bound_nodes, extra=(corridor.lo[relaxed], corridor.hi[relaxed]))
     legs = float(np.linalg.norm(np.diff(P[:head + 1], axis=0), axis=1).sum()
                  + np.linalg.norm(np.diff(P[n - tail:], axis=0), axis=1).sum())
     return duration_bound(world, robot, P[head], P[n - tail], legs, settings.vmax, settings.amax, rest,

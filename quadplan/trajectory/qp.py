@@ -81,7 +81,10 @@ class QPSettings(Validated):
     continuity: NonNegativeInt | None = setting(
         None, help="continuity order at interior waypoints (none: the most the degree allows)",
         sweep="[trajectory] continuity", column="continuity", label="C{}")
-    waypoints: Literal[WAYPOINT_MODES] = setting("fixed", help="waypoints fixed or free inside the corridor")
+    waypoints: Literal[WAYPOINT_MODES] | None = setting(
+        None, help="waypoints fixed, or free inside the corridor's overlaps; none: free for the optimised and "
+        "min-time allocations (corridor and limits in the QP), fixed for the scaled one and back ends without "
+        "inequalities (a QP structure alone: fixed)")
     corridor: Literal[CORRIDOR_MODES] = setting(
         "bernstein", help="corridor: bernstein (boxes grown around each segment), decomposition (the exact "
         "free-space boxes the path passes through), sampled, none", sweep="[trajectory] corridor", column="corridor")
@@ -97,8 +100,9 @@ class QPSettings(Validated):
     limits: Literal[LIMIT_MODES] = setting(
         "norm", help="how the QP poses the limits: norm (cones on the Euclidean norm), axis (per-axis bounds)")
     limit_parts: Annotated[int, Strict, Ge(1), Le(8)] = setting(
-        1, help="enforce the v/a limits on the control points of this many sub-intervals of each piece (de "
-        "Casteljau): a tighter hull, more cones")
+        2, help="enforce the v/a limits on the control points of this many sub-intervals of each piece (de "
+        "Casteljau): a tighter hull, more cones (the default 2: maps 1-4 fly faster than with 1 for 1.3-1.6 x "
+        "the CPU per solve)")
     preset: Literal[PRESETS_NAMES] = setting(
         "default", help="formulation preset; 'report' is the founding report's (degree 7, snap, C3, sampled bounds)")
 
@@ -309,7 +313,7 @@ def _equality_rows(s: QPSettings, N: int, free_joints: tuple[bool, ...]):
 
     ends(0, False, 0)
     for i in range(N - 1):  # interior joints between piece i and i+1
-        if s.waypoints == "fixed" and not free_joints[i]:
+        if s.waypoints != "free" and not free_joints[i]:  # None (the back end's choice) is fixed here
             for piece, q in ((i, n), (i + 1, 0)):
                 rows.add("C", [(var(piece, q), 1.0)])
                 rows.close(1, i + 1, 0)

@@ -334,7 +334,7 @@ class KKTTemplate:
 def _kkt(st: QPStructure, num: QPNumbers) -> SolveOutput:
     from scipy.sparse.linalg import splu
 
-    if st.settings.waypoints != "fixed":
+    if st.settings.waypoints == "free":
         raise ConfigError("the kkt back end solves the equality-only problem: it needs --waypoints fixed")
     t0 = time.perf_counter()
     tpl = st.extra.get("kkt")
@@ -370,7 +370,7 @@ def _slsqp(st: QPStructure, num: QPNumbers, time_limit: float | None = None) -> 
     _, A, G = standard_form(st, num)
     WL = (sp.diags(num.sqrt_w) @ st.L).toarray()
     Ad, Gd = A.toarray(), G.toarray()
-    if st.settings.waypoints == "fixed":
+    if st.settings.waypoints != "free":
         init = _kkt(st, num).X
     else:
         init = np.linalg.lstsq(Ad, num.B, rcond=None)[0]
