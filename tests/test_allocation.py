@@ -10,10 +10,12 @@ import pytest
 from conftest import BOUNDED, MAPS
 
 from quadplan.errors import ConfigError
+from quadplan.schema import load
 from quadplan.trajectory import ModelCache, QPSettings, Trajectory, TrajectorySettings, optimise, qp_numbers
+from quadplan.trajectory.allocation import path_trapezoid_times
 from quadplan.trajectory.conic import ConicModel
 from quadplan.trajectory.optimise import corridor_for_path
-from quadplan.trajectory.qp import preset
+from quadplan.trajectory.qp import FAST_RESOLVES, preset
 from quadplan.trajectory.solvers import solve_qp
 from quadplan.trajectory.timing import trapezoid_times
 from quadplan.world import Robot, World
@@ -545,3 +547,27 @@ def test_blocked_solves_are_one_solve():
     X = sparse_lu(K, block=8).solve(B)
     np.testing.assert_allclose(K @ X, B, atol=1e-10)
     np.testing.assert_allclose(sparse_lu(K).solve(B[:, 0]), X[:, 0], atol=1e-12)
+
+
+def test_the_allocation_starts_from_the_whole_path_trapezoid():
+    """path_trapezoid_times: the rest-to-rest profile along the whole polyline, per piece, in closed form: 10 m
+    at 2 m/s and 2 m/s^2 is 1 s up (1 m), 4 s of cruise and 1 s down (1 m), so pieces of 1, 4 and 5 m take 1, 2
+    and 3 s; 1 m is a triangle, 2 sqrt(1 / 2) s, split evenly by its midpoint."""
+    wp = np.array([[0.0, 0, 0], [1, 0, 0], [5, 0, 0], [10, 0, 0]])
+    np.testing.assert_allclose(path_trapezoid_times(wp, 2.0, 2.0), [1.0, 2.0, 3.0], rtol=1e-12)
+    wp = np.array([[0.0, 0, 0], [0.5, 0, 0], [1, 0, 0]])
+    np.testing.assert_allclose(path_trapezoid_times(wp, 2.0, 2.0), [np.sqrt(0.5)] * 2, rtol=1e-7)
+
+
+def test_the_fast_preset_is_quintic_and_stops_after_its_budget():
+    """--preset fast: degree 5, C2, the allocation stopped after FAST_RESOLVES solves (its status says how far
+    from converged), the final answer certified and dense-checked; --max-resolves still overrides the budget."""
+    w = zigzag_world()
+    s = load(TrajectorySettings, {"qp": {"preset": "fast"}}, "test")
+    assert (s.qp.degree, s.qp.continuity, s.resolve_budget) == (5, 2, FAST_RESOLVES)
+    r = optimise(PATH, w, Robot(), s)
+    assert r.certified and r.status == "optimal" and r.trajectory.degree == 5
+    assert r.resolves <= FAST_RESOLVES + 3  # the final solve, and its retries
+    assert any("the budget), not converged" in a for a in r.attempts)
+    dense_check(r, w)
+    assert load(TrajectorySettings, {"qp": {"preset": "fast"}, "max_resolves": 40}, "test").resolve_budget == 40

@@ -15,7 +15,7 @@ from ..status import SolverStatus, TrajectoryStatus
 from ..world.freespace import free_space
 from ..world.geometry import ExactChecker, make_checker
 from ..world.model import Robot, World
-from .allocation import ALLOCATIONS, DEFAULT_TIME_WEIGHT, Allocation, optimise_durations
+from .allocation import ALLOCATIONS, DEFAULT_TIME_WEIGHT, Allocation, optimise_durations, path_trapezoid_times
 from .bernstein import difference_matrix, gram
 from .bound import DEFAULT_NODES, DurationBound, duration_bound
 from .certificate import Certificate, certify
@@ -23,7 +23,7 @@ from .conic import conic_model
 from .corridor import Corridor, boundary_corridor, build_corridor, decomposition_corridor
 from .costs import cost_term
 from .polynomial import Trajectory
-from .qp import QPSettings, piece_weights, preset_fields, qp_numbers, scale_cost, standard_form
+from .qp import FAST_RESOLVES, QPSettings, piece_weights, preset_fields, qp_numbers, scale_cost, standard_form
 from .quintic import quintic_trajectory
 from .solvers import (
     BACKENDS,
@@ -57,8 +57,9 @@ class TrajectorySettings(Validated):
     refine_times ('scaled' only): one more solve with each piece's duration times its own limit ratio (so every
     piece, not only the worst, sets the scaling), kept only when it flies faster. solver_time: a wall-time limit (s)
     for each back-end solve, where the back end has one. max_resolves: a guard on the allocation's QP solves, its
-    start-cost solve included (None: 150, or 300 for 'min-time'); the loop stops on its own convergence test first,
-    and the final solve with the chosen back end comes after it (one more, up to three when it has to retry).
+    start-cost solve included (None: 150, 300 for 'min-time', FAST_RESOLVES with the 'fast' preset); the loop
+    stops on its own convergence test first, and the final solve with the chosen back end comes after it (one
+    more, up to three when it has to retry).
     limit_refine: when > 1, once the allocation has converged, the pieces whose limits bind (a control point within
     10 % of a limit) get them on this many sub-intervals (de Casteljau: a tighter hull, more cones) and the
     allocation goes on from there, up to two rounds; the final solve keeps those pieces' sub-intervals (1: off).
@@ -83,8 +84,8 @@ class TrajectorySettings(Validated):
         DEFAULT_TIME_WEIGHT, help="price of time against the derivative cost, dimensionless",
         sweep="[trajectory] time_weight", column="time_weight", label="w{:g}")
     max_resolves: Annotated[int, Strict, Ge(2), Le(10_000)] | None = setting(
-        None, help="a guard on the allocation's QP solves (none: 150, or 300 for min-time; it stops on convergence "
-        "first)")
+        None, help="a guard on the allocation's QP solves (none: 150, or 300 for min-time, 4 with --preset fast; it "
+        "stops on convergence first)")
     solver_time: Annotated[float, Strict, finite, Gt(0), Le(86400.0)] | None = setting(
         None, unit="s", help="wall-time limit per back-end solve")
     refine_times: Bool = setting(
@@ -115,6 +116,8 @@ class TrajectorySettings(Validated):
         """The allocation's budget of QP solves (max_resolves, or its default for the allocation)."""
         if self.max_resolves is not None:
             return self.max_resolves
+        if self.qp.preset == "fast":
+            return FAST_RESOLVES
         return 300 if self.allocation == "min-time" else 150
 
     @property
@@ -624,9 +627,19 @@ def _run_allocation(corridor, relaxed, T0, settings: TrajectorySettings, world, 
                                min_time=settings.allocation == "min-time", max_resolves=settings.resolve_budget - 1,
                                t_floor=max(1e-2, 0.02 * float(np.max(T0))), j_floor=j_floor,
                                refine=refine if fine > 1 else None, min_time_share=MIN_TIME_SHARE,
-                               stage_factor=MIN_TIME_STEP)
+                               stage_factor=MIN_TIME_STEP, start=_start(corridor, settings))
     return replace(alloc, resolves=alloc.resolves + 1, solve_time=alloc.solve_time + first.solve_time,
                    model_time=alloc.model_time + first.model_time, limit_parts=tuple(int(p) for p in parts))
+
+
+def _start(corridor: Corridor, settings: TrajectorySettings) -> np.ndarray | None:
+    """Where the allocation's iterations begin: with the 'fast' preset (a few solves, so the start matters), the
+    whole path's trapezoid (allocation.path_trapezoid_times; map3 21.2 s after 4 solves, 24.7 s from T0); else
+    T0, the per-segment trapezoid (None). The default from the whole-path start used 2-4 fewer solves on maps
+    1-4 (boxes paths) but its final solve on a seeded RRT* path of map4 was left uncertified (inaccurate)."""
+    if settings.qp.preset != "fast":
+        return None
+    return path_trapezoid_times(corridor.waypoints, settings.vmax, settings.amax)
 
 
 @dataclass(frozen=True, eq=False)

@@ -39,7 +39,7 @@ from ..schema import NonNegativeInt, Parsed, PositiveFloat, Str, Strict, Validat
 from .bernstein import basis, derivative_at_ends, difference_matrix, falling, subdivision_matrix
 from .costs import DERIVATIVES, Quadratic, cost_names, cost_term, parse_costs, show_costs
 
-PRESETS_NAMES = ("default", "report")  # the named formulations of preset() below
+PRESETS_NAMES = ("default", "report", "fast")  # the named formulations of preset() below
 CORRIDOR_MODES = ("bernstein", "decomposition", "sampled", "none")  # decomposition: Bernstein containment in
 # the exact free-space decomposition's boxes (corridor.py) instead of boxes grown around each segment
 WAYPOINT_MODES = ("fixed", "free")
@@ -104,7 +104,8 @@ class QPSettings(Validated):
         "Casteljau): a tighter hull, more cones (the default 2: maps 1-4 fly faster than with 1 for 1.3-1.6 x "
         "the CPU per solve)")
     preset: Literal[PRESETS_NAMES] = setting(
-        "default", help="formulation preset; 'report' is the founding report's (degree 7, snap, C3, sampled bounds)")
+        "default", help="formulation preset; 'report' is the founding report's (degree 7, snap, C3, sampled bounds); "
+        "'fast' the cheapest good trajectory (degree 5, C2, the allocation stopped after 4 solves)")
 
     def __post_init__(self):
         super().__post_init__()
@@ -162,7 +163,13 @@ PRESETS = {
     "default": {},
     "report": {"degree": 7, "minimize": 4, "continuity": 3, "waypoints": "fixed", "corridor": "none",
                "samples": 25, "end_derivatives": 2, "preset": "report"},
+    # the cheap end of the Pareto front (issue 38 item 4): quintic pieces (C2, zero velocity and acceleration at
+    # the ends; 6 control points a piece, 9 cones a sub-interval against 13), and the time allocation stopped
+    # after FAST_RESOLVES solves (TrajectorySettings.resolve_budget; --max-resolves overrides it): map3 21.2 s
+    # (1.36 x its bound) at 0.14 CPU s, where the default flies 19.8 s at 0.6 s
+    "fast": {"degree": 5, "preset": "fast"},
 }
+FAST_RESOLVES = 4  # the 'fast' preset's budget of allocation solves (the start-cost solve included)
 
 
 def preset_fields(value):
@@ -180,8 +187,9 @@ def preset_fields(value):
 
 
 def preset(name: str, **overrides) -> QPSettings:
-    """Named formulations: 'default' (degree 7, snap, C4, Bernstein corridor) and 'report' (the founding
-    report: degree 7, snap, C3, fixed waypoints, zero v and a at the ends, boundary at 25 samples).
+    """Named formulations: 'default' (degree 7, snap, C4, Bernstein corridor), 'report' (the founding
+    report: degree 7, snap, C3, fixed waypoints, zero v and a at the ends, boundary at 25 samples) and 'fast'
+    (degree 5, C2; with it the time allocation's budget is FAST_RESOLVES solves: TrajectorySettings).
     Settings derived from the degree (continuity) follow an overridden degree unless given too."""
     if name not in PRESETS:
         raise ConfigError(f"unknown preset {name!r}; use one of {', '.join(PRESETS)}")
