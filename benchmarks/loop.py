@@ -73,7 +73,8 @@ def commands(rounds: int, cold: bool) -> list[tuple[str, float, str]]:
 
 ALLOCATIONS = (("default", {}), ("min-time", {"time_allocation": "min-time"}),
                ("scaled", {"time_allocation": "scaled"}),
-               ("refine-times", {"time_allocation": "scaled", "refine_times": True}))
+               ("refine-times", {"time_allocation": "scaled", "refine_times": True}),
+               ("fast", {"qp": {"preset": "fast"}}))
 
 
 def stages(maps: list[str], pkg=None, skip: tuple[str, ...] = ()) -> list[tuple]:
@@ -94,7 +95,7 @@ def stages(maps: list[str], pkg=None, skip: tuple[str, ...] = ()) -> list[tuple]
         for label, fields in ALLOCATIONS:
             if label in skip:
                 continue
-            s = pkg.TrajectorySettings(**fields)
+            s = importlib.import_module(f"{pkg.__name__}.schema").load(pkg.TrajectorySettings, fields, label)
             t0 = time.process_time()
             r = pkg.optimise(p.path, w, pkg.Robot(), replace(s, bound_nodes=0), head=p.head, tail=p.tail)
             cpu = time.process_time() - t0
@@ -141,7 +142,8 @@ def main() -> None:
         from baseline import load_baseline
 
         # the baseline's refine-times took 36-108 CPU s on maps 1-3 and over 300 s on map4: not re-run
-        before = stages(maps, load_baseline(a.baseline), skip=("refine-times",))
+        # (and 'fast', a preset it may not have)
+        before = stages(maps, load_baseline(a.baseline), skip=("refine-times", "fast"))
     print_stages("Stages in process (warm): boxes path, trajectory stage (allocation + QP, no bound), the bound "
                  "alone" + (f"; 'was': revision {a.baseline} in this process" if a.baseline else ""),
                  stages(maps), before)
