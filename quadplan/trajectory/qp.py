@@ -41,7 +41,7 @@ from .costs import DERIVATIVES, Quadratic, cost_names, cost_term, parse_costs, s
 
 sp = lazy_module("scipy.sparse")  # imported when first used (a `plan` imports this module, never runs it)
 
-PRESETS_NAMES = ("default", "report")  # the named formulations of preset() below
+PRESETS_NAMES = ("default", "report", "fast")  # the named formulations of preset() below
 CORRIDOR_MODES = ("bernstein", "decomposition", "sampled", "none")  # decomposition: Bernstein containment in
 # the exact free-space decomposition's boxes (corridor.py) instead of boxes grown around each segment
 WAYPOINT_MODES = ("fixed", "free")
@@ -83,7 +83,10 @@ class QPSettings(Validated):
     continuity: NonNegativeInt | None = setting(
         None, help="continuity order at interior waypoints (none: the most the degree allows)",
         sweep="[trajectory] continuity", column="continuity", label="C{}")
-    waypoints: Literal[WAYPOINT_MODES] = setting("fixed", help="waypoints fixed or free inside the corridor")
+    waypoints: Literal[WAYPOINT_MODES] | None = setting(
+        None, help="waypoints fixed, or free inside the corridor's overlaps; none: free for the optimised and "
+        "min-time allocations (corridor and limits in the QP), fixed for the scaled one and back ends without "
+        "inequalities (a QP structure alone: fixed)")
     corridor: Literal[CORRIDOR_MODES] = setting(
         "bernstein", help="corridor: bernstein (boxes grown around each segment), decomposition (the exact "
         "free-space boxes the path passes through), sampled, none", sweep="[trajectory] corridor", column="corridor")
@@ -99,10 +102,12 @@ class QPSettings(Validated):
     limits: Literal[LIMIT_MODES] = setting(
         "norm", help="how the QP poses the limits: norm (cones on the Euclidean norm), axis (per-axis bounds)")
     limit_parts: Annotated[int, Strict, Ge(1), Le(8)] = setting(
-        1, help="enforce the v/a limits on the control points of this many sub-intervals of each piece (de "
-        "Casteljau): a tighter hull, more cones")
+        2, help="enforce the v/a limits on the control points of this many sub-intervals of each piece (de "
+        "Casteljau): a tighter hull, more cones (the default 2: maps 1-4 fly faster than with 1 for 1.3-1.6 x "
+        "the CPU per solve)")
     preset: Literal[PRESETS_NAMES] = setting(
-        "default", help="formulation preset; 'report' is the founding report's (degree 7, snap, C3, sampled bounds)")
+        "default", help="formulation preset; 'report' is the founding report's (degree 7, snap, C3, sampled bounds); "
+        "'fast' the cheapest good trajectory (degree 5, C2, the allocation stopped after 4 solves)")
 
     def __post_init__(self):
         super().__post_init__()
@@ -160,7 +165,13 @@ PRESETS = {
     "default": {},
     "report": {"degree": 7, "minimize": 4, "continuity": 3, "waypoints": "fixed", "corridor": "none",
                "samples": 25, "end_derivatives": 2, "preset": "report"},
+    # the cheap end of the Pareto front (issue 38 item 4): quintic pieces (C2, zero velocity and acceleration at
+    # the ends; 6 control points a piece, 9 cones a sub-interval against 13), and the time allocation stopped
+    # after FAST_RESOLVES solves (TrajectorySettings.resolve_budget; --max-resolves overrides it): map3 21.2 s
+    # (1.36 x its bound) at 0.14 CPU s, where the default flies 19.8 s at 0.6 s
+    "fast": {"degree": 5, "preset": "fast"},
 }
+FAST_RESOLVES = 4  # the 'fast' preset's budget of allocation solves (the start-cost solve included)
 
 
 def preset_fields(value):
@@ -178,8 +189,9 @@ def preset_fields(value):
 
 
 def preset(name: str, **overrides) -> QPSettings:
-    """Named formulations: 'default' (degree 7, snap, C4, Bernstein corridor) and 'report' (the founding
-    report: degree 7, snap, C3, fixed waypoints, zero v and a at the ends, boundary at 25 samples).
+    """Named formulations: 'default' (degree 7, snap, C4, Bernstein corridor), 'report' (the founding
+    report: degree 7, snap, C3, fixed waypoints, zero v and a at the ends, boundary at 25 samples) and 'fast'
+    (degree 5, C2; with it the time allocation's budget is FAST_RESOLVES solves: TrajectorySettings).
     Settings derived from the degree (continuity) follow an overridden degree unless given too."""
     if name not in PRESETS:
         raise ConfigError(f"unknown preset {name!r}; use one of {', '.join(PRESETS)}")
@@ -311,7 +323,7 @@ def _equality_rows(s: QPSettings, N: int, free_joints: tuple[bool, ...]):
 
     ends(0, False, 0)
     for i in range(N - 1):  # interior joints between piece i and i+1
-        if s.waypoints == "fixed" and not free_joints[i]:
+        if s.waypoints != "free" and not free_joints[i]:  # None (the back end's choice) is fixed here
             for piece, q in ((i, n), (i + 1, 0)):
                 rows.add("C", [(var(piece, q), 1.0)])
                 rows.close(1, i + 1, 0)
