@@ -29,6 +29,7 @@ from quadplan.trajectory import (
     trajectory_cost,
 )
 from quadplan.trajectory.bernstein import cost_matrix
+from quadplan.trajectory.optimise import trajectory_bound
 from quadplan.world import Robot, World, load_world
 
 
@@ -239,15 +240,24 @@ def test_json_round_trip_and_samples(tmp_path, planned):
 
 
 def test_infeasible_is_reported_and_recovered():
-    """Degree 5 with C4 through fixed waypoints has no freedom left: the QP is infeasible with hard boxes;
-    recovery is logged."""
+    """Degree 5 with C4 through fixed waypoints has no freedom left: the QP is infeasible with hard boxes (the
+    time allocation's first solve says so); recovery frees the waypoints, is logged, and the bound is the one of
+    the formulation that ran. Before, the allocation's infeasibility started no recovery (the stage failed) and the
+    test passed all the same."""
     w = load_world(MAPS / "map3.txt")
     p = plan(w, Robot(), **BOUNDED)
     res = optimise(p.path, w, Robot(), TrajectorySettings(qp=QPSettings(degree=5, continuity=4, waypoints="fixed")),
                    head=len(p.start_escape) - 1, tail=len(p.goal_escape) - 1)
     assert res.attempts and "infeasible" in res.attempts[0]
-    if res.ok:
-        assert res.max_violation_mm < 1e-4 or res.settings.qp.corridor == "sampled"  # 0.1 um: solver accuracy
+    assert res.settings.qp.waypoints == "free"  # the first recovery step
+    # the bound is the one of what ran: free waypoints need not pass through the repaired ends
+    head, tail = len(p.start_escape) - 1, len(p.goal_escape) - 1
+    ran = trajectory_bound(w, Robot(), res.settings, p.path, head, tail)
+    assert (res.bound.duration, res.bound.length.status) == (ran.duration, ran.length.status)
+    assert res.bound.duration <= trajectory_bound(w, Robot(), TrajectorySettings(qp=QPSettings(waypoints="fixed")),
+                                               p.path, head, tail).duration + 1e-9
+    assert res.ok, res.status
+    assert res.max_violation_mm < 1e-4  # 0.1 um: solver accuracy
     no = optimise(p.path, w, Robot(), TrajectorySettings(qp=QPSettings(degree=5, continuity=4, waypoints="fixed"),
                                                           recover=False),
                   head=len(p.start_escape) - 1, tail=len(p.goal_escape) - 1)

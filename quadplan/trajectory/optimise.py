@@ -662,6 +662,12 @@ class _Optimised:
     instance: str = ""
     solved: _Solved | None = None  # the final solve (None: the allocation's own answer was kept)
 
+    @property
+    def infeasible(self) -> bool:
+        """The formulation is certified infeasible: by the allocation's first solve (its status then names the
+        allocation, not the back end's word) or by the final solve."""
+        return str(self.alloc.status if not self.alloc.ok else self.status).lower() in INFEASIBLE
+
 
 def _solve_optimised(corridor, relaxed, T0, settings: TrajectorySettings, world, robot, cache) -> _Optimised:
     """Allocate, then the final solve with the chosen back end at those durations (with the limits in the QP
@@ -746,7 +752,9 @@ def optimise(path: np.ndarray, world: World, robot: Robot = Robot(),
     res = _optimise(path, world, robot, settings, head, tail, cache, durations)
     if not settings.bound_nodes:
         return res
-    return replace(res, bound=trajectory_bound(world, robot, settings, path, head, tail))
+    # the bound of the formulation that ran: recovery may have freed the waypoints (a weaker bound, no longer
+    # through the repaired ends)
+    return replace(res, bound=trajectory_bound(world, robot, res.settings, path, head, tail))
 
 
 def resolve_waypoints(settings: TrajectorySettings) -> TrajectorySettings:
@@ -823,11 +831,13 @@ def _optimise(path, world: World, robot: Robot, settings: TrajectorySettings, he
                 o.model_time, o.gap
             cert, said, inst, solved = o.certificate, o.solver_status, o.instance, o
             resolves += 1
+            infeasible = str(status).lower() in INFEASIBLE
         else:
             o = _solve_optimised(corridor, relaxed, T, current, world, robot, cache)
             traj, status, iters, solve_t, model_t, gap, limits = (o.traj, o.status, o.iterations, o.solve_time,
                                                                   o.model_time, o.gap, o.limits)
             cert, said, inst, solved = o.certificate, o.solver_status, o.instance, o.solved
+            infeasible = o.infeasible
             resolves += o.alloc.resolves + 1 + len(o.notes)
             alloc_wall += o.alloc_wall
             if o.alloc.ok:
@@ -840,7 +850,7 @@ def _optimise(path, world: World, robot: Robot, settings: TrajectorySettings, he
         total_model += model_t
         # only a certified infeasibility is a reason to change the formulation; an iteration or time limit,
         # a numerical failure or an inaccurate answer is reported as it is
-        if traj is not None or str(status).lower() not in INFEASIBLE:
+        if traj is not None or not infeasible:
             break
     if traj is None:
         attempts.append(f"{current.solver}: {status}")
