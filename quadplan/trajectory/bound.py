@@ -90,26 +90,32 @@ def rest_to_rest_time(L: float, vmax: float, amax: float, rest: bool = True) -> 
     return 2.0 * float(np.sqrt(L / amax))
 
 
-def contacts(lo: np.ndarray, hi: np.ndarray, tol: float = TOUCH) -> np.ndarray:
-    """Pairs (i, j), i < j, of boxes whose closed sets meet (within tol): (m, 2). A sweep over x."""
+def contacts(lo: np.ndarray, hi: np.ndarray, tol: float = TOUCH, chunk: int = 1_000_000) -> np.ndarray:
+    """Pairs (i, j), i < j, of boxes whose closed sets meet (within tol): (m, 2). A sweep over x: each box's
+    candidates are the boxes after it in x order that start before it ends, tested all at once in chunks of
+    about `chunk` candidate pairs (city(40, 5, 3)'s 6,627 free boxes: 0.24 s in a loop over the boxes, 0.08 s so)."""
     n = len(lo)
     if n < 2:
         return np.zeros((0, 2), int)
     order = np.argsort(lo[:, 0], kind="stable")
     slo, shi = lo[order], hi[order]
     ends = np.searchsorted(slo[:, 0], shi[:, 0] + tol, side="right")
+    count = np.maximum(ends - np.arange(n) - 1, 0)
+    first = np.concatenate([[0], np.cumsum(count)])
     out = []
-    for a in range(n):
-        b = np.arange(a + 1, ends[a])
-        if not len(b):
-            continue
+    a0 = 0
+    while a0 < n:  # boxes a0..a1-1 and their candidates
+        a1 = max(a0 + 1, int(np.searchsorted(first, first[a0] + chunk, side="right")) - 1)
+        a1 = min(a1, n)
+        a = np.repeat(np.arange(a0, a1), count[a0:a1])
+        b = a + 1 + np.arange(len(a)) - (first[a] - first[a0])
         ok = np.all((slo[b] <= shi[a] + tol) & (slo[a] <= shi[b] + tol), axis=1)
-        if ok.any():
-            out.append(np.column_stack([np.full(int(ok.sum()), a), b[ok]]))
-    if not out:
+        out.append(np.column_stack([a[ok], b[ok]]))
+        a0 = a1
+    pairs = np.vstack(out)
+    if not len(pairs):
         return np.zeros((0, 2), int)
-    p = order[np.vstack(out)]
-    return np.sort(p, axis=1)
+    return np.sort(order[pairs], axis=1)
 
 
 def _box_distance(alo, ahi, blo, bhi) -> np.ndarray:
