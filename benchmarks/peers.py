@@ -47,7 +47,12 @@ Each solve has a cap of CPU time (`--cap`, default 300 CPU s) and of memory (`--
 space); a peer that runs out of memory or time says so, and is not run again on that map.
 The peers are an optional extra: `pip install -e '.[peers]'`.
 
+With `--peers-from FILE` (an earlier run's `--json`; benchmarks/peers_results.json holds one) only the quadplan
+systems run, and the saved peer rows (duration, CPU, valid or not) stand beside them: the quadplan side re-run
+against the peers without Drake.
+
 Run: .venv/bin/python benchmarks/peers.py [--maps map1.txt,...] [--rounds 3] [--cap 300] [--systems a,b]
+     [--json FILE] [--peers-from benchmarks/peers_results.json]
 """
 
 from __future__ import annotations
@@ -383,8 +388,11 @@ def _dominators(point, qp_points) -> list[str]:
     return [q for q, (d, c) in qp_points.items() if d <= point[0] and c <= point[1]]
 
 
-def report_map(m: str, runs: dict[str, list[dict]], verdicts: dict[str, list[Verdict | None]]) -> dict:
-    """Print the map's Pareto table; returns {system: row} for the JSON record."""
+def report_map(m: str, runs: dict[str, list[dict]], verdicts: dict[str, list[Verdict | None]],
+               saved: dict | None = None) -> dict:
+    """Print the map's Pareto table; returns {system: row} for the JSON record. saved: this map's record from an
+    earlier run's --json (--peers-from): its rows stand for the systems not run now, its T_lb where none of
+    this run's results carries a certified one."""
     rows: dict[str, dict] = {}
     for s, rs in runs.items():
         ok = [(r, v) for r, v in zip(rs, verdicts[s], strict=True) if v is not None]
@@ -405,11 +413,15 @@ def report_map(m: str, runs: dict[str, list[dict]], verdicts: dict[str, list[Ver
         if bad and not reasons:
             row["state"] = f"{len(ok)} of {len(rs)} rounds answered; another: " + bad[-1]  # not a valid point
         rows[s] = row
+    for s, row in (saved or {}).get("rows", {}).items():
+        rows.setdefault(s, dict(row, saved=True))
     qd = [r for r in runs.get("quadplan default", []) if "path_length" in r]
     cert = [r["duration_lower_bound"] for rs in runs.values() for r in rs
             if r.get("duration_lower_bound") is not None]
     if cert:
         t_lb, label = float(min(cert)), "certified (quadplan's duration_lower_bound)"
+    elif saved and "T_lb" in saved:
+        t_lb, label = float(saved["T_lb"]), saved["T_lb_label"] + ", saved"
     elif qd:
         t_lb, label = rest_to_rest_time(qd[0]["path_length"]), "(boxes path length, not certified)"
     else:
@@ -427,6 +439,7 @@ def report_map(m: str, runs: dict[str, list[dict]], verdicts: dict[str, list[Ver
         dom = "" if s in QUADPLAN else (", ".join(_dominators((d, c), qp_points)) or "none")
         extra = f" (+{valid[s]['prep_cpu']:.2f} SafeSet, {valid[s]['solves']} solves)" if "prep_cpu" in valid[s] \
             else ""
+        extra += " (saved)" if valid[s].get("saved") else ""
         print(f"| {s} | {d:.3f} | {c:.2f}{extra} | {d / t_lb:.3f} | {'yes' if front else ''} | {dom} |")
     for s, r in rows.items():
         if s in valid:
@@ -446,6 +459,9 @@ def main() -> None:
     ap.add_argument("--memory", type=float, default=6.0, help="GB of address space per solve (out of memory above)")
     ap.add_argument("--systems", default=",".join(SYSTEMS), help="comma-separated subset of: " + ", ".join(SYSTEMS))
     ap.add_argument("--json", type=Path, help="write every round's numbers here")
+    ap.add_argument("--peers-from", type=Path, metavar="FILE",
+                    help="an earlier run's --json (e.g. benchmarks/peers_results.json): its peer rows are reused "
+                         "and only the quadplan systems run (no Drake needed)")
     ap.add_argument("--child", nargs=2, metavar=("SYSTEM", "MAP"), help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.child:
@@ -457,6 +473,17 @@ def main() -> None:
         sys.exit(f"--systems: unknown {', '.join(map(repr, unknown))}; choose from {', '.join(SYSTEMS)}")
     if a.rounds < 1 or not a.cap > 0 or not a.memory > 0:
         sys.exit(f"--rounds {a.rounds} --cap {a.cap:g} --memory {a.memory:g}: each must be > 0")
+    saved = {}
+    if a.peers_from:
+        try:
+            saved = json.loads(a.peers_from.read_text())
+        except (OSError, ValueError) as e:
+            sys.exit(f"--peers-from {a.peers_from}: not readable as an earlier run's --json ({e}); give the file "
+                     "peers.py --json wrote")
+        saved = {m: {"T_lb": r["T_lb"], "T_lb_label": r["T_lb_label"],
+                     "rows": {x: v for x, v in r["rows"].items() if x not in QUADPLAN}}
+                 for m, r in saved.get("maps", saved).items()}
+        systems = [s for s in systems if s in QUADPLAN]
     missing = []
     for mod in ("pydrake", "fastpathplanning"):
         try:
@@ -485,7 +512,10 @@ def main() -> None:
                 print(f"{m} round {k + 1}: {x}: " + (f"{v.duration:.3f} s, CPU {r['cpu']:.2f} s, "
                       + ("valid" if v.valid and "invalid" not in r else "INVALID") if v else r.get("error", "?")),
                       file=sys.stderr, flush=True)
-        record[m] = report_map(m, runs, verdicts)
+        if a.peers_from and m not in saved:
+            print(f"--peers-from {a.peers_from}: no saved results for {m}; only quadplan's are shown",
+                  file=sys.stderr)
+        record[m] = report_map(m, runs, verdicts, saved.get(m))
         record[m]["runs"] = {x: [{k: v for k, v in r.items() if k not in ("points", "durations")} for r in rs]
                              for x, rs in runs.items()}
         if a.json:
