@@ -4,8 +4,8 @@ before the curvature's probing and blocked solves), both imported into this one 
 extracted with `git archive` as `quadplan_base`), so the ratio holds whatever the machine's load.
 
 The N-piece case: a zigzag path (legs of 6 m, 4 m sideways) in an empty 10 m tall world, 3 m corridor pieces
-(max_pieces off, so it has about N pieces), vmax = amax = 2. The city: city(40, 5, 3), the boxes planner's path,
-the default settings (its certified bound's CPU printed apart: bound.py has its own budget).
+(max_pieces off, so it has about N pieces), vmax = amax = 2. The city: city(40, 5, 3), this tree's boxes planner's
+path (for both), the default settings (its certified bound's CPU printed apart: bound.py has its own budget).
 
 Prints per case: pieces, re-solves, CPU s (baseline, this tree, ratio), CPU per piece in ms (the slope), duration
 (s) and status of both.
@@ -37,11 +37,16 @@ def zigzag(pkg, n_pieces: int):
     return path, world, 0, 0
 
 
-def city_case(pkg):
-    """city(40, 5, 3) and its boxes path (pkg's planner)."""
+def city_case(pkg, planned=None):
+    """city(40, 5, 3) (pkg's World) and its boxes path: planned (path, head, tail) when given, else pkg's planner's.
+    Every package optimises this tree's path: one input for both (a baseline's own planner may not run beside this
+    tree's: the boxes planner's registry is shared, so a baseline's plan() met this tree's PlannerOutput)."""
     w = importlib.import_module(f"{pkg.__name__}.world.generate").city(40, 5.0, 3.0)
-    p = pkg.plan(w, pkg.Robot(), planner="boxes", time_limit=60.0)
-    return p.path, w, p.head, p.tail
+    if planned is None:
+        p = pkg.plan(w, pkg.Robot(), planner="boxes", time_limit=60.0)
+        planned = (p.path, p.head, p.tail)
+    path, head, tail = planned
+    return path, w, head, tail
 
 
 def stage(pkg, case, **settings):
@@ -82,7 +87,8 @@ def main() -> None:
         runs = [stage(pkg, zigzag(pkg, n), max_pieces=None) for pkg in pkgs]
         show(f"{n} pieces", runs[0], runs[1] if len(runs) > 1 else None)
     if not a.no_city:
-        cases = [city_case(pkg) for pkg in pkgs]
+        path, _, head, tail = city_case(quadplan)
+        cases = [city_case(pkg, (path, head, tail)) for pkg in pkgs]
         runs = [stage(pkg, case) for pkg, case in zip(pkgs, cases, strict=True)]
         show("city 1,600", runs[0], runs[1] if len(runs) > 1 else None)
         path, w, head, tail = cases[0]
