@@ -94,3 +94,26 @@ def test_a_planar_piece_with_a_constant_axis_is_measured(peers):
     assert peers.exact_max_norm(c.segment_derivative(1)[0]) == pytest.approx(sqrt(5), rel=1e-12)
     assert peers.judge([1.0], c.control_points(), [[-1, -1, 0]], [[2, 2, 2]], [0, 0, 1], [1, 1, 1]).vmax == \
         pytest.approx(sqrt(5), rel=1e-12)
+
+
+def test_saved_peer_rows_are_judged_against_a_fresh_quadplan_run(peers, capsys):
+    """--peers-from: the saved rows of peers stand beside this run's quadplan rows; a peer is dominated exactly
+    when a quadplan point has duration <= and CPU <= its own (ties included), an invalid saved row never counts,
+    and the saved T_lb is used when this run carries none."""
+    v = peers.Verdict(20.0, 2.0, 2.0, (0.0, 0.0, 0.0), ())
+    runs = {"quadplan default": [{"cpu": 0.5}], "quadplan min-time": [{"cpu": 1.0}]}
+    verdicts = {"quadplan default": [v], "quadplan min-time": [peers.Verdict(18.0, 2.0, 2.0, (0.0,) * 3, ())]}
+    saved = {"T_lb": 16.0, "T_lb_label": "certified",
+             "rows": {"GCS a": {"duration": 19.0, "cpu": 1.0, "state": "valid"},  # min-time only (a tie in CPU)
+                      "GCS b": {"duration": 25.0, "cpu": 0.4, "state": "valid"},  # cheaper than both: none
+                      "GCS c": {"duration": 20.0, "cpu": 3.0, "state": "valid"},  # both (a tie in duration)
+                      "GCS d": {"duration": 10.0, "cpu": 0.1, "state": "INVALID: jumps"}}}
+    rec = peers.report_map("m", runs, verdicts, saved)
+    out = capsys.readouterr().out
+    assert rec["T_lb"] == 16.0 and "saved" in rec["T_lb_label"]
+    line = {r.split("|")[1].strip(): r.split("|")[-2].strip() for r in out.splitlines() if r.startswith("| GCS")}
+    assert line["GCS a"] == "quadplan min-time"
+    assert line["GCS b"] == "none"
+    assert line["GCS c"] == "quadplan default, quadplan min-time"
+    assert line["GCS d"].startswith("INVALID")
+    assert set(rec["rows"]) == {"quadplan default", "quadplan min-time", "GCS a", "GCS b", "GCS c", "GCS d"}
