@@ -17,7 +17,8 @@ Systems (each solve in a fresh process: `--child`; CPU is process time of that s
 trajectory, imports and loading excluded; the median over `--rounds` interleaved rounds):
 * quadplan: `plan --planner boxes` then `optimise` with: the default settings; `time_allocation="min-time"`;
   `max_resolves=5`; `time_allocation="scaled"` with the limits in the QP (`QPSettings(vmax, amax)`, cones);
-  `limit_refine=4`. A result that quadplan itself does not call certified optimal is not counted as valid.
+  `limit_refine=4`; the 'fast' preset (degree 5, C2, 4 allocation solves). A result that quadplan itself does
+  not call certified optimal is not counted as valid.
 * Drake GcsTrajectoryOptimization (Marcucci et al. 2024): Bezier curves of order 5 or 7 over the same boxes,
   time cost, zero velocity and acceleration at the source and target points, continuity of q(t) (not only of
   r(s)): `AddContinuityConstraints(1)` and `(2)`, nonconvex, so the relaxation (Clarabel) gets their convex
@@ -83,6 +84,7 @@ QUADPLAN = {  # name -> TrajectorySettings fields (qp: QPSettings fields)
     "quadplan --max-resolves 5": {"max_resolves": 5},
     "quadplan scaled + QP limits": {"time_allocation": "scaled", "qp": {"vmax": VMAX, "amax": AMAX}},
     "quadplan --limit-refine 4": {"limit_refine": 4},
+    "quadplan --preset fast": {"qp": {"preset": "fast"}},  # degree 5, C2, FAST_RESOLVES allocation solves
 }
 GCS = {  # name -> (order, speed, acceleration, continuity)
     "GCS 7 cones + Euclid a": (7, "cones", "euclid", "time"),
@@ -213,7 +215,7 @@ def child_quadplan(name: str, map_path: str) -> dict:
 
     from quadplan import plan
     from quadplan.trajectory import TrajectorySettings, optimise
-    from quadplan.trajectory.qp import QPSettings
+    from quadplan.trajectory.qp import QPSettings, preset
     from quadplan.world import Query
 
     w, r, s, g, _ = _problem(map_path)
@@ -221,7 +223,8 @@ def child_quadplan(name: str, map_path: str) -> dict:
     qp = fields.pop("qp", None)
     settings = TrajectorySettings(**fields)
     if qp is not None:
-        settings = replace(settings, qp=QPSettings(**qp))
+        name = qp.pop("preset", None)  # a preset's own fields (QPSettings(preset=...) alone sets only the name)
+        settings = replace(settings, qp=preset(name, **qp) if name else QPSettings(**qp))
     c0 = time.process_time()
     p = plan(w, r, Query(s, g), "boxes", time_limit=60.0)
     res = optimise(p.path, w, r, settings, head=p.head, tail=p.tail)
