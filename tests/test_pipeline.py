@@ -30,9 +30,12 @@ def test_pipeline_end_to_end(name, tmp_path):
 
 
 def test_failing_stage_keeps_earlier_results():
-    """Degree 5 with C4 and no recovery cannot meet the corridor: the trajectory stage fails, the plan stays."""
+    """Degree 5 with C4 through fixed waypoints and no recovery cannot meet the corridor: the trajectory stage
+    fails, the plan stays. (Free waypoints, the optimised allocation's default since issue 38, leave it enough
+    freedom: that case is certified optimal.)"""
     s = Scenario(world=str(MAPS / "map3.txt"), planning=PlanningSettings(**BOUNDED),
-                 trajectory=TrajectorySettings(qp=QPSettings(degree=5, continuity=4), recover=False))
+                 trajectory=TrajectorySettings(qp=QPSettings(degree=5, continuity=4, waypoints="fixed"),
+                                               recover=False))
     res = run(s)
     assert res.failed_stage == "trajectory" and res.plan is not None and res.plan.solved
     assert res.trajectory is not None and not res.trajectory.ok and res.flight is None
