@@ -117,6 +117,8 @@ def stages(maps: list[str], pkg=None, skip: tuple[str, ...] = ()) -> list[tuple]
     from dataclasses import replace
 
     pkg = pkg or importlib.import_module("quadplan")
+    for name in ("scipy.sparse.linalg", "scipy.linalg", "clarabel"):  # what the stage imports on first use (the
+        importlib.import_module(name)  # lazy aliases): not in the first map's first row
     shipped_or_path = importlib.import_module(f"{pkg.__name__}.world.shipped").shipped_or_path
     rows = []
     for m in maps:

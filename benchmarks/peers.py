@@ -59,6 +59,7 @@ Run: .venv/bin/python benchmarks/peers.py [--maps map1.txt,...] [--rounds 3] [--
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import subprocess
 import sys
@@ -218,6 +219,10 @@ def child_quadplan(name: str, map_path: str) -> dict:
     from quadplan.trajectory.qp import QPSettings, preset
     from quadplan.world import Query
 
+    # imports excluded from the CPU, as for the peers: what the stage imports on first use (quadplan/_lazy.py's
+    # lazy_module aliases; ~0.26 s, counted in the solve before they were imported here)
+    importlib.import_module("scipy.sparse.linalg"), importlib.import_module("scipy.linalg")
+    importlib.import_module("clarabel")
     w, r, s, g, _ = _problem(map_path)
     fields = dict(QUADPLAN[name])
     qp = fields.pop("qp", None)
